@@ -1,0 +1,1 @@
+"""Benchmarks: `python -m bench.NAME` prints one figure a line as `name: value unit`."""

@@ -1,0 +1,54 @@
+"""World speed: physics per ORBIT, render per RGB and depth frame, whole ORBIT actions.
+
+Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+from atglab.seeding import make_rng
+from collect.world import World
+
+N_ACTIONS = 60
+
+
+def main() -> None:
+    world = World(seed=0)
+    rng = make_rng(0, 99)
+    centre = world.observe().object_pos  # the estimate; the benchmark only times the world
+    physics, rgb_ms, whole = [], [], []
+    renderer = world._get_renderer()
+    for _ in range(N_ACTIONS):
+        theta = float(rng.uniform(-math.pi, math.pi))
+        t0 = time.perf_counter()
+        world.orbit(theta, centre)
+        t1 = time.perf_counter()
+        world.observe()
+        t2 = time.perf_counter()
+        physics.append(t1 - t0)
+        whole.append(t2 - t0)
+        renderer.update_scene(world.data, "head")
+        t3 = time.perf_counter()
+        renderer.render()
+        rgb_ms.append(time.perf_counter() - t3)
+    renderer.enable_depth_rendering()
+    depth_ms = []
+    for _ in range(20):
+        t0 = time.perf_counter()
+        renderer.render()
+        depth_ms.append(time.perf_counter() - t0)
+    renderer.disable_depth_rendering()
+    world.close()
+    ms = 1000.0
+    print(f"orbit_physics: {statistics.median(physics) * ms:.1f} ms")
+    print(f"render_rgb_640x480: {statistics.median(rgb_ms) * ms:.1f} ms")
+    print(f"render_depth_640x480: {statistics.median(depth_ms) * ms:.1f} ms")
+    print(f"orbit_action: {statistics.median(whole) * ms:.1f} ms")
+    print(f"orbit_actions_per_s: {1.0 / statistics.mean(whole):.1f} 1/s")
+
+
+if __name__ == "__main__":
+    main()

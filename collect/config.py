@@ -1,0 +1,101 @@
+"""World configuration: frozen dataclasses with the defaults every run starts from."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from transform.tactile import GraspThresholds
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Execution and sensor noise. `enabled=False` turns every source off at once."""
+
+    enabled: bool = True
+    # Execution: the base's odometry slips in proportion to the arc it travels, and its final
+    # heading is off by a small random angle.
+    orbit_slip_per_rad: float = 0.02  # std of the orbit-angle error per radian travelled
+    orbit_slip_min: float = 0.01  # rad, std floor so a short orbit is still uncertain
+    radius_error: float = 0.01  # m, std of the radial error
+    heading_error: float = math.radians(1.0)  # rad, std
+    # Sensors.
+    pixel_noise: float = 2.0  # std of additive RGB noise, in 8-bit levels
+    depth_noise_a: float = 0.001  # m, depth std = a + b * z^2 (structured-light sensors)
+    depth_noise_b: float = 0.0025  # 1/m
+    force_noise: float = 0.1  # N, std per axis
+    torque_noise: float = 0.005  # N m, std per axis
+
+    def __post_init__(self) -> None:
+        for name in (
+            "orbit_slip_per_rad",
+            "orbit_slip_min",
+            "radius_error",
+            "heading_error",
+            "pixel_noise",
+            "depth_noise_a",
+            "depth_noise_b",
+            "force_noise",
+            "torque_noise",
+        ):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"noise.{name} must be finite and >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CubeConfig:
+    size: float = 0.29  # m, edge length
+    mass: float = 1.0  # kg
+    tag_size: float = 0.20  # m, side of the tag's black square; the white margin is the rest
+    friction: float = 0.8
+    # A trial places the cube this far in front of the robot, +/- jitter, at a uniform random yaw.
+    distance: float = 1.0
+    position_jitter: float = 0.10
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    width: int = 640
+    height: int = 480
+    fovy_deg: float = 45.0  # Asus Xtion Pro Live: ~58 x 45 degrees at 640x480
+    height_m: float = 0.85  # camera height above the floor
+    shadows: bool = False  # ~8x slower on a software renderer
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    timestep: float = 0.005  # s
+    orbit_radius: float = 1.0  # m
+    orbit_gain: float = 8.0  # kappa for ORBIT, 1/s
+    base_max_speed: float = 4.0  # m/s
+    base_max_turn: float = 8.0  # rad/s
+    orbit_tol_pos: float = 0.01  # m
+    orbit_tol_angle: float = math.radians(0.5)
+    orbit_timeout: float = 3.0  # s of simulated time
+    # GRASP: the base stands this far behind the grasp centre (in the heading direction).
+    reach_distance: float = 0.50
+    base_gain: float = 8.0
+    base_tol: float = 0.005  # m
+    contact_force: float = 1.0  # N, a hand touches something above this
+    arm_gain: float = 1.0  # kappa: q_ref = q + kappa J# dx, so the servo stiffness sets the rest
+    arm_tol: float = 0.01  # m
+    hand_clearance: float = 0.06  # m, lateral gap to the face before squeezing
+    squeeze_speed: float = 0.25  # m/s
+    squeeze_force: float = 15.0  # N, target compressive force per hand
+    squeeze_gain: float = 0.02  # m/s per N of force error
+    squeeze_tol: float = 1.0  # N, each hand within this of the target force
+    grasp_timeout: float = 3.0  # s of simulated time per phase
+    settle_time: float = 0.1  # s the world runs after an action before it is observed
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    cube: CubeConfig = field(default_factory=CubeConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    grasp_thresholds: GraspThresholds = field(default_factory=GraspThresholds)
+    # GRASP parameter box: rho = (x, y, z) about the perceived centre, robot heading frame.
+    grasp_low: tuple[float, float, float] = (-0.10, -0.08, -0.12)
+    grasp_high: tuple[float, float, float] = (0.10, 0.08, 0.20)

@@ -1,0 +1,247 @@
+"""The world on the real simulator and renderer: ORBIT, GRASP, RELEASE, sensing, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import mujoco
+import numpy as np
+import pytest
+
+from collect.config import NoiseConfig, WorldConfig
+from collect.scene import TAG_DICTIONARY, TAG_FACES
+from collect.world import ActionError, World
+from transform.tactile import GraspThresholds
+
+QUIET = WorldConfig(noise=NoiseConfig(enabled=False))
+
+
+@pytest.fixture(scope="module")
+def world() -> World:
+    w = World(QUIET, seed=3)
+    yield w
+    w.close()
+
+
+def _yaw(quat: np.ndarray) -> float:
+    return 2.0 * math.atan2(quat[3], quat[0])
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _polar(world: World, centre: np.ndarray) -> tuple[float, float, float]:
+    """(distance, polar angle about centre, heading error to centre) of the base."""
+    b = world.base_pose()
+    look = math.atan2(centre[1] - b[1], centre[0] - b[0])
+    return math.hypot(b[0] - centre[0], b[1] - centre[1]), math.atan2(
+        b[1] - centre[1], b[0] - centre[0]
+    ), _wrap(look - b[2])
+
+
+def _face_on(world: World, face: int) -> np.ndarray:
+    """Orbit (using the true centre as the estimate) to look straight at side `face`."""
+    obs = world.observe()
+    centre = obs.object_pos
+    normal = np.asarray(TAG_FACES[face])
+    yaw = _yaw(obs.object_quat)
+    direction = math.atan2(normal[1], normal[0]) + yaw
+    _, angle, _ = _polar(world, centre)
+    theta = _wrap(direction - angle)
+    world.orbit(theta, centre)
+    return centre
+
+
+def _detect(rgb: np.ndarray) -> set[int]:
+    params = cv2.aruco.DetectorParameters()
+    params.minMarkerDistanceRate = 0.01  # the cube's white margin is narrow (docs/world.md)
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(TAG_DICTIONARY), params)
+    _, ids, _ = detector.detectMarkers(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+    return set() if ids is None else {int(i) for i in ids.ravel()}
+
+
+@pytest.mark.parametrize("theta", [-3 * math.pi / 4, -math.pi / 4, math.pi / 4, math.pi / 2,
+                                   -math.pi])
+def test_orbit_reaches_commanded_angle(world: World, theta: float) -> None:
+    world.reset(3)
+    centre = world.observe().object_pos  # the caller's estimate; here the truth
+    world.orbit(0.0, centre)  # onto the circle first
+    _, before, _ = _polar(world, centre)
+    result = world.orbit(theta, centre)
+    distance, after, heading = _polar(world, centre)
+    assert result.converged
+    assert abs(distance - world.config.control.orbit_radius) < 0.05
+    assert abs(math.degrees(_wrap(after - before - theta))) < 3.0
+    assert abs(math.degrees(heading)) < 3.0
+
+
+def test_orbit_by_minus_pi_goes_clockwise(world: World) -> None:
+    """theta = -pi (pi itself is outside [-pi, pi)) turns the short way it was told."""
+    world.reset(3)
+    centre = world.observe().object_pos
+    world.orbit(0.0, centre)
+    _, before, _ = _polar(world, centre)
+    mid_angles = []
+    start_time = world.sim_time
+    original = world._command_base
+
+    def spy(du: np.ndarray) -> None:
+        mid_angles.append(_polar(world, centre)[1])
+        original(du)
+
+    world._command_base = spy
+    try:
+        world.orbit(-math.pi, centre)
+    finally:
+        world._command_base = original
+    assert world.sim_time > start_time
+    # The first quarter of the way, the polar angle decreases from where it started.
+    quarter = mid_angles[len(mid_angles) // 8]
+    assert _wrap(quarter - before) < 0
+
+
+@pytest.mark.parametrize("face", [0, 1, 2, 3])
+def test_head_on_view_detects_that_face(world: World, face: int) -> None:
+    world.reset(5)
+    _face_on(world, face)
+    seen = _detect(world.observe().rgb)
+    assert face in seen
+    assert seen <= {face, 4}  # only this face's tag and perhaps the top one
+
+
+def test_full_turn_sees_every_side_tag(world: World) -> None:
+    world.reset(6)
+    centre = world.observe().object_pos
+    seen: set[int] = set()
+    for _ in range(8):
+        world.orbit(math.pi / 4, centre)
+        seen |= _detect(world.observe().rgb)
+    assert {0, 1, 2, 3} <= seen
+
+
+def test_grasp_at_centre_is_valid_and_release_restores_pose(world: World) -> None:
+    world.reset(7)
+    centre = _face_on(world, 1)
+    pregrasp = world.base_pose()
+    result = world.grasp(np.zeros(3), centre)
+    thresholds = GraspThresholds()
+    assert result.converged and world.grasping
+    percept = result.tactile
+    assert all(percept.in_contact)
+    assert min(percept.compression) > thresholds.min_compression
+    assert percept.force_residual < thresholds.force_residual_max
+    assert percept.moment_residual < thresholds.moment_residual_max
+    assert world.available_actions() == ("RELEASE",)
+    obs = world.observe()
+    assert obs.grasping and min(np.linalg.norm(w.force) for w in obs.wrenches) > 5.0
+    release = world.release()
+    assert release.converged and not world.grasping
+    after = world.base_pose()
+    assert np.linalg.norm(after[:2] - pregrasp[:2]) < 0.02
+    assert abs(_wrap(after[2] - pregrasp[2])) < math.radians(2)
+
+
+def test_grasp_above_the_cube_fails_and_retreats(world: World) -> None:
+    world.reset(7)
+    centre = _face_on(world, 1)
+    pregrasp = world.base_pose()
+    result = world.grasp(np.array([0.0, 0.0, 0.19]), centre)
+    assert not result.converged and not world.grasping
+    assert not any(result.tactile.in_contact)
+    assert np.linalg.norm(world.base_pose()[:2] - pregrasp[:2]) < 0.02
+
+
+def _state(world: World) -> np.ndarray:
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(world.model, spec))
+    mujoco.mj_getState(world.model, world.data, state, spec)
+    return state
+
+
+def _episode(world: World, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    world.reset(seed)
+    centre = world.observe().object_pos
+    world.orbit(0.7, centre)
+    world.grasp(np.array([0.02, 0.0, -0.03]), centre)
+    if world.grasping:
+        world.release()
+    world.orbit(-1.9, centre)
+    return _state(world), world.observe().rgb
+
+
+def test_same_seed_same_actions_identical_state_and_images() -> None:
+    noisy = World(WorldConfig(), seed=11)
+    try:
+        state_a, rgb_a = _episode(noisy, 11)
+        state_b, rgb_b = _episode(noisy, 11)
+        assert np.array_equal(state_a, state_b)
+        assert np.array_equal(rgb_a, rgb_b)
+        state_c, rgb_c = _episode(noisy, 12)
+        assert not np.array_equal(state_a, state_c)
+        assert not np.array_equal(rgb_a, rgb_c)
+    finally:
+        noisy.close()
+
+
+def test_state_round_trip_continues_identically(world: World) -> None:
+    world.reset(4)
+    centre = world.observe().object_pos
+    world.orbit(1.0, centre)
+    saved = world.get_state()
+    world.orbit(-0.5, centre)
+    expected = _state(world)
+    world.set_state(saved)
+    world.orbit(-0.5, centre)
+    assert np.array_equal(_state(world), expected)
+
+
+@pytest.mark.parametrize("theta", [math.pi, 3.5, -3.2, float("nan"), float("inf"), "abc", None])
+def test_bad_theta_is_refused_and_world_unchanged(world: World, theta) -> None:
+    world.reset(2)
+    before = _state(world)
+    with pytest.raises(ActionError, match="theta"):
+        world.orbit(theta, np.zeros(3))
+    assert np.array_equal(_state(world), before)
+
+
+@pytest.mark.parametrize("rho", [[0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, float("nan"), 0.0],
+                                 [0.0, 0.0, float("inf")], [0.5, 0.0, 0.0]])
+def test_bad_rho_is_refused_and_world_unchanged(world: World, rho) -> None:
+    world.reset(2)
+    before = _state(world)
+    with pytest.raises(ActionError, match="rho"):
+        world.grasp(rho, np.zeros(3))
+    assert np.array_equal(_state(world), before)
+
+
+def test_unavailable_actions_are_refused(world: World) -> None:
+    world.reset(2)
+    before = _state(world)
+    with pytest.raises(ActionError, match="RELEASE is not available"):
+        world.release()
+    assert np.array_equal(_state(world), before)
+    world.reset(7)
+    centre = _face_on(world, 1)
+    assert world.grasp(np.zeros(3), centre).converged
+    held = _state(world)
+    with pytest.raises(ActionError, match="ORBIT is not available while grasping"):
+        world.orbit(0.5, centre)
+    with pytest.raises(ActionError, match="GRASP is not available while grasping"):
+        world.grasp(np.zeros(3), centre)
+    assert np.array_equal(_state(world), held)
+
+
+def test_observation_has_camera_and_wrist_sensing(world: World) -> None:
+    world.reset(1)
+    obs = world.observe()
+    cam = world.config.camera
+    assert obs.rgb.shape == (cam.height, cam.width, 3) and obs.rgb.dtype == np.uint8
+    assert obs.depth.shape == (cam.height, cam.width)
+    hfov = 2 * math.degrees(math.atan(obs.intrinsics.width / 2 / obs.intrinsics.fx))
+    assert 55 < hfov < 61  # Asus Xtion: ~58 degrees horizontal
+    # The depth at the image centre is the distance to the cube along the optical axis.
+    assert 0.5 < float(np.median(obs.depth[230:250, 310:330])) < 1.5
+    assert len(obs.wrenches) == 2 and {w.hand for w in obs.wrenches} == {"left", "right"}
+    assert all(np.linalg.norm(w.force) < 1.0 for w in obs.wrenches)  # tared, no contact

@@ -1,0 +1,1 @@
+"""transform: perception -- tag features, filtered positions, tactile features and aspects."""

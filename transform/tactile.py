@@ -1,0 +1,75 @@
+"""Tactile features from the two wrist wrenches (paper, Sensor Modalities).
+
+Forces are those the object exerts on each hand, in the world frame, with the contact point taken
+at the hand centre. At the centroid c of the two contacts:
+- `force_sq_sum` = sum_i f_i . f_i and `moment_sq_sum` = sum_i |(r_i - c) x f_i|^2 (the paper's
+  primitive features);
+- `force_residual` = |f_L + f_R|^2 and `moment_residual` = |sum_i (r_i - c) x f_i|^2, the residuals
+  a valid bimanual grasp drives to zero.
+A grasp is valid when both hands are in contact, both forces are compressive (they push each hand
+away from the centroid) above `min_compression`, and both residuals are below their thresholds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GraspThresholds:
+    contact_force: float = 1.0  # N, a hand is in contact above this
+    min_compression: float = 5.0  # N, each hand's compressive force must exceed this
+    force_residual_max: float = 9.0  # N^2 (a net 3 N, 20% of the squeeze)
+    moment_residual_max: float = 0.25  # (N m)^2
+
+
+@dataclass(frozen=True)
+class TactilePercept:
+    force_sq_sum: float
+    moment_sq_sum: float
+    force_residual: float
+    moment_residual: float
+    compression: tuple[float, float]  # (left, right), N, positive = compressive
+    in_contact: tuple[bool, bool]
+    valid: bool
+
+
+def tactile_percept(
+    force_left: np.ndarray,
+    force_right: np.ndarray,
+    pos_left: np.ndarray,
+    pos_right: np.ndarray,
+    thresholds: GraspThresholds,
+) -> TactilePercept:
+    forces = (np.asarray(force_left, float), np.asarray(force_right, float))
+    points = (np.asarray(pos_left, float), np.asarray(pos_right, float))
+    for array in (*forces, *points):
+        if array.shape != (3,) or not np.all(np.isfinite(array)):
+            raise ValueError(f"tactile input must be a finite 3-vector, got {array!r}")
+    centroid = (points[0] + points[1]) / 2.0
+    arms = [p - centroid for p in points]
+    moments = [np.cross(a, f) for a, f in zip(arms, forces, strict=True)]
+    compression = []
+    for arm, force in zip(arms, forces, strict=True):
+        length = float(np.linalg.norm(arm))
+        compression.append(float(force @ arm) / length if length > 1e-9 else 0.0)
+    in_contact = tuple(float(np.linalg.norm(f)) > thresholds.contact_force for f in forces)
+    force_residual = float(np.sum((forces[0] + forces[1]) ** 2))
+    moment_residual = float(np.sum((moments[0] + moments[1]) ** 2))
+    valid = (
+        all(in_contact)
+        and min(compression) > thresholds.min_compression
+        and force_residual < thresholds.force_residual_max
+        and moment_residual < thresholds.moment_residual_max
+    )
+    return TactilePercept(
+        force_sq_sum=float(sum(f @ f for f in forces)),
+        moment_sq_sum=float(sum(m @ m for m in moments)),
+        force_residual=force_residual,
+        moment_residual=moment_residual,
+        compression=(compression[0], compression[1]),
+        in_contact=(bool(in_contact[0]), bool(in_contact[1])),
+        valid=bool(valid),
+    )
