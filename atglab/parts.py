@@ -47,26 +47,39 @@ def write_part(
         data = data.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
     final = part_path(run_dir, table, index)
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.parent / f".{final.name}.tmp"
-    pq.write_table(data, tmp)
-    with open(tmp, "rb") as fh:
+    sink = pa.BufferOutputStream()
+    pq.write_table(data, sink)
+    write_bytes_atomic(final, sink.getvalue().to_pybytes())
+    return final
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write `data` to `path` via a hidden temporary name in the same folder, fsynced, renamed.
+
+    A killed writer leaves either the old file or the new one, never a torn one.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.tmp"
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
         os.fsync(fh.fileno())
-    os.replace(tmp, final)
-    dir_fd = os.open(final.parent, os.O_RDONLY)
+    os.replace(tmp, path)
+    dir_fd = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
-    return final
 
 
 def list_parts(run_dir: Path, table: str) -> list[Path]:
     return sorted((Path(run_dir) / table).glob("part-*.parquet"))
 
 
-def read_table(run_dir: Path, table: str) -> pa.Table:
-    """All parts of `table` under `run_dir`, concatenated, checked against the schema."""
-    parts = list_parts(run_dir, table)
+def read_table(run_dir: Path, table: str, parts: list[Path] | None = None) -> pa.Table:
+    """All parts of `table` under `run_dir` (or just `parts`), concatenated, schema-checked."""
+    parts = list_parts(run_dir, table) if parts is None else parts
     if not parts:
         raise TableError(f"{Path(run_dir) / table}: table '{table}' has no parts")
     schema = TABLES[table]

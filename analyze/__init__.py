@@ -1,0 +1,1 @@
+"""Evaluation of learned ATGs against ground truth (GUIDE section 5)."""

@@ -1,0 +1,32 @@
+"""The learner: the Aspect Transition Graph, intrinsic rewards, values and action selection.
+
+Public API (everything else is private to the package):
+    LearnerConfig, Learner, Selection, Update -- the online learner the collector drives;
+    Model -- the ATG + values + reward that replay rebuilds without a policy;
+    REWARDS, get_reward -- reward functions by name;
+    validate, replay, replay_run, ReplayError, ReplayMismatch -- offline replay of a log.
+See docs/learner.md.
+"""
+
+from learn._config import LearnerConfig
+from learn._learner import Learner
+from learn._model import Model, Update
+from learn._policy import Selection
+from learn._replay import ReplayError, ReplayMismatch, replay, validate
+from learn._rewards import REWARDS, get_reward
+from learn._run import replay_run
+
+__all__ = [
+    "REWARDS",
+    "Learner",
+    "LearnerConfig",
+    "Model",
+    "ReplayError",
+    "ReplayMismatch",
+    "Selection",
+    "Update",
+    "get_reward",
+    "replay",
+    "replay_run",
+    "validate",
+]

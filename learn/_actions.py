@@ -1,0 +1,99 @@
+"""Action spaces: each action type's parameter box, and which types are available when.
+
+The number of actions and their parameter spaces are known a priori (paper, Control Actions).
+RELEASE has no parameters and is the only action while grasping; it is never available otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from learn._circular import wrap
+
+RELEASE = "RELEASE"
+GRASP_TAG = "| grasp"  # the tactile part of an aspect string while a grasp holds (GUIDE section 2)
+DEFAULT_GRASP_BOX = ((-0.10, 0.10), (-0.08, 0.08), (-0.12, 0.20))  # metres: x, y, z
+
+
+@dataclass(frozen=True)
+class ActionSpace:
+    """An action type's parameter box [low, high) per dimension; `circular` wraps, not clips."""
+
+    name: str
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    circular: bool = False
+
+    def __post_init__(self) -> None:
+        if len(self.low) != len(self.high):
+            raise ValueError(f"{self.name}: low and high have different lengths")
+        if any(not (lo < hi) for lo, hi in zip(self.low, self.high, strict=True)):
+            raise ValueError(f"{self.name}: every low must be below its high")
+        if self.circular and self.dim != 1:
+            raise ValueError(f"{self.name}: only 1-D circular spaces are supported")
+
+    @property
+    def dim(self) -> int:
+        return len(self.low)
+
+    @property
+    def width(self) -> np.ndarray:
+        return np.asarray(self.high) - np.asarray(self.low)
+
+    def from_unit(self, unit: np.ndarray) -> np.ndarray:
+        """Map points of the unit cube [0, 1)^d onto the box."""
+        return np.asarray(self.low) + np.asarray(unit) * self.width
+
+    def to_unit(self, rho: np.ndarray) -> np.ndarray:
+        return (np.asarray(rho) - np.asarray(self.low)) / self.width
+
+    def project(self, rho: np.ndarray) -> np.ndarray:
+        """Bring a drawn rho back into the box: wrapped if circular, clipped otherwise."""
+        if self.circular:
+            return wrap(rho)
+        return np.clip(rho, self.low, self.high)
+
+    def canonical(self, rho: np.ndarray) -> np.ndarray:
+        """The stored form of an executed rho: angles wrapped to [-pi, pi), the rest as executed."""
+        return wrap(rho) if self.circular else rho
+
+    def prior_cov(self, width_fraction: float) -> np.ndarray:
+        """The n = 1 covariance: independent, std = width_fraction * box width per dimension."""
+        return np.diag((width_fraction * self.width) ** 2)
+
+
+ORBIT = ActionSpace("ORBIT", (-math.pi,), (math.pi,), circular=True)
+
+
+def action_spaces(
+    grasp_box: Sequence[tuple[float, float]] = DEFAULT_GRASP_BOX,
+) -> dict[str, ActionSpace]:
+    """All three action types; GRASP's box comes from the config."""
+    grasp = ActionSpace("GRASP", tuple(lo for lo, _ in grasp_box), tuple(hi for _, hi in grasp_box))
+    return {"ORBIT": ORBIT, "GRASP": grasp, RELEASE: ActionSpace(RELEASE, (), ())}
+
+
+def check_action_set(actions: Sequence[str]) -> tuple[str, ...]:
+    """A non-empty set of ORBIT/GRASP; RELEASE is implied by GRASP, never listed."""
+    actions = tuple(actions)
+    if not actions or len(set(actions)) != len(actions):
+        raise ValueError(f"action set must be non-empty without repeats, got {actions!r}")
+    bad = [a for a in actions if a not in ("ORBIT", "GRASP")]
+    if bad:
+        raise ValueError(f"unknown or implied action {bad[0]!r}; choose from ORBIT, GRASP")
+    return actions
+
+
+def is_grasping(aspect: str) -> bool:
+    return GRASP_TAG in aspect
+
+
+def available_actions(actions: tuple[str, ...], grasping: bool) -> tuple[str, ...]:
+    """RELEASE alone while grasping, else the configured types (which never list RELEASE)."""
+    if grasping:
+        return (RELEASE,)
+    return actions

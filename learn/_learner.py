@@ -1,0 +1,88 @@
+"""Learner: the model (ATG, values, reward) plus a policy, fed one experience at a time.
+
+    learner = Learner(LearnerConfig(), reward="diffvar", actions=("ORBIT",), seed=123)
+    sel = learner.select(aspect, grasping)              # -> Selection(action, rho, selection)
+    out = learner.update(aspect, sel.action, sel.rho, aspect_after, step)  # -> Update
+
+The collector logs `out.reward` and `out.value`; `learn replay` recomputes them with the same
+`Model.update`, so replaying with the run's reward reproduces them exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyarrow as pa
+
+from atglab.seeding import make_rng
+from learn._actions import RELEASE, available_actions, check_action_set, is_grasping
+from learn._config import LearnerConfig
+from learn._model import Model, Update
+from learn._policy import POLICIES, Selection
+from learn._replay import validate
+
+_POLICY_STREAM = 1
+
+
+class Learner:
+    def __init__(
+        self,
+        config: LearnerConfig,
+        reward: str = "diffvar",
+        actions: Sequence[str] = ("ORBIT",),
+        seed: int = 0,
+    ) -> None:
+        self.config = config
+        self.actions = check_action_set(actions)
+        self.seed = seed
+        self.model = Model(config, reward)
+        rng = make_rng(seed, _POLICY_STREAM)
+        self._policy = POLICIES[config.policy](config, self.model, rng, seed)
+
+    def select(self, aspect: str, grasping: bool = False) -> Selection:
+        """Choose the next action at `aspect`; only RELEASE while grasping (flag or `| grasp`)."""
+        available = available_actions(self.actions, grasping or is_grasping(aspect))
+        return self._policy.select(aspect, available)
+
+    def update(
+        self,
+        aspect_before: str,
+        action: str,
+        rho: np.ndarray | Sequence[float],
+        aspect_after: str,
+        step: int,
+    ) -> Update:
+        """Learn from one executed action; returns its reward and the updated f(s, a, s')."""
+        return self.model.update(aspect_before, action, rho, aspect_after, step)
+
+    def converged(self) -> bool:
+        """Algorithm 1's stopping test: every f(s, a, s') < epsilon."""
+        return self.model.converged()
+
+    def should_stop(self, steps_done: int, budget: int) -> bool:
+        return steps_done >= budget or self.converged()
+
+    def resume(self, experiences: pa.Table) -> None:
+        """Rebuild the state of an interrupted run by replaying its log through select + update.
+
+        Raises ValueError if a logged action, rho or selection differs from what this learner
+        selects, i.e. the log came from another seed, config or code version. The log does not
+        hold the `grasping` flag; it is recovered exactly from the action, since RELEASE is
+        available if and only if the robot was grasping.
+        """
+        log = validate(experiences)
+        for i in range(log.n):
+            sel = self.select(log.aspect_before[i], grasping=log.action[i] == RELEASE)
+            rho = log.rho(i)
+            if (
+                sel.action != log.action[i]
+                or sel.selection != log.selection[i]
+                or not np.array_equal(sel.rho, rho)
+            ):
+                raise ValueError(
+                    f"resume diverged at step {i}: logged {log.action[i]} {rho.tolist()} "
+                    f"({log.selection[i]}), selected {sel.action} {sel.rho.tolist()} "
+                    f"({sel.selection})"
+                )
+            self.update(log.aspect_before[i], log.action[i], rho, log.aspect_after[i], i)

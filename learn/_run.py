@@ -1,0 +1,69 @@
+"""`learn replay` on disk: read RUN_DIR/experiences, replay, write the outputs.
+
+Layout (docs/learner.md): tables as parts RUN_DIR/{atg_nodes,atg_edges,values}/part-NNNNN.parquet
+with NNNNN the reward's fixed index (diffvar 0, novelty 1, infogain 2), so rewards sit side by side
+and `read_parquet('data/runs/*/atg_edges/*.parquet')` reads every run and reward; the graph as
+RUN_DIR/atg/REWARD.json and RUN_DIR/atg/REWARD.dot. Nothing is written before the whole table
+validated and replayed.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from atglab.config_io import from_dict, to_dict
+from atglab.parts import file_metadata, read_table, write_bytes_atomic, write_part
+from atglab.version import code_version
+from learn._config import LearnerConfig
+from learn._export import atg_dot, atg_json, tables
+from learn._replay import ReplayError, ReplayMismatch, replay, validate, verify
+from learn._rewards import REWARDS, get_reward
+
+
+def load_config(run_dir: Path, config_path: Path | None = None) -> LearnerConfig:
+    """The learner config of a run: the JSON file `config_path` if given, else the effective
+    config the collector stored in manifest.json under `extra.learner`, else the defaults.
+    Raises ReplayError if the JSON is unusable."""
+    source = Path(config_path) if config_path else Path(run_dir) / "manifest.json"
+    if config_path is None and not source.exists():
+        return LearnerConfig()
+    try:
+        data = json.loads(source.read_text())
+        if config_path is None:
+            data = data.get("extra", {}).get("learner", {})
+        if not isinstance(data, dict):
+            raise ValueError(f"expected an object, got {data!r}")
+        return from_dict(LearnerConfig, data)
+    except (OSError, ValueError, AttributeError) as exc:  # config_io.ConfigError is a ValueError
+        raise ReplayError(f"{source}: unusable learner config ({exc})") from exc
+
+
+def replay_run(
+    run_dir: Path, reward: str, config: LearnerConfig | None = None, check: bool = False
+) -> list[Path]:
+    """Replay RUN_DIR/experiences with `reward` and write the outputs; returns the paths written.
+
+    With `check`, also require the logged reward and value columns to equal the replayed ones
+    (true when `reward` and `config` are the run's own), else raise ReplayMismatch. Raises
+    ReplayError (or atglab.parts.TableError) before writing anything if the input is bad.
+    """
+    run_dir = Path(run_dir)
+    get_reward(reward)  # unknown name: fail before reading
+    config = config if config is not None else load_config(run_dir)
+    result = replay(validate(read_table(run_dir, "experiences")), reward, config)
+    if check:
+        problem = verify(result)
+        if problem:
+            raise ReplayMismatch(f"replay does not reproduce the log: {problem}")
+    part = list(REWARDS).index(reward)
+    meta = file_metadata(
+        code_version(),
+        {"reward_fn": reward, "learner_config": json.dumps(to_dict(config), sort_keys=True)},
+    )
+    written = [write_part(run_dir, name, part, t, meta) for name, t in tables(result).items()]
+    for suffix, text in ((".json", atg_json(result)), (".dot", atg_dot(result))):
+        path = run_dir / "atg" / f"{reward}{suffix}"
+        write_bytes_atomic(path, text.encode())
+        written.append(path)
+    return written

@@ -1,0 +1,132 @@
+"""Compare selection rules on model error: a development study, rerunnable on any environment.
+
+`compare(make_env, truth, ...)` runs every variant (a LearnerConfig) for every seed from the same
+first aspect and records the model error (analyze.model_error) at each checkpoint. `make_env(seed)`
+returns (first aspect, env) with `env(aspect, action, rho) -> aspect`; today that is the geometric
+stand-in (learn.standin), later the simulator. `python -m learn compare` prints the stand-in table.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+from scipy.stats import ttest_ind
+
+from analyze.model_error import model_error
+from atglab.schemas import EXPERIENCES
+from learn._config import LearnerConfig
+from learn._learner import Learner
+
+Env = Callable[[str, str, np.ndarray], str]
+EnvFactory = Callable[[int], tuple[str, Env]]
+
+VARIANTS: dict[str, LearnerConfig] = {
+    "imsl-greedy": LearnerConfig(rule="greedy"),
+    "imsl-mixed": LearnerConfig(rule="mixed"),
+    "imsl-value": LearnerConfig(rule="value"),
+    "imsl-coverage-only": LearnerConfig(rule="mixed", p_refine=0.0),  # reference: never refine
+    "random": LearnerConfig(policy="random"),
+}
+
+
+def rollout(
+    learner: Learner, env: Env, aspect: str, steps: int, run_id: str = "standin"
+) -> pa.Table:
+    """Run `steps` select/act/update cycles and return them as an experiences table."""
+    rows: dict[str, list] = {name: [] for name in EXPERIENCES.names}
+    for step in range(steps):
+        sel = learner.select(aspect)
+        after = env(aspect, sel.action, sel.rho)
+        out = learner.update(aspect, sel.action, sel.rho, after, step)
+        for name, value in (
+            ("run_id", run_id),
+            ("step", step),
+            ("action", sel.action),
+            ("rho", sel.rho.tolist()),
+            ("aspect_before", aspect),
+            ("aspect_after", after),
+            ("selection", sel.selection),
+            ("reward", out.reward),
+            ("value", out.value),
+            ("sim_time_start", float(step)),
+            ("sim_time_end", float(step + 1)),
+            ("converged", learner.converged()),
+        ):
+            rows[name].append(value)
+        aspect = after
+    return pa.Table.from_pydict(rows, schema=EXPERIENCES)
+
+
+@dataclass(frozen=True)
+class Result:
+    variant: str
+    seed: int
+    steps: int
+    error: float
+    edges: int  # ORBIT edges discovered
+
+
+def compare(
+    make_env: EnvFactory,
+    truth: Mapping[tuple[str, str], float],
+    checkpoints: Sequence[int] = (100, 300),
+    seeds: Sequence[int] = range(5),
+    variants: Mapping[str, LearnerConfig] = VARIANTS,
+    reward: str = "diffvar",
+) -> list[Result]:
+    """Model error of each variant at each checkpoint (number of actions) for each seed."""
+    results = []
+    for name, config in variants.items():
+        for seed in seeds:
+            aspect, env = make_env(seed)
+            learner = Learner(config, reward=reward, actions=("ORBIT",), seed=seed)
+            done = 0
+            for stop in sorted(checkpoints):
+                table = rollout(learner, env, aspect, stop - done)
+                aspect, done = table.column("aspect_after")[-1].as_py(), stop
+                means = learner.model.atg.orbit_means()
+                results.append(Result(name, seed, stop, model_error(means, truth), len(means)))
+    return results
+
+
+def format_table(results: Sequence[Result], baseline: str = "random") -> str:
+    """Markdown: per variant and checkpoint, model error mean +/- std, mean ORBIT edges
+    discovered, and Welch's t-test p-value of the error against `baseline`."""
+
+    def pick(variant: str, steps: int, field: str) -> list[float]:
+        return [getattr(r, field) for r in results if r.variant == variant and r.steps == steps]
+
+    variants = list(dict.fromkeys(r.variant for r in results))
+    checkpoints = sorted({r.steps for r in results})
+    head = [f"{what} @{c}" for c in checkpoints for what in ("error", "edges", "p")]
+    lines = ["| variant | " + " | ".join(head) + " |", "| --- " * (1 + len(head)) + "|"]
+    for v in variants:
+        cells = []
+        for c in checkpoints:
+            e = pick(v, c, "error")
+            sd = statistics.stdev(e) if len(e) > 1 else 0.0
+            cells += [
+                f"{statistics.fmean(e):.3f} +/- {sd:.3f}",
+                f"{statistics.fmean(pick(v, c, 'edges')):.1f}",
+            ]
+            if v == baseline or len(e) < 2:
+                cells.append("-")
+            else:
+                cells.append(
+                    f"{ttest_ind(e, pick(baseline, c, 'error'), equal_var=False).pvalue:.2g}"
+                )
+        lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(checkpoints: Sequence[int] = (100, 300), n_seeds: int = 5, reward: str = "diffvar") -> int:
+    from learn.standin import ground_truth, make_standin  # dev aid, only for this study
+
+    results = compare(make_standin, ground_truth(), checkpoints, range(n_seeds), reward=reward)
+    print(f"geometric stand-in, ORBIT only, reward {reward}, {n_seeds} seeds")
+    print(format_table(results))
+    return 0

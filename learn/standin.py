@@ -1,0 +1,92 @@
+"""A geometric stand-in for the ARcube world -- a DEVELOPMENT AID, not used by the product.
+
+It exists so that selection rules can be developed and compared before the simulator collector
+exists; every number it produces must be re-measured on the simulator. The model: a camera orbits
+a cube with one tag on each of its 4 side faces (normals at 0, 90, 180, 270 deg). The view angle
+phi decides the aspect: within +/-25 deg of a face normal only that face is seen ("ARtag:k",
+50 deg sectors), between two normals both are ("ARtag:k ARtag:k+1", 40 deg sectors): 8 visual
+aspects, as the paper's cube. Perception is noisy (phi jittered by `boundary_noise` before it is
+classified) and ORBIT(theta) moves phi by theta plus `exec_noise`. GRASP succeeds when the grasp
+centre is near the face centre line (|y| < 0.04 m, -0.05 < z < 0.10 m) and adds "| grasp" to the
+aspect; RELEASE removes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from atglab.seeding import make_rng
+from learn._actions import GRASP_TAG
+from learn._circular import wrap
+
+_QUARTER = math.pi / 2
+SINGLE_HALF_WIDTH = math.radians(25.0)
+ASPECTS = tuple(f"ARtag:{k}" for k in range(4)) + tuple(
+    f"ARtag:{k} ARtag:{(k + 1) % 4}" for k in range(4)
+)
+_STREAM = 7  # the stand-in's own child stream, apart from the learner's
+
+
+def aspect_index(phi: np.ndarray) -> np.ndarray:
+    """Index into ASPECTS of the view from angle(s) phi (noise-free)."""
+    phi = np.asarray(phi, dtype=float)
+    face = np.mod(np.round(phi / _QUARTER), 4).astype(int)
+    off = wrap(phi - face * _QUARTER)
+    two_face = 4 + np.where(off > 0, face, (face - 1) % 4)
+    return np.where(np.abs(off) < SINGLE_HALF_WIDTH, face, two_face)
+
+
+class StandIn:
+    """A stateful env: `reset()` gives the first aspect, `env(aspect, action, rho)` the next."""
+
+    def __init__(
+        self, seed: int, boundary_noise: float = math.radians(2.0), exec_noise: float = 0.03
+    ) -> None:
+        self._rng = make_rng(seed, _STREAM)
+        self.boundary_noise = boundary_noise
+        self.exec_noise = exec_noise
+        self.phi = 0.0
+        self.holding = False
+
+    def _observe(self) -> str:
+        seen = ASPECTS[int(aspect_index(self.phi + self.boundary_noise * self._rng.normal()))]
+        return f"{seen} {GRASP_TAG}" if self.holding else seen
+
+    def reset(self) -> str:
+        self.phi = float(self._rng.uniform(-math.pi, math.pi))
+        self.holding = False
+        return self._observe()
+
+    def __call__(self, aspect: str, action: str, rho: np.ndarray) -> str:
+        if action == "ORBIT":
+            self.phi = float(wrap(self.phi + rho[0] + self.exec_noise * self._rng.normal()))
+        elif action == "GRASP":
+            self.holding = bool(abs(rho[1]) < 0.04 and -0.05 < rho[2] < 0.10)
+        elif action == "RELEASE":
+            self.holding = False
+        else:
+            raise ValueError(f"stand-in: unknown action {action!r}")
+        return self._observe()
+
+
+def make_standin(seed: int) -> tuple[str, StandIn]:
+    """(first aspect, env) for `seed`: the env factory `learn.compare.compare` expects."""
+    env = StandIn(seed)
+    return env.reset(), env
+
+
+def ground_truth(resolution: int = 720) -> dict[tuple[str, str], float]:
+    """Circular mean theta per ORBIT transition (s, s'), noise-free, over a dense grid of start
+    angles and thetas (the empirical definition of GUIDE section 5)."""
+    grid = (np.arange(resolution) + 0.5) / resolution * 2 * math.pi - math.pi
+    phi, theta = np.meshgrid(grid, grid, indexing="ij")
+    pair = aspect_index(phi) * len(ASPECTS) + aspect_index(phi + theta)
+    count = len(ASPECTS) ** 2
+    c = np.bincount(pair.ravel(), weights=np.cos(theta).ravel(), minlength=count)
+    s = np.bincount(pair.ravel(), weights=np.sin(theta).ravel(), minlength=count)
+    seen = np.bincount(pair.ravel(), minlength=count) > 0
+    means = wrap(np.arctan2(s, c))
+    n = len(ASPECTS)
+    return {(ASPECTS[i // n], ASPECTS[i % n]): float(means[i]) for i in np.flatnonzero(seen)}

@@ -1,0 +1,48 @@
+"""Coverage: Latin hypercube batches per (aspect, action type)."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from learn._actions import action_spaces
+from learn._coverage import Coverage
+
+SPACES = action_spaces()
+
+
+def _batches(cov, aspect, action, batch, count):
+    return [np.array([cov.next(aspect, action) for _ in range(batch)]) for _ in range(count)]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 24), st.sampled_from(["ORBIT", "GRASP"]), st.integers(0, 2**32 - 1))
+def test_every_batch_has_one_point_per_stratum_per_dimension(batch, action, seed):
+    cov = Coverage(seed, SPACES, batch)
+    space = SPACES[action]
+    for points in _batches(cov, "ARtag:0", action, batch, 3):  # the first and two renewals
+        strata = np.floor(space.to_unit(points) * batch).astype(int)
+        for dim in range(space.dim):
+            assert sorted(strata[:, dim]) == list(range(batch))
+        assert np.all(points >= space.low) and np.all(points < space.high)
+
+
+def test_renewed_batches_differ_and_streams_are_seeded():
+    a = _batches(Coverage(7, SPACES, 8), "ARtag:0", "ORBIT", 8, 2)
+    b = _batches(Coverage(7, SPACES, 8), "ARtag:0", "ORBIT", 8, 2)
+    c = _batches(Coverage(8, SPACES, 8), "ARtag:0", "ORBIT", 8, 2)
+    np.testing.assert_array_equal(np.concatenate(a), np.concatenate(b))
+    assert not np.array_equal(a[0], a[1])  # a renewal is a fresh design, not a repeat
+    assert not np.array_equal(a[0], c[0])  # negative twin: another seed, other samples
+
+
+def test_streams_do_not_depend_on_discovery_order():
+    first = Coverage(3, SPACES, 4)
+    later = Coverage(3, SPACES, 4)
+    later.next("ARtag:1", "ORBIT")
+    later.next("ARtag:1", "GRASP")
+    np.testing.assert_array_equal(first.next("ARtag:0", "ORBIT"), later.next("ARtag:0", "ORBIT"))
+    assert not np.array_equal(first.next("ARtag:2", "ORBIT"), first.next("ARtag:0", "ORBIT"))
+
+
+def test_release_has_no_parameters():
+    assert Coverage(0, SPACES, 4).next("ARtag:0 | grasp", "RELEASE").shape == (0,)

@@ -1,0 +1,137 @@
+"""The online learner: action availability, selection kinds, determinism and resume."""
+
+import json
+import math
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from atglab.config_io import from_dict, to_dict
+from atglab.schemas import EXPERIENCES
+from learn import Learner, LearnerConfig
+from learn.compare import rollout
+from learn.standin import make_standin
+
+BOTH = ("ORBIT", "GRASP")
+
+
+def _trace(learner, steps, seed=0):
+    aspect, env = make_standin(seed)
+    return rollout(learner, env, aspect, steps)
+
+
+def test_release_is_the_only_action_while_grasping():
+    for policy in ("imsl", "random"):
+        learner = Learner(LearnerConfig(policy=policy), actions=BOTH, seed=1)
+        for aspect, flag in (("ARtag:0 | grasp", False), ("ARtag:0", True)):
+            sel = learner.select(aspect, grasping=flag)
+            assert sel.action == "RELEASE" and sel.rho.shape == (0,)
+        actions = {learner.select("ARtag:0").action for _ in range(40)}
+        assert actions == {"ORBIT", "GRASP"}  # RELEASE never offered when not grasping
+
+
+def test_action_set_is_checked():
+    for bad in ((), ("RELEASE",), ("ORBIT", "ORBIT"), ("PUSH",)):
+        with pytest.raises(ValueError):
+            Learner(LearnerConfig(), actions=bad)
+
+
+def test_selection_kinds_and_boxes():
+    learner = Learner(LearnerConfig(rule="greedy", tau=0.1), actions=BOTH, seed=2)
+    first = learner.select("ARtag:0")
+    assert first.selection == "coverage"  # nothing known about ARtag:0 yet
+    learner.update("ARtag:0", "GRASP", [0.09, 0.07, 0.19], "ARtag:0 | grasp", 0)  # f = 0.5 > tau
+    space = learner.model.spaces["GRASP"]
+    for _ in range(30):
+        sel = learner.select("ARtag:0")
+        assert sel.selection == "refine" and sel.action == "GRASP"
+        assert np.all(sel.rho >= space.low) and np.all(sel.rho <= space.high)  # clipped
+    learner.update("ARtag:1", "ORBIT", [3.1], "ARtag:1", 1)
+    for _ in range(30):
+        theta = learner.select("ARtag:1", grasping=False).rho[0]
+        assert -math.pi <= theta < math.pi  # a draw around 3.1 wraps instead of leaving [-pi, pi)
+
+
+def test_random_policy_is_uniform_in_the_box_and_still_builds_the_atg():
+    learner = Learner(LearnerConfig(policy="random"), actions=BOTH, seed=3)
+    table = _trace(learner, 200)
+    assert set(table.column("selection").to_pylist()) == {"random"}
+    rows = table.to_pylist()
+    grasps = np.array([r["rho"] for r in rows if r["action"] == "GRASP"])
+    space = learner.model.spaces["GRASP"]
+    assert np.all(grasps >= space.low) and np.all(grasps < space.high)
+    assert len(learner.model.atg.edges) > 10
+
+
+def test_same_seed_same_selections_other_seed_other_selections():
+    a = _trace(Learner(LearnerConfig(), actions=BOTH, seed=11), 150)
+    b = _trace(Learner(LearnerConfig(), actions=BOTH, seed=11), 150)
+    c = _trace(Learner(LearnerConfig(), actions=BOTH, seed=12), 150)
+    assert a.equals(b)
+    assert a.column("rho").to_pylist() != c.column("rho").to_pylist()
+
+
+@pytest.mark.parametrize("policy", ["imsl", "random"])
+def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(policy):
+    config = LearnerConfig(policy=policy, rule="value")
+    whole = _trace(Learner(config, actions=BOTH, seed=5), 240).to_pylist()
+    resumed = Learner(config, actions=BOTH, seed=5)
+    resumed.resume(_trace(Learner(config, actions=BOTH, seed=5), 120))
+    for row in whole[120:]:  # the outcomes come from the uninterrupted log
+        sel = resumed.select(row["aspect_before"])
+        assert (sel.action, sel.rho.tolist(), sel.selection) == (
+            row["action"],
+            row["rho"],
+            row["selection"],
+        )
+        out = resumed.update(
+            row["aspect_before"], sel.action, sel.rho, row["aspect_after"], row["step"]
+        )
+        assert (out.reward, out.value) == (row["reward"], row["value"])
+
+
+def test_resume_rejects_a_log_from_another_seed():
+    log = _trace(Learner(LearnerConfig(), seed=5), 30)
+    with pytest.raises(ValueError, match="resume diverged at step 0"):
+        Learner(LearnerConfig(), seed=6).resume(log)
+
+
+def test_config_validates_and_round_trips():
+    config = LearnerConfig(alpha=0.3, rule="greedy", grasp_box=[[-0.1, 0.1], [-0.1, 0.1], [0, 0.2]])
+    assert from_dict(LearnerConfig, json.loads(json.dumps(to_dict(config)))) == config
+    for bad in (
+        {"alpha": 0.0},
+        {"gamma": 1.0},
+        {"rule": "best"},
+        {"policy": "ucb"},
+        {"lhs_batch": 0},
+        {"grasp_box": ((0, 1), (0, 1))},
+        {"grasp_box": ((1, 0),) * 3},
+    ):
+        with pytest.raises(ValueError):
+            LearnerConfig(**bad)
+    with pytest.raises(ValueError, match="unknown config field 'beta'"):
+        from_dict(LearnerConfig, {"beta": 1})
+
+
+def test_resume_recovers_the_grasping_flag_from_the_logged_action():
+    # The world may report a grasp its aspect string does not show; the log still replays.
+    script = [("A", False, "A"), ("A", True, "A"), ("A", False, "B"), ("B", False, "A")]
+    online = Learner(LearnerConfig(), actions=BOTH, seed=9)
+    rows = []
+    for step, (aspect, grasping, after) in enumerate(script):
+        sel = online.select(aspect, grasping)
+        out = online.update(aspect, sel.action, sel.rho, after, step)
+        rows.append(
+            {"run_id": "r", "step": step, "action": sel.action, "rho": sel.rho.tolist(),
+             "aspect_before": aspect, "aspect_after": after, "selection": sel.selection,
+             "reward": out.reward, "value": out.value, "sim_time_start": 0.0,
+             "sim_time_end": 0.0, "converged": False}
+        )  # fmt: skip
+    assert rows[1]["action"] == "RELEASE"
+    resumed = Learner(LearnerConfig(), actions=BOTH, seed=9)
+    resumed.resume(pa.Table.from_pylist(rows, schema=EXPERIENCES))
+    for _ in range(5):
+        a, b = online.select("A"), resumed.select("A")
+        assert (a.action, a.rho.tolist(), a.selection) == (b.action, b.rho.tolist(), b.selection)

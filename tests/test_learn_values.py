@@ -1,0 +1,61 @@
+"""Q-value iteration: the update rule, the O(1) stopping test against a brute-force oracle, and
+convergence on a stationary world."""
+
+import pytest
+
+from atglab.seeding import make_rng
+from learn import Learner, LearnerConfig, Model
+from learn.standin import make_standin
+
+
+def test_update_rule_by_hand():
+    model = Model(LearnerConfig(alpha=0.5, gamma=0.5), "novelty")
+    assert model.update("a", "ORBIT", [0.1], "b", 0).value == pytest.approx(0.5)  # 0.5 * (1 + 0)
+    # b -> a: new edge, r = 1, next max over out(a) = 0.5.
+    assert model.update("b", "ORBIT", [0.1], "a", 1).value == pytest.approx(0.5 * (1 + 0.25))
+    # a -> b again: r = 1/2, next max over out(b) = 0.625; f = 0.5 + 0.5 (0.5 + 0.3125 - 0.5)
+    assert model.update("a", "ORBIT", [0.1], "b", 2).value == pytest.approx(0.65625)
+
+
+def test_converged_matches_brute_force_oracle():
+    model = Model(LearnerConfig(epsilon=0.05), "diffvar")
+    rng = make_rng(5)
+    aspects = ["a", "b", "c"]
+    assert not model.converged()  # no edges yet: nothing learned, nothing to stop on
+    for step in range(400):
+        s, s2 = rng.choice(aspects, 2)
+        model.update(str(s), "ORBIT", [rng.normal(0.3, 0.05)], str(s2), step)
+        assert model.converged() == all(f < 0.05 for f in model.q.f.values())
+    assert model.converged()
+
+
+def test_imsl_learner_converges_on_the_stationary_stand_in():
+    learner = Learner(LearnerConfig(), reward="diffvar", seed=0)
+    aspect, env = make_standin(0)
+    for step in range(10_000):
+        if learner.should_stop(step, budget=10_000):
+            break
+        sel = learner.select(aspect)
+        after = env(aspect, sel.action, sel.rho)
+        learner.update(aspect, sel.action, sel.rho, after, step)
+        aspect = after
+    assert learner.converged() and step < 10_000
+    assert max(learner.model.q.f.values()) < learner.config.epsilon
+    assert learner.should_stop(5, budget=5) and not Learner(LearnerConfig()).should_stop(0, 5)
+
+
+def test_value_update_reads_only_the_out_edges_of_the_next_aspect(monkeypatch):
+    model = Model(LearnerConfig(), "diffvar")
+    for i in range(50):
+        model.update(f"x{i}", "ORBIT", [0.0], f"x{i + 1}", i)
+    read = []
+    best = model.q.best
+
+    def counting_best(edges):
+        edges = list(edges)
+        read.append(len(edges))
+        return best(edges)
+
+    monkeypatch.setattr(model.q, "best", counting_best)
+    model.update("x3", "ORBIT", [0.0], "x4", 99)
+    assert read == [1]  # the out-degree of x4, not the 50 edges of the graph
