@@ -1,0 +1,169 @@
+"""DuckDB views over every run, the `python -m analyze sql` command and the table printer."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+import pytest
+
+from analyze.__main__ import main
+from analyze.sql import format_table, query, refresh_views
+from atglab.parts import write_part
+
+ACTIONS = ["ORBIT", "GRASP", "RELEASE"]
+
+
+def _experiences(run_id: str, n: int) -> dict:
+    return {
+        "run_id": [run_id] * n,
+        "step": list(range(n)),
+        "action": [ACTIONS[i % 3] for i in range(n)],
+        "rho": [[0.5 * i] for i in range(n)],
+        "aspect_before": [f"a{i}" for i in range(n)],
+        "aspect_after": [f"a{i + 1}" for i in range(n)],
+        "selection": ["coverage"] * n,
+        "reward": [1.0] * n,
+        "value": [0.25] * n,
+        "sim_time_start": [float(i) for i in range(n)],
+        "sim_time_end": [i + 1.0 for i in range(n)],
+        "converged": [False] * n,
+    }
+
+
+def _wrenches(run_id: str, steps: list[int]) -> dict:
+    rows = [(s, hand) for s in steps for hand in ("left", "right")]
+    n = len(rows)
+    return {
+        "run_id": [run_id] * n,
+        "step": [s for s, _ in rows],
+        "sim_time": [float(s) for s, _ in rows],
+        "hand": [h for _, h in rows],
+        "fx": [3.0] * n,
+        "fy": [4.0] * n,
+        **{c: [0.0] * n for c in ("fz", "tx", "ty", "tz", "px", "py", "pz")},
+        "observed": [True] * n,
+    }
+
+
+@pytest.fixture
+def runs(tmp_path: Path) -> Path:
+    """Two runs: 'r1' with 3 actions in two parts, 'r2' with 2 actions; wrenches only in r1."""
+    root = tmp_path / "runs"
+    write_part(root / "r1", "experiences", 0, _experiences("r1", 2))
+    second = pa.Table.from_pydict(_experiences("r1", 3)).slice(2)
+    write_part(root / "r1", "experiences", 1, second)
+    write_part(root / "r2", "experiences", 0, _experiences("r2", 2))
+    write_part(root / "r1", "wrenches", 0, _wrenches("r1", [0, 1, 2]))
+    return root
+
+
+def test_views_span_all_runs(tmp_path: Path, runs: Path) -> None:
+    db = tmp_path / "atg.duckdb"
+    assert refresh_views(db, runs) == ["experiences", "wrenches"]  # only tables with parts
+    result = query("SELECT run_id, count(*) AS n FROM experiences GROUP BY 1 ORDER BY 1", db)
+    assert result.to_pydict() == {"run_id": ["r1", "r2"], "n": [3, 2]}
+
+
+def test_documented_grasp_wrench_query(tmp_path: Path, runs: Path) -> None:
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs)
+    result = query(
+        """
+        SELECT e.run_id, e.step, w.hand, max(sqrt(w.fx^2 + w.fy^2 + w.fz^2)) AS max_force_n
+        FROM experiences e JOIN wrenches w USING (run_id, step)
+        WHERE e.action = 'GRASP'
+        GROUP BY ALL ORDER BY ALL
+        """,
+        db,
+    )
+    assert result.to_pydict() == {
+        "run_id": ["r1", "r1"],
+        "step": [1, 1],
+        "hand": ["left", "right"],
+        "max_force_n": [5.0, 5.0],
+    }
+
+
+def test_refresh_keeps_up_with_the_runs(tmp_path: Path, runs: Path) -> None:
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs)
+    write_part(runs / "r3", "experiences", 0, _experiences("r3", 1))
+    write_part(runs / "r3" / "values" / "reward-a", "values", 0, _values("r3"))  # nested part
+    assert refresh_views(db, runs) == ["experiences", "wrenches", "values"]
+    assert query('SELECT count(*) AS n FROM "values"', db).column("n").to_pylist() == [1]
+    assert query("SELECT count(DISTINCT run_id) AS n FROM experiences", db)["n"][0].as_py() == 3
+    for path in (runs / "r1" / "wrenches").iterdir():
+        path.unlink()
+    assert "wrenches" not in refresh_views(db, runs)  # a stale view would fail when queried
+    with duckdb.connect(str(db), read_only=True) as con:
+        views = {r[0] for r in con.sql("SELECT view_name FROM duckdb_views()").fetchall()}
+    assert "wrenches" not in views
+
+
+def _values(run_id: str) -> dict:
+    return {
+        "run_id": [run_id],
+        "reward_fn": ["reward-a"],
+        "step": [0],
+        "aspect_from": ["a0"],
+        "action": ["ORBIT"],
+        "aspect_to": ["a1"],
+        "reward": [1.0],
+        "q": [0.5],
+    }
+
+
+def test_no_runs_no_views(tmp_path: Path) -> None:
+    assert refresh_views(tmp_path / "atg.duckdb", tmp_path / "nothing") == []
+
+
+def test_cli_prints_a_table(tmp_path: Path, runs: Path, capsys: pytest.CaptureFixture) -> None:
+    db = tmp_path / "atg.duckdb"
+    sql = "SELECT run_id, count(*) AS n FROM experiences GROUP BY 1 ORDER BY 1"
+    assert main(["sql", sql, "--db", str(db), "--runs", str(runs)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[:4] == [
+        "| run_id |   n |",
+        "| ------ | --: |",
+        "| r1     |   3 |",
+        "| r2     |   2 |",
+    ]
+
+
+def test_cli_bad_sql_is_one_line_and_exit_2(tmp_path: Path, runs: Path) -> None:
+    db = tmp_path / "atg.duckdb"
+    proc = subprocess.run(
+        [sys.executable, "-m", "analyze", "sql", "SELEC 1", "--db", str(db), "--runs", str(runs)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
+
+
+def test_cli_unknown_table_exit_2(tmp_path: Path, runs: Path, capsys) -> None:
+    args = ["sql", "SELECT * FROM frames", "--db", str(tmp_path / "a.duckdb"), "--runs", str(runs)]
+    assert main(args) == 2
+    assert capsys.readouterr().err.startswith("error: Catalog Error")
+
+
+def test_format_table_cells_and_truncation() -> None:
+    table = pa.table(
+        {
+            "png": [b"\x89PNG" * 10, None],
+            "rho": [[0.1, 0.2], list(range(10))],
+            "x": [1.0 / 3.0, float("nan")],
+            "s": ["a|b", "line\nbreak"],
+        }
+    )
+    text = format_table(table, max_rows=1)
+    assert "<40 bytes>" in text and "0.333333" in text and "a\\|b" in text
+    assert "[0.1, 0.2]" in text and "(1 of 2 rows shown)" in text
+    assert "[0, 1, 2, 3, 4, 5, …]" in format_table(table)
+    assert format_table(pa.table({})) == "(no result)"
