@@ -91,6 +91,7 @@ class World:
         self._camera = m.camera("head").id
         self._jac = np.zeros((3, m.nv))
         self._internal = _Internal()
+        self._pending_wrenches: tuple[Wrench, Wrench] | None = None
         self.reset(seed)
 
     # ----------------------------------------------------------------- trial set-up and state
@@ -113,6 +114,7 @@ class World:
             self.data.ctrl[self._arm_act[hand]] = self.data.qpos[self._arm_qpos[hand]]
         mujoco.mj_forward(self.model, self.data)
         self._internal = _Internal(pregrasp_base=self.base_pose())
+        self._pending_wrenches = None
         self._settle(self.config.control.settle_time)
         self._tare()
 
@@ -127,6 +129,10 @@ class World:
             "grasping": self._internal.grasping,
             "pregrasp_base": self._internal.pregrasp_base.copy(),
             "tare": self._internal.tare.copy(),
+            "pending_wrenches": None if self._pending_wrenches is None else [
+                [w.force.tolist(), w.torque.tolist(), w.position.tolist()]
+                for w in self._pending_wrenches
+            ],
         }
 
     def set_state(self, state: dict) -> None:
@@ -139,6 +145,11 @@ class World:
             grasping=bool(state["grasping"]),
             pregrasp_base=np.array(state["pregrasp_base"], float),
             tare=np.array(state["tare"], float),
+        )
+        pending = state.get("pending_wrenches")
+        self._pending_wrenches = None if pending is None else tuple(
+            Wrench(hand, np.array(f), np.array(t), np.array(p))
+            for hand, (f, t, p) in zip(HANDS, pending, strict=True)
         )
 
     def _rngs(self) -> tuple[np.random.Generator, ...]:
@@ -228,11 +239,17 @@ class World:
         ok = ok and self._reach(self._hand_targets(grasp_centre, lateral, open_offset), centre)
         self._tare()
         ok = ok and self._squeeze(grasp_centre, lateral, open_offset, centre, samples)
-        percept = self._tactile()
+        if ok:
+            self._settle(ctl.settle_time, centre)
+        # The grasp is judged on the very reading the next observation reports, so the world's
+        # verdict and perception's tactile feature (same function, same numbers) always agree.
+        reading = self._wrenches(noisy=True)
+        percept = tactile_percept(reading[0].force, reading[1].force, reading[0].position,
+                                  reading[1].position, self.config.grasp_thresholds)
         valid = ok and percept.valid
         if valid:
             self._internal.grasping = True
-            self._settle(ctl.settle_time, centre, hold=True)
+            self._pending_wrenches = reading
         else:  # a failed grasp retreats to the pre-grasp pose at once
             self._retreat(grasp_centre, lateral, open_offset, centre)
         return ActionResult("GRASP", tuple(rho.tolist()), valid, start, self.sim_time,
@@ -276,6 +293,8 @@ class World:
         cam_quat = np.empty(4)
         mujoco.mju_mat2Quat(cam_quat, self.data.cam_xmat[self._camera])
         adr = self._cube_qpos
+        wrenches = self._pending_wrenches or self._wrenches(noisy=True)
+        self._pending_wrenches = None
         return Observation(
             sim_time=self.sim_time,
             rgb=rgb,
@@ -283,7 +302,7 @@ class World:
             intrinsics=intrinsics,
             cam_pos=self.data.cam_xpos[self._camera].copy(),
             cam_quat=cam_quat,
-            wrenches=self._wrenches(noisy=True),
+            wrenches=wrenches,
             base_pose=self.base_pose(),
             hand_pos=(self.hand_position("left"), self.hand_position("right")),
             object_pos=self.data.qpos[adr : adr + 3].copy(),
@@ -338,11 +357,6 @@ class World:
             out.append(Wrench(hand, w[:3], w[3:], self.hand_position(hand)))
         return out[0], out[1]
 
-    def _tactile(self) -> TactilePercept:
-        left, right = self._wrenches(noisy=False)
-        return tactile_percept(left.force, right.force, left.position, right.position,
-                               self.config.grasp_thresholds)
-
     def _tare(self) -> None:
         self._internal.tare = np.stack([self._raw_wrench(h) for h in HANDS])
 
@@ -362,7 +376,7 @@ class World:
             mujoco.mj_step(self.model, self.data)
         return False
 
-    def _settle(self, duration: float, look: np.ndarray | None = None, hold: bool = False) -> None:
+    def _settle(self, duration: float, look: np.ndarray | None = None) -> None:
         self._stop_base()
         end = self.data.time + duration
         while self.data.time < end:
