@@ -1,1 +1,99 @@
-"""transform: perception -- tag features, filtered positions, tactile features and aspects."""
+"""transform: perception -- tag features, filtered positions, tactile features and aspects.
+
+Public API (docs/perception.md):
+- `Perception(config).observe(SensorFrame) -> Percept`: one step at a time, online or offline.
+- `frame_from_observation(observation, step)`: a collect Observation as perception's input.
+- `percept_tables` / `feature_columns` / `aspect_columns`: percepts as `features`/`aspects` rows.
+- `derive_tables(run_dir)`: the offline derivation behind `python -m transform RUN_DIR`;
+  `read_raw_run(run_dir).sensor_frames()`: a run's stored frames as perception's inputs.
+- `tactile_percept`, `GraspThresholds`: the tactile features (also used by the world).
+
+Names load on first use, so `import transform.tactile` (which the world does) does not pull in
+OpenCV or filterpy.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+_EXPORTS = {
+    "Perception": "transform._perception",
+    "PerceptionConfig": "transform._records",
+    "SensorFrame": "transform._records",
+    "HandReading": "transform._records",
+    "Percept": "transform._records",
+    "Feature": "transform._records",
+    "TagView": "transform._records",
+    "frame_from_observation": "transform._records",
+    "DetectorConfig": "transform._tags",
+    "EMPTY_VISUAL": "transform._aspect",
+    "feature_columns": "transform._tables",
+    "aspect_columns": "transform._tables",
+    "percept_tables": "transform._tables",
+    "derive_tables": "transform._offline",
+    "write_tables": "transform._offline",
+    "DeriveError": "transform._raw",
+    "RawRun": "transform._raw",
+    "read_raw_run": "transform._raw",
+    "run_perception_config": "transform._offline",
+    "GraspThresholds": "transform.tactile",
+    "TactilePercept": "transform.tactile",
+    "tactile_percept": "transform.tactile",
+}
+
+__all__ = [
+    "DetectorConfig",
+    "DeriveError",
+    "EMPTY_VISUAL",
+    "Feature",
+    "GraspThresholds",
+    "HandReading",
+    "Percept",
+    "Perception",
+    "PerceptionConfig",
+    "RawRun",
+    "SensorFrame",
+    "TactilePercept",
+    "TagView",
+    "aspect_columns",
+    "derive_tables",
+    "feature_columns",
+    "frame_from_observation",
+    "percept_tables",
+    "read_raw_run",
+    "run_perception_config",
+    "tactile_percept",
+    "write_tables",
+]
+
+if TYPE_CHECKING:
+    from transform._aspect import EMPTY_VISUAL
+    from transform._offline import derive_tables, run_perception_config, write_tables
+    from transform._perception import Perception
+    from transform._raw import DeriveError, RawRun, read_raw_run
+    from transform._records import (
+        Feature,
+        HandReading,
+        Percept,
+        PerceptionConfig,
+        SensorFrame,
+        TagView,
+        frame_from_observation,
+    )
+    from transform._tables import aspect_columns, feature_columns, percept_tables
+    from transform._tags import DetectorConfig
+    from transform.tactile import GraspThresholds, TactilePercept, tactile_percept
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'transform' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,131 @@
+"""PNG codecs for the `frames` table: 8-bit RGB and 16-bit depth in millimetres.
+
+The collector stores exactly the bytes these encoders return and perception consumes exactly the
+arrays the decoders return, so a frame perceived online and the same frame decoded from the table
+offline are identical arrays (PNG is lossless). Depth is quantised to whole millimetres *before*
+anything perceives it, for the same reason: online perception takes `depth_to_mm(depth)`.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+
+import cv2
+import numpy as np
+
+DEPTH_INVALID_MM = 0  # a depth pixel with no reading (non-finite, zero or negative depth)
+DEPTH_MAX_MM = 65535  # farther readings saturate here
+# zlib level 1: the fastest setting; higher levels shrink a noisy RGB frame by ~15% for ~30% more
+# encode time, which the collector pays every step. The SUB filter alone (instead of libpng's
+# adaptive choice) encodes a noisy frame ~30% faster at the same size (measured on our frames).
+_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
+
+
+def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Metres (float) -> uint16 millimetres, rounded to nearest; invalid readings become 0."""
+    depth = np.asarray(depth_m, dtype=np.float64)
+    if depth.ndim != 2:
+        raise ValueError(f"depth must be a 2-D array, got shape {depth.shape}")
+    valid = np.isfinite(depth) & (depth > 0.0)
+    mm = np.rint(np.where(valid, depth, 0.0) * 1000.0)
+    # A positive depth below 0.5 mm would round to the invalid code; keep it as 1 mm instead.
+    mm = np.where(valid, np.clip(mm, 1, DEPTH_MAX_MM), DEPTH_INVALID_MM)
+    return mm.astype(np.uint16)
+
+
+def mm_to_depth(depth_mm: np.ndarray) -> np.ndarray:
+    """uint16 millimetres -> float64 metres, with invalid pixels as 0.0."""
+    return np.asarray(depth_mm, dtype=np.float64) / 1000.0
+
+
+def encode_rgb_png(rgb: np.ndarray) -> bytes:
+    """An (H, W, 3) uint8 RGB image as PNG bytes (stored as RGB, so any viewer shows it right)."""
+    array = np.asarray(rgb)
+    if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
+        raise ValueError(f"rgb must be (H, W, 3) uint8, got {array.shape} {array.dtype}")
+    return _encode(array[:, :, ::-1])  # OpenCV writes BGR
+
+
+def encode_depth_png(depth_mm: np.ndarray) -> bytes:
+    """An (H, W) uint16 millimetre depth image as a 16-bit greyscale PNG."""
+    array = np.asarray(depth_mm)
+    if array.dtype != np.uint16 or array.ndim != 2:
+        raise ValueError(f"depth_mm must be (H, W) uint16, got {array.shape} {array.dtype}")
+    return _encode(array)
+
+
+def decode_rgb_png(data: bytes, width: int | None = None, height: int | None = None) -> np.ndarray:
+    """PNG bytes -> (H, W, 3) uint8 RGB; ValueError if undecodable, not RGB or not W x H."""
+    image = _decode(data, "rgb")
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"rgb PNG is not 8-bit 3-channel (got {image.shape} {image.dtype})")
+    _check_size(image, width, height, "rgb")
+    return np.ascontiguousarray(image[:, :, ::-1])
+
+
+def decode_depth_png(data: bytes, width: int | None = None,
+                     height: int | None = None) -> np.ndarray:
+    """16-bit PNG bytes -> (H, W) uint16 mm; ValueError if undecodable, not 16-bit or not W x H."""
+    image = _decode(data, "depth")
+    if image.dtype != np.uint16 or image.ndim != 2:
+        raise ValueError(f"depth PNG is not 16-bit single-channel (got {image.shape} "
+                         f"{image.dtype})")
+    _check_size(image, width, height, "depth")
+    return image
+
+
+def _encode(array: np.ndarray) -> bytes:
+    ok, buffer = cv2.imencode(".png", np.ascontiguousarray(array), _PNG_PARAMS)
+    if not ok:
+        raise ValueError("PNG encoding failed")
+    return buffer.tobytes()
+
+
+def _decode(data: bytes, what: str) -> np.ndarray:
+    if not isinstance(data, bytes | bytearray | memoryview) or len(data) == 0:
+        raise ValueError(f"{what} PNG is empty or not bytes")
+    data = bytes(data)
+    _check_png_chunks(data, what)
+    try:
+        image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:  # OpenCV raises on some malformed buffers and returns None on others
+        raise ValueError(f"{what} PNG is not decodable ({exc.msg})") from exc
+    if image is None:
+        raise ValueError(f"{what} PNG is not decodable")
+    return image
+
+
+def _check_size(image: np.ndarray, width: int | None, height: int | None, what: str) -> None:
+    h, w = image.shape[:2]
+    if (width is not None and w != width) or (height is not None and h != height):
+        raise ValueError(f"{what} PNG is {w}x{h}, expected {width}x{height}")
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _check_png_chunks(data: bytes, what: str) -> None:
+    """Walk the chunk list and verify every CRC before libpng sees the bytes.
+
+    A damaged PNG then fails with a precise message here instead of libpng printing its own
+    complaint to stderr.
+    """
+    if not data.startswith(_PNG_SIGNATURE):
+        raise ValueError(f"{what} PNG is not decodable (no PNG signature)")
+    pos = len(_PNG_SIGNATURE)
+    while True:
+        if pos + 8 > len(data):
+            raise ValueError(f"{what} PNG is not decodable (truncated before IEND)")
+        length, raw_kind = struct.unpack(">I4s", data[pos : pos + 8])
+        kind = raw_kind.decode("latin-1")
+        end = pos + 8 + length + 4
+        if end > len(data):
+            raise ValueError(f"{what} PNG is not decodable (truncated {kind} chunk)")
+        body = data[pos + 4 : pos + 8 + length]
+        (crc,) = struct.unpack(">I", data[end - 4 : end])
+        if zlib.crc32(body) != crc:
+            raise ValueError(f"{what} PNG is not decodable (bad CRC in {kind} chunk)")
+        if kind == "IEND":
+            return
+        pos = end

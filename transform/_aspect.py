@@ -1,0 +1,40 @@
+"""The aspect function F: the features in a canonical geometric order, written as one string.
+
+Order (docs/perception.md, "Canonical order"): visual features are swept left to right and bottom
+to top of the levelled view. Each tag gets the key `lateral + slope * height`, where `lateral` is
+its 3-D centre along the camera's levelled right axis and `height` is its world z, and tags are
+sorted by that key. A strict sort by u with a tie-break on v (or columns with a tolerance) flips
+whenever two tags pass through vertical alignment or the tolerance, which happens inside a single
+view of the cube; the sweep with slope 2 keeps every pair the cube can show at least 0.145 m of key
+apart: side tags sit at one height and >= 0.145 m apart laterally, and the top tag is 0.145 m above
+any side tag and at most 0.145 m to its side. Metric 3-D keys rather than pixels make that margin
+independent of the head pitch and of the distance to the object.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+EMPTY_VISUAL = "-"  # the visual part of an aspect in which no tag is seen
+MODALITY_SEPARATOR = " | "
+
+
+def sweep_keys(positions: np.ndarray, level_right: np.ndarray, slope: float) -> np.ndarray:
+    """The canonical-order key of each (N, 3) world position."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    return positions @ level_right + slope * positions[:, 2]
+
+
+def canonical_order(keys: np.ndarray, tie_breaks: Sequence[int]) -> list[int]:
+    """Indices sorted by key; the tie-break (tag id) only matters for exactly equal keys."""
+    return sorted(range(len(keys)), key=lambda i: (float(keys[i]), tie_breaks[i]))
+
+
+def aspect_string(visual_tokens: Sequence[str], tactile_tokens: Sequence[str]) -> str:
+    """`ARtag:0 ARtag:1 ARtag:4 | grasp`; `-` for no tag; the tactile part only when present."""
+    visual = " ".join(visual_tokens) if visual_tokens else EMPTY_VISUAL
+    if not tactile_tokens:
+        return visual
+    return visual + MODALITY_SEPARATOR + " ".join(tactile_tokens)
