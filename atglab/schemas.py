@@ -29,6 +29,7 @@ EXPERIENCES = pa.schema(
         ("sim_time_start", _f64),
         ("sim_time_end", _f64),
         ("converged", pa.bool_()),
+        ("centre", _vec),  # the object-centre estimate (world, m) the action was aimed at
     ]
 )
 

@@ -146,6 +146,10 @@ class World:
             pregrasp_base=np.array(state["pregrasp_base"], float),
             tare=np.array(state["tare"], float),
         )
+        # The software renderer's output depends (in the last bits) on the frame it drew before;
+        # drawing the restored scene once, without noise, makes the next frame match an
+        # uninterrupted run's bit for bit.
+        self._render_rgbd()
         pending = state.get("pending_wrenches")
         self._pending_wrenches = None if pending is None else tuple(
             Wrench(hand, np.array(f), np.array(t), np.array(p))
@@ -273,12 +277,11 @@ class World:
     def observe(self) -> Observation:
         """Render the head camera (RGB-D) and read both wrists, with sensor noise if enabled."""
         cam_cfg, noise = self.config.camera, self.config.noise
-        renderer = self._get_renderer()
-        renderer.update_scene(self.data, self._camera)
-        rgb = renderer.render()
-        renderer.enable_depth_rendering()
-        depth = renderer.render().astype(np.float32)
-        renderer.disable_depth_rendering()
+        # After mj_step the derived quantities (poses, sensors) lag the state by one step;
+        # recompute them so an observation, and the next action's first control tick, are a
+        # function of the state alone -- as after set_state() on --resume.
+        mujoco.mj_forward(self.model, self.data)
+        rgb, depth = self._render_rgbd()
         if noise.enabled:
             # One luminance draw per pixel (not per channel): a third of the cost, same effect.
             rng = self._sensor_rng
@@ -309,6 +312,15 @@ class World:
             object_quat=self.data.qpos[adr + 3 : adr + 7].copy(),
             grasping=self.grasping,
         )
+
+    def _render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
+        renderer = self._get_renderer()
+        renderer.update_scene(self.data, self._camera)
+        rgb = renderer.render()
+        renderer.enable_depth_rendering()
+        depth = renderer.render().astype(np.float32)
+        renderer.disable_depth_rendering()
+        return rgb, depth
 
     def render(self, camera: str = "head", width: int | None = None,
                height: int | None = None) -> np.ndarray:

@@ -55,6 +55,7 @@ def rollout(
             ("sim_time_start", float(step)),
             ("sim_time_end", float(step + 1)),
             ("converged", learner.converged()),
+            ("centre", None),  # no object-centre estimate in a stand-in
         ):
             rows[name].append(value)
         aspect = after

@@ -103,6 +103,7 @@ def _experiences(steps: list[int]) -> pa.Table:
             "sim_time_start": [float(s) for s in steps],
             "sim_time_end": [s + 1.0 for s in steps],
             "converged": [False] * n,
+            "centre": [[1.0, 0.0, 0.145]] * n,
         },
         schema=TABLES["experiences"],
     )

@@ -31,6 +31,7 @@ def _experiences(run_id: str, n: int) -> dict:
         "sim_time_start": [float(i) for i in range(n)],
         "sim_time_end": [i + 1.0 for i in range(n)],
         "converged": [False] * n,
+        "centre": [[1.0, 0.0, 0.145]] * n,
     }
 
 

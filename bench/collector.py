@@ -1,0 +1,79 @@
+"""Collector speed: `python -m collect --steps 500` wall time and its overhead over simulation.
+
+Run as `python -m bench.collector [--steps N]`. The overhead ratio divides the collector's wall
+time by that of the same action sequence (the logged actions and centre estimates, same seed)
+executed with physics and rendering alone (World actions + observe, nothing else). Peak memory
+is the collector process's max RSS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from atglab.parts import read_table
+from collect.world import World
+
+
+def _size(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def simulate_only(run_dir: Path, seed: int) -> float:
+    """Wall time of the logged actions with physics and rendering alone."""
+    log = read_table(run_dir, "experiences").to_pylist()
+    world = World(seed=seed)
+    start = time.perf_counter()
+    world.observe()
+    for row in log:
+        centre = np.asarray(row["centre"])
+        if row["action"] == "ORBIT":
+            world.orbit(row["rho"][0], centre)
+        elif row["action"] == "GRASP":
+            world.grasp(np.asarray(row["rho"]), centre)
+        else:
+            world.release(centre)
+        world.observe()
+    elapsed = time.perf_counter() - start
+    world.close()
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.collector")
+    parser.add_argument("--steps", type=int, default=500)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "runs" / "bench"
+        command = [sys.executable, "-m", "collect", "--steps", str(args.steps), "--out", str(out),
+                   "--quiet"]
+        start = time.perf_counter()
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - start
+        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # KiB -> MiB
+        sim = simulate_only(out, seed=0)
+        steps = read_table(out, "experiences").num_rows
+        # The collector's in-loop time: its wall time less interpreter start-up and imports.
+        startup_start = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import collect.collector"], check=True)
+        startup = time.perf_counter() - startup_start
+        print(f"collect_{args.steps}: {wall:.1f} s")
+        print(f"collect_steps_done: {steps} actions")
+        print(f"collect_startup: {startup:.1f} s")
+        print(f"simulate_only_{args.steps}: {sim:.1f} s")
+        print(f"overhead_ratio: {(wall - startup) / sim:.2f}")
+        print(f"peak_rss: {peak:.0f} MiB")
+        print(f"run_size: {_size(out) / 2**20:.0f} MiB")
+        print(f"run_size_parquet: {sum(_size(p) for p in out.iterdir() if p.is_dir()) / 2**20:.0f}"
+              f" MiB")
+
+
+if __name__ == "__main__":
+    main()

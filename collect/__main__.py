@@ -1,0 +1,122 @@
+"""`python -m collect --steps 500`: run one trial, log it, learn online.
+
+Thin entry point: parse flags, build the request, call the collector, report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from atglab.config_io import ConfigError
+from collect.logbook import RunError
+from collect.settings import ACTION_SETS, POLICIES, load_config, parse_actions
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _actions(text: str) -> tuple[str, ...]:
+    try:
+        return parse_actions(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m collect",
+        description="Run one trial of the robot learning the ARcube's Aspect Transition Graph, "
+        "logging every interaction to Parquet (and Rerun recordings) under --out.",
+    )
+    parser.add_argument("--steps", type=_positive_int, default=500,
+                        help="number of actions to execute (default: 500)")
+    parser.add_argument("--seed", type=_seed, default=0,
+                        help="trial seed: cube placement, noise and policy draws (default: 0)")
+    parser.add_argument("--policy", choices=POLICIES, default="imsl",
+                        help="imsl: the paper's coverage + value refinement (default); "
+                        "random: uniform action type and parameters, memorize")
+    parser.add_argument("--actions", type=_actions, default=ACTION_SETS["orbit,grasp"],
+                        metavar="{orbit,orbit,grasp}",
+                        help="action set: 'orbit' or 'orbit,grasp' (default: orbit,grasp)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="run folder (default: data/runs/RUN_ID, RUN_ID from policy, "
+                        "actions and seed)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an interrupted run in --out to exactly what an "
+                        "uninterrupted run writes")
+    parser.add_argument("--force", action="store_true",
+                        help="overwrite an existing run in --out")
+    parser.add_argument("--no-recording", dest="recording", action="store_false",
+                        help="skip the Rerun .rrd recordings (Parquet only)")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="TOML file for everything else (commit_every, reward, [world.*], "
+                        "[learner]); see docs/collector.md")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def default_run_id(policy: str, actions: tuple[str, ...], seed: int) -> str:
+    return f"{policy}-{'-'.join(a.lower() for a in actions)}-seed{seed}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.resume and args.force:
+        parser.error("--resume and --force exclude each other")
+    # Import the heavy parts only once the flags are known to be good.
+    from collect.collector import RunRequest, collect_run
+
+    try:
+        config = load_config(args.config)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or Path("data/runs") / default_run_id(args.policy, args.actions, args.seed)
+    request = RunRequest(out=out, steps=args.steps, seed=args.seed, policy=args.policy,
+                         actions=args.actions, config=config, recording=args.recording,
+                         resume=args.resume, force=args.force, progress=not args.quiet)
+    try:
+        outcome = collect_run(request)
+    except RunError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    manifest = outcome.manifest
+    _refresh_database(out)
+    if outcome.interrupted:
+        print(f"interrupted after {manifest.steps_committed} actions; continue with: "
+              f"python -m collect --resume --out {out} (and the same flags)", file=sys.stderr)
+        return 130
+    print(f"{manifest.status}: {manifest.steps_committed} actions in {out}")
+    return 0
+
+
+def _refresh_database(out: Path) -> None:
+    """Refresh the DuckDB views over all runs next to this one (data/atg.duckdb by default)."""
+    from analyze.sql import refresh_views
+
+    runs_root = out.resolve().parent
+    refresh_views(db_path=runs_root.parent / "atg.duckdb", runs_root=runs_root)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

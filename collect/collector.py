@@ -1,0 +1,210 @@
+"""Run (or resume) one collection trial and commit it to disk segment by segment."""
+
+from __future__ import annotations
+
+import signal
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+from tqdm import tqdm
+
+from atglab.config_io import differences, to_dict
+from atglab.schemas import SCHEMA_VERSION, TABLES
+from atglab.version import code_version, mujoco_version
+from collect.logbook import RAW_TABLES, Manifest, RunDir, RunError, state_to_json
+from collect.recording import AtgSnapshot, write_segment
+from collect.rollout import Rollout, StepRows
+from collect.settings import CollectConfig, learner_config, perception_config
+from collect.world import World
+from learn import Learner
+from transform import Perception, read_raw_run
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    out: Path
+    steps: int
+    seed: int
+    policy: str
+    actions: tuple[str, ...]
+    config: CollectConfig
+    recording: bool = True
+    resume: bool = False
+    force: bool = False
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    manifest: Manifest
+    interrupted: bool
+
+
+class _StopFlag:
+    """Turns SIGINT/SIGTERM into a flag the loop checks between actions."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> _StopFlag:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        self.raised = True
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _manifest_for(request: RunRequest) -> Manifest:
+    learner = learner_config(request.config, request.policy)
+    return Manifest(
+        run_id=request.out.name,
+        seed=request.seed,
+        policy=request.policy,
+        reward=request.config.reward,
+        actions=list(request.actions),
+        steps=request.steps,
+        commit_every=request.config.commit_every,
+        recording=request.recording,
+        config=to_dict(request.config),
+        code_version=code_version(),
+        schema_version=SCHEMA_VERSION,
+        mujoco_version=mujoco_version(),
+        # The effective configs replay and the offline transform need (policy and box filled in).
+        extra={"learner": to_dict(learner),
+               "perception": to_dict(perception_config(request.config.world))},
+    )
+
+
+def atg_snapshot(learner: Learner, step: int) -> AtgSnapshot:
+    """The learner's graph for the recording: edges labelled with the action and its mean."""
+    atg = learner.model.atg
+    edges = []
+    for (s, action, s2), edge in atg.edges.items():
+        mean = ", ".join(f"{v:.2f}" for v in edge.mu)
+        edges.append((s, s2, f"{action}({mean}) n={edge.n}"))
+    return AtgSnapshot(nodes=tuple(atg.nodes), edges=tuple(edges), step=step)
+
+
+def _to_tables(rows: StepRows) -> dict[str, pa.Table]:
+    return {name: pa.Table.from_pylist(getattr(rows, name), schema=TABLES[name])
+            for name in RAW_TABLES}
+
+
+def _metadata(manifest: Manifest) -> dict[str, str]:
+    return {"code_version": manifest.code_version, "schema_version": manifest.schema_version,
+            "mujoco_version": manifest.mujoco_version, "run_id": manifest.run_id}
+
+
+def _open_run(request: RunRequest, run: RunDir) -> tuple[Manifest, dict[str, pa.Table] | None]:
+    """Create a new run folder, or check and clean an existing one for --resume."""
+    fresh = _manifest_for(request)
+    if not request.resume:
+        if run.path.exists() and any(run.path.iterdir()) and not request.force:
+            raise RunError(f"{run.path}: run exists; pass --resume to continue it or --force to "
+                           f"overwrite it")
+        if run.path.exists() and request.force:
+            _clear(run.path)
+        run.write_manifest(fresh)
+        return fresh, None
+    manifest = run.read_manifest()
+    diff = differences(manifest.identity(), fresh.identity())
+    if diff:
+        raise RunError(f"{run.manifest_path}: cannot resume, the run differs in "
+                       f"{', '.join(diff[:5])}")
+    committed = run.verify(manifest)  # read-only: a corrupt part stops us before any change
+    run.remove_orphans(manifest)
+    return manifest, committed
+
+
+def _clear(path: Path) -> None:
+    for child in sorted(path.rglob("*"), reverse=True):
+        child.unlink() if child.is_file() or child.is_symlink() else child.rmdir()
+
+
+def collect_run(request: RunRequest) -> RunOutcome:
+    """Run the trial described by `request`, committing every `commit_every` actions."""
+    run = RunDir(request.out)
+    manifest, committed = _open_run(request, run)
+    if manifest.status == "complete":
+        return RunOutcome(manifest, interrupted=False)
+    config = request.config
+    world = World(config.world, seed=request.seed)
+    perception = Perception(perception_config(config.world))
+    learner = Learner(learner_config(config, request.policy), reward=config.reward,
+                      actions=request.actions, seed=request.seed)
+    # One worker thread, FIFO: it encodes each step's PNGs while the next action simulates, then
+    # runs each segment's commit after that segment's encodings, so commits keep their order.
+    worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="collect-io")
+    rollout = Rollout(manifest.run_id, world, perception, learner, worker)
+    pending = StepRows()
+    if committed is None or manifest.segments == 0:
+        pending = rollout.begin()
+        start = 0
+    else:
+        start = manifest.steps_committed
+        world.set_state(run.read_checkpoint(manifest.segments - 1))
+        # Perception and policy state are rebuilt by replaying the log through the same code.
+        for frame in read_raw_run(run.path).sensor_frames():
+            rollout.absorb(perception.observe(frame))
+        learner.resume(committed["experiences"])
+    manifest.status = "running"
+    run.write_manifest(manifest)
+    metadata = _metadata(manifest)
+
+    commits: list[Future] = []
+
+    def commit(rows: StepRows) -> None:
+        # The world state and the graph are taken now, on this thread; the I/O runs behind.
+        checkpoint = state_to_json(world.get_state())
+        snapshot = atg_snapshot(learner, rows.experiences[-1]["step"]) if request.recording \
+            else None
+
+        def write() -> None:
+            tables = _to_tables(rows.resolve())
+            writer = None
+            if snapshot is not None:
+                def writer(path: Path) -> None:
+                    write_segment(path, manifest.run_id, tables, rows.tags, snapshot)
+            run.commit(manifest, manifest.segments, tables, checkpoint, metadata, writer)
+
+        for done in [f for f in commits if f.done()]:
+            done.result()  # surface a failed commit at once
+        commits.append(worker.submit(write))
+
+    interrupted = False
+    bar = tqdm(total=request.steps, initial=start, unit="action", disable=not request.progress,
+               dynamic_ncols=True)
+    try:
+        with _StopFlag() as stop:
+            for step in range(start, request.steps):
+                pending.extend(rollout.step(step))
+                bar.update(1)
+                atg = learner.model.atg
+                bar.set_postfix(aspects=len(atg.nodes), edges=len(atg.edges), refresh=False)
+                if len(pending.experiences) >= config.commit_every:
+                    commit(pending)
+                    pending = StepRows()
+                if stop.raised:
+                    interrupted = True
+                    break
+                if request.policy == "imsl" and learner.converged():
+                    break  # Algorithm 1: no value left anywhere (the baseline runs its budget)
+        if pending.experiences:
+            commit(pending)
+        for future in commits:
+            future.result()
+    finally:
+        bar.close()
+        worker.shutdown(wait=True)
+        world.close()
+    manifest.status = "interrupted" if interrupted else "complete"
+    run.write_manifest(manifest)
+    return RunOutcome(manifest, interrupted)

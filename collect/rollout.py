@@ -1,0 +1,134 @@
+"""One trial's loop, with no disk I/O: observe, select, act, observe, perceive, learn, emit rows.
+
+`Rollout.begin()` makes the step -1 rows (the initial observation); each `Rollout.step(k)` runs
+one action and returns its rows for every raw table. The collector decides when to write them.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from atglab.images import encode_depth_png, encode_rgb_png
+from collect.observation import Observation, Wrench
+from collect.recording import TagOutline
+from collect.world import ActionResult, World
+from learn import Learner
+from transform import Percept, Perception, frame_from_observation
+
+
+@dataclass
+class StepRows:
+    """Rows for the raw tables produced by one step (or by the initial observation)."""
+
+    experiences: list[dict] = field(default_factory=list)
+    frames: list[dict] = field(default_factory=list)
+    wrenches: list[dict] = field(default_factory=list)
+    poses: list[dict] = field(default_factory=list)
+    tags: list[TagOutline] = field(default_factory=list)  # for the recording's outlines
+
+    def extend(self, other: StepRows) -> None:
+        for name in ("experiences", "frames", "wrenches", "poses", "tags"):
+            getattr(self, name).extend(getattr(other, name))
+
+    def resolve(self) -> StepRows:
+        """Wait for the frames' PNG encodings and put the bytes in place."""
+        for row in self.frames:
+            for key in ("rgb_png", "depth_png"):
+                if isinstance(row[key], Future):
+                    row[key] = row[key].result()
+        return self
+
+
+def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bool) -> dict:
+    return {
+        "run_id": run_id, "step": step, "sim_time": sim_time, "hand": w.hand,
+        "fx": float(w.force[0]), "fy": float(w.force[1]), "fz": float(w.force[2]),
+        "tx": float(w.torque[0]), "ty": float(w.torque[1]), "tz": float(w.torque[2]),
+        "px": float(w.position[0]), "py": float(w.position[1]), "pz": float(w.position[2]),
+        "observed": observed,
+    }
+
+
+class Rollout:
+    def __init__(self, run_id: str, world: World, perception: Perception,
+                 learner: Learner, worker: Executor) -> None:
+        self.run_id = run_id
+        self.world = world
+        self.perception = perception
+        self.learner = learner
+        self._worker = worker  # encodes PNGs off the simulation thread
+        self.aspect = ""
+        # Until a tag is seen, the object is assumed where a trial puts it: ahead of the robot.
+        cube = world.config.cube
+        self.centre = np.array([cube.distance, 0.0, cube.size / 2])
+
+    def begin(self) -> StepRows:
+        """Observe the starting view (step -1)."""
+        return self._observe(-1, self.world.observe(), StepRows())
+
+    def step(self, step: int) -> StepRows:
+        """Select and execute one action, then observe and learn from it."""
+        before, centre = self.aspect, self.centre.copy()
+        selection = self.learner.select(before, self.world.grasping)
+        result = self._execute(selection.action, selection.rho)
+        rows = StepRows()
+        for sample in result.samples:
+            for w in sample.wrenches:
+                rows.wrenches.append(_wrench_row(self.run_id, step, sample.sim_time, w, False))
+        self._observe(step, self.world.observe(), rows)
+        update = self.learner.update(before, selection.action, selection.rho, self.aspect, step)
+        rows.experiences.append({
+            "run_id": self.run_id, "step": step, "action": selection.action,
+            "rho": [float(v) for v in np.asarray(selection.rho, float).reshape(-1)],
+            "aspect_before": before, "aspect_after": self.aspect,
+            "selection": selection.selection, "reward": float(update.reward),
+            "value": float(update.value), "sim_time_start": result.sim_time_start,
+            "sim_time_end": result.sim_time_end, "converged": result.converged,
+            "centre": centre.tolist(),
+        })
+        return rows
+
+    def absorb(self, percept: Percept) -> None:
+        """Take the current aspect and centre estimate from a percept (online or on resume)."""
+        self.aspect = percept.aspect
+        if percept.centre is not None:
+            self.centre = np.asarray(percept.centre, float)
+
+    def _execute(self, action: str, rho: np.ndarray) -> ActionResult:
+        if action == "ORBIT":
+            return self.world.orbit(float(np.asarray(rho).reshape(-1)[0]), self.centre)
+        if action == "GRASP":
+            return self.world.grasp(np.asarray(rho, float), self.centre)
+        return self.world.release(self.centre)
+
+    def _observe(self, step: int, obs: Observation, rows: StepRows) -> StepRows:
+        frame = frame_from_observation(obs, step)  # exactly what the frames row stores
+        percept = self.perception.observe(frame)
+        self.absorb(percept)
+        k = obs.intrinsics
+        rows.frames.append({
+            "run_id": self.run_id, "step": step, "sim_time": obs.sim_time,
+            # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
+            # StepRows.resolve() swaps the futures for the bytes before anything is written.
+            "rgb_png": self._worker.submit(encode_rgb_png, frame.rgb),
+            "depth_png": self._worker.submit(encode_depth_png, frame.depth_mm),
+            "width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
+            "cam_pos": obs.cam_pos.tolist(), "cam_quat": obs.cam_quat.tolist(),
+        })
+        for w in obs.wrenches:
+            rows.wrenches.append(_wrench_row(self.run_id, step, obs.sim_time, w, True))
+        rows.poses.append({
+            "run_id": self.run_id, "step": step, "sim_time": obs.sim_time,
+            "base_x": float(obs.base_pose[0]), "base_y": float(obs.base_pose[1]),
+            "base_yaw": float(obs.base_pose[2]), "object_pos": obs.object_pos.tolist(),
+            "object_quat": obs.object_quat.tolist(),
+            "hand_left_pos": obs.hand_pos[0].tolist(), "hand_right_pos": obs.hand_pos[1].tolist(),
+        })
+        rows.tags.extend(
+            TagOutline(step, tag.tag_id, tuple(map(tuple, np.asarray(tag.corners, float))))
+            for tag in percept.tags
+        )
+        return rows

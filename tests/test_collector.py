@@ -1,0 +1,209 @@
+"""The collector end to end on the real world: logs, determinism, crash safety, bad input."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from analyze.sql import query, refresh_views
+from atglab.parts import list_parts, read_table
+from atglab.seeding import make_rng
+from collect.__main__ import main
+
+REPO = Path(__file__).resolve().parents[1]
+STEPS = 24
+
+
+@pytest.fixture(scope="module")
+def config_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("config") / "collect.toml"
+    path.write_text("commit_every = 6\n")
+    return path
+
+
+def _args(out: Path, config: Path, *extra: str, steps: int = STEPS, seed: int = 5) -> list[str]:
+    return ["--steps", str(steps), "--seed", str(seed), "--out", str(out), "--config",
+            str(config), "--quiet", *extra]
+
+
+def _run(args: list[str]) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    return subprocess.run([sys.executable, "-m", "collect", *args], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def _experiences_bytes(run: Path) -> list[bytes]:
+    return [p.read_bytes() for p in list_parts(run, "experiences")]
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, config_file) -> Path:
+    """An uninterrupted run (with recordings) that the other tests compare against."""
+    out = tmp_path_factory.mktemp("runs") / "runs" / "reference"
+    assert main(_args(out, config_file)) == 0
+    return out
+
+
+def test_run_writes_every_raw_table_and_manifest(reference: Path) -> None:
+    manifest = json.loads((reference / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["steps_committed"] == STEPS
+    assert manifest["segments"] == STEPS // 6
+    experiences = read_table(reference, "experiences")
+    assert experiences.column("step").to_pylist() == list(range(STEPS))
+    frames = read_table(reference, "frames")
+    assert frames.column("step").to_pylist() == list(range(-1, STEPS))
+    wrenches = read_table(reference, "wrenches").to_pylist()
+    assert sum(row["observed"] for row in wrenches) == 2 * (STEPS + 1)
+    assert len(read_table(reference, "poses")) == STEPS + 1
+    meta = pq.read_metadata(list_parts(reference, "experiences")[0]).metadata
+    assert {b"code_version", b"schema_version", b"mujoco_version"} <= set(meta)
+    assert len(sorted(reference.glob("recording-*.rrd"))) == STEPS // 6
+
+
+def test_recordings_load_with_the_rerun_reader(reference: Path) -> None:
+    import rerun as rr
+
+    reader = rr.chunk.RrdReader(reference / "recording-00000.rrd")
+    recording = reader.recordings()[0]
+    assert recording.recording_id == "reference"
+    paths = {str(chunk.entity_path) for chunk in reader.stream()}
+    assert any("camera" in p and "image" in p for p in paths), paths
+    assert any("wrench" in p for p in paths), paths
+    assert any("atg" in p for p in paths), paths
+
+
+def test_same_seed_is_byte_identical_other_seed_differs(tmp_path, reference, config_file):
+    again = tmp_path / "runs" / "reference"
+    assert main(_args(again, config_file, "--no-recording")) == 0
+    assert _experiences_bytes(again) == _experiences_bytes(reference)
+    other = tmp_path / "runs" / "other"
+    assert main(_args(other, config_file, "--no-recording", seed=6)) == 0
+    mine = read_table(reference, "experiences").drop_columns(["run_id"])
+    theirs = read_table(other, "experiences").drop_columns(["run_id"])
+    assert not mine.equals(theirs)
+
+
+def test_duckdb_views_answer_over_two_runs(tmp_path, config_file) -> None:
+    runs = tmp_path / "runs"
+    for seed in (1, 2):
+        assert main(_args(runs / f"s{seed}", config_file, "--no-recording", steps=6,
+                          seed=seed)) == 0
+    db = tmp_path / "atg.duckdb"
+    assert db.exists()  # refreshed by the collector itself
+    refresh_views(db, runs)
+    table = query("SELECT run_id, count(*) AS n FROM experiences GROUP BY run_id ORDER BY run_id",
+                  db)
+    assert table.to_pylist() == [{"run_id": "s1", "n": 6}, {"run_id": "s2", "n": 6}]
+
+
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_file) -> None:
+    out = tmp_path / "runs" / "reference"
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    proc = subprocess.Popen([sys.executable, "-m", "collect", *_args(out, config_file)],
+                            cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    # Wait for the first commit, then kill at a seeded random moment within the next segments.
+    deadline = time.monotonic() + 120
+    while not list_parts(out, "experiences") and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(float(make_rng(2024).uniform(0.0, 1.0)))
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "running"
+    assert manifest["steps_committed"] < STEPS, "the kill came too late to test anything"
+    for table in ("experiences", "frames", "wrenches", "poses"):
+        for part in list_parts(out, table):
+            pq.read_table(part)  # every part in place is whole
+    done = _run(_args(out, config_file, "--resume"))
+    assert done.returncode == 0, done.stderr
+    assert read_table(out, "experiences").equals(read_table(reference, "experiences"))
+    assert read_table(out, "frames").equals(read_table(reference, "frames"))
+
+
+def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) -> None:
+    out = tmp_path / "runs" / "reference"
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    proc = subprocess.Popen([sys.executable, "-m", "collect", *_args(out, config_file)],
+                            cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list_parts(out, "experiences") and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "--resume" in stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted"
+    committed = read_table(out, "experiences")
+    assert committed.num_rows == manifest["steps_committed"] < STEPS
+    done = _run(_args(out, config_file, "--resume"))
+    assert done.returncode == 0, done.stderr
+    assert read_table(out, "experiences").equals(read_table(reference, "experiences"))
+
+
+def test_refuses_to_overwrite_and_mismatched_resume(tmp_path, reference, config_file) -> None:
+    before = _digest(reference)
+    refused = _run(_args(reference, config_file))
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+    other_config = tmp_path / "other.toml"
+    other_config.write_text("commit_every = 6\n[world.noise]\npixel_noise = 3.0\n")
+    mismatch = _run(_args(reference, other_config, "--resume"))
+    assert mismatch.returncode == 2
+    assert "config.world.noise.pixel_noise" in mismatch.stderr
+    assert len(mismatch.stderr.strip().splitlines()) == 1
+    assert _digest(reference) == before
+
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--steps", "0"], "--steps"),
+    (["--steps", "abc"], "--steps"),
+    (["--policy", "clever"], "--policy"),
+    (["--actions", "jump"], "--actions"),
+    (["--seed", "-3"], "--seed"),
+])
+def test_bad_flags_exit_2(tmp_path, flags, needle) -> None:
+    result = _run([*flags, "--out", str(tmp_path / "x")])
+    assert result.returncode == 2
+    assert needle in result.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_bad_config_file_exit_2(tmp_path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[world.noise]\npixel_nois = 3.0\n")
+    result = _run(["--steps", "2", "--out", str(tmp_path / "x"), "--config", str(bad)])
+    assert result.returncode == 2
+    assert "world.noise.pixel_nois" in result.stderr and str(bad) in result.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_corrupt_part_on_resume_exit_2_and_nothing_changes(tmp_path, config_file) -> None:
+    out = tmp_path / "runs" / "r"
+    assert main(_args(out, config_file, "--no-recording", steps=12)) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest["status"] = "interrupted"
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    part = list_parts(out, "frames")[1]
+    part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])  # truncated
+    before = _digest(out)
+    result = _run(_args(out, config_file, "--no-recording", "--resume", steps=12))
+    assert result.returncode == 2
+    assert "part-00001.parquet" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert _digest(out) == before
