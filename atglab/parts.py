@@ -36,9 +36,13 @@ def write_part(
     index: int,
     data: pa.Table | dict,
     metadata: dict[str, str] | None = None,
+    schema: pa.Schema | None = None,
 ) -> Path:
-    """Write one part of `table` atomically and return its final path."""
-    schema = TABLES[table]
+    """Write one part of `table` atomically and return its final path.
+
+    `schema` defaults to the contract's schema for `table` (atglab.schemas.TABLES).
+    """
+    schema = schema or TABLES[table]
     if isinstance(data, dict):
         data = pa.Table.from_pydict(data, schema=schema)
     else:
@@ -77,12 +81,13 @@ def list_parts(run_dir: Path, table: str) -> list[Path]:
     return sorted((Path(run_dir) / table).glob("part-*.parquet"))
 
 
-def read_table(run_dir: Path, table: str, parts: list[Path] | None = None) -> pa.Table:
+def read_table(run_dir: Path, table: str, parts: list[Path] | None = None,
+               schema: pa.Schema | None = None) -> pa.Table:
     """All parts of `table` under `run_dir` (or just `parts`), concatenated, schema-checked."""
     parts = list_parts(run_dir, table) if parts is None else parts
     if not parts:
         raise TableError(f"{Path(run_dir) / table}: table '{table}' has no parts")
-    schema = TABLES[table]
+    schema = schema or TABLES[table]
     pieces = []
     for path in parts:
         try:

@@ -97,5 +97,6 @@ class WorldConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     grasp_thresholds: GraspThresholds = field(default_factory=GraspThresholds)
     # GRASP parameter box: rho = (x, y, z) about the perceived centre, robot heading frame.
-    grasp_low: tuple[float, float, float] = (-0.10, -0.08, -0.12)
-    grasp_high: tuple[float, float, float] = (0.10, 0.08, 0.20)
+    # y stays within the hand clearance, so an open hand never starts inside a face-on cube.
+    grasp_low: tuple[float, float, float] = (-0.10, -0.05, -0.10)
+    grasp_high: tuple[float, float, float] = (0.10, 0.05, 0.20)

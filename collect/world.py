@@ -173,6 +173,11 @@ class World:
     def base_pose(self) -> np.ndarray:
         return self.data.qpos[self._base_qpos].copy()
 
+    def object_position(self) -> np.ndarray:
+        """The simulator's true object position: for evaluation only, never for control."""
+        adr = self._cube_qpos
+        return self.data.qpos[adr : adr + 3].copy()
+
     def hand_position(self, hand: str) -> np.ndarray:
         return self.data.site_xpos[self._site[hand]].copy()
 
@@ -240,7 +245,11 @@ class World:
         open_offset = half + HAND_RADIUS + ctl.hand_clearance
 
         ok = self._move_base(approach, centre)
-        ok = ok and self._reach(self._hand_targets(grasp_centre, lateral, open_offset), centre)
+        # Over the top, then down beside the faces: a straight reach from the tucked pose could
+        # sweep a hand through the cube and push (or tip) it before the grasp has begun.
+        targets = self._hand_targets(grasp_centre, lateral, open_offset)
+        ok = ok and self._reach(self._above(targets, centre), centre)
+        ok = ok and self._reach(targets, centre)
         self._tare()
         ok = ok and self._squeeze(grasp_centre, lateral, open_offset, centre, samples)
         if ok:
@@ -432,6 +441,11 @@ class World:
         left, right = (offset, offset) if np.isscalar(offset) else offset
         return {"left": centre + left * lateral, "right": centre - right * lateral}
 
+    def _above(self, targets: dict[str, np.ndarray], centre: np.ndarray) -> dict[str, np.ndarray]:
+        """The same hand targets lifted clear of the top of the cube (estimated from `centre`)."""
+        clear = centre[2] + self.config.cube.size / 2 + HAND_RADIUS + 0.04
+        return {h: np.array([p[0], p[1], max(p[2], clear)]) for h, p in targets.items()}
+
     def _arm_step(self, targets: dict[str, np.ndarray]) -> float:
         """One resolved-rate step per arm: q_ref = q + kappa J# (x* - x). Returns max error."""
         ctl = self.config.control
@@ -517,7 +531,9 @@ class World:
 
     def _retreat(self, centre: np.ndarray, lateral: np.ndarray, open_offset: float,
                  look: np.ndarray) -> bool:
-        ok = self._reach(self._hand_targets(centre, lateral, open_offset), look)
+        targets = self._hand_targets(centre, lateral, open_offset)
+        ok = self._reach(targets, look)
+        ok = self._reach(self._above(targets, look), look) and ok
         ok = self._home_arms() and ok
         ok = self._move_base(self._internal.pregrasp_base, look) and ok
         self._settle(self.config.control.settle_time, look)
