@@ -1,0 +1,352 @@
+"""The empirical ground-truth ATG (paper, Results; GUIDE section 5).
+
+ORBIT: the robot (noise off) circles the cube in small steps, perceiving the aspect at every
+viewing angle phi through the collector's own perception; this gives the aspect regions around
+the cube. Because ORBIT(theta) from phi ends at phi + theta, the outcome of every (start, theta)
+pair on a dense grid follows from the map: the true edge (s, s') is the circular mean of theta over
+all starts in region s and all theta that land in region s'. A seeded sample of (start, theta)
+pairs is also executed for real, and the agreement of executed outcomes with the map is reported.
+
+GRASP (with --actions orbit,grasp): from start poses spread over each aspect's region, GRASP over
+a grid of rho is executed for real; the outcome aspect gives (s, GRASP, s') with the mean rho, and
+after a valid grasp RELEASE gives (s | grasp, RELEASE, s'').
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+from tqdm import tqdm
+
+from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
+from atglab.seeding import make_rng
+
+TRUTH_TABLES = ("gt_nodes", "gt_edges")
+DEFAULT_DIR = Path("data/ground_truth")
+
+GT_NODES = pa.schema([("aspect", pa.string()), ("kind", pa.string()),
+                      ("width_deg", pa.float64()), ("centre_deg", pa.float64())])
+GT_EDGES = pa.schema([("aspect_from", pa.string()), ("action", pa.string()),
+                      ("aspect_to", pa.string()), ("n", pa.int64()),
+                      ("mu", pa.list_(pa.float64())), ("sigma", pa.list_(pa.float64()))])
+
+
+class TruthError(ValueError):
+    """Ground truth is missing, incomplete, or was built for another action set."""
+
+
+@dataclass(frozen=True)
+class Truth:
+    aspects: list[str]
+    orbit: dict[tuple[str, str], float]  # (s, s') -> true circular mean theta
+    edges: pa.Table  # every true edge (GT_EDGES)
+    actions: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class AspectMap:
+    """The aspect seen from each viewing angle (polar angle of the base about the cube)."""
+
+    phi: np.ndarray  # (N,) rad, evenly spaced, phi[0] the first view
+    aspects: list[str]  # (N,)
+
+    @property
+    def step(self) -> float:
+        return 2.0 * math.pi / len(self.phi)
+
+
+def _circular_mean(angles: np.ndarray) -> float:
+    return float(np.angle(np.mean(np.exp(1j * np.asarray(angles)))))
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# --------------------------------------------------------------------------- the pure part
+def orbit_truth(amap: AspectMap) -> dict[tuple[str, str], tuple[float, int, float]]:
+    """(s, s') -> (circular mean theta, count, circular std) over the dense (start, theta) grid."""
+    n = len(amap.aspects)
+    thetas = np.array([_wrap(j * amap.step) for j in range(n)])
+    sums: dict[tuple[str, str], complex] = defaultdict(complex)
+    counts: dict[tuple[str, str], int] = defaultdict(int)
+    for i, s in enumerate(amap.aspects):
+        for j in range(n):
+            key = (s, amap.aspects[(i + j) % n])
+            sums[key] += complex(math.cos(thetas[j]), math.sin(thetas[j]))
+            counts[key] += 1
+    out = {}
+    for key in sorted(sums):
+        resultant = abs(sums[key]) / counts[key]
+        std = math.sqrt(-2.0 * math.log(max(resultant, 1e-12)))
+        out[key] = (math.atan2(sums[key].imag, sums[key].real), counts[key], std)
+    return out
+
+
+def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
+    """Aspect -> (angular width in degrees, circular centre in degrees) of its region."""
+    out = {}
+    for aspect in dict.fromkeys(amap.aspects):
+        phis = amap.phi[[a == aspect for a in amap.aspects]]
+        out[aspect] = (math.degrees(len(phis) * amap.step),
+                       math.degrees(_circular_mean(phis)))
+    return out
+
+
+# ------------------------------------------------------------------------ the simulated part
+class _Observer:
+    """A noise-free world plus the collector's perception: actions in, aspects out."""
+
+    def __init__(self, seed: int) -> None:
+        from collect.config import NoiseConfig, WorldConfig
+        from collect.settings import perception_config
+        from collect.world import World
+        from transform import Perception, frame_from_observation
+
+        config = WorldConfig(noise=NoiseConfig(enabled=False))
+        self.world = World(config, seed=seed)
+        self._perception_config = perception_config(config)
+        self._perception_cls = Perception
+        self._frame = frame_from_observation
+        self.restart()
+
+    def restart(self) -> None:
+        """Fresh perception (as at a trial's start), keeping the world where it is."""
+        self.perception = self._perception_cls(self._perception_config)
+        self.step = -1
+        self.aspect = ""
+        self.centre = self.world.observe().object_pos  # replaced by the first percept
+        self.look()
+
+    def look(self) -> str:
+        percept = self.perception.observe(self._frame(self.world.observe(), self.step))
+        self.step += 1
+        self.aspect = percept.aspect
+        if percept.centre is not None:
+            self.centre = np.asarray(percept.centre)
+        return self.aspect
+
+    def phi(self) -> float:
+        """The base's polar angle about the true cube centre (evaluation, not control)."""
+        base, cube = self.world.base_pose(), self.world.object_position()
+        return math.atan2(base[1] - cube[1], base[0] - cube[0])
+
+
+def aspect_map(seed: int, step_deg: float, progress: bool) -> AspectMap:
+    """Orbit a full turn in small steps, then put each grid angle's nearest view on the grid.
+
+    The views land a little off the commanded angles (the orbit converges within a tolerance and
+    circles the perceived centre), so they are matched to the grid by their measured angle.
+    """
+    observer = _Observer(seed)
+    observer.world.orbit(0.0, observer.centre)  # onto the circle, facing the cube
+    observer.look()
+    phis, aspects = [], []
+    start = observer.phi()
+    travelled = 0.0
+    bar = tqdm(total=360, desc="aspect map", disable=not progress, unit="deg")
+    while travelled < 2 * math.pi + math.radians(step_deg):
+        phi = observer.phi()
+        phis.append(phi)
+        aspects.append(observer.aspect)
+        observer.world.orbit(math.radians(step_deg), observer.centre)
+        observer.look()
+        moved = _wrap(observer.phi() - phi)
+        travelled += moved
+        bar.update(math.degrees(moved))
+    bar.close()
+    observer.world.close()
+    n = int(round(360.0 / step_deg))
+    grid = np.array([_wrap(start + k * 2 * math.pi / n) for k in range(n)])
+    seen = np.array(phis)
+    nearest = [int(np.argmin(np.abs(np.angle(np.exp(1j * (seen - g)))))) for g in grid]
+    return AspectMap(grid, [aspects[i] for i in nearest])
+
+
+def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) -> float:
+    """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts."""
+    observer = _Observer(seed)
+    rng = make_rng(seed, 7)
+    observer.world.orbit(0.0, observer.centre)
+    agree = 0
+    for _ in tqdm(range(samples), desc="validate", disable=not progress, unit="orbit"):
+        theta = float(rng.uniform(-math.pi, math.pi))
+        phi = observer.phi() + theta
+        observer.world.orbit(theta, observer.centre)
+        index = int(round(_wrap(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
+        agree += observer.look() == amap.aspects[index]
+    observer.world.close()
+    return agree / samples
+
+
+def grasp_truth(amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_per_aspect: int,
+                progress: bool) -> tuple[list[dict], set[str]]:
+    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE)."""
+    from collect.config import WorldConfig
+
+    box = WorldConfig()
+    axes = [np.linspace(lo, hi, k) for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid,
+                                                        strict=True)]
+    rhos = [np.array([x, y, z]) for x in axes[0] for y in axes[1] for z in axes[2]]
+    observer = _Observer(seed)
+    observer.world.orbit(0.0, observer.centre)
+    stats: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
+    grasp_aspects: set[str] = set()
+    starts = []
+    for aspect, (width, centre) in regions(amap).items():
+        offsets = np.linspace(-width / 3, width / 3, starts_per_aspect) if starts_per_aspect > 1 \
+            else np.zeros(1)
+        starts += [(aspect, math.radians(centre + o)) for o in offsets]
+    total = len(starts) * len(rhos)
+    bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
+    for _, phi in starts:
+        observer.world.orbit(_wrap(phi - observer.phi()), observer.centre)
+        observer.restart()
+        start_state = observer.world.get_state()
+        for rho in rhos:
+            observer.world.set_state(start_state)
+            observer.restart()
+            s = observer.aspect
+            observer.world.grasp(rho, observer.centre)
+            s2 = observer.look()
+            stats[(s, "GRASP", s2)].append(rho)
+            if observer.world.grasping:
+                grasp_aspects.add(s2)
+                observer.world.release(observer.centre)
+                stats[(s2, "RELEASE", observer.look())].append(np.empty(0))
+            bar.update(1)
+    bar.close()
+    observer.world.close()
+    rows = []
+    for (s, action, s2), samples in sorted(stats.items()):
+        array = np.array(samples)
+        mu = array.mean(axis=0) if array.size else np.empty(0)
+        cov = np.cov(array.T, ddof=0).reshape(-1) if array.size and len(array) > 1 \
+            else np.zeros(mu.size ** 2)
+        rows.append({"aspect_from": s, "action": action, "aspect_to": s2, "n": len(samples),
+                     "mu": mu.tolist(), "sigma": np.asarray(cov).reshape(-1).tolist()})
+    return rows, grasp_aspects
+
+
+# ------------------------------------------------------------------------------ files
+def write_truth(out: Path, amap: AspectMap, orbit_rows: list[dict], grasp_rows: list[dict],
+                grasp_aspects: set[str], actions: tuple[str, ...], info: dict) -> None:
+    widths = regions(amap)
+    nodes = [{"aspect": a, "kind": "visual", "width_deg": w, "centre_deg": c}
+             for a, (w, c) in widths.items()]
+    nodes += [{"aspect": a, "kind": "grasp", "width_deg": None, "centre_deg": None}
+              for a in sorted(grasp_aspects)]
+    meta = {"actions": ",".join(actions)}
+    write_part(out, "gt_nodes", 0, pa.Table.from_pylist(nodes, schema=GT_NODES), meta,
+               schema=GT_NODES)
+    write_part(out, "gt_edges", 0, pa.Table.from_pylist(orbit_rows + grasp_rows,
+                                                        schema=GT_EDGES), meta, schema=GT_EDGES)
+    lines = ["phi_deg,aspect"] + [f"{math.degrees(p):.3f},{a}"
+                                  for p, a in zip(amap.phi, amap.aspects, strict=True)]
+    write_bytes_atomic(out / "aspect_map.csv", ("\n".join(lines) + "\n").encode())
+    summary = dict(info, actions=list(actions), aspects=len(nodes),
+                   orbit_edges=len(orbit_rows), grasp_edges=len(grasp_rows),
+                   edges=len(orbit_rows) + len(grasp_rows))
+    write_bytes_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+
+
+def read_truth(truth_dir: Path = DEFAULT_DIR) -> Truth:
+    truth_dir = Path(truth_dir)
+    try:
+        nodes = read_table(truth_dir, "gt_nodes", schema=GT_NODES)
+        edges = read_table(truth_dir, "gt_edges", schema=GT_EDGES)
+        summary = json.loads((truth_dir / "summary.json").read_text())
+    except (TableError, OSError, json.JSONDecodeError) as exc:
+        raise TruthError(f"{truth_dir}: no usable ground truth ({exc}); build it with "
+                         f"python -m analyze ground-truth --out {truth_dir}") from exc
+    orbit = {(r["aspect_from"], r["aspect_to"]): r["mu"][0] for r in edges.to_pylist()
+             if r["action"] == "ORBIT"}
+    return Truth(nodes.column("aspect").to_pylist(), orbit, edges, tuple(summary["actions"]))
+
+
+def plot_regions(amap: AspectMap, path: Path) -> None:
+    """A polar plot of the aspect regions around the cube (angles in the cube-relative frame)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(amap.aspects))
+    colours = plt.get_cmap("tab10")
+    fig = plt.figure(figsize=(6.5, 6.5))
+    ax = fig.add_subplot(projection="polar")
+    width = amap.step
+    for phi, aspect in zip(amap.phi, amap.aspects, strict=True):
+        ax.bar(phi, 1.0, width=width, bottom=0.0, color=colours(names.index(aspect) % 10),
+               edgecolor="none")
+    for aspect, (w, c) in regions(amap).items():
+        ax.text(math.radians(c), 1.18, f"{aspect}\n{w:.0f} deg", ha="center", va="center",
+                fontsize=7)
+    ax.set_yticks([])
+    ax.set_ylim(0, 1.35)
+    ax.set_title("Aspect regions: viewing angle of the robot about the cube (world frame)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def build(out: Path, actions: tuple[str, ...], seed: int, step_deg: float, validate: int,
+          grasp_grid: tuple[int, int, int], grasp_starts: int, progress: bool) -> dict:
+    amap = aspect_map(seed, step_deg, progress)
+    orbit_rows = [{"aspect_from": s, "action": "ORBIT", "aspect_to": s2, "n": n, "mu": [mu],
+                   "sigma": [std * std]} for (s, s2), (mu, n, std) in orbit_truth(amap).items()]
+    info = {"seed": seed, "step_deg": step_deg}
+    if validate:
+        info["orbit_validation_samples"] = validate
+        info["orbit_validation_agreement"] = validate_orbits(amap, seed, validate, progress)
+    grasp_rows, grasp_aspects = [], set()
+    if "GRASP" in actions:
+        grasp_rows, grasp_aspects = grasp_truth(amap, seed, grasp_grid, grasp_starts, progress)
+    write_truth(out, amap, orbit_rows, grasp_rows, grasp_aspects, actions, info)
+    plot_regions(amap, out / "aspect_regions.png")
+    return json.loads((out / "summary.json").read_text())
+
+
+def add_command(subparsers) -> None:
+    parser = subparsers.add_parser("ground-truth", help="build the empirical ground-truth ATG",
+                                   description=__doc__.split("\n")[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_DIR)
+    parser.add_argument("--actions", default="orbit,grasp",
+                        help="orbit or orbit,grasp (default: orbit,grasp)")
+    parser.add_argument("--seed", type=int, default=0, help="world seed (cube placement)")
+    parser.add_argument("--step-deg", type=float, default=2.0,
+                        help="angular step of the aspect map (default: 2)")
+    parser.add_argument("--validate", type=int, default=100,
+                        help="(start, theta) pairs executed for real to check the map")
+    parser.add_argument("--grasp-grid", default="3,3,4",
+                        help="rho grid points per axis x,y,z (default: 3,3,4)")
+    parser.add_argument("--grasp-starts", type=int, default=2,
+                        help="start poses per aspect region for GRASP (default: 2)")
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(run=_run)
+
+
+def _run(args) -> int:
+    from collect.settings import parse_actions
+
+    try:
+        actions = parse_actions(args.actions)
+        grid = tuple(int(v) for v in args.grasp_grid.split(","))
+        if len(grid) != 3 or min(grid) < 1:
+            raise ValueError(f"--grasp-grid needs three counts >= 1, got {args.grasp_grid!r}")
+        if not 0.1 <= args.step_deg <= 30 or args.seed < 0 or args.validate < 0:
+            raise ValueError("--step-deg must be in [0.1, 30], --seed and --validate >= 0")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    summary = build(args.out, actions, args.seed, args.step_deg, args.validate, grid,
+                    args.grasp_starts, not args.quiet)
+    print(json.dumps(summary, indent=2))
+    return 0

@@ -1,0 +1,52 @@
+"""The learner on a real 300-step imsl ORBIT-only run (paper, Fig. 2: reward is consumed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from atglab.parts import read_table
+from collect.collector import RunRequest, collect_run
+from collect.settings import CollectConfig
+from learn import Model
+from learn._run import load_config
+
+# The aspects docs/perception.md documents for a full turn about the cube.
+DOCUMENTED_ASPECTS = {
+    "ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4", "ARtag:1 ARtag:4", "ARtag:1 ARtag:2 ARtag:4",
+    "ARtag:2 ARtag:4", "ARtag:2 ARtag:3 ARtag:4", "ARtag:3 ARtag:4", "ARtag:3 ARtag:0 ARtag:4",
+}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("runs") / "imsl-orbit-300"
+    outcome = collect_run(RunRequest(out=out, steps=300, seed=3, policy="imsl",
+                                     actions=("ORBIT",), config=CollectConfig(),
+                                     recording=False, progress=False))
+    assert outcome.manifest.status == "complete"
+    return out
+
+
+def test_finds_every_documented_aspect(run: Path) -> None:
+    log = read_table(run, "experiences").to_pylist()
+    seen = {r["aspect_before"] for r in log} | {r["aspect_after"] for r in log}
+    assert seen == DOCUMENTED_ASPECTS
+
+
+def test_value_of_every_revisited_edge_falls(run: Path) -> None:
+    log = read_table(run, "experiences").to_pylist()
+    model = Model(load_config(run), "diffvar")
+    first: dict[tuple, float] = {}
+    for r in log:
+        update = model.update(r["aspect_before"], r["action"], r["rho"], r["aspect_after"],
+                              r["step"])
+        assert update.reward == r["reward"] and update.value == r["value"]  # replay is exact
+        first.setdefault((r["aspect_before"], r["action"], r["aspect_after"]), update.value)
+    revisited = [k for k, e in model.atg.edges.items() if e.n >= 2]
+    assert len(revisited) >= 0.9 * len(first)
+    # An edge's value only changes when it is traversed again; every one that was has fallen.
+    assert all(model.q.f[k] < first[k] for k in revisited)
+    early = sum(first.values()) / len(first)
+    assert sum(model.q.f.values()) / len(model.q.f) < early
