@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from learn._actions import DEFAULT_GRASP_BOX
 
 POLICIES = ("imsl", "random")
-RULES = ("greedy", "mixed", "value")
+RULES = ("greedy", "mixed", "value", "coverage")
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,8 @@ class LearnerConfig:
     every f(s, a, s') < epsilon. prior_width: the n = 1 edge std as a fraction of the box width.
     policy: "imsl" (the paper's) or "random". rule: how imsl chooses refine vs coverage:
     "greedy" refines when the best edge out of s has f > tau; "mixed" also needs a coin with
-    P = p_refine; "value" refines with probability min(1, f / value_scale). lhs_batch: points per
+    P = p_refine; "value" refines with probability min(1, f / value_scale); "coverage" never
+    refines (the default, best measured). lhs_batch: points per
     Latin hypercube batch per (aspect, action type). grasp_box: GRASP's (low, high) per x, y, z.
     """
 
@@ -31,7 +32,7 @@ class LearnerConfig:
     epsilon: float = 0.01
     prior_width: float = 0.1
     policy: str = "imsl"
-    rule: str = "mixed"
+    rule: str = "coverage"  # the best measured on the simulator (docs/learner.md)
     tau: float = 0.05
     p_refine: float = 0.2
     value_scale: float = 2.0

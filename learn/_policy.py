@@ -11,7 +11,9 @@ the available action types and f* its value. A *rule* decides between
 - coverage: an action type uniformly among the available ones, then its next LHS point at s.
 Rules (LearnerConfig.rule): "greedy" refines iff f* > tau; "mixed" refines iff f* > tau and a coin
 with P = p_refine says so; "value" refines with probability min(1, f* / value_scale), so an edge's
-pull fades as its value is consumed. With no known edge out of s, every rule covers.
+pull fades as its value is consumed; "coverage" never refines (the default: on the simulator,
+refinement only took samples away from coverage, docs/learner.md). With no known edge out of s,
+every rule covers.
 """
 
 from __future__ import annotations
@@ -58,8 +60,14 @@ def _value(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
     return rng.random() < min(1.0, f / cfg.value_scale)
 
 
+def _coverage(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
+    return False  # never refine: every action is the next LHS point of (s, type)
+
+
 # Keyed by the names LearnerConfig validates against, so the two lists cannot drift apart.
-RULES: dict[str, Rule] = dict(zip(_config.RULES, (_greedy, _mixed, _value), strict=True))
+RULES: dict[str, Rule] = dict(
+    zip(_config.RULES, (_greedy, _mixed, _value, _coverage), strict=True)
+)
 
 
 def _draw(space: ActionSpace, mu: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):

@@ -28,7 +28,7 @@ VARIANTS: dict[str, LearnerConfig] = {
     "imsl-greedy": LearnerConfig(rule="greedy"),
     "imsl-mixed": LearnerConfig(rule="mixed"),
     "imsl-value": LearnerConfig(rule="value"),
-    "imsl-coverage-only": LearnerConfig(rule="mixed", p_refine=0.0),  # reference: never refine
+    "imsl-coverage": LearnerConfig(rule="coverage"),  # never refines
     "random": LearnerConfig(policy="random"),
 }
 

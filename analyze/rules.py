@@ -1,0 +1,121 @@
+"""Compare imsl selection rules against random on real runs (docs/learner.md).
+
+    python -m analyze rules [--seeds 3] [--steps 300] [--checkpoints 100,300] [--workers 2]
+
+Each variant is a learner config; every variant runs the same seeds (paired), ORBIT only, in the
+real world through the collector, and is scored by model error against the ground truth.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from analyze.ground_truth import DEFAULT_DIR, TruthError, read_truth
+from analyze.model_error import model_error
+from atglab.parts import read_table
+
+# name -> (policy, learner overrides)
+VARIANTS: dict[str, tuple[str, dict]] = {
+    "imsl-greedy": ("imsl", {"rule": "greedy"}),
+    "imsl-mixed": ("imsl", {"rule": "mixed"}),
+    "imsl-value": ("imsl", {"rule": "value"}),
+    "imsl-coverage": ("imsl", {"rule": "coverage"}),
+    "random": ("random", {}),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    variant: str
+    seed: int
+    steps: int
+    out: Path
+
+
+def _run(task: Task) -> Path:
+    from collect.collector import RunRequest, collect_run
+    from collect.settings import CollectConfig
+
+    policy, overrides = VARIANTS[task.variant]
+    config = CollectConfig()
+    config = dataclasses.replace(config, learner=dataclasses.replace(config.learner,
+                                                                     **overrides))
+    manifest = task.out / "manifest.json"
+    reuse = manifest.exists() and '"status": "complete"' in manifest.read_text()
+    if not reuse:
+        collect_run(RunRequest(out=task.out, steps=task.steps, seed=task.seed, policy=policy,
+                               actions=("ORBIT",), config=config, recording=False,
+                               force=True, progress=False))
+    return task.out
+
+
+def errors_at(run: Path, truth, checkpoints: list[int]) -> list[float]:
+    """Model error after the first k actions, for each k (the final model past a run's end)."""
+    from learn import Model
+    from learn._run import load_config
+
+    model = Model(load_config(run), "diffvar")
+    out, rows = [], read_table(run, "experiences").to_pylist()
+    targets = iter(sorted(checkpoints))
+    target = next(targets)
+    for i, r in enumerate(rows, start=1):
+        model.update(r["aspect_before"], r["action"], r["rho"], r["aspect_after"], r["step"])
+        while target is not None and i == target:
+            out.append(model_error(model.atg.orbit_means(), truth.orbit))
+            target = next(targets, None)
+    while target is not None:
+        out.append(model_error(model.atg.orbit_means(), truth.orbit))
+        target = next(targets, None)
+    return out
+
+
+def add_command(subparsers) -> None:
+    parser = subparsers.add_parser("rules", help="compare imsl selection rules with random",
+                                   description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--checkpoints", default="100,300")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
+    parser.add_argument("--runs", type=Path, default=Path("data/runs"))
+    parser.add_argument("--out", type=Path, default=Path("data/results/rules.md"))
+    parser.set_defaults(run=_main)
+
+
+def _main(args) -> int:
+    try:
+        truth = read_truth(args.truth)
+        checkpoints = [int(v) for v in args.checkpoints.split(",")]
+    except (TruthError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    tasks = [Task(v, seed, args.steps, args.runs / f"rules-{v}-seed{seed}")
+             for v in VARIANTS for seed in range(1, args.seeds + 1)]
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
+        runs = list(pool.map(_run, tasks))
+    errors = {v: [] for v in VARIANTS}
+    for task, run in zip(tasks, runs, strict=True):
+        errors[task.variant].append(errors_at(run, truth, checkpoints))
+    lines = ["| rule | " + " | ".join(f"error @{k} | p vs random @{k}" for k in checkpoints)
+             + " |", "| --- |" + " --- | --- |" * len(checkpoints)]
+    base = np.array(errors["random"])
+    for v in VARIANTS:
+        e = np.array(errors[v])
+        cells = []
+        for j in range(len(checkpoints)):
+            welch = stats.ttest_ind(e[:, j], base[:, j], equal_var=False)
+            p = "-" if v == "random" else f"{welch.pvalue:.3g}"
+            cells += [f"{e[:, j].mean():.3f} +/- {e[:, j].std(ddof=1):.3f}", p]
+        lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    print(text)
+    return 0
