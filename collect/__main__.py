@@ -14,24 +14,19 @@ from collect.logbook import RunError
 from collect.settings import ACTION_SETS, POLICIES, load_config, parse_actions
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+def _int_at_least(minimum: int):
+    """An argparse type: a whole number >= minimum, with a message naming what was wrong."""
 
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        return value
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
+    return parse
 
 
 def _actions(text: str) -> tuple[str, ...]:
@@ -47,9 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one trial of the robot learning the ARcube's Aspect Transition Graph, "
         "logging every interaction to Parquet (and Rerun recordings) under --out.",
     )
-    parser.add_argument("--steps", type=_positive_int, default=500,
+    parser.add_argument("--steps", type=_int_at_least(1), default=500,
                         help="number of actions to execute (default: 500)")
-    parser.add_argument("--seed", type=_seed, default=0,
+    parser.add_argument("--seed", type=_int_at_least(0), default=0,
                         help="trial seed: cube placement, noise and policy draws (default: 0)")
     parser.add_argument("--policy", choices=POLICIES, default="imsl",
                         help="imsl: the paper's coverage + value refinement (default); "
