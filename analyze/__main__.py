@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from analyze import sql
+from analyze import compare, figures, ground_truth, rules, sql, table, trials
 
-# Later: ground_truth, table, figures, compare, each with its own add_command.
-_COMMANDS = (sql,)
+# Each module registers its own subcommand(s); trials registers `seeds`.
+_COMMANDS = (sql, ground_truth, rules, table, figures, compare, trials)
 
 
 def main(argv: list[str] | None = None) -> int:
