@@ -325,10 +325,11 @@ def add_command(subparsers) -> None:
                         help="angular step of the aspect map (default: 2)")
     parser.add_argument("--validate", type=int, default=100,
                         help="(start, theta) pairs executed for real to check the map")
-    parser.add_argument("--grasp-grid", default="3,3,4",
-                        help="rho grid points per axis x,y,z (default: 3,3,4)")
-    parser.add_argument("--grasp-starts", type=int, default=2,
-                        help="start poses per aspect region for GRASP (default: 2)")
+    parser.add_argument("--grasp-grid", default="3,3,3",
+                        help="rho grid points per axis x,y,z (default: 3,3,3)")
+    parser.add_argument("--grasp-starts", type=int, default=3,
+                        help="start poses per aspect region for GRASP: its centre and +/- a third "
+                        "of its width (default: 3)")
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run)
 
