@@ -80,7 +80,9 @@ class ControlConfig:
     contact_force: float = 1.0  # N, a hand touches something above this
     arm_gain: float = 1.0  # kappa: q_ref = q + kappa J# dx, so the servo stiffness sets the rest
     arm_tol: float = 0.01  # m
-    hand_clearance: float = 0.06  # m, lateral gap to the face before squeezing
+    # m, lateral gap to the face before squeezing: wide enough that a hand lowered beside a cube
+    # seen corner-on (half-extent 0.205 m) with |rho_y| <= 0.05 clears it instead of tipping it.
+    hand_clearance: float = 0.11
     squeeze_speed: float = 0.25  # m/s
     squeeze_force: float = 15.0  # N, target compressive force per hand
     squeeze_gain: float = 0.02  # m/s per N of force error
@@ -97,6 +99,8 @@ class WorldConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     grasp_thresholds: GraspThresholds = field(default_factory=GraspThresholds)
     # GRASP parameter box: rho = (x, y, z) about the perceived centre, robot heading frame.
-    # y stays within the hand clearance, so an open hand never starts inside a face-on cube.
-    grasp_low: tuple[float, float, float] = (-0.10, -0.05, -0.10)
+    # y stays within the hand clearance, so an open hand never starts inside a face-on cube; z
+    # stops 6.5 cm above the floor: at z = -0.10 a near grasp (x = -0.10) on a cube seen
+    # corner-on tipped it over (measured on 3 seeds), which a robot exploring must not do.
+    grasp_low: tuple[float, float, float] = (-0.10, -0.05, -0.08)
     grasp_high: tuple[float, float, float] = (0.10, 0.05, 0.20)
