@@ -87,6 +87,8 @@ class ControlConfig:
     squeeze_force: float = 15.0  # N, target compressive force per hand
     squeeze_gain: float = 0.02  # m/s per N of force error
     squeeze_tol: float = 1.0  # N, each hand within this of the target force
+    # A squeeze stops as failed when a contact force is more than ~35 degrees off the squeeze axis.
+    squeeze_cos_min: float = 0.8
     grasp_timeout: float = 3.0  # s of simulated time per phase
     settle_time: float = 0.1  # s the world runs after an action before it is observed
 

@@ -521,6 +521,14 @@ class World:
                                                for w in wrenches):
                 held["missed"] = True  # both hands closed on nothing: fail now
                 return True
+            for w in wrenches:
+                magnitude = float(np.linalg.norm(w.force))
+                if magnitude > 2 * ctl.contact_force and \
+                        abs(float(w.force @ lateral)) < ctl.squeeze_cos_min * magnitude:
+                    # Pressing on a face slanted to the squeeze (a cube seen corner-on): the
+                    # squeeze would shove or tip the cube, never hold it. Stop now.
+                    held["missed"] = True
+                    return True
             self._arm_step(self._hand_targets(centre, lateral, (offsets[0], offsets[1])))
             still = float(np.max(np.abs(self.data.qvel[np.concatenate(
                 [self._arm_dof[h] for h in HANDS])]))) < 0.05
