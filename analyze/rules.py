@@ -3,15 +3,14 @@
     python -m analyze rules [--seeds 3] [--steps 300] [--checkpoints 100,300] [--workers 2]
 
 Each variant is a learner config; every variant runs the same seeds (paired), ORBIT only, in the
-real world through the collector, and is scored by model error against the ground truth.
+real world through the collector (through analyze.trials' executor), and is scored by model error
+against the ground truth. Complete runs already in --runs are reused.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import sys
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +18,7 @@ from scipy import stats
 
 from analyze.ground_truth import DEFAULT_DIR, TruthError, read_truth
 from analyze.model_error import model_error
+from analyze.trials import executor_for
 from atglab.parts import read_table
 
 # name -> (policy, learner overrides)
@@ -98,8 +98,7 @@ def _main(args) -> int:
         return 2
     tasks = [Task(v, seed, args.steps, args.runs / f"rules-{v}-seed{seed}")
              for v in VARIANTS for seed in range(1, args.seeds + 1)]
-    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-        runs = list(pool.map(_run, tasks))
+    runs = list(executor_for(args.workers).map(_run, tasks))
     errors = {v: [] for v in VARIANTS}
     for task, run in zip(tasks, runs, strict=True):
         errors[task.variant].append(errors_at(run, truth, checkpoints))
