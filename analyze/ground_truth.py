@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.seeding import make_rng
+from collect.controllers import wrap_angle
 
 TRUTH_TABLES = ("gt_nodes", "gt_edges")
 DEFAULT_DIR = Path("data/ground_truth")
@@ -66,15 +67,11 @@ def _circular_mean(angles: np.ndarray) -> float:
     return float(np.angle(np.mean(np.exp(1j * np.asarray(angles)))))
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 # --------------------------------------------------------------------------- the pure part
 def orbit_truth(amap: AspectMap) -> dict[tuple[str, str], tuple[float, int, float]]:
     """(s, s') -> (circular mean theta, count, circular std) over the dense (start, theta) grid."""
     n = len(amap.aspects)
-    thetas = np.array([_wrap(j * amap.step) for j in range(n)])
+    thetas = np.array([wrap_angle(j * amap.step) for j in range(n)])
     sums: dict[tuple[str, str], complex] = defaultdict(complex)
     counts: dict[tuple[str, str], int] = defaultdict(int)
     for i, s in enumerate(amap.aspects):
@@ -158,13 +155,13 @@ def aspect_map(seed: int, step_deg: float, progress: bool) -> AspectMap:
         aspects.append(observer.aspect)
         observer.world.orbit(math.radians(step_deg), observer.centre)
         observer.look()
-        moved = _wrap(observer.phi() - phi)
+        moved = wrap_angle(observer.phi() - phi)
         travelled += moved
         bar.update(math.degrees(moved))
     bar.close()
     observer.world.close()
     n = int(round(360.0 / step_deg))
-    grid = np.array([_wrap(start + k * 2 * math.pi / n) for k in range(n)])
+    grid = np.array([wrap_angle(start + k * 2 * math.pi / n) for k in range(n)])
     seen = np.array(phis)
     nearest = [int(np.argmin(np.abs(np.angle(np.exp(1j * (seen - g)))))) for g in grid]
     return AspectMap(grid, [aspects[i] for i in nearest])
@@ -180,7 +177,7 @@ def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) ->
         theta = float(rng.uniform(-math.pi, math.pi))
         phi = observer.phi() + theta
         observer.world.orbit(theta, observer.centre)
-        index = int(round(_wrap(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
+        index = int(round(wrap_angle(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
         agree += observer.look() == amap.aspects[index]
     observer.world.close()
     return agree / samples
@@ -207,7 +204,7 @@ def grasp_truth(amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_p
     total = len(starts) * len(rhos)
     bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
     for _, phi in starts:
-        observer.world.orbit(_wrap(phi - observer.phi()), observer.centre)
+        observer.world.orbit(wrap_angle(phi - observer.phi()), observer.centre)
         observer.restart()
         start_state = observer.world.get_state()
         for rho in rhos:

@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from analyze.error_trace import TraceError, trace_run
 from analyze.ground_truth import DEFAULT_DIR, TruthError, read_truth
-from analyze.model_error import model_error
-from analyze.trials import executor_for
-from atglab.parts import read_table
+from analyze.trials import TrialError, TrialSpec, collect_trial, decide, executor_for
 
 # name -> (policy, learner overrides)
 VARIANTS: dict[str, tuple[str, dict]] = {
@@ -40,40 +39,18 @@ class Task:
 
 
 def _run(task: Task) -> Path:
-    from collect.collector import RunRequest, collect_run
+    """Collect (or reuse, or resume) one variant's run, by the same rules as Table I's trials."""
     from collect.settings import CollectConfig
 
     policy, overrides = VARIANTS[task.variant]
     config = CollectConfig()
     config = dataclasses.replace(config, learner=dataclasses.replace(config.learner,
                                                                      **overrides))
-    manifest = task.out / "manifest.json"
-    reuse = manifest.exists() and '"status": "complete"' in manifest.read_text()
-    if not reuse:
-        collect_run(RunRequest(out=task.out, steps=task.steps, seed=task.seed, policy=policy,
-                               actions=("ORBIT",), config=config, recording=False,
-                               force=True, progress=False))
+    spec = TrialSpec(policy, ("ORBIT",), task.seed, task.seed, task.steps, task.out)
+    mode = decide(spec, config)
+    if mode != "reuse":
+        collect_trial(spec, config, mode)
     return task.out
-
-
-def errors_at(run: Path, truth, checkpoints: list[int]) -> list[float]:
-    """Model error after the first k actions, for each k (the final model past a run's end)."""
-    from learn import Model
-    from learn._run import load_config
-
-    model = Model(load_config(run), "diffvar")
-    out, rows = [], read_table(run, "experiences").to_pylist()
-    targets = iter(sorted(checkpoints))
-    target = next(targets)
-    for i, r in enumerate(rows, start=1):
-        model.update(r["aspect_before"], r["action"], r["rho"], r["aspect_after"], r["step"])
-        while target is not None and i == target:
-            out.append(model_error(model.atg.orbit_means(), truth.orbit))
-            target = next(targets, None)
-    while target is not None:
-        out.append(model_error(model.atg.orbit_means(), truth.orbit))
-        target = next(targets, None)
-    return out
 
 
 def add_command(subparsers) -> None:
@@ -98,10 +75,20 @@ def _main(args) -> int:
         return 2
     tasks = [Task(v, seed, args.steps, args.runs / f"rules-{v}-seed{seed}")
              for v in VARIANTS for seed in range(1, args.seeds + 1)]
-    runs = list(executor_for(args.workers).map(_run, tasks))
+    try:
+        runs = list(executor_for(args.workers).map(_run, tasks))
+    except TrialError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     errors = {v: [] for v in VARIANTS}
-    for task, run in zip(tasks, runs, strict=True):
-        errors[task.variant].append(errors_at(run, truth, checkpoints))
+    try:
+        scored = [(task, trace_run(run, truth.orbit)[1]) for task, run in zip(tasks, runs,
+                                                                               strict=True)]
+    except TraceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for task, trace in scored:
+        errors[task.variant].append(trace.at("error", checkpoints))
     lines = ["| rule | " + " | ".join(f"error @{k} | p vs random @{k}" for k in checkpoints)
              + " |", "| --- |" + " --- | --- |" * len(checkpoints)]
     base = np.array(errors["random"])

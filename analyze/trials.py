@@ -229,6 +229,11 @@ def _collect(task: _Task) -> Path:
     return spec.run_dir
 
 
+def collect_trial(spec: TrialSpec, config: CollectConfig, mode: str) -> Path:
+    """Collect one trial in this process, `mode` as `decide` returned it (not 'reuse')."""
+    return _collect(_Task(spec, config, mode))
+
+
 def run_trials(
     policies: Sequence[str],
     trials: int,
