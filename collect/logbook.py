@@ -83,9 +83,6 @@ class RunDir:
     def manifest_path(self) -> Path:
         return self.path / MANIFEST
 
-    def exists(self) -> bool:
-        return self.manifest_path.exists()
-
     def read_manifest(self) -> Manifest:
         if not self.manifest_path.exists():
             raise RunError(f"{self.manifest_path}: no manifest, nothing to resume")
