@@ -1,4 +1,4 @@
-"""The empirical ground-truth ATG (paper, Results; GUIDE section 5).
+"""The empirical ground-truth ATG (paper, Results; design §5).
 
 ORBIT: the robot (noise off) circles the cube in small steps, perceiving the aspect at every
 viewing angle phi through the collector's own perception; this gives the aspect regions around
@@ -26,17 +26,30 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
-from atglab.seeding import make_rng
+from atglab.seeding import Stream, make_rng
 from collect.controllers import wrap_angle
 
 TRUTH_TABLES = ("gt_nodes", "gt_edges")
 DEFAULT_DIR = Path("data/ground_truth")
 
-GT_NODES = pa.schema([("aspect", pa.string()), ("kind", pa.string()),
-                      ("width_deg", pa.float64()), ("centre_deg", pa.float64())])
-GT_EDGES = pa.schema([("aspect_from", pa.string()), ("action", pa.string()),
-                      ("aspect_to", pa.string()), ("n", pa.int64()),
-                      ("mu", pa.list_(pa.float64())), ("sigma", pa.list_(pa.float64()))])
+GT_NODES = pa.schema(
+    [
+        ("aspect", pa.string()),
+        ("kind", pa.string()),
+        ("width_deg", pa.float64()),
+        ("centre_deg", pa.float64()),
+    ]
+)
+GT_EDGES = pa.schema(
+    [
+        ("aspect_from", pa.string()),
+        ("action", pa.string()),
+        ("aspect_to", pa.string()),
+        ("n", pa.int64()),
+        ("mu", pa.list_(pa.float64())),
+        ("sigma", pa.list_(pa.float64())),
+    ]
+)
 
 
 class TruthError(ValueError):
@@ -92,8 +105,7 @@ def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
     out = {}
     for aspect in dict.fromkeys(amap.aspects):
         phis = amap.phi[[a == aspect for a in amap.aspects]]
-        out[aspect] = (math.degrees(len(phis) * amap.step),
-                       math.degrees(_circular_mean(phis)))
+        out[aspect] = (math.degrees(len(phis) * amap.step), math.degrees(_circular_mean(phis)))
     return out
 
 
@@ -170,7 +182,7 @@ def aspect_map(seed: int, step_deg: float, progress: bool) -> AspectMap:
 def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) -> float:
     """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts."""
     observer = _Observer(seed)
-    rng = make_rng(seed, 7)
+    rng = make_rng(seed, Stream.GROUND_TRUTH)
     observer.world.orbit(0.0, observer.centre)
     agree = 0
     for _ in tqdm(range(samples), desc="validate", disable=not progress, unit="orbit"):
@@ -183,14 +195,17 @@ def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) ->
     return agree / samples
 
 
-def grasp_truth(amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_per_aspect: int,
-                progress: bool) -> tuple[list[dict], set[str]]:
+def grasp_truth(
+    amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_per_aspect: int, progress: bool
+) -> tuple[list[dict], set[str]]:
     """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE)."""
     from collect.config import WorldConfig
 
     box = WorldConfig()
-    axes = [np.linspace(lo, hi, k) for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid,
-                                                        strict=True)]
+    axes = [
+        np.linspace(lo, hi, k)
+        for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid, strict=True)
+    ]
     rhos = [np.array([x, y, z]) for x in axes[0] for y in axes[1] for z in axes[2]]
     observer = _Observer(seed)
     observer.world.orbit(0.0, observer.centre)
@@ -198,8 +213,11 @@ def grasp_truth(amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_p
     grasp_aspects: set[str] = set()
     starts = []
     for aspect, (width, centre) in regions(amap).items():
-        offsets = np.linspace(-width / 3, width / 3, starts_per_aspect) if starts_per_aspect > 1 \
+        offsets = (
+            np.linspace(-width / 3, width / 3, starts_per_aspect)
+            if starts_per_aspect > 1
             else np.zeros(1)
+        )
         starts += [(aspect, math.radians(centre + o)) for o in offsets]
     total = len(starts) * len(rhos)
     bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
@@ -225,32 +243,67 @@ def grasp_truth(amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_p
     for (s, action, s2), samples in sorted(stats.items()):
         array = np.array(samples)
         mu = array.mean(axis=0) if array.size else np.empty(0)
-        cov = np.cov(array.T, ddof=0).reshape(-1) if array.size and len(array) > 1 \
-            else np.zeros(mu.size ** 2)
-        rows.append({"aspect_from": s, "action": action, "aspect_to": s2, "n": len(samples),
-                     "mu": mu.tolist(), "sigma": np.asarray(cov).reshape(-1).tolist()})
+        cov = (
+            np.cov(array.T, ddof=0).reshape(-1)
+            if array.size and len(array) > 1
+            else np.zeros(mu.size**2)
+        )
+        rows.append(
+            {
+                "aspect_from": s,
+                "action": action,
+                "aspect_to": s2,
+                "n": len(samples),
+                "mu": mu.tolist(),
+                "sigma": np.asarray(cov).reshape(-1).tolist(),
+            }
+        )
     return rows, grasp_aspects
 
 
 # ------------------------------------------------------------------------------ files
-def write_truth(out: Path, amap: AspectMap, orbit_rows: list[dict], grasp_rows: list[dict],
-                grasp_aspects: set[str], actions: tuple[str, ...], info: dict) -> None:
+def write_truth(
+    out: Path,
+    amap: AspectMap,
+    orbit_rows: list[dict],
+    grasp_rows: list[dict],
+    grasp_aspects: set[str],
+    actions: tuple[str, ...],
+    info: dict,
+) -> None:
     widths = regions(amap)
-    nodes = [{"aspect": a, "kind": "visual", "width_deg": w, "centre_deg": c}
-             for a, (w, c) in widths.items()]
-    nodes += [{"aspect": a, "kind": "grasp", "width_deg": None, "centre_deg": None}
-              for a in sorted(grasp_aspects)]
+    nodes = [
+        {"aspect": a, "kind": "visual", "width_deg": w, "centre_deg": c}
+        for a, (w, c) in widths.items()
+    ]
+    nodes += [
+        {"aspect": a, "kind": "grasp", "width_deg": None, "centre_deg": None}
+        for a in sorted(grasp_aspects)
+    ]
     meta = {"actions": ",".join(actions)}
-    write_part(out, "gt_nodes", 0, pa.Table.from_pylist(nodes, schema=GT_NODES), meta,
-               schema=GT_NODES)
-    write_part(out, "gt_edges", 0, pa.Table.from_pylist(orbit_rows + grasp_rows,
-                                                        schema=GT_EDGES), meta, schema=GT_EDGES)
-    lines = ["phi_deg,aspect"] + [f"{math.degrees(p):.3f},{a}"
-                                  for p, a in zip(amap.phi, amap.aspects, strict=True)]
+    write_part(
+        out, "gt_nodes", 0, pa.Table.from_pylist(nodes, schema=GT_NODES), meta, schema=GT_NODES
+    )
+    write_part(
+        out,
+        "gt_edges",
+        0,
+        pa.Table.from_pylist(orbit_rows + grasp_rows, schema=GT_EDGES),
+        meta,
+        schema=GT_EDGES,
+    )
+    lines = ["phi_deg,aspect"] + [
+        f"{math.degrees(p):.3f},{a}" for p, a in zip(amap.phi, amap.aspects, strict=True)
+    ]
     write_bytes_atomic(out / "aspect_map.csv", ("\n".join(lines) + "\n").encode())
-    summary = dict(info, actions=list(actions), aspects=len(nodes),
-                   orbit_edges=len(orbit_rows), grasp_edges=len(grasp_rows),
-                   edges=len(orbit_rows) + len(grasp_rows))
+    summary = dict(
+        info,
+        actions=list(actions),
+        aspects=len(nodes),
+        orbit_edges=len(orbit_rows),
+        grasp_edges=len(grasp_rows),
+        edges=len(orbit_rows) + len(grasp_rows),
+    )
     write_bytes_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
 
 
@@ -261,10 +314,15 @@ def read_truth(truth_dir: Path = DEFAULT_DIR) -> Truth:
         edges = read_table(truth_dir, "gt_edges", schema=GT_EDGES)
         summary = json.loads((truth_dir / "summary.json").read_text())
     except (TableError, OSError, json.JSONDecodeError) as exc:
-        raise TruthError(f"{truth_dir}: no usable ground truth ({exc}); build it with "
-                         f"python -m analyze ground-truth --out {truth_dir}") from exc
-    orbit = {(r["aspect_from"], r["aspect_to"]): r["mu"][0] for r in edges.to_pylist()
-             if r["action"] == "ORBIT"}
+        raise TruthError(
+            f"{truth_dir}: no usable ground truth ({exc}); build it with "
+            f"python -m analyze ground-truth --out {truth_dir}"
+        ) from exc
+    orbit = {
+        (r["aspect_from"], r["aspect_to"]): r["mu"][0]
+        for r in edges.to_pylist()
+        if r["action"] == "ORBIT"
+    }
     return Truth(nodes.column("aspect").to_pylist(), orbit, edges, tuple(summary["actions"]))
 
 
@@ -281,11 +339,18 @@ def plot_regions(amap: AspectMap, path: Path) -> None:
     ax = fig.add_subplot(projection="polar")
     width = amap.step
     for phi, aspect in zip(amap.phi, amap.aspects, strict=True):
-        ax.bar(phi, 1.0, width=width, bottom=0.0, color=colours(names.index(aspect) % 10),
-               edgecolor="none")
+        ax.bar(
+            phi,
+            1.0,
+            width=width,
+            bottom=0.0,
+            color=colours(names.index(aspect) % 10),
+            edgecolor="none",
+        )
     for aspect, (w, c) in regions(amap).items():
-        ax.text(math.radians(c), 1.18, f"{aspect}\n{w:.0f} deg", ha="center", va="center",
-                fontsize=7)
+        ax.text(
+            math.radians(c), 1.18, f"{aspect}\n{w:.0f} deg", ha="center", va="center", fontsize=7
+        )
     ax.set_yticks([])
     ax.set_ylim(0, 1.35)
     ax.set_title("Aspect regions: viewing angle of the robot about the cube (world frame)")
@@ -294,11 +359,28 @@ def plot_regions(amap: AspectMap, path: Path) -> None:
     plt.close(fig)
 
 
-def build(out: Path, actions: tuple[str, ...], seed: int, step_deg: float, validate: int,
-          grasp_grid: tuple[int, int, int], grasp_starts: int, progress: bool) -> dict:
+def build(
+    out: Path,
+    actions: tuple[str, ...],
+    seed: int,
+    step_deg: float,
+    validate: int,
+    grasp_grid: tuple[int, int, int],
+    grasp_starts: int,
+    progress: bool,
+) -> dict:
     amap = aspect_map(seed, step_deg, progress)
-    orbit_rows = [{"aspect_from": s, "action": "ORBIT", "aspect_to": s2, "n": n, "mu": [mu],
-                   "sigma": [std * std]} for (s, s2), (mu, n, std) in orbit_truth(amap).items()]
+    orbit_rows = [
+        {
+            "aspect_from": s,
+            "action": "ORBIT",
+            "aspect_to": s2,
+            "n": n,
+            "mu": [mu],
+            "sigma": [std * std],
+        }
+        for (s, s2), (mu, n, std) in orbit_truth(amap).items()
+    ]
     info = {"seed": seed, "step_deg": step_deg}
     if validate:
         info["orbit_validation_samples"] = validate
@@ -312,21 +394,35 @@ def build(out: Path, actions: tuple[str, ...], seed: int, step_deg: float, valid
 
 
 def add_command(subparsers) -> None:
-    parser = subparsers.add_parser("ground-truth", help="build the empirical ground-truth ATG",
-                                   description=__doc__.split("\n")[0])
+    parser = subparsers.add_parser(
+        "ground-truth",
+        help="build the empirical ground-truth ATG",
+        description=__doc__.split("\n")[0],
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--actions", default="orbit,grasp",
-                        help="orbit or orbit,grasp (default: orbit,grasp)")
+    parser.add_argument(
+        "--actions", default="orbit,grasp", help="orbit or orbit,grasp (default: orbit,grasp)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="world seed (cube placement)")
-    parser.add_argument("--step-deg", type=float, default=2.0,
-                        help="angular step of the aspect map (default: 2)")
-    parser.add_argument("--validate", type=int, default=100,
-                        help="(start, theta) pairs executed for real to check the map")
-    parser.add_argument("--grasp-grid", default="3,3,3",
-                        help="rho grid points per axis x,y,z (default: 3,3,3)")
-    parser.add_argument("--grasp-starts", type=int, default=3,
-                        help="start poses per aspect region for GRASP: its centre and +/- a third "
-                        "of its width (default: 3)")
+    parser.add_argument(
+        "--step-deg", type=float, default=2.0, help="angular step of the aspect map (default: 2)"
+    )
+    parser.add_argument(
+        "--validate",
+        type=int,
+        default=100,
+        help="(start, theta) pairs executed for real to check the map",
+    )
+    parser.add_argument(
+        "--grasp-grid", default="3,3,3", help="rho grid points per axis x,y,z (default: 3,3,3)"
+    )
+    parser.add_argument(
+        "--grasp-starts",
+        type=int,
+        default=3,
+        help="start poses per aspect region for GRASP: its centre and +/- a third "
+        "of its width (default: 3)",
+    )
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run)
 
@@ -344,7 +440,15 @@ def _run(args) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    summary = build(args.out, actions, args.seed, args.step_deg, args.validate, grid,
-                    args.grasp_starts, not args.quiet)
+    summary = build(
+        args.out,
+        actions,
+        args.seed,
+        args.step_deg,
+        args.validate,
+        grid,
+        args.grasp_starts,
+        not args.quiet,
+    )
     print(json.dumps(summary, indent=2))
     return 0

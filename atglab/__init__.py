@@ -4,6 +4,6 @@ Every stage package (collect, transform, learn, analyze) may import from here; n
 imports a stage package or the simulator.
 """
 
-from atglab.seeding import make_rng, spawn_seeds
+from atglab.seeding import Stream, make_rng, spawn_seeds
 
-__all__ = ["make_rng", "spawn_seeds"]
+__all__ = ["Stream", "make_rng", "spawn_seeds"]

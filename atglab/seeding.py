@@ -1,8 +1,29 @@
-"""Seeding through one door: every random draw in atg-lab comes from a Generator made here."""
+"""Seeding through one door: every random draw in atg-lab comes from a Generator made here.
+
+A run has one integer seed. Each component of the run draws from its own child stream of that
+seed, named in `Stream`: adding or removing draws in one component never shifts another, and no
+two components can see correlated numbers. A new component gets a new member of `Stream`.
+"""
 
 from __future__ import annotations
 
+import copy
+import enum
+
 import numpy as np
+
+
+class Stream(enum.IntEnum):
+    """The registry of child streams under a run's seed: one member per component that draws."""
+
+    PLACEMENT = 1  # the world: where the object is put at reset
+    EXECUTION = 2  # the world: base slip and heading error of each action
+    SENSOR = 3  # the world: pixel, depth and wrench noise
+    POLICY = 4  # the learner: action type and random parameters
+    COVERAGE = 5  # the learner: one Latin hypercube per (aspect, action type)
+    STANDIN = 6  # the analytic stand-in world used to design rules
+    GROUND_TRUTH = 7  # the ground-truth builder's own draws (validation orbits)
+    BENCH = 8  # benchmarks' action draws
 
 
 def _check_seed(seed: int) -> int:
@@ -11,14 +32,31 @@ def _check_seed(seed: int) -> int:
     return int(seed)
 
 
-def make_rng(seed: int, *path: int) -> np.random.Generator:
-    """A PCG64 Generator for `seed`, or for the child stream `path` under it.
+def make_rng(seed: int, stream: Stream | None = None, *path: int) -> np.random.Generator:
+    """A PCG64 Generator for `seed`, or for the child `stream` (and sub-`path`) under it.
 
-    `make_rng(s, 2)` and `make_rng(s, 3)` are independent streams, both fixed by `s`; components
-    take their own child so that adding draws in one never shifts another.
+    Library code always names its `Stream`; `make_rng(seed)` alone is for test data.
     """
-    seq = np.random.SeedSequence(_check_seed(seed), spawn_key=tuple(int(p) for p in path))
+    if stream is not None and not isinstance(stream, Stream):
+        raise TypeError(f"stream must be an atglab.seeding.Stream, got {stream!r}")
+    key = () if stream is None else (int(stream), *(int(p) for p in path))
+    seq = np.random.SeedSequence(_check_seed(seed), spawn_key=key)
     return np.random.Generator(np.random.PCG64(seq))
+
+
+def first_word(rng: np.random.Generator) -> int:
+    """The next raw 64-bit word `rng` would give, without advancing it."""
+    return int(copy.deepcopy(rng.bit_generator).random_raw())
+
+
+def check_streams_independent(rngs: dict[str, np.random.Generator]) -> None:
+    """Raise ValueError naming two components whose generators are at the same stream position."""
+    seen: dict[int, str] = {}
+    for name, rng in rngs.items():
+        word = first_word(rng)
+        if word in seen:
+            raise ValueError(f"components {seen[word]!r} and {name!r} share a random stream")
+        seen[word] = name
 
 
 def spawn_seeds(root_seed: int, n: int) -> list[int]:

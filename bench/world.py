@@ -9,7 +9,7 @@ import math
 import statistics
 import time
 
-from atglab.seeding import make_rng
+from atglab.seeding import Stream, make_rng
 from collect.world import World
 
 N_ACTIONS = 60
@@ -17,7 +17,7 @@ N_ACTIONS = 60
 
 def main() -> None:
     world = World(seed=0)
-    rng = make_rng(0, 99)
+    rng = make_rng(0, Stream.BENCH)
     centre = world.observe().object_pos  # the estimate; the benchmark only times the world
     physics, rgb_ms, whole = [], [], []
     renderer = world._get_renderer()

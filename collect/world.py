@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from atglab.seeding import make_rng
+from atglab.seeding import Stream, make_rng
 from collect.config import WorldConfig
 from collect.controllers import (
     clip_norm,
@@ -27,8 +27,6 @@ from collect.observation import CameraIntrinsics, Observation, Wrench
 from collect.scene import ARM_HOME, ARM_JOINTS, HAND_RADIUS, HANDS, HEAD_OFFSET_X, build_model
 from transform.tactile import TactilePercept, tactile_percept
 
-# Child streams of the trial seed, one per component (atglab.seeding).
-_PLACEMENT_STREAM, _EXECUTION_STREAM, _SENSOR_STREAM = 0, 1, 2
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
@@ -71,17 +69,21 @@ class World:
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
         m = self.model
-        self._base_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in ("base_x", "base_y",
-                                                                            "base_yaw")])
+        self._base_qpos = np.array(
+            [m.jnt_qposadr[m.joint(n).id] for n in ("base_x", "base_y", "base_yaw")]
+        )
         self._base_act = np.array([m.actuator(n).id for n in ("base_x", "base_y", "base_yaw")])
         self._head_act = m.actuator("head_pitch").id
         self._head_qpos = m.jnt_qposadr[m.joint("head_pitch").id]
-        self._arm_dof = {h: np.array([m.jnt_dofadr[m.joint(f"{h}_{j}").id] for j in ARM_JOINTS])
-                         for h in HANDS}
-        self._arm_qpos = {h: np.array([m.jnt_qposadr[m.joint(f"{h}_{j}").id] for j in ARM_JOINTS])
-                          for h in HANDS}
-        self._arm_act = {h: np.array([m.actuator(f"{h}_{j}").id for j in ARM_JOINTS])
-                         for h in HANDS}
+        self._arm_dof = {
+            h: np.array([m.jnt_dofadr[m.joint(f"{h}_{j}").id] for j in ARM_JOINTS]) for h in HANDS
+        }
+        self._arm_qpos = {
+            h: np.array([m.jnt_qposadr[m.joint(f"{h}_{j}").id] for j in ARM_JOINTS]) for h in HANDS
+        }
+        self._arm_act = {
+            h: np.array([m.actuator(f"{h}_{j}").id for j in ARM_JOINTS]) for h in HANDS
+        }
         self._site = {h: m.site(f"{h}_wrist").id for h in HANDS}
         self._sensor = {
             h: (m.sensor_adr[m.sensor(f"{h}_force").id], m.sensor_adr[m.sensor(f"{h}_torque").id])
@@ -98,9 +100,9 @@ class World:
     def reset(self, seed: int) -> None:
         """Start a trial: the robot at home, the cube at a seeded position and yaw in front."""
         self.seed = seed
-        self._placement_rng = make_rng(seed, _PLACEMENT_STREAM)
-        self._execution_rng = make_rng(seed, _EXECUTION_STREAM)
-        self._sensor_rng = make_rng(seed, _SENSOR_STREAM)
+        self._placement_rng = make_rng(seed, Stream.PLACEMENT)
+        self._execution_rng = make_rng(seed, Stream.EXECUTION)
+        self._sensor_rng = make_rng(seed, Stream.SENSOR)
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
         cube = self.config.cube
         jitter = self._placement_rng.uniform(-cube.position_jitter, cube.position_jitter, size=2)
@@ -129,7 +131,9 @@ class World:
             "grasping": self._internal.grasping,
             "pregrasp_base": self._internal.pregrasp_base.copy(),
             "tare": self._internal.tare.copy(),
-            "pending_wrenches": None if self._pending_wrenches is None else [
+            "pending_wrenches": None
+            if self._pending_wrenches is None
+            else [
                 [w.force.tolist(), w.torque.tolist(), w.position.tolist()]
                 for w in self._pending_wrenches
             ],
@@ -151,9 +155,13 @@ class World:
         # uninterrupted run's bit for bit.
         self._render_rgbd()
         pending = state.get("pending_wrenches")
-        self._pending_wrenches = None if pending is None else tuple(
-            Wrench(hand, np.array(f), np.array(t), np.array(p))
-            for hand, (f, t, p) in zip(HANDS, pending, strict=True)
+        self._pending_wrenches = (
+            None
+            if pending is None
+            else tuple(
+                Wrench(hand, np.array(f), np.array(t), np.array(p))
+                for hand, (f, t, p) in zip(HANDS, pending, strict=True)
+            )
         )
 
     def _rngs(self) -> tuple[np.random.Generator, ...]:
@@ -228,8 +236,9 @@ class World:
         rho = _check_vector(rho, "rho", 3)
         low, high = np.array(self.config.grasp_low), np.array(self.config.grasp_high)
         if np.any(rho < low - 1e-9) or np.any(rho > high + 1e-9):
-            raise ActionError(f"rho {rho.tolist()} is outside the GRASP box {low.tolist()}"
-                              f"..{high.tolist()}")
+            raise ActionError(
+                f"rho {rho.tolist()} is outside the GRASP box {low.tolist()}..{high.tolist()}"
+            )
         centre = _check_vector(centre, "centre", 3)
         ctl = self.config.control
         start = self.sim_time
@@ -257,16 +266,22 @@ class World:
         # The grasp is judged on the very reading the next observation reports, so the world's
         # verdict and perception's tactile feature (same function, same numbers) always agree.
         reading = self._wrenches(noisy=True)
-        percept = tactile_percept(reading[0].force, reading[1].force, reading[0].position,
-                                  reading[1].position, self.config.grasp_thresholds)
+        percept = tactile_percept(
+            reading[0].force,
+            reading[1].force,
+            reading[0].position,
+            reading[1].position,
+            self.config.grasp_thresholds,
+        )
         valid = ok and percept.valid
         if valid:
             self._internal.grasping = True
             self._pending_wrenches = reading
         else:  # a failed grasp retreats to the pre-grasp pose at once
             self._retreat(grasp_centre, lateral, open_offset, centre)
-        return ActionResult("GRASP", tuple(rho.tolist()), valid, start, self.sim_time,
-                            tuple(samples), percept)
+        return ActionResult(
+            "GRASP", tuple(rho.tolist()), valid, start, self.sim_time, tuple(samples), percept
+        )
 
     def release(self, centre: np.ndarray | None = None) -> ActionResult:
         """RELEASE: open the hands and retreat to the pre-grasp base pose."""
@@ -278,8 +293,9 @@ class World:
         half = self.config.cube.size / 2
         look = pos if centre is None else _check_vector(centre, "centre", 3)
         self._internal.grasping = False
-        ok = self._retreat(pos, lateral, half + HAND_RADIUS + self.config.control.hand_clearance,
-                           look)
+        ok = self._retreat(
+            pos, lateral, half + HAND_RADIUS + self.config.control.hand_clearance, look
+        )
         return ActionResult("RELEASE", (), ok, start, self.sim_time)
 
     # --------------------------------------------------------------------------- sensing
@@ -300,8 +316,9 @@ class World:
             std = noise.depth_noise_a + noise.depth_noise_b * depth * depth
             depth = depth + rng.standard_normal(shape, dtype=np.float32) * std
         fy = (cam_cfg.height / 2) / math.tan(math.radians(cam_cfg.fovy_deg) / 2)
-        intrinsics = CameraIntrinsics(cam_cfg.width, cam_cfg.height, fy, fy,
-                                      (cam_cfg.width - 1) / 2, (cam_cfg.height - 1) / 2)
+        intrinsics = CameraIntrinsics(
+            cam_cfg.width, cam_cfg.height, fy, fy, (cam_cfg.width - 1) / 2, (cam_cfg.height - 1) / 2
+        )
         cam_quat = np.empty(4)
         mujoco.mju_mat2Quat(cam_quat, self.data.cam_xmat[self._camera])
         adr = self._cube_qpos
@@ -331,14 +348,16 @@ class World:
         renderer.disable_depth_rendering()
         return rgb, depth
 
-    def render(self, camera: str = "head", width: int | None = None,
-               height: int | None = None) -> np.ndarray:
+    def render(
+        self, camera: str = "head", width: int | None = None, height: int | None = None
+    ) -> np.ndarray:
         """An RGB image from a named camera (no sensor noise), e.g. "overview"."""
         if width is None and height is None:
             renderer = self._get_renderer()
         else:
-            renderer = mujoco.Renderer(self.model, height or self.config.camera.height,
-                                       width or self.config.camera.width)
+            renderer = mujoco.Renderer(
+                self.model, height or self.config.camera.height, width or self.config.camera.width
+            )
         renderer.update_scene(self.data, camera)
         return renderer.render()
 
@@ -371,10 +390,12 @@ class World:
         for i, hand in enumerate(HANDS):
             w = self._raw_wrench(hand) - self._internal.tare[i]
             if noisy and noise.enabled:
-                w = w + np.concatenate([
-                    self._sensor_rng.normal(0.0, noise.force_noise, 3),
-                    self._sensor_rng.normal(0.0, noise.torque_noise, 3),
-                ])
+                w = w + np.concatenate(
+                    [
+                        self._sensor_rng.normal(0.0, noise.force_noise, 3),
+                        self._sensor_rng.normal(0.0, noise.torque_noise, 3),
+                    ]
+                )
             out.append(Wrench(hand, w[:3], w[3:], self.hand_position(hand)))
         return out[0], out[1]
 
@@ -385,8 +406,10 @@ class World:
     def _require(self, action: str) -> None:
         if action not in self.available_actions():
             state = "grasping" if self.grasping else "not grasping"
-            raise ActionError(f"{action} is not available while {state}; available: "
-                              f"{', '.join(self.available_actions())}")
+            raise ActionError(
+                f"{action} is not available while {state}; available: "
+                f"{', '.join(self.available_actions())}"
+            )
 
     def _run(self, step, timeout: float) -> bool:
         """Call `step` (which sets controls) and advance the physics until it reports done."""
@@ -429,15 +452,17 @@ class World:
             self._command_base(control_basis_step(jac, dphi, ctl.base_gain))
             self._aim_head(look)
             speed = float(np.linalg.norm(self.data.qvel[self._base_qpos[:2]]))
-            return bool(np.linalg.norm(dphi[:2]) < ctl.base_tol and abs(dphi[2]) < 0.01
-                        and speed < 0.05)
+            return bool(
+                np.linalg.norm(dphi[:2]) < ctl.base_tol and abs(dphi[2]) < 0.01 and speed < 0.05
+            )
 
         done = self._run(step, ctl.grasp_timeout)
         self._stop_base()
         return done
 
-    def _hand_targets(self, centre: np.ndarray, lateral: np.ndarray,
-                      offset: float | tuple[float, float]) -> dict[str, np.ndarray]:
+    def _hand_targets(
+        self, centre: np.ndarray, lateral: np.ndarray, offset: float | tuple[float, float]
+    ) -> dict[str, np.ndarray]:
         left, right = (offset, offset) if np.isscalar(offset) else offset
         return {"left": centre + left * lateral, "right": centre - right * lateral}
 
@@ -479,16 +504,25 @@ class World:
 
         def step() -> bool:
             err = max(
-                float(np.max(np.abs(self.data.ctrl[self._arm_act[h]]
-                                    - self.data.qpos[self._arm_qpos[h]])))
+                float(
+                    np.max(
+                        np.abs(self.data.ctrl[self._arm_act[h]] - self.data.qpos[self._arm_qpos[h]])
+                    )
+                )
                 for h in HANDS
             )
             return err < 0.02
 
         return self._run(step, ctl.grasp_timeout)
 
-    def _squeeze(self, centre: np.ndarray, lateral: np.ndarray, open_offset: float,
-                 look: np.ndarray, samples: list[WrenchSample]) -> bool:
+    def _squeeze(
+        self,
+        centre: np.ndarray,
+        lateral: np.ndarray,
+        open_offset: float,
+        look: np.ndarray,
+        samples: list[WrenchSample],
+    ) -> bool:
         """Close both hands along the lateral axis until each presses with the target force.
 
         Force control on the hand offsets: d(offset)/dt = -k (F* - compression), capped at the
@@ -513,32 +547,43 @@ class World:
                 outward = w.position - centroid
                 outward /= max(float(np.linalg.norm(outward)), 1e-9)
                 error = ctl.squeeze_force - float(w.force @ outward)
-                speed = float(np.clip(ctl.squeeze_gain * error, -ctl.squeeze_speed,
-                                      ctl.squeeze_speed))
+                speed = float(
+                    np.clip(ctl.squeeze_gain * error, -ctl.squeeze_speed, ctl.squeeze_speed)
+                )
                 offsets[i] = max(closest, offsets[i] - speed * dt)
                 in_band = in_band and abs(error) < ctl.squeeze_tol
-            if min(offsets) <= closest and all(np.linalg.norm(w.force) < ctl.contact_force
-                                               for w in wrenches):
+            if min(offsets) <= closest and all(
+                np.linalg.norm(w.force) < ctl.contact_force for w in wrenches
+            ):
                 held["missed"] = True  # both hands closed on nothing: fail now
                 return True
             for w in wrenches:
                 magnitude = float(np.linalg.norm(w.force))
-                if magnitude > 2 * ctl.contact_force and \
-                        abs(float(w.force @ lateral)) < ctl.squeeze_cos_min * magnitude:
+                if (
+                    magnitude > 2 * ctl.contact_force
+                    and abs(float(w.force @ lateral)) < ctl.squeeze_cos_min * magnitude
+                ):
                     # Pressing on a face slanted to the squeeze (a cube seen corner-on): the
                     # squeeze would shove or tip the cube, never hold it. Stop now.
                     held["missed"] = True
                     return True
             self._arm_step(self._hand_targets(centre, lateral, (offsets[0], offsets[1])))
-            still = float(np.max(np.abs(self.data.qvel[np.concatenate(
-                [self._arm_dof[h] for h in HANDS])]))) < 0.05
+            still = (
+                float(
+                    np.max(
+                        np.abs(self.data.qvel[np.concatenate([self._arm_dof[h] for h in HANDS])])
+                    )
+                )
+                < 0.05
+            )
             held["ticks"] = held["ticks"] + 1 if (in_band and still) else 0
             return held["ticks"] >= 10
 
         return self._run(step, ctl.grasp_timeout) and not held["missed"]
 
-    def _retreat(self, centre: np.ndarray, lateral: np.ndarray, open_offset: float,
-                 look: np.ndarray) -> bool:
+    def _retreat(
+        self, centre: np.ndarray, lateral: np.ndarray, open_offset: float, look: np.ndarray
+    ) -> bool:
         targets = self._hand_targets(centre, lateral, open_offset)
         ok = self._reach(targets, look)
         ok = self._reach(self._above(targets, look), look) and ok

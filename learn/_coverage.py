@@ -14,10 +14,8 @@ import hashlib
 import numpy as np
 from scipy.stats import qmc
 
-from atglab.seeding import make_rng
+from atglab.seeding import Stream, make_rng
 from learn._actions import ActionSpace
-
-_STREAM = 2  # child stream under the learner seed (1 is the policy's)
 
 
 def _aspect_words(aspect: str) -> tuple[int, int]:
@@ -45,7 +43,9 @@ class Coverage:
     def _cube(self, aspect: str, action: str) -> _Hypercube:
         cube = self._cubes.get((aspect, action))
         if cube is None:
-            rng = make_rng(self._seed, _STREAM, self._type_index[action], *_aspect_words(aspect))
+            rng = make_rng(
+                self._seed, Stream.COVERAGE, self._type_index[action], *_aspect_words(aspect)
+            )
             space = self._spaces[action]
             cube = _Hypercube(qmc.LatinHypercube(d=space.dim, rng=rng), space, self._batch)
             self._cubes[(aspect, action)] = cube

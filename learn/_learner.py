@@ -15,14 +15,12 @@ from collections.abc import Sequence
 import numpy as np
 import pyarrow as pa
 
-from atglab.seeding import make_rng
+from atglab.seeding import Stream, make_rng
 from learn._actions import RELEASE, available_actions, check_action_set, is_grasping
 from learn._config import LearnerConfig
 from learn._model import Model, Update
 from learn._policy import POLICIES, Selection
 from learn._replay import validate
-
-_POLICY_STREAM = 1
 
 
 class Learner:
@@ -37,7 +35,7 @@ class Learner:
         self.actions = check_action_set(actions)
         self.seed = seed
         self.model = Model(config, reward)
-        rng = make_rng(seed, _POLICY_STREAM)
+        rng = make_rng(seed, Stream.POLICY)
         self._policy = POLICIES[config.policy](config, self.model, rng, seed)
 
     def select(self, aspect: str, grasping: bool = False) -> Selection:

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from atglab.seeding import make_rng
+from atglab.seeding import Stream, make_rng
 from learn._actions import GRASP_TAG
 from learn._circular import wrap
 
@@ -26,7 +26,6 @@ SINGLE_HALF_WIDTH = math.radians(25.0)
 ASPECTS = tuple(f"ARtag:{k}" for k in range(4)) + tuple(
     f"ARtag:{k} ARtag:{(k + 1) % 4}" for k in range(4)
 )
-_STREAM = 7  # the stand-in's own child stream, apart from the learner's
 
 
 def aspect_index(phi: np.ndarray) -> np.ndarray:
@@ -44,7 +43,7 @@ class StandIn:
     def __init__(
         self, seed: int, boundary_noise: float = math.radians(2.0), exec_noise: float = 0.03
     ) -> None:
-        self._rng = make_rng(seed, _STREAM)
+        self._rng = make_rng(seed, Stream.STANDIN)
         self.boundary_noise = boundary_noise
         self.exec_noise = exec_noise
         self.phi = 0.0
@@ -79,7 +78,7 @@ def make_standin(seed: int) -> tuple[str, StandIn]:
 
 def ground_truth(resolution: int = 720) -> dict[tuple[str, str], float]:
     """Circular mean theta per ORBIT transition (s, s'), noise-free, over a dense grid of start
-    angles and thetas (the empirical definition of GUIDE section 5)."""
+    angles and thetas (the empirical definition of design §5)."""
     grid = (np.arange(resolution) + 0.5) / resolution * 2 * math.pi - math.pi
     phi, theta = np.meshgrid(grid, grid, indexing="ij")
     pair = aspect_index(phi) * len(ASPECTS) + aspect_index(phi + theta)

@@ -1,0 +1,72 @@
+"""Seeding: one registry of streams, and no two components of a run drawing from the same one."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from atglab.seeding import Stream, check_streams_independent, first_word, make_rng
+from collect.config import WorldConfig
+from collect.world import World
+from learn import Learner, LearnerConfig
+from learn.standin import StandIn
+
+SEED = 5
+
+
+def test_every_registered_stream_is_distinct() -> None:
+    words = {s.name: first_word(make_rng(SEED, s)) for s in Stream}
+    assert len(set(words.values())) == len(Stream), words
+    assert first_word(make_rng(SEED)) not in words.values()
+
+
+def test_first_word_does_not_advance() -> None:
+    rng = make_rng(SEED, Stream.POLICY)
+    word = first_word(rng)
+    assert first_word(rng) == word
+    assert int(rng.bit_generator.random_raw()) == word
+
+
+def test_checker_names_the_shared_pair() -> None:
+    with pytest.raises(ValueError, match="'a' and 'b' share"):
+        check_streams_independent(
+            {"a": make_rng(1, Stream.SENSOR), "b": make_rng(1, Stream.SENSOR)}
+        )
+
+
+def test_stream_must_come_from_the_registry() -> None:
+    with pytest.raises(TypeError, match="Stream"):
+        make_rng(SEED, 1)
+
+
+def test_components_of_one_run_use_their_own_streams() -> None:
+    """World, policy, coverage and stand-in, all given the same trial seed, never share a stream."""
+    world = World(WorldConfig(), seed=SEED)
+    try:
+        placement, execution, sensor = world._rngs()
+        learner = Learner(LearnerConfig(policy="random"), actions=("ORBIT",), seed=SEED)
+        coverage = make_rng(SEED, Stream.COVERAGE, 0, 0, 0)
+        check_streams_independent(
+            {
+                "placement": placement,
+                "execution": execution,
+                "sensor": sensor,
+                "policy": learner._policy._rng,
+                "coverage": coverage,
+                "standin": StandIn(SEED)._rng,
+            }
+        )
+    finally:
+        world.close()
+
+
+def test_random_policy_is_not_the_execution_noise() -> None:
+    """The defect once measured: the random theta equalled -pi + 2 pi u of the execution stream."""
+    learner = Learner(LearnerConfig(policy="random"), actions=("ORBIT",), seed=SEED)
+    thetas = [float(learner.select("ARtag:0").rho[0]) for _ in range(20)]
+    execution = make_rng(SEED, Stream.EXECUTION)
+    leaked = [-math.pi + 2 * math.pi * execution.random() for _ in range(20)]
+    assert abs(np.corrcoef(thetas, leaked)[0, 1]) < 0.9
+    assert not np.allclose(thetas, leaked)
