@@ -1,1 +1,1 @@
-"""Evaluation of learned ATGs against ground truth (GUIDE section 5)."""
+"""Evaluation of learned ATGs against ground truth (design §5)."""

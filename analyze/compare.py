@@ -80,37 +80,61 @@ def compare_rewards(log, rewards: Sequence[str], config: LearnerConfig) -> list[
     for name in rewards:
         result = replay(log, name, config)
         f = np.array(list(result.model.q.f.values()))
-        out.append(RewardSummary(
-            reward=name,
-            actions=log.n,
-            edges=len(result.model.atg.edges),
-            nodes=len(result.model.atg.nodes),
-            reward_total=float(result.rewards.sum()),
-            reward_mean=float(result.rewards.mean()),
-            final_mean_value=float(f.mean()),
-            final_max_value=float(f.max()),
-            hot_edges=int(np.sum(f >= config.epsilon)),
-            stop_step=stop_step(keys, result.values, config.epsilon),
-        ))
+        out.append(
+            RewardSummary(
+                reward=name,
+                actions=log.n,
+                edges=len(result.model.atg.edges),
+                nodes=len(result.model.atg.nodes),
+                reward_total=float(result.rewards.sum()),
+                reward_mean=float(result.rewards.mean()),
+                final_mean_value=float(f.mean()),
+                final_max_value=float(f.max()),
+                hot_edges=int(np.sum(f >= config.epsilon)),
+                stop_step=stop_step(keys, result.values, config.epsilon),
+            )
+        )
     return out
 
 
-_HEADER = ("reward", "actions", "edges", "nodes", "reward_total", "reward_mean",
-           "final_mean_value", "final_max_value", "hot_edges", "stop_step")
+_HEADER = (
+    "reward",
+    "actions",
+    "edges",
+    "nodes",
+    "reward_total",
+    "reward_mean",
+    "final_mean_value",
+    "final_max_value",
+    "hot_edges",
+    "stop_step",
+)
 
 
 def _cells(s: RewardSummary) -> list[str]:
-    return [s.reward, str(s.actions), str(s.edges), str(s.nodes), f"{s.reward_total:.4f}",
-            f"{s.reward_mean:.4g}", f"{s.final_mean_value:.4g}", f"{s.final_max_value:.4g}",
-            str(s.hot_edges), "never" if s.stop_step is None else str(s.stop_step)]
+    return [
+        s.reward,
+        str(s.actions),
+        str(s.edges),
+        str(s.nodes),
+        f"{s.reward_total:.4f}",
+        f"{s.reward_mean:.4g}",
+        f"{s.final_mean_value:.4g}",
+        f"{s.final_max_value:.4g}",
+        str(s.hot_edges),
+        "never" if s.stop_step is None else str(s.stop_step),
+    ]
 
 
 def to_markdown(summaries: Sequence[RewardSummary], run_id: str, epsilon: float) -> str:
-    lines = [f"Rewards replayed on run {run_id} ({summaries[0].actions} actions); stop_step: "
-             f"first action count after which every f < epsilon = {epsilon:g} (never: not "
-             f"within the log); hot_edges: edges with f >= epsilon at the end.", "",
-             "| " + " | ".join(_HEADER) + " |",
-             "| --- | " + " | ".join("---:" for _ in _HEADER[1:]) + " |"]
+    lines = [
+        f"Rewards replayed on run {run_id} ({summaries[0].actions} actions); stop_step: "
+        f"first action count after which every f < epsilon = {epsilon:g} (never: not "
+        f"within the log); hot_edges: edges with f >= epsilon at the end.",
+        "",
+        "| " + " | ".join(_HEADER) + " |",
+        "| --- | " + " | ".join("---:" for _ in _HEADER[1:]) + " |",
+    ]
     lines += ["| " + " | ".join(_cells(s)) + " |" for s in summaries]
     return "\n".join(lines) + "\n"
 
@@ -120,22 +144,42 @@ def to_csv(summaries: Sequence[RewardSummary]) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(_HEADER)
     for s in summaries:
-        writer.writerow([s.reward, s.actions, s.edges, s.nodes, repr(s.reward_total),
-                         repr(s.reward_mean), repr(s.final_mean_value), repr(s.final_max_value),
-                         s.hot_edges, "" if s.stop_step is None else s.stop_step])
+        writer.writerow(
+            [
+                s.reward,
+                s.actions,
+                s.edges,
+                s.nodes,
+                repr(s.reward_total),
+                repr(s.reward_mean),
+                repr(s.final_mean_value),
+                repr(s.final_max_value),
+                s.hot_edges,
+                "" if s.stop_step is None else s.stop_step,
+            ]
+        )
     return out.getvalue()
 
 
 def add_command(subparsers: argparse._SubParsersAction) -> None:
     """Register `compare` with the `python -m analyze` parser."""
     parser = subparsers.add_parser(
-        "compare", help="replay one run under several rewards and compare values and stops",
-        description=__doc__.split("\n\n")[0])
+        "compare",
+        help="replay one run under several rewards and compare values and stops",
+        description=__doc__.split("\n\n")[0],
+    )
     parser.add_argument("run_dir", type=Path, help="data/runs/RUN_ID")
-    parser.add_argument("--rewards", default=",".join(REWARDS),
-                        help=f"comma-separated reward names (default: {','.join(REWARDS)})")
-    parser.add_argument("--csv", type=Path, default=None,
-                        help=f"CSV output (default: {DEFAULT_OUT}/compare-RUN_ID.csv)")
+    parser.add_argument(
+        "--rewards",
+        default=",".join(REWARDS),
+        help=f"comma-separated reward names (default: {','.join(REWARDS)})",
+    )
+    parser.add_argument(
+        "--csv",
+        type=Path,
+        default=None,
+        help=f"CSV output (default: {DEFAULT_OUT}/compare-RUN_ID.csv)",
+    )
     parser.set_defaults(run=_run_command)
 
 

@@ -165,8 +165,7 @@ class RunTrace:
         return series
 
 
-_SERIES = ("reward", "value", "edges", "orbit_edges", "mean_q", "converged", "error",
-           "truth_found")
+_SERIES = ("reward", "value", "edges", "orbit_edges", "mean_q", "converged", "error", "truth_found")
 
 
 def error_trace(
@@ -220,8 +219,9 @@ def error_trace(
         truth_found=found,
         final_q=dict(model.q.f),
         snapshots=snapshots,
-        reproduces_log=bool(np.array_equal(logged[0], rewards) and
-                            np.array_equal(logged[1], values)),
+        reproduces_log=bool(
+            np.array_equal(logged[0], rewards) and np.array_equal(logged[1], values)
+        ),
     )
 
 

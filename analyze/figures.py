@@ -79,8 +79,9 @@ def heatmap_axes(q: Mapping[EdgeKey, float]) -> tuple[list[str], list[tuple[str,
     return rows, cols
 
 
-def heatmap_matrix(q: Mapping[EdgeKey, float], rows: Sequence[str],
-                   cols: Sequence[tuple[str, str]]) -> np.ndarray:
+def heatmap_matrix(
+    q: Mapping[EdgeKey, float], rows: Sequence[str], cols: Sequence[tuple[str, str]]
+) -> np.ndarray:
     """f(s, a, s') laid out rows x cols; NaN where the edge is not (yet) in the graph."""
     r = {s: i for i, s in enumerate(rows)}
     c = {col: j for j, col in enumerate(cols)}
@@ -110,17 +111,29 @@ def fig_q_heatmaps(trace: RunTrace, checkpoints: Sequence[int], path: Path) -> P
     cell = 0.2  # inches per heatmap cell; room below for the rotated column labels
     width = 1.4 + ncols * (cell * len(cols) + 0.2) + 1.1
     height = 0.7 + nrows * (cell * len(rows) + 0.4) + 0.9
-    fig, axes = plt.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True,
-                             figsize=(width, height), layout="constrained")
+    fig, axes = plt.subplots(
+        nrows,
+        ncols,
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+        figsize=(width, height),
+        layout="constrained",
+    )
     cmap = plt.get_cmap("turbo").with_extremes(bad="0.88", under=plt.get_cmap("turbo")(0.0))
     norm = LogNorm(*Q_RANGE, clip=True)
     image = None
     for ax, k in zip(axes.flat, checkpoints, strict=False):
         values = heatmap_matrix(trace.q_at(k), rows, cols)
-        image = ax.imshow(np.ma.masked_invalid(values), cmap=cmap, norm=norm, aspect="auto",
-                          interpolation="nearest")
+        image = ax.imshow(
+            np.ma.masked_invalid(values),
+            cmap=cmap,
+            norm=norm,
+            aspect="auto",
+            interpolation="nearest",
+        )
         ax.set_title(f"{k} actions", fontsize=9)
-    for ax in axes.flat[len(checkpoints):]:
+    for ax in axes.flat[len(checkpoints) :]:
         ax.set_visible(False)
     single = len({a for a, _ in cols}) == 1
     col_labels = [short_aspect(s2) if single else f"{a[0]}:{short_aspect(s2)}" for a, s2 in cols]
@@ -141,8 +154,9 @@ def fig_log_reward(traces: Sequence[RunTrace], steps: int, path: Path) -> Path:
     x = np.arange(1, steps + 1)
     ys = np.array([np.log10(np.maximum(t.curve("reward", steps), REWARD_FLOOR)) for t in traces])
     fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
-    _band(ax, x, ys, COLOURS[PROPOSED], f"{LABELS[PROPOSED]} (imsl), mean ± std, "
-          f"{len(traces)} trials")
+    _band(
+        ax, x, ys, COLOURS[PROPOSED], f"{LABELS[PROPOSED]} (imsl), mean ± std, {len(traces)} trials"
+    )
     ax.set_xlabel("actions executed")
     ax.set_ylabel("log10 immediate reward")
     ax.set_xlim(1, steps)
@@ -152,8 +166,13 @@ def fig_log_reward(traces: Sequence[RunTrace], steps: int, path: Path) -> Path:
     return _save(fig, path)
 
 
-def fig_orbit_vs_grasp(orbit: Sequence[RunTrace], grasp: Sequence[RunTrace], steps: int,
-                       path: Path, truth: TruthLike | None = None) -> Path:
+def fig_orbit_vs_grasp(
+    orbit: Sequence[RunTrace],
+    grasp: Sequence[RunTrace],
+    steps: int,
+    path: Path,
+    truth: TruthLike | None = None,
+) -> Path:
     plt = _pyplot()
     x = np.arange(1, steps + 1)
     fig, ax = plt.subplots(figsize=(7.5, 5.0), layout="constrained")
@@ -165,12 +184,24 @@ def fig_orbit_vs_grasp(orbit: Sequence[RunTrace], grasp: Sequence[RunTrace], ste
         _band(ax, x, edges, colour, f"A = {name}: transitions ({len(traces)} trials)")
         _band(right, x, mean_q, colour, f"A = {name}: mean Q", style=":")
     if truth is not None:
-        ax.axhline(len(truth.orbit), color=COLOURS[PROPOSED], ls="--", lw=0.8, alpha=0.7,
-                   label="ground truth: ORBIT edges")
+        ax.axhline(
+            len(truth.orbit),
+            color=COLOURS[PROPOSED],
+            ls="--",
+            lw=0.8,
+            alpha=0.7,
+            label="ground truth: ORBIT edges",
+        )
         every = getattr(truth, "edges", None)  # all true edges, if the truth knows GRASP
         if every is not None and "GRASP" in truth.actions:
-            ax.axhline(every.num_rows, color=COLOURS["grasp"], ls="--", lw=0.8, alpha=0.7,
-                       label="ground truth: ORBIT + GRASP + RELEASE edges")
+            ax.axhline(
+                every.num_rows,
+                color=COLOURS["grasp"],
+                ls="--",
+                lw=0.8,
+                alpha=0.7,
+                label="ground truth: ORBIT + GRASP + RELEASE edges",
+            )
     ax.set_xlabel("actions executed")
     ax.set_ylabel("transitions discovered (solid)")
     right.set_ylabel("mean Q over edges (dotted)")
@@ -181,8 +212,15 @@ def fig_orbit_vs_grasp(orbit: Sequence[RunTrace], grasp: Sequence[RunTrace], ste
     handles = ax.get_legend_handles_labels()
     more = right.get_legend_handles_labels()
     # Below the axes: inside, it would hide the curves, which fill the whole plot.
-    ax.legend(handles[0] + more[0], handles[1] + more[1], loc="upper center", fontsize=8,
-              bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
+    ax.legend(
+        handles[0] + more[0],
+        handles[1] + more[1],
+        loc="upper center",
+        fontsize=8,
+        bbox_to_anchor=(0.5, -0.14),
+        ncol=2,
+        frameon=False,
+    )
     ax.set_title("imsl with more actions and modalities: transitions and mean Q", fontsize=10)
     return _save(fig, path)
 
@@ -213,9 +251,14 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def make_figures(traces: Mapping[tuple[str, tuple[str, ...]], Sequence[RunTrace]], steps: int,
-                 checkpoints: Sequence[int], out_dir: Path, truth: TruthLike | None = None,
-                 heatmap_trial: int = 0) -> list[Path]:
+def make_figures(
+    traces: Mapping[tuple[str, tuple[str, ...]], Sequence[RunTrace]],
+    steps: int,
+    checkpoints: Sequence[int],
+    out_dir: Path,
+    truth: TruthLike | None = None,
+    heatmap_trial: int = 0,
+) -> list[Path]:
     """All four figures from traces keyed by (policy, action set); returns the paths written.
 
     The heatmap run needs value snapshots at `checkpoints`, the error figure needs traces made
@@ -224,8 +267,9 @@ def make_figures(traces: Mapping[tuple[str, tuple[str, ...]], Sequence[RunTrace]
     need = [(PROPOSED, ORBIT), (BASELINE, ORBIT), (PROPOSED, ORBIT_GRASP)]
     for key in need:
         if not traces.get(key):
-            raise TableError(f"figures need {key[0]} runs with actions "
-                             f"{trials_mod.action_set_name(key[1])}")
+            raise TableError(
+                f"figures need {key[0]} runs with actions {trials_mod.action_set_name(key[1])}"
+            )
     imsl = traces[(PROPOSED, ORBIT)]
     if not 0 <= heatmap_trial < len(imsl):
         raise TableError(f"--heatmap-trial {heatmap_trial}: there are {len(imsl)} imsl trials")
@@ -234,10 +278,14 @@ def make_figures(traces: Mapping[tuple[str, tuple[str, ...]], Sequence[RunTrace]
         return [
             fig_q_heatmaps(imsl[heatmap_trial], checkpoints, out_dir / FILES["fig2"]),
             fig_log_reward(imsl, steps, out_dir / FILES["fig3"]),
-            fig_orbit_vs_grasp(imsl, traces[(PROPOSED, ORBIT_GRASP)], steps,
-                               out_dir / FILES["fig4"], truth),
-            fig_model_error({PROPOSED: imsl, BASELINE: traces[(BASELINE, ORBIT)]}, steps,
-                            out_dir / FILES["fig5"]),
+            fig_orbit_vs_grasp(
+                imsl, traces[(PROPOSED, ORBIT_GRASP)], steps, out_dir / FILES["fig4"], truth
+            ),
+            fig_model_error(
+                {PROPOSED: imsl, BASELINE: traces[(BASELINE, ORBIT)]},
+                steps,
+                out_dir / FILES["fig5"],
+            ),
         ]
     except TraceError as exc:
         raise TableError(str(exc)) from exc
@@ -247,15 +295,27 @@ def make_figures(traces: Mapping[tuple[str, tuple[str, ...]], Sequence[RunTrace]
 def add_command(subparsers: argparse._SubParsersAction) -> None:
     """Register `figures` with the `python -m analyze` parser."""
     parser = subparsers.add_parser(
-        "figures", help="Figs. 2-4 and the model-error curve as PNG (runs or reuses trials)",
-        description=__doc__.split("\n\n")[0])
+        "figures",
+        help="Figs. 2-4 and the model-error curve as PNG (runs or reuses trials)",
+        description=__doc__.split("\n\n")[0],
+    )
     trials_mod.add_trial_options(parser)
     add_evaluation_options(parser)
-    parser.add_argument("--heatmap-trial", type=trials_mod.non_negative_int, default=0,
-                        help="which imsl ORBIT trial Fig. 2 shows (default: 0)")
-    parser.add_argument("--run-dirs", type=Path, nargs="+", default=None, metavar="RUN_DIR",
-                        help="use these runs instead of planning trials (implies --reuse-only); "
-                        "needs imsl and random ORBIT runs and imsl ORBIT+GRASP runs")
+    parser.add_argument(
+        "--heatmap-trial",
+        type=trials_mod.non_negative_int,
+        default=0,
+        help="which imsl ORBIT trial Fig. 2 shows (default: 0)",
+    )
+    parser.add_argument(
+        "--run-dirs",
+        type=Path,
+        nargs="+",
+        default=None,
+        metavar="RUN_DIR",
+        help="use these runs instead of planning trials (implies --reuse-only); "
+        "needs imsl and random ORBIT runs and imsl ORBIT+GRASP runs",
+    )
     parser.set_defaults(run=_run_command)
 
 

@@ -44,8 +44,7 @@ def _run(task: Task) -> Path:
 
     policy, overrides = VARIANTS[task.variant]
     config = CollectConfig()
-    config = dataclasses.replace(config, learner=dataclasses.replace(config.learner,
-                                                                     **overrides))
+    config = dataclasses.replace(config, learner=dataclasses.replace(config.learner, **overrides))
     spec = TrialSpec(policy, ("ORBIT",), task.seed, task.seed, task.steps, task.out)
     mode = decide(spec, config)
     if mode != "reuse":
@@ -54,8 +53,9 @@ def _run(task: Task) -> Path:
 
 
 def add_command(subparsers) -> None:
-    parser = subparsers.add_parser("rules", help="compare imsl selection rules with random",
-                                   description=__doc__.split("\n")[0])
+    parser = subparsers.add_parser(
+        "rules", help="compare imsl selection rules with random", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--checkpoints", default="100,300")
@@ -73,8 +73,11 @@ def _main(args) -> int:
     except (TruthError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    tasks = [Task(v, seed, args.steps, args.runs / f"rules-{v}-seed{seed}")
-             for v in VARIANTS for seed in range(1, args.seeds + 1)]
+    tasks = [
+        Task(v, seed, args.steps, args.runs / f"rules-{v}-seed{seed}")
+        for v in VARIANTS
+        for seed in range(1, args.seeds + 1)
+    ]
     try:
         runs = list(executor_for(args.workers).map(_run, tasks))
     except TrialError as exc:
@@ -82,15 +85,18 @@ def _main(args) -> int:
         return 2
     errors = {v: [] for v in VARIANTS}
     try:
-        scored = [(task, trace_run(run, truth.orbit)[1]) for task, run in zip(tasks, runs,
-                                                                               strict=True)]
+        scored = [
+            (task, trace_run(run, truth.orbit)[1]) for task, run in zip(tasks, runs, strict=True)
+        ]
     except TraceError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     for task, trace in scored:
         errors[task.variant].append(trace.at("error", checkpoints))
-    lines = ["| rule | " + " | ".join(f"error @{k} | p vs random @{k}" for k in checkpoints)
-             + " |", "| --- |" + " --- | --- |" * len(checkpoints)]
+    lines = [
+        "| rule | " + " | ".join(f"error @{k} | p vs random @{k}" for k in checkpoints) + " |",
+        "| --- |" + " --- | --- |" * len(checkpoints),
+    ]
     base = np.array(errors["random"])
     for v in VARIANTS:
         e = np.array(errors[v])

@@ -1,4 +1,4 @@
-"""DuckDB over every run: one view per table (GUIDE section 4, docs/data.md).
+"""DuckDB over every run: one view per table (design §4, docs/data.md).
 
 `data/atg.duckdb` holds only views, no data: each is `read_parquet` over the parts of one table in
 every run, so new runs show up without copying anything. Paths in the views are stored as given:

@@ -96,8 +96,12 @@ class TableI:
     @property
     def rows(self) -> list[TableRow]:
         return [
-            TableRow(k, welch_p(self.proposed.error[:, j], self.baseline.error[:, j]),
-                     *_mean_std(self.proposed.error[:, j]), *_mean_std(self.baseline.error[:, j]))
+            TableRow(
+                k,
+                welch_p(self.proposed.error[:, j], self.baseline.error[:, j]),
+                *_mean_std(self.proposed.error[:, j]),
+                *_mean_std(self.baseline.error[:, j]),
+            )
             for j, k in enumerate(self.checkpoints)
         ]
 
@@ -147,13 +151,15 @@ def check_truth(truth: TruthLike, actions: Sequence[str]) -> None:
         raise TableError(
             f"ground truth was built for {trials_mod.action_set_name(truth.actions)}, the runs "
             f"use {trials_mod.action_set_name(actions)}; rebuild it with python -m analyze "
-            f"ground-truth --actions {trials_mod.action_set_name(actions)}")
+            f"ground-truth --actions {trials_mod.action_set_name(actions)}"
+        )
     if not truth.orbit:
         raise TableError("ground truth has no ORBIT edges")
 
 
-def policy_errors(policy: str, traces: Sequence[RunTrace],
-                  checkpoints: Sequence[int]) -> PolicyErrors:
+def policy_errors(
+    policy: str, traces: Sequence[RunTrace], checkpoints: Sequence[int]
+) -> PolicyErrors:
     if not traces:
         raise TableError(f"no {policy} runs")
     return PolicyErrors(
@@ -166,13 +172,21 @@ def policy_errors(policy: str, traces: Sequence[RunTrace],
     )
 
 
-def build_table(traces: Mapping[str, Sequence[RunTrace]], checkpoints: Sequence[int],
-                action_set: tuple[str, ...], truth_edges: int) -> TableI:
+def build_table(
+    traces: Mapping[str, Sequence[RunTrace]],
+    checkpoints: Sequence[int],
+    action_set: tuple[str, ...],
+    truth_edges: int,
+) -> TableI:
     """Table I from traced runs grouped by policy (traced with truth)."""
     try:
-        return TableI(tuple(checkpoints), action_set, truth_edges,
-                      policy_errors(PROPOSED, traces.get(PROPOSED, ()), checkpoints),
-                      policy_errors(BASELINE, traces.get(BASELINE, ()), checkpoints))
+        return TableI(
+            tuple(checkpoints),
+            action_set,
+            truth_edges,
+            policy_errors(PROPOSED, traces.get(PROPOSED, ()), checkpoints),
+            policy_errors(BASELINE, traces.get(BASELINE, ()), checkpoints),
+        )
     except TraceError as exc:
         raise TableError(str(exc)) from exc
 
@@ -189,47 +203,80 @@ def _pm(mean: float, std: float) -> str:
 
 def to_markdown(table: TableI) -> str:
     n_p, n_b = len(table.proposed.run_ids), len(table.baseline.run_ids)
-    head = (f"**Table I.** Model error (rad) after |A| actions: mean ± std over {n_p} "
-            f"({LABELS[PROPOSED]}, imsl) and {n_b} ({LABELS[BASELINE]}, random) trials, action "
-            f"set {{{', '.join(table.action_set)}}}, against {table.truth_edges} ground-truth "
-            f"ORBIT edges; p-value: Welch's t-test.")
-    lines = [head, "", f"| \\|A\\| | p-value | {LABELS[PROPOSED]} | {LABELS[BASELINE]} |",
-             "| ---: | ---: | ---: | ---: |"]
+    head = (
+        f"**Table I.** Model error (rad) after |A| actions: mean ± std over {n_p} "
+        f"({LABELS[PROPOSED]}, imsl) and {n_b} ({LABELS[BASELINE]}, random) trials, action "
+        f"set {{{', '.join(table.action_set)}}}, against {table.truth_edges} ground-truth "
+        f"ORBIT edges; p-value: Welch's t-test."
+    )
+    lines = [
+        head,
+        "",
+        f"| \\|A\\| | p-value | {LABELS[PROPOSED]} | {LABELS[BASELINE]} |",
+        "| ---: | ---: | ---: | ---: |",
+    ]
     for row in table.rows:
-        lines.append(f"| {row.actions} | {_p_text(row.p_value)} | "
-                     f"{_pm(row.proposed_mean, row.proposed_std)} | "
-                     f"{_pm(row.baseline_mean, row.baseline_std)} |")
+        lines.append(
+            f"| {row.actions} | {_p_text(row.p_value)} | "
+            f"{_pm(row.proposed_mean, row.proposed_std)} | "
+            f"{_pm(row.baseline_mean, row.baseline_std)} |"
+        )
     lines += ["", _edges_note(table), _stop_note(table.proposed)]
     return "\n".join(lines) + "\n"
 
 
 def _edges_note(table: TableI) -> str:
     last = table.checkpoints[-1]
-    parts = [f"{LABELS[p.policy]} {p.truth_found[:, -1].mean():.1f} "
-             f"(of {p.orbit_edges[:, -1].mean():.1f} learned)"
-             for p in (table.proposed, table.baseline)]
-    return (f"Ground-truth ORBIT edges discovered after {last} actions (mean over trials): "
-            f"{'; '.join(parts)}, of {table.truth_edges}.")
+    parts = [
+        f"{LABELS[p.policy]} {p.truth_found[:, -1].mean():.1f} "
+        f"(of {p.orbit_edges[:, -1].mean():.1f} learned)"
+        for p in (table.proposed, table.baseline)
+    ]
+    return (
+        f"Ground-truth ORBIT edges discovered after {last} actions (mean over trials): "
+        f"{'; '.join(parts)}, of {table.truth_edges}."
+    )
 
 
 def _stop_note(p: PolicyErrors) -> str:
     stops = [s for s in p.stop_steps if s is not None]
     if not stops:
         return f"No {p.policy} run stopped early (Algorithm 1's every f < epsilon)."
-    return (f"{len(stops)} of {len(p.stop_steps)} {p.policy} runs stopped early by Algorithm 1 "
-            f"(after {', '.join(map(str, stops))} actions); their final model is carried "
-            f"forward to later checkpoints.")
+    return (
+        f"{len(stops)} of {len(p.stop_steps)} {p.policy} runs stopped early by Algorithm 1 "
+        f"(after {', '.join(map(str, stops))} actions); their final model is carried "
+        f"forward to later checkpoints."
+    )
 
 
 def to_csv(table: TableI) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["actions", "p_value", "imsl_mean", "imsl_std", "random_mean", "random_std",
-                     "imsl_trials", "random_trials"])
+    writer.writerow(
+        [
+            "actions",
+            "p_value",
+            "imsl_mean",
+            "imsl_std",
+            "random_mean",
+            "random_std",
+            "imsl_trials",
+            "random_trials",
+        ]
+    )
     for row in table.rows:
-        writer.writerow([row.actions, _num(row.p_value), _num(row.proposed_mean),
-                         _num(row.proposed_std), _num(row.baseline_mean), _num(row.baseline_std),
-                         len(table.proposed.run_ids), len(table.baseline.run_ids)])
+        writer.writerow(
+            [
+                row.actions,
+                _num(row.p_value),
+                _num(row.proposed_mean),
+                _num(row.proposed_std),
+                _num(row.baseline_mean),
+                _num(row.baseline_std),
+                len(table.proposed.run_ids),
+                len(table.baseline.run_ids),
+            ]
+        )
     return out.getvalue()
 
 
@@ -241,8 +288,16 @@ def runs_csv(table: TableI) -> str:
     for p in (table.proposed, table.baseline):
         for i, run_id in enumerate(p.run_ids):
             for j, k in enumerate(table.checkpoints):
-                writer.writerow([p.policy, run_id, k, _num(p.error[i, j]),
-                                 int(p.orbit_edges[i, j]), int(p.truth_found[i, j])])
+                writer.writerow(
+                    [
+                        p.policy,
+                        run_id,
+                        k,
+                        _num(p.error[i, j]),
+                        int(p.orbit_edges[i, j]),
+                        int(p.truth_found[i, j]),
+                    ]
+                )
     return out.getvalue()
 
 
@@ -263,11 +318,14 @@ def metrics(table: TableI) -> dict:
 
     def policy_block(p: PolicyErrors, mean: float, std: float) -> dict:
         stops = [s for s in p.stop_steps if s is not None]
-        return {"trials": len(p.run_ids), "error_mean": _json_num(mean),
-                "error_std": _json_num(std),
-                "orbit_edges_mean": _json_num(p.orbit_edges[:, -1].mean()),
-                "truth_edges_found_mean": _json_num(p.truth_found[:, -1].mean()),
-                "stopped_early": len(stops)}
+        return {
+            "trials": len(p.run_ids),
+            "error_mean": _json_num(mean),
+            "error_std": _json_num(std),
+            "orbit_edges_mean": _json_num(p.orbit_edges[:, -1].mean()),
+            "truth_edges_found_mean": _json_num(p.truth_found[:, -1].mean()),
+            "stopped_early": len(stops),
+        }
 
     return {
         "action_set": trials_mod.action_set_name(table.action_set),
@@ -302,25 +360,46 @@ def write_outputs(table: TableI, out_dir: Path) -> list[Path]:
 def add_command(subparsers: argparse._SubParsersAction) -> None:
     """Register `table` with the `python -m analyze` parser."""
     parser = subparsers.add_parser(
-        "table", help="Table I: model error of imsl vs random (runs or reuses the trials)",
-        description=__doc__.split("\n\n")[0])
+        "table",
+        help="Table I: model error of imsl vs random (runs or reuses the trials)",
+        description=__doc__.split("\n\n")[0],
+    )
     trials_mod.add_trial_options(parser)
     add_evaluation_options(parser)
-    parser.add_argument("--actions", type=trials_mod.parse_action_set, default=None,
-                        help="action set of the runs: orbit (default) or orbit,grasp")
-    parser.add_argument("--run-dirs", type=Path, nargs="+", default=None, metavar="RUN_DIR",
-                        help="tabulate these runs instead of planning trials (implies "
-                        "--reuse-only; policy and action set from their manifests)")
+    parser.add_argument(
+        "--actions",
+        type=trials_mod.parse_action_set,
+        default=None,
+        help="action set of the runs: orbit (default) or orbit,grasp",
+    )
+    parser.add_argument(
+        "--run-dirs",
+        type=Path,
+        nargs="+",
+        default=None,
+        metavar="RUN_DIR",
+        help="tabulate these runs instead of planning trials (implies "
+        "--reuse-only; policy and action set from their manifests)",
+    )
     parser.set_defaults(run=_run_command)
 
 
 def add_evaluation_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--truth", type=Path, default=DEFAULT_TRUTH,
-                        help=f"ground-truth folder (default: {DEFAULT_TRUTH})")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help=f"output folder (default: {DEFAULT_OUT})")
-    parser.add_argument("--every", type=trials_mod.positive_int, default=50,
-                        help="checkpoint spacing in actions (default: 50)")
+    parser.add_argument(
+        "--truth",
+        type=Path,
+        default=DEFAULT_TRUTH,
+        help=f"ground-truth folder (default: {DEFAULT_TRUTH})",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})"
+    )
+    parser.add_argument(
+        "--every",
+        type=trials_mod.positive_int,
+        default=50,
+        help="checkpoint spacing in actions (default: 50)",
+    )
 
 
 def read_truth_checked(path: Path, actions: Sequence[str]) -> TruthLike:
@@ -348,8 +427,9 @@ def explicit_runs(run_dirs: Sequence[Path]) -> list[RunInfo]:
     return infos
 
 
-def trace_by_policy(infos: Sequence[RunInfo], truth: TruthLike | None,
-                    snapshot_at: Sequence[int] = ()) -> dict[str, list[RunTrace]]:
+def trace_by_policy(
+    infos: Sequence[RunInfo], truth: TruthLike | None, snapshot_at: Sequence[int] = ()
+) -> dict[str, list[RunTrace]]:
     """Trace every run (in the given order), grouped by policy."""
     grouped: dict[str, list[RunTrace]] = {}
     orbit = truth.orbit if truth is not None else None
@@ -359,9 +439,11 @@ def trace_by_policy(infos: Sequence[RunInfo], truth: TruthLike | None,
         except TraceError as exc:
             raise TableError(str(exc)) from exc
         if not trace.reproduces_log:
-            print(f"warning: {info.run_id}: replay does not reproduce the logged reward/value "
-                  f"(collected by other learner code?); the table uses the replay",
-                  file=sys.stderr)
+            print(
+                f"warning: {info.run_id}: replay does not reproduce the logged reward/value "
+                f"(collected by other learner code?); the table uses the replay",
+                file=sys.stderr,
+            )
         grouped.setdefault(info.policy, []).append(trace)
     return grouped
 
@@ -372,8 +454,10 @@ def _run_command(args: argparse.Namespace) -> int:
             infos = explicit_runs(args.run_dirs)
             actions = check_action_sets(infos)
             if args.actions is not None and args.actions != actions:
-                raise TableError(f"--actions {trials_mod.action_set_name(args.actions)} but the "
-                                 f"runs use {trials_mod.action_set_name(actions)}")
+                raise TableError(
+                    f"--actions {trials_mod.action_set_name(args.actions)} but the "
+                    f"runs use {trials_mod.action_set_name(actions)}"
+                )
             budgets = sorted({i.steps for i in infos})
             steps = args.steps or budgets[0]
         else:
@@ -385,8 +469,7 @@ def _run_command(args: argparse.Namespace) -> int:
             infos = [read_run_info(r.run_dir) for r in runs]
             check_action_sets(infos)  # reused folders could hold anything
         checkpoints = checkpoints_for(steps, args.every)
-        table = build_table(trace_by_policy(infos, truth), checkpoints, actions,
-                            len(truth.orbit))
+        table = build_table(trace_by_policy(infos, truth), checkpoints, actions, len(truth.orbit))
         written = write_outputs(table, args.out)
     except (TableError, trials_mod.TrialError, TraceError) as exc:
         print(f"analyze table: error: {' '.join(str(exc).split())}", file=sys.stderr)

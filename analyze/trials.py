@@ -153,8 +153,14 @@ def plan_trials(
         raise ValueError(f"trials must be >= 1, got {trials}")
     seeds = spawn_seeds(root_seed, trials)
     return [
-        TrialSpec(policy, actions, k, seeds[k], steps,
-                  Path(runs_root) / run_name(prefix, policy, actions, k))
+        TrialSpec(
+            policy,
+            actions,
+            k,
+            seeds[k],
+            steps,
+            Path(runs_root) / run_name(prefix, policy, actions, k),
+        )
         for k in range(trials)
         for policy in policies
     ]
@@ -166,10 +172,20 @@ def _config_view(config: CollectConfig) -> dict:
 
 
 def _mismatch(info: RunInfo, spec: TrialSpec, config: CollectConfig) -> str | None:
-    wanted = {"seed": spec.seed, "policy": spec.policy, "steps": spec.steps,
-              "actions": spec.actions, "config": _config_view(config)}
-    got = {"seed": info.seed, "policy": info.policy, "steps": info.steps,
-           "actions": info.actions, "config": info.config}
+    wanted = {
+        "seed": spec.seed,
+        "policy": spec.policy,
+        "steps": spec.steps,
+        "actions": spec.actions,
+        "config": _config_view(config),
+    }
+    got = {
+        "seed": info.seed,
+        "policy": info.policy,
+        "steps": info.steps,
+        "actions": info.actions,
+        "config": info.config,
+    }
     for key, value in wanted.items():
         if got[key] != value:
             shown = ("(differs)", "") if key == "config" else (got[key], f", wanted {value}")
@@ -184,8 +200,9 @@ def decide(spec: TrialSpec, config: CollectConfig, force: bool = False) -> str:
         if folder.exists() and any(folder.iterdir()):
             if force:
                 return "overwrite"
-            raise TrialError(f"{folder}: not empty and has no manifest; pass --force to "
-                             f"overwrite it")
+            raise TrialError(
+                f"{folder}: not empty and has no manifest; pass --force to overwrite it"
+            )
         return "collect"
     try:
         info = read_run_info(folder)
@@ -197,8 +214,10 @@ def decide(spec: TrialSpec, config: CollectConfig, force: bool = False) -> str:
     if problem:
         if force:
             return "overwrite"
-        raise TrialError(f"{folder}: existing run has {problem}; pass --force to overwrite it "
-                         f"or use another --runs/--prefix")
+        raise TrialError(
+            f"{folder}: existing run has {problem}; pass --force to overwrite it "
+            f"or use another --runs/--prefix"
+        )
     return "reuse" if info.status == "complete" else "resume"
 
 
@@ -215,17 +234,27 @@ def _collect(task: _Task) -> Path:
     from collect.logbook import RunError
 
     spec = task.spec
-    request = RunRequest(out=spec.run_dir, steps=spec.steps, seed=spec.seed, policy=spec.policy,
-                         actions=spec.actions, config=task.config, recording=False,
-                         resume=task.mode == "resume", force=task.mode == "overwrite",
-                         progress=False)
+    request = RunRequest(
+        out=spec.run_dir,
+        steps=spec.steps,
+        seed=spec.seed,
+        policy=spec.policy,
+        actions=spec.actions,
+        config=task.config,
+        recording=False,
+        resume=task.mode == "resume",
+        force=task.mode == "overwrite",
+        progress=False,
+    )
     try:
         outcome = collect_run(request)
     except RunError as exc:
         raise TrialError(str(exc)) from None  # a plain message pickles back from a worker
     if outcome.interrupted:
-        raise TrialError(f"{spec.run_dir}: interrupted after "
-                         f"{outcome.manifest.steps_committed} actions; rerun to resume it")
+        raise TrialError(
+            f"{spec.run_dir}: interrupted after "
+            f"{outcome.manifest.steps_committed} actions; rerun to resume it"
+        )
     return spec.run_dir
 
 
@@ -260,12 +289,19 @@ def run_trials(
     if reuse_only:
         for spec, mode in zip(specs, modes, strict=True):
             if mode != "reuse":
-                raise TrialError(f"{spec.run_dir}: no complete run with seed {spec.seed} "
-                                 f"(--reuse-only; collect it first, e.g. dvc repro)")
+                raise TrialError(
+                    f"{spec.run_dir}: no complete run with seed {spec.seed} "
+                    f"(--reuse-only; collect it first, e.g. dvc repro)"
+                )
     tasks = [_Task(s, config, m) for s, m in zip(specs, modes, strict=True) if m != "reuse"]
-    bar = tqdm(total=len(specs), initial=len(specs) - len(tasks), unit="trial",
-               desc=f"trials {action_set_name(actions)}", disable=not progress,
-               dynamic_ncols=True)
+    bar = tqdm(
+        total=len(specs),
+        initial=len(specs) - len(tasks),
+        unit="trial",
+        desc=f"trials {action_set_name(actions)}",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     try:
         for _ in executor.map(_collect, tasks):
             bar.update(1)
@@ -277,38 +313,80 @@ def run_trials(
 # ------------------------------------------------------------------- shared CLI options
 def add_trial_options(parser: argparse.ArgumentParser, trials: int = 5, steps: int = 500) -> None:
     """The flags `table` and `figures` share: which trials, where, and how to run them."""
-    parser.add_argument("--trials", type=positive_int, default=trials,
-                        help=f"trials per policy (default: {trials})")
+    parser.add_argument(
+        "--trials", type=positive_int, default=trials, help=f"trials per policy (default: {trials})"
+    )
     # None, so that a command can tell "not given" (e.g. take the budget from --run-dirs).
-    parser.add_argument("--steps", type=positive_int, default=None,
-                        help=f"actions per run, the step budget (default: {steps})")
-    parser.add_argument("--root-seed", type=non_negative_int, default=0,
-                        help="root seed; trial k's seed is its k-th child (default: 0)")
-    parser.add_argument("--workers", type=positive_int, default=1,
-                        help="trials run at once, one process each (default: 1, in-process)")
-    parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS,
-                        help=f"folder of run folders (default: {DEFAULT_RUNS})")
-    parser.add_argument("--prefix", default="trial",
-                        help="run folder prefix: RUNS/PREFIX-POLICY-ACTIONS-tK (default: trial)")
-    parser.add_argument("--reuse-only", action="store_true",
-                        help="never collect: every run must exist and be complete (dvc)")
-    parser.add_argument("--force", action="store_true",
-                        help="overwrite run folders that exist but differ from the plan")
-    parser.add_argument("--config", type=Path, default=None,
-                        help="collect config TOML for the runs (see python -m collect)")
+    parser.add_argument(
+        "--steps",
+        type=positive_int,
+        default=None,
+        help=f"actions per run, the step budget (default: {steps})",
+    )
+    parser.add_argument(
+        "--root-seed",
+        type=non_negative_int,
+        default=0,
+        help="root seed; trial k's seed is its k-th child (default: 0)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="trials run at once, one process each (default: 1, in-process)",
+    )
+    parser.add_argument(
+        "--runs",
+        type=Path,
+        default=DEFAULT_RUNS,
+        help=f"folder of run folders (default: {DEFAULT_RUNS})",
+    )
+    parser.add_argument(
+        "--prefix",
+        default="trial",
+        help="run folder prefix: RUNS/PREFIX-POLICY-ACTIONS-tK (default: trial)",
+    )
+    parser.add_argument(
+        "--reuse-only",
+        action="store_true",
+        help="never collect: every run must exist and be complete (dvc)",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite run folders that exist but differ from the plan",
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="collect config TOML for the runs (see python -m collect)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def trial_runs_from_args(args: argparse.Namespace, policies: Sequence[str],
-                         actions: tuple[str, ...], steps: int) -> list[TrialRun]:
+def trial_runs_from_args(
+    args: argparse.Namespace, policies: Sequence[str], actions: tuple[str, ...], steps: int
+) -> list[TrialRun]:
     """`run_trials` as the shared flags ask; TrialError for bad input or a clash."""
     try:
         config = load_config(args.config)
     except ConfigError as exc:
         raise TrialError(str(exc)) from None
-    return run_trials(policies, args.trials, steps, actions, args.root_seed, args.runs,
-                      executor_for(args.workers), config, prefix=args.prefix,
-                      reuse_only=args.reuse_only, force=args.force, progress=not args.quiet)
+    return run_trials(
+        policies,
+        args.trials,
+        steps,
+        actions,
+        args.root_seed,
+        args.runs,
+        executor_for(args.workers),
+        config,
+        prefix=args.prefix,
+        reuse_only=args.reuse_only,
+        force=args.force,
+        progress=not args.quiet,
+    )
 
 
 def parse_action_set(text: str) -> tuple[str, ...]:
@@ -342,19 +420,24 @@ def _integer(text: str) -> int:
 # ------------------------------------------------------------------------ `seeds`
 def seeds_yaml(root_seed: int, trials: int) -> str:
     """The `root_seed` and `trials` entries of params.yaml (dvc), one seed per trial index."""
-    lines = [f"root_seed: {root_seed}", "trials:  # python -m analyze seeds "
-             f"--root-seed {root_seed} --trials {trials}"]
-    lines += [f"  - {{t: {k}, seed: {seed}}}"
-              for k, seed in enumerate(spawn_seeds(root_seed, trials))]
+    lines = [
+        f"root_seed: {root_seed}",
+        f"trials:  # python -m analyze seeds --root-seed {root_seed} --trials {trials}",
+    ]
+    lines += [
+        f"  - {{t: {k}, seed: {seed}}}" for k, seed in enumerate(spawn_seeds(root_seed, trials))
+    ]
     return "\n".join(lines) + "\n"
 
 
 def add_command(subparsers: argparse._SubParsersAction) -> None:
     """Register `seeds` with the `python -m analyze` parser."""
     parser = subparsers.add_parser(
-        "seeds", help="print the per-trial seeds of a root seed (for params.yaml)",
+        "seeds",
+        help="print the per-trial seeds of a root seed (for params.yaml)",
         description="Print the per-trial seeds that `table` and `figures` derive from "
-        "--root-seed, as the params.yaml entries the dvc pipeline reads.")
+        "--root-seed, as the params.yaml entries the dvc pipeline reads.",
+    )
     parser.add_argument("--root-seed", type=non_negative_int, default=0)
     parser.add_argument("--trials", type=positive_int, default=5)
     parser.set_defaults(run=_run_seeds)

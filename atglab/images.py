@@ -64,13 +64,15 @@ def decode_rgb_png(data: bytes, width: int | None = None, height: int | None = N
     return np.ascontiguousarray(image[:, :, ::-1])
 
 
-def decode_depth_png(data: bytes, width: int | None = None,
-                     height: int | None = None) -> np.ndarray:
+def decode_depth_png(
+    data: bytes, width: int | None = None, height: int | None = None
+) -> np.ndarray:
     """16-bit PNG bytes -> (H, W) uint16 mm; ValueError if undecodable, not 16-bit or not W x H."""
     image = _decode(data, "depth")
     if image.dtype != np.uint16 or image.ndim != 2:
-        raise ValueError(f"depth PNG is not 16-bit single-channel (got {image.shape} "
-                         f"{image.dtype})")
+        raise ValueError(
+            f"depth PNG is not 16-bit single-channel (got {image.shape} {image.dtype})"
+        )
     _check_size(image, width, height, "depth")
     return image
 

@@ -1,4 +1,4 @@
-"""Atomic Parquet parts: a table is a folder of `part-NNNNN.parquet` files (GUIDE section 4).
+"""Atomic Parquet parts: a table is a folder of `part-NNNNN.parquet` files (design §4).
 
 A part is written under a hidden temporary name in the same folder, fsynced, then renamed into
 place, so a killed writer leaves only whole parts. Reading checks every part against the schema.
@@ -81,8 +81,9 @@ def list_parts(run_dir: Path, table: str) -> list[Path]:
     return sorted((Path(run_dir) / table).glob("part-*.parquet"))
 
 
-def read_table(run_dir: Path, table: str, parts: list[Path] | None = None,
-               schema: pa.Schema | None = None) -> pa.Table:
+def read_table(
+    run_dir: Path, table: str, parts: list[Path] | None = None, schema: pa.Schema | None = None
+) -> pa.Table:
     """All parts of `table` under `run_dir` (or just `parts`), concatenated, schema-checked."""
     parts = list_parts(run_dir, table) if parts is None else parts
     if not parts:

@@ -1,4 +1,4 @@
-"""Table schemas: the data contract between stages (docs/data.md, GUIDE section 4).
+"""Table schemas: the data contract between stages (docs/data.md, design §4).
 
 Declared once here; writers cast to them and readers check against them.
 """

@@ -52,8 +52,16 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "runs" / "bench"
-        command = [sys.executable, "-m", "collect", "--steps", str(args.steps), "--out", str(out),
-                   "--quiet"]
+        command = [
+            sys.executable,
+            "-m",
+            "collect",
+            "--steps",
+            str(args.steps),
+            "--out",
+            str(out),
+            "--quiet",
+        ]
         start = time.perf_counter()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - start
@@ -71,8 +79,10 @@ def main() -> None:
         print(f"overhead_ratio: {(wall - startup) / sim:.2f}")
         print(f"peak_rss: {peak:.0f} MiB")
         print(f"run_size: {_size(out) / 2**20:.0f} MiB")
-        print(f"run_size_parquet: {sum(_size(p) for p in out.iterdir() if p.is_dir()) / 2**20:.0f}"
-              f" MiB")
+        print(
+            f"run_size_parquet: {sum(_size(p) for p in out.iterdir() if p.is_dir()) / 2**20:.0f}"
+            f" MiB"
+        )
 
 
 if __name__ == "__main__":

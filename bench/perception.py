@@ -68,34 +68,93 @@ def time_perception(frames: list[SensorFrame], repeats: int) -> list[float]:
 def write_run(run_dir: Path, frames: list[SensorFrame], steps: int) -> None:
     """A `steps`-step raw run (frames + observed wrenches) cycling through `frames`."""
     encoded = [(encode_rgb_png(f.rgb), encode_depth_png(f.depth_mm)) for f in frames]
-    frame_rows: dict[str, list] = {k: [] for k in (
-        "run_id", "step", "sim_time", "rgb_png", "depth_png", "width", "height", "fx", "fy",
-        "cx", "cy", "cam_pos", "cam_quat")}
-    wrench_rows: dict[str, list] = {k: [] for k in (
-        "run_id", "step", "sim_time", "hand", "fx", "fy", "fz", "tx", "ty", "tz", "px", "py",
-        "pz", "observed")}
+    frame_rows: dict[str, list] = {
+        k: []
+        for k in (
+            "run_id",
+            "step",
+            "sim_time",
+            "rgb_png",
+            "depth_png",
+            "width",
+            "height",
+            "fx",
+            "fy",
+            "cx",
+            "cy",
+            "cam_pos",
+            "cam_quat",
+        )
+    }
+    wrench_rows: dict[str, list] = {
+        k: []
+        for k in (
+            "run_id",
+            "step",
+            "sim_time",
+            "hand",
+            "fx",
+            "fy",
+            "fz",
+            "tx",
+            "ty",
+            "tz",
+            "px",
+            "py",
+            "pz",
+            "observed",
+        )
+    }
     for i in range(steps):
         f = frames[i % len(frames)]
         rgb, depth = encoded[i % len(frames)]
-        values = {"run_id": "bench", "step": i - 1, "sim_time": 0.5 * i, "rgb_png": rgb,
-                  "depth_png": depth, "width": f.width, "height": f.height, "fx": f.fx,
-                  "fy": f.fy, "cx": f.cx, "cy": f.cy, "cam_pos": f.cam_pos.tolist(),
-                  "cam_quat": f.cam_quat.tolist()}
+        values = {
+            "run_id": "bench",
+            "step": i - 1,
+            "sim_time": 0.5 * i,
+            "rgb_png": rgb,
+            "depth_png": depth,
+            "width": f.width,
+            "height": f.height,
+            "fx": f.fx,
+            "fy": f.fy,
+            "cx": f.cx,
+            "cy": f.cy,
+            "cam_pos": f.cam_pos.tolist(),
+            "cam_quat": f.cam_quat.tolist(),
+        }
         for key, value in values.items():
             frame_rows[key].append(value)
         for hand, reading in (("left", f.left), ("right", f.right)):
-            row = {"run_id": "bench", "step": i - 1, "sim_time": 0.5 * i, "hand": hand,
-                   "fx": reading.force[0], "fy": reading.force[1], "fz": reading.force[2],
-                   "tx": 0.0, "ty": 0.0, "tz": 0.0, "px": reading.position[0],
-                   "py": reading.position[1], "pz": reading.position[2], "observed": True}
+            row = {
+                "run_id": "bench",
+                "step": i - 1,
+                "sim_time": 0.5 * i,
+                "hand": hand,
+                "fx": reading.force[0],
+                "fy": reading.force[1],
+                "fz": reading.force[2],
+                "tx": 0.0,
+                "ty": 0.0,
+                "tz": 0.0,
+                "px": reading.position[0],
+                "py": reading.position[1],
+                "pz": reading.position[2],
+                "observed": True,
+            }
             for key, value in row.items():
                 wrench_rows[key].append(value)
     # Parts of 50 steps, like a collector committing segments.
     for index, start in enumerate(range(0, steps, 50)):
-        write_part(run_dir, "frames", index,
-                   {k: v[start : start + 50] for k, v in frame_rows.items()})
-        write_part(run_dir, "wrenches", index,
-                   {k: v[2 * start : 2 * start + 100] for k, v in wrench_rows.items()})
+        write_part(
+            run_dir, "frames", index, {k: v[start : start + 50] for k, v in frame_rows.items()}
+        )
+        write_part(
+            run_dir,
+            "wrenches",
+            index,
+            {k: v[2 * start : 2 * start + 100] for k, v in wrench_rows.items()},
+        )
 
 
 # ---------------------------------------------------------------------- accuracy (--accuracy)
@@ -137,8 +196,10 @@ def _detector_report(views: list[Observation]) -> None:
         "opencv defaults": cv2.aruco.ArucoDetector(dictionary, cv2.aruco.DetectorParameters()),
         "atg-lab DetectorConfig": TagDetector(DetectorConfig()),
     }
-    print("detector | facing tags found (cos > 0.35) | grazing found (0 < cos <= 0.35) | "
-          "false | median ms")
+    print(
+        "detector | facing tags found (cos > 0.35) | grazing found (0 < cos <= 0.35) | "
+        "false | median ms"
+    )
     for name, detector in detectors.items():
         found = [0, 0, 0, 0, 0]  # facing found, facing total, grazing found, grazing total, false
         times = []
@@ -157,22 +218,34 @@ def _detector_report(views: list[Observation]) -> None:
                 else:
                     found[slot] += tag_id in ids
                     found[slot + 1] += 1
-        print(f"{name} | {found[0]}/{found[1]} | {found[2]}/{found[3]} | {found[4]} | "
-              f"{statistics.median(times) * 1000:.2f}")
+        print(
+            f"{name} | {found[0]}/{found[1]} | {found[2]}/{found[3]} | {found[4]} | "
+            f"{statistics.median(times) * 1000:.2f}"
+        )
 
 
 def _position_report(views: list[Observation]) -> None:
-    errors: dict[str, list[float]] = {k: [] for k in (
-        "depth pixel", "plane fit", "solvePnP", "plane normal (deg)", "PnP normal (deg)",
-        "centre vote, plane", "centre vote, PnP")}
+    errors: dict[str, list[float]] = {
+        k: []
+        for k in (
+            "depth pixel",
+            "plane fit",
+            "solvePnP",
+            "plane normal (deg)",
+            "PnP normal (deg)",
+            "centre vote, plane",
+            "centre vote, PnP",
+        )
+    }
     for obs in views:
         frame = frame_from_observation(obs, 0)
         percept = Perception().observe(frame)
         truth = _truth(obs)
         k = obs.intrinsics
         matrix = np.array([[k.fx, 0, k.cx], [0, k.fy, k.cy], [0, 0, 1.0]])
-        cv_to_world = Rotation.from_quat(obs.cam_quat, scalar_first=True).as_matrix() \
-            @ np.diag([1.0, -1.0, -1.0])
+        cv_to_world = Rotation.from_quat(obs.cam_quat, scalar_first=True).as_matrix() @ np.diag(
+            [1.0, -1.0, -1.0]
+        )
         for tag in percept.tags:
             centre, normal = truth[tag.tag_id]
             u, v = _diagonal_centre(tag.corners)
@@ -180,19 +253,24 @@ def _position_report(views: list[Observation]) -> None:
             pixel = cv_to_world @ np.array([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z])
             errors["depth pixel"].append(np.linalg.norm(pixel + obs.cam_pos - centre))
             errors["plane fit"].append(np.linalg.norm(tag.position - centre))
-            ok, rvec, tvec = cv2.solvePnP(_PNP_SQUARE, tag.corners, matrix, None,
-                                          flags=cv2.SOLVEPNP_IPPE_SQUARE)
+            ok, rvec, tvec = cv2.solvePnP(
+                _PNP_SQUARE, tag.corners, matrix, None, flags=cv2.SOLVEPNP_IPPE_SQUARE
+            )
             pnp = cv_to_world @ tvec.ravel() + obs.cam_pos
             pnp_normal = cv_to_world @ cv2.Rodrigues(rvec)[0][:, 2]
             errors["solvePnP"].append(np.linalg.norm(pnp - centre))
             errors["plane normal (deg)"].append(_angle(tag.normal, normal))
             errors["PnP normal (deg)"].append(_angle(pnp_normal, normal))
             errors["centre vote, plane"].append(
-                np.linalg.norm(tag.position - _HALF_CUBE * tag.normal - obs.object_pos))
+                np.linalg.norm(tag.position - _HALF_CUBE * tag.normal - obs.object_pos)
+            )
             errors["centre vote, PnP"].append(
-                np.linalg.norm(pnp - _HALF_CUBE * pnp_normal - obs.object_pos))
-    print(f"tag centre error vs truth over {len(errors['plane fit'])} tags "
-          f"in {len(views)} views | median | p95 | max")
+                np.linalg.norm(pnp - _HALF_CUBE * pnp_normal - obs.object_pos)
+            )
+    print(
+        f"tag centre error vs truth over {len(errors['plane fit'])} tags "
+        f"in {len(views)} views | median | p95 | max"
+    )
     for name, values in errors.items():
         scale, unit = (1.0, "deg") if "deg" in name else (1000.0, "mm")
         q = np.percentile(np.array(values) * scale, [50, 95, 100])
@@ -201,8 +279,10 @@ def _position_report(views: list[Observation]) -> None:
 
 def _truth(obs: Observation) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     rotation = Rotation.from_quat(obs.object_quat, scalar_first=True).as_matrix()
-    return {k: (obs.object_pos + _HALF_CUBE * rotation @ np.array(n), rotation @ np.array(n))
-            for k, n in TAG_FACES.items()}
+    return {
+        k: (obs.object_pos + _HALF_CUBE * rotation @ np.array(n), rotation @ np.array(n))
+        for k, n in TAG_FACES.items()
+    }
 
 
 def _facing(obs: Observation) -> dict[int, float]:
@@ -237,15 +317,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--views", type=int, default=24, help="distinct rendered frames")
     parser.add_argument("--repeats", type=int, default=10, help="passes over them, timed")
     parser.add_argument("--steps", type=int, default=500, help="steps in the offline run")
-    parser.add_argument("--accuracy", action="store_true",
-                        help="also measure detection and 3-D accuracy against truth")
+    parser.add_argument(
+        "--accuracy",
+        action="store_true",
+        help="also measure detection and 3-D accuracy against truth",
+    )
     args = parser.parse_args(argv)
     frames = rendered_frames(args.views)
     time_perception(frames, 1)  # warm-up: first calls allocate
     times = time_perception(frames, args.repeats)
-    print(f"perception_frame: {statistics.median(times) * 1000:.2f} ms "
-          f"(p90 {statistics.quantiles(times, n=10)[-1] * 1000:.2f} ms, {len(times)} frames, "
-          f"{frames[0].width}x{frames[0].height})")
+    print(
+        f"perception_frame: {statistics.median(times) * 1000:.2f} ms "
+        f"(p90 {statistics.quantiles(times, n=10)[-1] * 1000:.2f} ms, {len(times)} frames, "
+        f"{frames[0].width}x{frames[0].height})"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "bench-run"
         write_run(run_dir, frames, args.steps)
@@ -253,8 +338,10 @@ def main(argv: list[str] | None = None) -> None:
         tables = derive_tables(run_dir)
         elapsed = time.perf_counter() - start
     assert tables["aspects"].num_rows == args.steps
-    print(f"transform_fps: {args.steps / elapsed:.1f} frames/s ({args.steps} steps in "
-          f"{elapsed:.2f} s)")
+    print(
+        f"transform_fps: {args.steps / elapsed:.1f} frames/s ({args.steps} steps in "
+        f"{elapsed:.2f} s)"
+    )
     if args.accuracy:
         accuracy_report()
 

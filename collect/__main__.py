@@ -42,29 +42,57 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one trial of the robot learning the ARcube's Aspect Transition Graph, "
         "logging every interaction to Parquet (and Rerun recordings) under --out.",
     )
-    parser.add_argument("--steps", type=_int_at_least(1), default=500,
-                        help="number of actions to execute (default: 500)")
-    parser.add_argument("--seed", type=_int_at_least(0), default=0,
-                        help="trial seed: cube placement, noise and policy draws (default: 0)")
-    parser.add_argument("--policy", choices=POLICIES, default="imsl",
-                        help="imsl: the paper's coverage + value refinement (default); "
-                        "random: uniform action type and parameters, memorize")
-    parser.add_argument("--actions", type=_actions, default=ACTION_SETS["orbit,grasp"],
-                        metavar="{orbit,orbit,grasp}",
-                        help="action set: 'orbit' or 'orbit,grasp' (default: orbit,grasp)")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="run folder (default: data/runs/RUN_ID, RUN_ID from policy, "
-                        "actions and seed)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue an interrupted run in --out to exactly what an "
-                        "uninterrupted run writes")
-    parser.add_argument("--force", action="store_true",
-                        help="overwrite an existing run in --out")
-    parser.add_argument("--no-recording", dest="recording", action="store_false",
-                        help="skip the Rerun .rrd recordings (Parquet only)")
-    parser.add_argument("--config", type=Path, default=None,
-                        help="TOML file for everything else (commit_every, reward, [world.*], "
-                        "[learner]); see docs/collector.md")
+    parser.add_argument(
+        "--steps",
+        type=_int_at_least(1),
+        default=500,
+        help="number of actions to execute (default: 500)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=_int_at_least(0),
+        default=0,
+        help="trial seed: cube placement, noise and policy draws (default: 0)",
+    )
+    parser.add_argument(
+        "--policy",
+        choices=POLICIES,
+        default="imsl",
+        help="imsl: the paper's coverage + value refinement (default); "
+        "random: uniform action type and parameters, memorize",
+    )
+    parser.add_argument(
+        "--actions",
+        type=_actions,
+        default=ACTION_SETS["orbit,grasp"],
+        metavar="{orbit,orbit,grasp}",
+        help="action set: 'orbit' or 'orbit,grasp' (default: orbit,grasp)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run folder (default: data/runs/RUN_ID, RUN_ID from policy, actions and seed)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run in --out to exactly what an uninterrupted run writes",
+    )
+    parser.add_argument("--force", action="store_true", help="overwrite an existing run in --out")
+    parser.add_argument(
+        "--no-recording",
+        dest="recording",
+        action="store_false",
+        help="skip the Rerun .rrd recordings (Parquet only)",
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="TOML file for everything else (commit_every, reward, [world.*], "
+        "[learner]); see docs/collector.md",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -87,9 +115,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     out = args.out or Path("data/runs") / default_run_id(args.policy, args.actions, args.seed)
-    request = RunRequest(out=out, steps=args.steps, seed=args.seed, policy=args.policy,
-                         actions=args.actions, config=config, recording=args.recording,
-                         resume=args.resume, force=args.force, progress=not args.quiet)
+    request = RunRequest(
+        out=out,
+        steps=args.steps,
+        seed=args.seed,
+        policy=args.policy,
+        actions=args.actions,
+        config=config,
+        recording=args.recording,
+        resume=args.resume,
+        force=args.force,
+        progress=not args.quiet,
+    )
     try:
         outcome = collect_run(request)
     except RunError as exc:
@@ -98,8 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     manifest = outcome.manifest
     _refresh_database(out)
     if outcome.interrupted:
-        print(f"interrupted after {manifest.steps_committed} actions; continue with: "
-              f"python -m collect --resume --out {out} (and the same flags)", file=sys.stderr)
+        print(
+            f"interrupted after {manifest.steps_committed} actions; continue with: "
+            f"python -m collect --resume --out {out} (and the same flags)",
+            file=sys.stderr,
+        )
         return 130
     print(f"{manifest.status}: {manifest.steps_committed} actions in {out}")
     return 0

@@ -78,8 +78,10 @@ def _manifest_for(request: RunRequest) -> Manifest:
         schema_version=SCHEMA_VERSION,
         mujoco_version=mujoco_version(),
         # The effective configs replay and the offline transform need (policy and box filled in).
-        extra={"learner": to_dict(learner),
-               "perception": to_dict(perception_config(request.config.world))},
+        extra={
+            "learner": to_dict(learner),
+            "perception": to_dict(perception_config(request.config.world)),
+        },
     )
 
 
@@ -94,13 +96,18 @@ def atg_snapshot(learner: Learner, step: int) -> AtgSnapshot:
 
 
 def _to_tables(rows: StepRows) -> dict[str, pa.Table]:
-    return {name: pa.Table.from_pylist(getattr(rows, name), schema=TABLES[name])
-            for name in RAW_TABLES}
+    return {
+        name: pa.Table.from_pylist(getattr(rows, name), schema=TABLES[name]) for name in RAW_TABLES
+    }
 
 
 def _metadata(manifest: Manifest) -> dict[str, str]:
-    return {"code_version": manifest.code_version, "schema_version": manifest.schema_version,
-            "mujoco_version": manifest.mujoco_version, "run_id": manifest.run_id}
+    return {
+        "code_version": manifest.code_version,
+        "schema_version": manifest.schema_version,
+        "mujoco_version": manifest.mujoco_version,
+        "run_id": manifest.run_id,
+    }
 
 
 def _open_run(request: RunRequest, run: RunDir) -> tuple[Manifest, dict[str, pa.Table] | None]:
@@ -108,8 +115,9 @@ def _open_run(request: RunRequest, run: RunDir) -> tuple[Manifest, dict[str, pa.
     fresh = _manifest_for(request)
     if not request.resume:
         if run.path.exists() and any(run.path.iterdir()) and not request.force:
-            raise RunError(f"{run.path}: run exists; pass --resume to continue it or --force to "
-                           f"overwrite it")
+            raise RunError(
+                f"{run.path}: run exists; pass --resume to continue it or --force to overwrite it"
+            )
         if run.path.exists() and request.force:
             _clear(run.path)
         run.write_manifest(fresh)
@@ -117,8 +125,9 @@ def _open_run(request: RunRequest, run: RunDir) -> tuple[Manifest, dict[str, pa.
     manifest = run.read_manifest()
     diff = differences(manifest.identity(), fresh.identity())
     if diff:
-        raise RunError(f"{run.manifest_path}: cannot resume, the run differs in "
-                       f"{', '.join(diff[:5])}")
+        raise RunError(
+            f"{run.manifest_path}: cannot resume, the run differs in {', '.join(diff[:5])}"
+        )
     committed = run.verify(manifest)  # read-only: a corrupt part stops us before any change
     run.remove_orphans(manifest)
     return manifest, committed
@@ -138,8 +147,12 @@ def collect_run(request: RunRequest) -> RunOutcome:
     config = request.config
     world = World(config.world, seed=request.seed)
     perception = Perception(perception_config(config.world))
-    learner = Learner(learner_config(config, request.policy), reward=config.reward,
-                      actions=request.actions, seed=request.seed)
+    learner = Learner(
+        learner_config(config, request.policy),
+        reward=config.reward,
+        actions=request.actions,
+        seed=request.seed,
+    )
     # One worker thread, FIFO: it encodes each step's PNGs while the next action simulates, then
     # runs each segment's commit after that segment's encodings, so commits keep their order.
     worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="collect-io")
@@ -164,15 +177,18 @@ def collect_run(request: RunRequest) -> RunOutcome:
     def commit(rows: StepRows) -> None:
         # The world state and the graph are taken now, on this thread; the I/O runs behind.
         checkpoint = state_to_json(world.get_state())
-        snapshot = atg_snapshot(learner, rows.experiences[-1]["step"]) if request.recording \
-            else None
+        snapshot = (
+            atg_snapshot(learner, rows.experiences[-1]["step"]) if request.recording else None
+        )
 
         def write() -> None:
             tables = _to_tables(rows.resolve())
             writer = None
             if snapshot is not None:
+
                 def writer(path: Path) -> None:
                     write_segment(path, manifest.run_id, tables, rows.tags, snapshot)
+
             run.commit(manifest, manifest.segments, tables, checkpoint, metadata, writer)
 
         for done in [f for f in commits if f.done()]:
@@ -180,8 +196,13 @@ def collect_run(request: RunRequest) -> RunOutcome:
         commits.append(worker.submit(write))
 
     interrupted = False
-    bar = tqdm(total=request.steps, initial=start, unit="action", disable=not request.progress,
-               dynamic_ncols=True)
+    bar = tqdm(
+        total=request.steps,
+        initial=start,
+        unit="action",
+        disable=not request.progress,
+        dynamic_ncols=True,
+    )
     try:
         with _StopFlag() as stop:
             for step in range(start, request.steps):

@@ -123,11 +123,16 @@ class RunDir:
         """Read back every committed part of the raw tables; a corrupt one is a RunError."""
         out = {}
         for name in RAW_TABLES:
-            committed = [p for p in list_parts(self.path, name)
-                         if int(_INDEXED.match(p.name).group(1)) < manifest.segments]
+            committed = [
+                p
+                for p in list_parts(self.path, name)
+                if int(_INDEXED.match(p.name).group(1)) < manifest.segments
+            ]
             if len(committed) != manifest.segments:
-                raise RunError(f"{self.path / name}: {len(committed)} committed parts, manifest "
-                               f"says {manifest.segments}")
+                raise RunError(
+                    f"{self.path / name}: {len(committed)} committed parts, manifest "
+                    f"says {manifest.segments}"
+                )
             try:
                 table = read_table(self.path, name, parts=committed) if committed else None
             except TableError as exc:
@@ -135,8 +140,10 @@ class RunDir:
             out[name] = table
         steps = 0 if out["experiences"] is None else out["experiences"].num_rows
         if steps != manifest.steps_committed:
-            raise RunError(f"{self.path / 'experiences'}: {steps} rows, manifest says "
-                           f"{manifest.steps_committed}")
+            raise RunError(
+                f"{self.path / 'experiences'}: {steps} rows, manifest says "
+                f"{manifest.steps_committed}"
+            )
         if manifest.segments and not self.checkpoint_path(manifest.segments - 1).exists():
             raise RunError(f"{self.checkpoint_path(manifest.segments - 1)}: missing checkpoint")
         return out
@@ -144,8 +151,7 @@ class RunDir:
     def remove_orphans(self, manifest: Manifest) -> list[Path]:
         """Delete what an interrupted commit left past the manifest's last segment."""
         removed = []
-        folders = [self.path / name for name in RAW_TABLES] + [self.path / "checkpoints",
-                                                                self.path]
+        folders = [self.path / name for name in RAW_TABLES] + [self.path / "checkpoints", self.path]
         for folder in folders:
             if not folder.is_dir():
                 continue

@@ -1,4 +1,4 @@
-"""Rerun recordings: one `.rrd` per committed segment of a run (GUIDE section 4, docs/data.md).
+"""Rerun recordings: one `.rrd` per committed segment of a run (design §4, docs/data.md).
 
 Parquet is the truth and the recording only a view of it, built from a segment's rows of
 experiences, frames, wrenches and poses. Every segment of a run is logged under the same

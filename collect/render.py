@@ -1,6 +1,6 @@
 """Render the world to PNG from the head camera and an overview camera.
 
-    python -m collect.render [--out DIR] [--seed N] [--orbit THETA]
+python -m collect.render [--out DIR] [--seed N] [--orbit THETA]
 """
 
 from __future__ import annotations
@@ -15,13 +15,22 @@ from collect.world import ActionError, World
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m collect.render", description=__doc__.split(
-        "\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("data/render"),
-                        help="folder for head.png and overview.png (default: data/render)")
+    parser = argparse.ArgumentParser(
+        prog="python -m collect.render", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("data/render"),
+        help="folder for head.png and overview.png (default: data/render)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="trial seed (cube placement)")
-    parser.add_argument("--orbit", type=float, default=None,
-                        help="orbit by this angle (rad, in [-pi, pi)) about the cube first")
+    parser.add_argument(
+        "--orbit",
+        type=float,
+        default=None,
+        help="orbit by this angle (rad, in [-pi, pi)) about the cube first",
+    )
     args = parser.parse_args(argv)
     if args.seed < 0:
         parser.error(f"--seed must be >= 0, got {args.seed}")

@@ -44,17 +44,27 @@ class StepRows:
 
 def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bool) -> dict:
     return {
-        "run_id": run_id, "step": step, "sim_time": sim_time, "hand": w.hand,
-        "fx": float(w.force[0]), "fy": float(w.force[1]), "fz": float(w.force[2]),
-        "tx": float(w.torque[0]), "ty": float(w.torque[1]), "tz": float(w.torque[2]),
-        "px": float(w.position[0]), "py": float(w.position[1]), "pz": float(w.position[2]),
+        "run_id": run_id,
+        "step": step,
+        "sim_time": sim_time,
+        "hand": w.hand,
+        "fx": float(w.force[0]),
+        "fy": float(w.force[1]),
+        "fz": float(w.force[2]),
+        "tx": float(w.torque[0]),
+        "ty": float(w.torque[1]),
+        "tz": float(w.torque[2]),
+        "px": float(w.position[0]),
+        "py": float(w.position[1]),
+        "pz": float(w.position[2]),
         "observed": observed,
     }
 
 
 class Rollout:
-    def __init__(self, run_id: str, world: World, perception: Perception,
-                 learner: Learner, worker: Executor) -> None:
+    def __init__(
+        self, run_id: str, world: World, perception: Perception, learner: Learner, worker: Executor
+    ) -> None:
         self.run_id = run_id
         self.world = world
         self.perception = perception
@@ -80,15 +90,23 @@ class Rollout:
                 rows.wrenches.append(_wrench_row(self.run_id, step, sample.sim_time, w, False))
         self._observe(step, self.world.observe(), rows)
         update = self.learner.update(before, selection.action, selection.rho, self.aspect, step)
-        rows.experiences.append({
-            "run_id": self.run_id, "step": step, "action": selection.action,
-            "rho": [float(v) for v in np.asarray(selection.rho, float).reshape(-1)],
-            "aspect_before": before, "aspect_after": self.aspect,
-            "selection": selection.selection, "reward": float(update.reward),
-            "value": float(update.value), "sim_time_start": result.sim_time_start,
-            "sim_time_end": result.sim_time_end, "converged": result.converged,
-            "centre": centre.tolist(),
-        })
+        rows.experiences.append(
+            {
+                "run_id": self.run_id,
+                "step": step,
+                "action": selection.action,
+                "rho": [float(v) for v in np.asarray(selection.rho, float).reshape(-1)],
+                "aspect_before": before,
+                "aspect_after": self.aspect,
+                "selection": selection.selection,
+                "reward": float(update.reward),
+                "value": float(update.value),
+                "sim_time_start": result.sim_time_start,
+                "sim_time_end": result.sim_time_end,
+                "converged": result.converged,
+                "centre": centre.tolist(),
+            }
+        )
         return rows
 
     def absorb(self, percept: Percept) -> None:
@@ -109,24 +127,41 @@ class Rollout:
         percept = self.perception.observe(frame)
         self.absorb(percept)
         k = obs.intrinsics
-        rows.frames.append({
-            "run_id": self.run_id, "step": step, "sim_time": obs.sim_time,
-            # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
-            # StepRows.resolve() swaps the futures for the bytes before anything is written.
-            "rgb_png": self._worker.submit(encode_rgb_png, frame.rgb),
-            "depth_png": self._worker.submit(encode_depth_png, frame.depth_mm),
-            "width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
-            "cam_pos": obs.cam_pos.tolist(), "cam_quat": obs.cam_quat.tolist(),
-        })
+        rows.frames.append(
+            {
+                "run_id": self.run_id,
+                "step": step,
+                "sim_time": obs.sim_time,
+                # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
+                # StepRows.resolve() swaps the futures for the bytes before anything is written.
+                "rgb_png": self._worker.submit(encode_rgb_png, frame.rgb),
+                "depth_png": self._worker.submit(encode_depth_png, frame.depth_mm),
+                "width": k.width,
+                "height": k.height,
+                "fx": k.fx,
+                "fy": k.fy,
+                "cx": k.cx,
+                "cy": k.cy,
+                "cam_pos": obs.cam_pos.tolist(),
+                "cam_quat": obs.cam_quat.tolist(),
+            }
+        )
         for w in obs.wrenches:
             rows.wrenches.append(_wrench_row(self.run_id, step, obs.sim_time, w, True))
-        rows.poses.append({
-            "run_id": self.run_id, "step": step, "sim_time": obs.sim_time,
-            "base_x": float(obs.base_pose[0]), "base_y": float(obs.base_pose[1]),
-            "base_yaw": float(obs.base_pose[2]), "object_pos": obs.object_pos.tolist(),
-            "object_quat": obs.object_quat.tolist(),
-            "hand_left_pos": obs.hand_pos[0].tolist(), "hand_right_pos": obs.hand_pos[1].tolist(),
-        })
+        rows.poses.append(
+            {
+                "run_id": self.run_id,
+                "step": step,
+                "sim_time": obs.sim_time,
+                "base_x": float(obs.base_pose[0]),
+                "base_y": float(obs.base_pose[1]),
+                "base_yaw": float(obs.base_pose[2]),
+                "object_pos": obs.object_pos.tolist(),
+                "object_quat": obs.object_quat.tolist(),
+                "hand_left_pos": obs.hand_pos[0].tolist(),
+                "hand_right_pos": obs.hand_pos[1].tolist(),
+            }
+        )
         rows.tags.extend(
             TagOutline(step, tag.tag_id, tuple(map(tuple, np.asarray(tag.corners, float))))
             for tag in percept.tags

@@ -15,7 +15,7 @@ import numpy as np
 from learn._circular import wrap
 
 RELEASE = "RELEASE"
-GRASP_TAG = "| grasp"  # the tactile part of an aspect string while a grasp holds (GUIDE section 2)
+GRASP_TAG = "| grasp"  # the tactile part of an aspect string while a grasp holds (design §2)
 DEFAULT_GRASP_BOX = ((-0.10, 0.10), (-0.05, 0.05), (-0.08, 0.20))  # metres (collect's box)
 
 

@@ -1,4 +1,4 @@
-"""The Aspect Transition Graph: aspect nodes and (s, action type, s') edges (GUIDE section 3).
+"""The Aspect Transition Graph: aspect nodes and (s, action type, s') edges (design §3).
 
 An edge keeps every rho that produced it (the paper's non-parametric store), its count and the
 Gaussian fitted to them. The edge's Sigma is the sample covariance (angular variance for ORBIT)

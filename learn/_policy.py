@@ -65,9 +65,7 @@ def _coverage(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
 
 
 # Keyed by the names LearnerConfig validates against, so the two lists cannot drift apart.
-RULES: dict[str, Rule] = dict(
-    zip(_config.RULES, (_greedy, _mixed, _value, _coverage), strict=True)
-)
+RULES: dict[str, Rule] = dict(zip(_config.RULES, (_greedy, _mixed, _value, _coverage), strict=True))
 
 
 def _draw(space: ActionSpace, mu: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):

@@ -79,8 +79,13 @@ class RecordedRun:
     observations: tuple[Observation, ...]
 
 
-def record_run(run_dir: Path, world: World, script: Sequence[ScriptItem],
-               run_id: str = "test-run", parts: int = 2) -> RecordedRun:
+def record_run(
+    run_dir: Path,
+    world: World,
+    script: Sequence[ScriptItem],
+    run_id: str = "test-run",
+    parts: int = 2,
+) -> RecordedRun:
     """Observe (step -1), run the script (steps 0..), write frames + wrenches, perceive online.
 
     Actions use the online perception's centre estimate, as the collector's will. A script item
@@ -123,23 +128,46 @@ def record_run(run_dir: Path, world: World, script: Sequence[ScriptItem],
 def _frame_row(run_id: str, step: int, obs: Observation, depth_mm: np.ndarray) -> dict:
     k = obs.intrinsics
     return {
-        "run_id": run_id, "step": step, "sim_time": obs.sim_time,
-        "rgb_png": encode_rgb_png(obs.rgb), "depth_png": encode_depth_png(depth_mm),
-        "width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
-        "cam_pos": [float(x) for x in obs.cam_pos], "cam_quat": [float(x) for x in obs.cam_quat],
+        "run_id": run_id,
+        "step": step,
+        "sim_time": obs.sim_time,
+        "rgb_png": encode_rgb_png(obs.rgb),
+        "depth_png": encode_depth_png(depth_mm),
+        "width": k.width,
+        "height": k.height,
+        "fx": k.fx,
+        "fy": k.fy,
+        "cx": k.cx,
+        "cy": k.cy,
+        "cam_pos": [float(x) for x in obs.cam_pos],
+        "cam_quat": [float(x) for x in obs.cam_quat],
     }
 
 
-def _wrench_rows(run_id: str, step: int, sim_time: float, pair: Sequence,
-                 observed: bool) -> list[dict]:
+def _wrench_rows(
+    run_id: str, step: int, sim_time: float, pair: Sequence, observed: bool
+) -> list[dict]:
     rows = []
     for wrench in pair:
         f, t, p = wrench.force, wrench.torque, wrench.position
-        rows.append({
-            "run_id": run_id, "step": step, "sim_time": sim_time, "hand": wrench.hand,
-            "fx": f[0], "fy": f[1], "fz": f[2], "tx": t[0], "ty": t[1], "tz": t[2],
-            "px": p[0], "py": p[1], "pz": p[2], "observed": observed,
-        })
+        rows.append(
+            {
+                "run_id": run_id,
+                "step": step,
+                "sim_time": sim_time,
+                "hand": wrench.hand,
+                "fx": f[0],
+                "fy": f[1],
+                "fz": f[2],
+                "tx": t[0],
+                "ty": t[1],
+                "tz": t[2],
+                "px": p[0],
+                "py": p[1],
+                "pz": p[2],
+                "observed": observed,
+            }
+        )
     return rows
 
 
@@ -150,8 +178,9 @@ def _write(run_dir: Path, table: str, rows: list[dict], parts: int) -> None:
     for index, chunk in enumerate(c for c in chunks if len(c)):
         keep = set(chunk.tolist())
         part = [r for r in rows if r["step"] in keep]
-        write_part(run_dir, table, index, {k: [r[k] for r in part] for k in part[0]},
-                   file_metadata("test"))
+        write_part(
+            run_dir, table, index, {k: [r[k] for r in part] for k in part[0]}, file_metadata("test")
+        )
 
 
 # --------------------------------------------------------------------- orbit aspect survey
@@ -200,8 +229,14 @@ def aspect_widths(survey: Sequence[SurveyPoint]) -> list[tuple[str, float, float
         start = run[0][0] - wrap(math.radians(run[0][0] - before)) * 90 / math.pi
         end = run[-1][0] + wrap(math.radians(after - run[-1][0])) * 90 / math.pi
         width = math.degrees(wrap(math.radians(end - start))) % 360.0
-        out.append((run[0][1], math.degrees(wrap(math.radians(start))),
-                    math.degrees(wrap(math.radians(end))), width))
+        out.append(
+            (
+                run[0][1],
+                math.degrees(wrap(math.radians(start))),
+                math.degrees(wrap(math.radians(end))),
+                width,
+            )
+        )
     return out
 
 
@@ -211,10 +246,14 @@ if __name__ == "__main__":
     for steps, step_deg in ((72, 5.0), (360, 1.0)):
         world = World(WorldConfig(noise=NoiseConfig(enabled=False)), seed=0)
         survey = orbit_survey(world, steps, step_deg)
-        travelled = sum(wrap(math.radians(b.bearing_deg - a.bearing_deg))
-                        for a, b in zip(survey, survey[1:], strict=False))
-        print(f"{steps} x ORBIT({step_deg:g} deg), noise off, seed 0: mean step "
-              f"{math.degrees(travelled) / (steps - 1):.3f} deg")
+        travelled = sum(
+            wrap(math.radians(b.bearing_deg - a.bearing_deg))
+            for a, b in zip(survey, survey[1:], strict=False)
+        )
+        print(
+            f"{steps} x ORBIT({step_deg:g} deg), noise off, seed 0: mean step "
+            f"{math.degrees(travelled) / (steps - 1):.3f} deg"
+        )
         print("| aspect | from (deg) | to (deg) | width (deg) |")
         print("| --- | ---: | ---: | ---: |")
         for aspect, start, end, width in aspect_widths(survey):

@@ -26,14 +26,19 @@ def test_params_seeds_are_the_root_seeds_children() -> None:
     assert [t["t"] for t in trials] == list(range(len(trials)))
     assert [t["seed"] for t in trials] == spawn_seeds(PARAMS["root_seed"], len(trials)), (
         "regenerate with: python -m analyze seeds "
-        f"--root-seed {PARAMS['root_seed']} --trials {PARAMS['n_trials']}")
+        f"--root-seed {PARAMS['root_seed']} --trials {PARAMS['n_trials']}"
+    )
     generated = yaml.safe_load(seeds_yaml(PARAMS["root_seed"], PARAMS["n_trials"]))
     assert generated == {"root_seed": PARAMS["root_seed"], "trials": trials}
 
 
 def run_dirs(policies, action_names) -> set[str]:
-    return {f"data/runs/{run_name('dvc', p, ACTIONS[a], t['t'])}"
-            for p in policies for a in action_names for t in PARAMS["trials"]}
+    return {
+        f"data/runs/{run_name('dvc', p, ACTIONS[a], t['t'])}"
+        for p in policies
+        for a in action_names
+        for t in PARAMS["trials"]
+    }
 
 
 def test_table_and_figures_depend_on_every_run_they_read() -> None:
@@ -43,14 +48,21 @@ def test_table_and_figures_depend_on_every_run_they_read() -> None:
     table_runs = {d for d in stages["table"]["deps"] if d.startswith("data/runs/")}
     assert table_runs == run_dirs(PARAMS["policies"], ["orbit"])
     figure_runs = {d for d in stages["figures"]["deps"] if d.startswith("data/runs/")}
-    assert figure_runs == run_dirs(PARAMS["policies"], ["orbit"]) | run_dirs(["imsl"],
-                                                                            ["orbit-grasp"])
+    assert figure_runs == run_dirs(PARAMS["policies"], ["orbit"]) | run_dirs(
+        ["imsl"], ["orbit-grasp"]
+    )
 
 
 def _dvc(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, DVC_NO_ANALYTICS="1")
-    return subprocess.run([sys.executable, "-m", "dvc", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "dvc", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_dvc_repro_dry_lists_every_stage(tmp_path: Path) -> None:
@@ -69,8 +81,12 @@ def test_dvc_repro_dry_lists_every_stage(tmp_path: Path) -> None:
     stages = dict(listed)
     expected = {"ground_truth", "table", "figures"}
     for kind in ("collect", "transform", "learn"):
-        expected |= {f"{kind}@{p}-actions{i}-trial{k}" for p in PARAMS["policies"]
-                     for i in range(len(PARAMS["action_sets"])) for k in range(PARAMS["n_trials"])}
+        expected |= {
+            f"{kind}@{p}-actions{i}-trial{k}"
+            for p in PARAMS["policies"]
+            for i in range(len(PARAMS["action_sets"]))
+            for k in range(PARAMS["n_trials"])
+        }
     assert set(stages) == expected
     order = [name for name, _ in listed]
     assert order.index("ground_truth") < order.index("table")

@@ -22,29 +22,49 @@ TRUTH = {("A", "B"): 1.0, ("B", "C"): 2.0, ("C", "A"): -3.0, ("A", "A"): 0.0}
 CONFIG = LearnerConfig()
 
 
-def make_table(rows: list[tuple[str, str, list[float], str]], run_id: str = "hand",
-               reward: str = "diffvar") -> pa.Table:
+def make_table(
+    rows: list[tuple[str, str, list[float], str]], run_id: str = "hand", reward: str = "diffvar"
+) -> pa.Table:
     """An experiences table from (s, action, rho, s') rows, logged reward/value from replay."""
     columns: dict[str, list] = {name: [] for name in EXPERIENCES.names}
     for step, (s, action, rho, s2) in enumerate(rows):
-        for name, value in (("run_id", run_id), ("step", step), ("action", action), ("rho", rho),
-                            ("aspect_before", s), ("aspect_after", s2), ("selection", "coverage"),
-                            ("reward", None), ("value", None), ("sim_time_start", float(step)),
-                            ("sim_time_end", step + 1.0), ("converged", True), ("centre", None)):
+        for name, value in (
+            ("run_id", run_id),
+            ("step", step),
+            ("action", action),
+            ("rho", rho),
+            ("aspect_before", s),
+            ("aspect_after", s2),
+            ("selection", "coverage"),
+            ("reward", None),
+            ("value", None),
+            ("sim_time_start", float(step)),
+            ("sim_time_end", step + 1.0),
+            ("converged", True),
+            ("centre", None),
+        ):
             columns[name].append(value)
     table = pa.Table.from_pydict(columns, schema=EXPERIENCES)
     result = replay(validate(table), reward, CONFIG)
-    table = table.set_column(EXPERIENCES.get_field_index("reward"), "reward",
-                             pa.array(result.rewards))
-    return table.set_column(EXPERIENCES.get_field_index("value"), "value",
-                            pa.array(result.values))
+    table = table.set_column(
+        EXPERIENCES.get_field_index("reward"), "reward", pa.array(result.rewards)
+    )
+    return table.set_column(EXPERIENCES.get_field_index("value"), "value", pa.array(result.values))
 
 
 # A walk A -> B -> C -> A with noisy thetas, a self-loop, and a GRASP in between.
-WALK = [("A", "ORBIT", [0.8], "B"), ("B", "ORBIT", [2.1], "C"), ("C", "ORBIT", [3.0], "A"),
-        ("A", "ORBIT", [1.1], "B"), ("B", "ORBIT", [1.9], "C"), ("C", "ORBIT", [-2.9], "A"),
-        ("A", "GRASP", [0.0, 0.0, 0.05], "A"), ("A", "ORBIT", [0.05], "A"),
-        ("A", "ORBIT", [1.0], "B"), ("B", "ORBIT", [2.0], "C")]
+WALK = [
+    ("A", "ORBIT", [0.8], "B"),
+    ("B", "ORBIT", [2.1], "C"),
+    ("C", "ORBIT", [3.0], "A"),
+    ("A", "ORBIT", [1.1], "B"),
+    ("B", "ORBIT", [1.9], "C"),
+    ("C", "ORBIT", [-2.9], "A"),
+    ("A", "GRASP", [0.0, 0.0, 0.05], "A"),
+    ("A", "ORBIT", [0.05], "A"),
+    ("A", "ORBIT", [1.0], "B"),
+    ("B", "ORBIT", [2.0], "C"),
+]
 
 
 def test_error_after_one_action_is_pi_for_every_missing_edge() -> None:
@@ -73,8 +93,11 @@ def test_every_step_matches_a_full_replay_of_the_prefix() -> None:
 
 def test_checkpoints_pick_the_state_after_that_many_actions() -> None:
     trace = error_trace(validate(make_table(WALK)), "diffvar", CONFIG, TRUTH, snapshot_at=[3, 6])
-    assert trace.at("error", [1, 5, 10]).tolist() == [trace.error[0], trace.error[4],
-                                                       trace.error[9]]
+    assert trace.at("error", [1, 5, 10]).tolist() == [
+        trace.error[0],
+        trace.error[4],
+        trace.error[9],
+    ]
     assert trace.at("edges", [3]).tolist() == [3]
     assert set(trace.q_at(3)) == {("A", "ORBIT", "B"), ("B", "ORBIT", "C"), ("C", "ORBIT", "A")}
     assert trace.q_at(10) == trace.final_q
@@ -141,10 +164,18 @@ def write_run(folder: Path, rows, status: str = "complete", **manifest) -> Path:
     """A run folder as the collector leaves it, without simulating anything."""
     table = make_table(rows, run_id=folder.name)
     write_part(folder, "experiences", 0, table)
-    data = {"run_id": folder.name, "seed": 1, "policy": "imsl", "reward": "diffvar",
-            "actions": ["ORBIT"], "steps": len(rows), "status": status,
-            "steps_committed": len(rows), "config": {},
-            "extra": {"learner": to_dict(CONFIG)}}
+    data = {
+        "run_id": folder.name,
+        "seed": 1,
+        "policy": "imsl",
+        "reward": "diffvar",
+        "actions": ["ORBIT"],
+        "steps": len(rows),
+        "status": status,
+        "steps_committed": len(rows),
+        "config": {},
+        "extra": {"learner": to_dict(CONFIG)},
+    }
     data.update(manifest)
     (folder / "manifest.json").write_text(json.dumps(data))
     return folder

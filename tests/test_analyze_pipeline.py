@@ -26,8 +26,23 @@ TRIALS, STEPS, EVERY, ROOT = 2, 30, 10, 3
 def world(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("pipeline")
     paths = {"truth": root / "truth", "runs": root / "runs", "out": root / "results"}
-    assert main(["ground-truth", "--actions", "orbit", "--step-deg", "30", "--validate", "0",
-                 "--quiet", "--out", str(paths["truth"])]) == 0
+    assert (
+        main(
+            [
+                "ground-truth",
+                "--actions",
+                "orbit",
+                "--step-deg",
+                "30",
+                "--validate",
+                "0",
+                "--quiet",
+                "--out",
+                str(paths["truth"]),
+            ]
+        )
+        == 0
+    )
     # figures runs everything it needs (both policies ORBIT, imsl ORBIT+GRASP); table reuses.
     assert main(["figures", *_flags(paths), "--workers", "2"]) == 0
     assert main(["table", *_flags(paths), "--reuse-only"]) == 0
@@ -35,17 +50,33 @@ def world(tmp_path_factory) -> dict[str, Path]:
 
 
 def _flags(paths: dict[str, Path]) -> list[str]:
-    return ["--trials", str(TRIALS), "--steps", str(STEPS), "--every", str(EVERY),
-            "--root-seed", str(ROOT), "--runs", str(paths["runs"]), "--truth",
-            str(paths["truth"]), "--out", str(paths["out"]), "--quiet"]
+    return [
+        "--trials",
+        str(TRIALS),
+        "--steps",
+        str(STEPS),
+        "--every",
+        str(EVERY),
+        "--root-seed",
+        str(ROOT),
+        "--runs",
+        str(paths["runs"]),
+        "--truth",
+        str(paths["truth"]),
+        "--out",
+        str(paths["out"]),
+        "--quiet",
+    ]
 
 
 def test_trials_are_paired_runs_seeded_from_the_root(world) -> None:
     seeds = spawn_seeds(ROOT, TRIALS)
     names = sorted(p.name for p in world["runs"].iterdir())
-    assert names == sorted(f"trial-{p}-{a}-t{k}" for k in range(TRIALS)
-                           for p, a in (("imsl", "orbit"), ("random", "orbit"),
-                                        ("imsl", "orbit-grasp")))
+    assert names == sorted(
+        f"trial-{p}-{a}-t{k}"
+        for k in range(TRIALS)
+        for p, a in (("imsl", "orbit"), ("random", "orbit"), ("imsl", "orbit-grasp"))
+    )
     for name in names:
         manifest = json.loads((world["runs"] / name / "manifest.json").read_text())
         assert manifest["status"] == "complete"
@@ -77,8 +108,17 @@ def test_figures_are_readable_pngs(world) -> None:
 
 def test_a_second_run_reuses_every_trial(world) -> None:
     before = {p: p.stat().st_mtime_ns for p in world["runs"].glob("*/manifest.json")}
-    runs = run_trials(("imsl", "random"), TRIALS, STEPS, ("ORBIT",), ROOT, world["runs"],
-                      InlineExecutor(), CollectConfig(), progress=False)
+    runs = run_trials(
+        ("imsl", "random"),
+        TRIALS,
+        STEPS,
+        ("ORBIT",),
+        ROOT,
+        world["runs"],
+        InlineExecutor(),
+        CollectConfig(),
+        progress=False,
+    )
     assert all(r.reused for r in runs)
     assert {p: p.stat().st_mtime_ns for p in before} == before
 
@@ -98,15 +138,43 @@ def test_truth_without_the_runs_actions_is_refused(world, capsys) -> None:
 
 
 def test_explicit_runs_of_mixed_action_sets_are_refused(world, capsys) -> None:
-    dirs = [str(world["runs"] / n) for n in ("trial-imsl-orbit-t0", "trial-random-orbit-t0",
-                                             "trial-imsl-orbit-grasp-t0")]
-    assert main(["table", "--run-dirs", *dirs, "--truth", str(world["truth"]),
-                 "--out", str(world["out"] / "mixed")]) == 2
+    dirs = [
+        str(world["runs"] / n)
+        for n in ("trial-imsl-orbit-t0", "trial-random-orbit-t0", "trial-imsl-orbit-grasp-t0")
+    ]
+    assert (
+        main(
+            [
+                "table",
+                "--run-dirs",
+                *dirs,
+                "--truth",
+                str(world["truth"]),
+                "--out",
+                str(world["out"] / "mixed"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "runs mix action sets" in err
     # The same runs without the odd one out make a table.
-    assert main(["table", "--run-dirs", *dirs[:2], "--truth", str(world["truth"]),
-                 "--every", "15", "--out", str(world["out"] / "explicit")]) == 0
+    assert (
+        main(
+            [
+                "table",
+                "--run-dirs",
+                *dirs[:2],
+                "--truth",
+                str(world["truth"]),
+                "--every",
+                "15",
+                "--out",
+                str(world["out"] / "explicit"),
+            ]
+        )
+        == 0
+    )
     rows = list(csv.DictReader((world["out"] / "explicit" / "table_i.csv").open()))
     assert [int(r["actions"]) for r in rows] == [15, 30]
 
@@ -114,8 +182,9 @@ def test_explicit_runs_of_mixed_action_sets_are_refused(world, capsys) -> None:
 def test_compare_tabulates_each_reward(world, capsys, tmp_path) -> None:
     run = world["runs"] / "trial-imsl-orbit-t0"
     out = tmp_path / "compare.csv"
-    assert main(["compare", str(run), "--rewards", "diffvar,novelty,infogain",
-                 "--csv", str(out)]) == 0
+    assert (
+        main(["compare", str(run), "--rewards", "diffvar,novelty,infogain", "--csv", str(out)]) == 0
+    )
     text = capsys.readouterr().out
     assert "| reward | actions | edges |" in text
     rows = list(csv.DictReader(out.open()))
@@ -125,8 +194,17 @@ def test_compare_tabulates_each_reward(world, capsys, tmp_path) -> None:
 
 
 def test_compare_names_the_known_rewards(world, capsys) -> None:
-    assert main(["compare", str(world["runs"] / "trial-imsl-orbit-t0"),
-                 "--rewards", "diffvar,curiosity"]) == 2
+    assert (
+        main(
+            [
+                "compare",
+                str(world["runs"] / "trial-imsl-orbit-t0"),
+                "--rewards",
+                "diffvar,curiosity",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "'curiosity'" in err
     assert "known: diffvar, novelty, infogain" in err

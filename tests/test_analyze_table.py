@@ -44,19 +44,34 @@ def fake_trace(errors: list[float], run_id: str, converged_last: bool = False) -
     converged = np.zeros(n, dtype=bool)
     converged[-1] = converged_last
     steps = np.arange(1, n + 1)
-    return RunTrace(run_id=run_id, reward_fn="diffvar", reward=np.ones(n), value=np.ones(n),
-                    edges=steps, orbit_edges=steps, mean_q=np.ones(n), converged=converged,
-                    error=np.array(errors, dtype=float), truth_found=np.minimum(steps, 4),
-                    final_q={})
+    return RunTrace(
+        run_id=run_id,
+        reward_fn="diffvar",
+        reward=np.ones(n),
+        value=np.ones(n),
+        edges=steps,
+        orbit_edges=steps,
+        mean_q=np.ones(n),
+        converged=converged,
+        error=np.array(errors, dtype=float),
+        truth_found=np.minimum(steps, 4),
+        final_q={},
+    )
 
 
 def traces() -> dict[str, list[RunTrace]]:
     # imsl: better and steadier; one imsl run stops after 3 actions (carried to 4).
     return {
-        "imsl": [fake_trace([3.0, 2.0, 1.0, 0.5], "i0"), fake_trace([3.0, 2.2, 1.2, 0.7], "i1"),
-                 fake_trace([3.1, 2.1, 0.8], "i2", converged_last=True)],
-        "random": [fake_trace([3.1, 2.9, 2.5, 2.0], "r0"), fake_trace([3.1, 2.5, 2.0, 1.0], "r1"),
-                   fake_trace([3.0, 2.7, 2.6, 2.4], "r2")],
+        "imsl": [
+            fake_trace([3.0, 2.0, 1.0, 0.5], "i0"),
+            fake_trace([3.0, 2.2, 1.2, 0.7], "i1"),
+            fake_trace([3.1, 2.1, 0.8], "i2", converged_last=True),
+        ],
+        "random": [
+            fake_trace([3.1, 2.9, 2.5, 2.0], "r0"),
+            fake_trace([3.1, 2.5, 2.0, 1.0], "r1"),
+            fake_trace([3.0, 2.7, 2.6, 2.4], "r2"),
+        ],
     }
 
 
@@ -70,7 +85,8 @@ def test_rows_are_mean_std_and_welch_per_checkpoint() -> None:
     assert rows[1].proposed_std == pytest.approx(np.std(imsl_at_4, ddof=1))
     assert rows[1].baseline_std == pytest.approx(np.std(random_at_4, ddof=1))
     assert rows[1].p_value == pytest.approx(
-        ttest_ind(imsl_at_4, random_at_4, equal_var=False).pvalue)
+        ttest_ind(imsl_at_4, random_at_4, equal_var=False).pvalue
+    )
 
 
 def test_welch_is_nan_where_undefined() -> None:
@@ -101,8 +117,12 @@ def test_csv_and_metrics_carry_the_same_numbers(tmp_path: Path) -> None:
     assert m["sample_efficiency"]["imsl_actions_to_match"] == 3
     assert m["imsl"]["stopped_early"] == 1 and m["truth_orbit_edges"] == 4
     written = write_outputs(table, tmp_path)
-    assert sorted(p.name for p in written) == ["model_error.csv", "table_i.csv", "table_i.md",
-                                               "table_metrics.json"]
+    assert sorted(p.name for p in written) == [
+        "model_error.csv",
+        "table_i.csv",
+        "table_i.md",
+        "table_metrics.json",
+    ]
     assert json.loads((tmp_path / "table_metrics.json").read_text()) == json.loads(json.dumps(m))
 
 
@@ -113,8 +133,9 @@ def test_checkpoints_always_end_at_the_budget() -> None:
 
 
 def info(run_id: str, actions: tuple[str, ...]) -> RunInfo:
-    return RunInfo(Path(run_id), run_id, 0, "imsl", actions, 10, "complete", 10, "diffvar", {},
-                   LearnerConfig())
+    return RunInfo(
+        Path(run_id), run_id, 0, "imsl", actions, 10, "complete", 10, "diffvar", {}, LearnerConfig()
+    )
 
 
 def test_mixed_action_sets_and_uncovered_truth_are_refused() -> None:
@@ -129,8 +150,20 @@ def test_mixed_action_sets_and_uncovered_truth_are_refused() -> None:
 
 
 def test_missing_truth_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
-    code = main(["table", "--truth", str(tmp_path / "nothing"), "--runs", str(tmp_path),
-                 "--trials", "1", "--steps", "10", "--quiet"])
+    code = main(
+        [
+            "table",
+            "--truth",
+            str(tmp_path / "nothing"),
+            "--runs",
+            str(tmp_path),
+            "--trials",
+            "1",
+            "--steps",
+            "10",
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("analyze table: error: ") and "ground-truth" in err

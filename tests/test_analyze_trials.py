@@ -28,7 +28,8 @@ def test_trials_are_paired_and_seeded_from_one_root(tmp_path: Path) -> None:
     specs = plan_trials(("imsl", "random"), 3, 40, ("ORBIT",), 7, tmp_path)
     seeds = spawn_seeds(7, 3)
     assert [(s.policy, s.trial, s.seed) for s in specs] == [
-        (p, k, seeds[k]) for k in range(3) for p in ("imsl", "random")]
+        (p, k, seeds[k]) for k in range(3) for p in ("imsl", "random")
+    ]
     assert specs[0].run_dir == tmp_path / "trial-imsl-orbit-t0"
     grasp = plan_trials(("imsl",), 1, 40, ("ORBIT", "GRASP"), 7, tmp_path, prefix="dvc")
     assert grasp[0].run_dir.name == "dvc-imsl-orbit-grasp-t0" and grasp[0].seed == seeds[0]
@@ -38,10 +39,17 @@ def test_trials_are_paired_and_seeded_from_one_root(tmp_path: Path) -> None:
 
 
 def write_manifest(spec, status: str = "complete", **changes) -> None:
-    data = {"run_id": spec.run_dir.name, "seed": spec.seed, "policy": spec.policy,
-            "actions": list(spec.actions), "steps": spec.steps, "status": status,
-            "reward": "diffvar", "config": json.loads(json.dumps(to_dict(CONFIG))),
-            "extra": {}}
+    data = {
+        "run_id": spec.run_dir.name,
+        "seed": spec.seed,
+        "policy": spec.policy,
+        "actions": list(spec.actions),
+        "steps": spec.steps,
+        "status": status,
+        "reward": "diffvar",
+        "config": json.loads(json.dumps(to_dict(CONFIG))),
+        "extra": {},
+    }
     data.update(changes)
     spec.run_dir.mkdir(parents=True, exist_ok=True)
     (spec.run_dir / "manifest.json").write_text(json.dumps(data))
@@ -72,18 +80,38 @@ def test_run_trials_checks_every_folder_before_running_any(tmp_path: Path) -> No
     specs = plan_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path)
     for spec in specs:
         write_manifest(spec)
-    runs = run_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(),
-                      CONFIG, progress=False)
+    runs = run_trials(
+        ("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG, progress=False
+    )
     assert [r.run_dir for r in runs] == [s.run_dir for s in specs] and all(r.reused for r in runs)
     write_manifest(specs[-1], steps=41)
     with pytest.raises(TrialError, match="steps 41, wanted 40"):
-        run_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG,
-                   progress=False)
+        run_trials(
+            ("imsl", "random"),
+            2,
+            40,
+            ("ORBIT",),
+            0,
+            tmp_path,
+            InlineExecutor(),
+            CONFIG,
+            progress=False,
+        )
     (specs[-1].run_dir / "manifest.json").unlink()
     specs[-1].run_dir.rmdir()
     with pytest.raises(TrialError, match="reuse-only"):
-        run_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG,
-                   reuse_only=True, progress=False)
+        run_trials(
+            ("imsl", "random"),
+            2,
+            40,
+            ("ORBIT",),
+            0,
+            tmp_path,
+            InlineExecutor(),
+            CONFIG,
+            reuse_only=True,
+            progress=False,
+        )
 
 
 def test_executors_keep_task_order_and_raise_worker_errors() -> None:

@@ -31,14 +31,30 @@ def config_file(tmp_path_factory) -> Path:
 
 
 def _args(out: Path, config: Path, *extra: str, steps: int = STEPS, seed: int = 5) -> list[str]:
-    return ["--steps", str(steps), "--seed", str(seed), "--out", str(out), "--config",
-            str(config), "--quiet", *extra]
+    return [
+        "--steps",
+        str(steps),
+        "--seed",
+        str(seed),
+        "--out",
+        str(out),
+        "--config",
+        str(config),
+        "--quiet",
+        *extra,
+    ]
 
 
 def _run(args: list[str]) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONHASHSEED="0")
-    return subprocess.run([sys.executable, "-m", "collect", *args], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "collect", *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def _experiences_bytes(run: Path) -> list[bytes]:
@@ -46,8 +62,11 @@ def _experiences_bytes(run: Path) -> list[bytes]:
 
 
 def _digest(folder: Path) -> dict[str, str]:
-    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -100,22 +119,28 @@ def test_same_seed_is_byte_identical_other_seed_differs(tmp_path, reference, con
 def test_duckdb_views_answer_over_two_runs(tmp_path, config_file) -> None:
     runs = tmp_path / "runs"
     for seed in (1, 2):
-        assert main(_args(runs / f"s{seed}", config_file, "--no-recording", steps=6,
-                          seed=seed)) == 0
+        assert (
+            main(_args(runs / f"s{seed}", config_file, "--no-recording", steps=6, seed=seed)) == 0
+        )
     db = tmp_path / "atg.duckdb"
     assert db.exists()  # refreshed by the collector itself
     refresh_views(db, runs)
-    table = query("SELECT run_id, count(*) AS n FROM experiences GROUP BY run_id ORDER BY run_id",
-                  db)
+    table = query(
+        "SELECT run_id, count(*) AS n FROM experiences GROUP BY run_id ORDER BY run_id", db
+    )
     assert table.to_pylist() == [{"run_id": "s1", "n": 6}, {"run_id": "s2", "n": 6}]
 
 
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_file) -> None:
     out = tmp_path / "runs" / "reference"
     env = dict(os.environ, PYTHONHASHSEED="0")
-    proc = subprocess.Popen([sys.executable, "-m", "collect", *_args(out, config_file)],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "collect", *_args(out, config_file)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     # Wait for the first commit, then kill at a seeded random moment within the next segments.
     deadline = time.monotonic() + 120
     while not list_parts(out, "experiences") and time.monotonic() < deadline:
@@ -138,9 +163,14 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_fi
 def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) -> None:
     out = tmp_path / "runs" / "reference"
     env = dict(os.environ, PYTHONHASHSEED="0")
-    proc = subprocess.Popen([sys.executable, "-m", "collect", *_args(out, config_file)],
-                            cwd=REPO, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "collect", *_args(out, config_file)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not list_parts(out, "experiences") and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -170,13 +200,16 @@ def test_refuses_to_overwrite_and_mismatched_resume(tmp_path, reference, config_
     assert _digest(reference) == before
 
 
-@pytest.mark.parametrize("flags, needle", [
-    (["--steps", "0"], "--steps"),
-    (["--steps", "abc"], "--steps"),
-    (["--policy", "clever"], "--policy"),
-    (["--actions", "jump"], "--actions"),
-    (["--seed", "-3"], "--seed"),
-])
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--steps", "0"], "--steps"),
+        (["--steps", "abc"], "--steps"),
+        (["--policy", "clever"], "--policy"),
+        (["--actions", "jump"], "--actions"),
+        (["--seed", "-3"], "--seed"),
+    ],
+)
 def test_bad_flags_exit_2(tmp_path, flags, needle) -> None:
     result = _run([*flags, "--out", str(tmp_path / "x")])
     assert result.returncode == 2

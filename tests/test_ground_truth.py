@@ -16,8 +16,9 @@ def test_orbit_truth_on_a_two_region_map() -> None:
     # Half the circle is A, half is B: from A, staying in A has mean 0 (symmetric), going to B
     # has mean pi (the far half), and every start/theta pair is counted once.
     n = 36
-    amap = AspectMap(np.array([k * 2 * math.pi / n for k in range(n)]),
-                     ["A"] * (n // 2) + ["B"] * (n // 2))
+    amap = AspectMap(
+        np.array([k * 2 * math.pi / n for k in range(n)]), ["A"] * (n // 2) + ["B"] * (n // 2)
+    )
     truth = orbit_truth(amap)
     assert set(truth) == {("A", "A"), ("A", "B"), ("B", "A"), ("B", "B")}
     assert sum(count for _, count, _ in truth.values()) == n * n
@@ -30,10 +31,26 @@ def test_orbit_truth_on_a_two_region_map() -> None:
 def test_reduced_build_is_deterministic_and_finds_the_documented_aspects(tmp_path) -> None:
     outs = [tmp_path / "a", tmp_path / "b"]
     for out in outs:
-        assert main(["ground-truth", "--out", str(out), "--actions", "orbit", "--step-deg", "10",
-                     "--validate", "4", "--quiet"]) == 0
-    files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file()
-                   and p.suffix != ".png")
+        assert (
+            main(
+                [
+                    "ground-truth",
+                    "--out",
+                    str(out),
+                    "--actions",
+                    "orbit",
+                    "--step-deg",
+                    "10",
+                    "--validate",
+                    "4",
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
+    files = sorted(
+        p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file() and p.suffix != ".png"
+    )
     assert files
     for rel in files:
         assert (outs[0] / rel).read_bytes() == (outs[1] / rel).read_bytes(), rel

@@ -14,17 +14,32 @@ from learn._run import load_config
 
 # The aspects docs/perception.md documents for a full turn about the cube.
 DOCUMENTED_ASPECTS = {
-    "ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4", "ARtag:1 ARtag:4", "ARtag:1 ARtag:2 ARtag:4",
-    "ARtag:2 ARtag:4", "ARtag:2 ARtag:3 ARtag:4", "ARtag:3 ARtag:4", "ARtag:3 ARtag:0 ARtag:4",
+    "ARtag:0 ARtag:4",
+    "ARtag:0 ARtag:1 ARtag:4",
+    "ARtag:1 ARtag:4",
+    "ARtag:1 ARtag:2 ARtag:4",
+    "ARtag:2 ARtag:4",
+    "ARtag:2 ARtag:3 ARtag:4",
+    "ARtag:3 ARtag:4",
+    "ARtag:3 ARtag:0 ARtag:4",
 }
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("runs") / "imsl-orbit-300"
-    outcome = collect_run(RunRequest(out=out, steps=300, seed=3, policy="imsl",
-                                     actions=("ORBIT",), config=CollectConfig(),
-                                     recording=False, progress=False))
+    outcome = collect_run(
+        RunRequest(
+            out=out,
+            steps=300,
+            seed=3,
+            policy="imsl",
+            actions=("ORBIT",),
+            config=CollectConfig(),
+            recording=False,
+            progress=False,
+        )
+    )
     assert outcome.manifest.status == "complete"
     return out
 
@@ -40,8 +55,9 @@ def test_value_of_every_revisited_edge_falls(run: Path) -> None:
     model = Model(load_config(run), "diffvar")
     first: dict[tuple, float] = {}
     for r in log:
-        update = model.update(r["aspect_before"], r["action"], r["rho"], r["aspect_after"],
-                              r["step"])
+        update = model.update(
+            r["aspect_before"], r["action"], r["rho"], r["aspect_after"], r["step"]
+        )
         assert update.reward == r["reward"] and update.value == r["value"]  # replay is exact
         first.setdefault((r["aspect_before"], r["action"], r["aspect_after"]), update.value)
     # A value changes only when its edge is traversed again, and the second traversal earns the

@@ -93,8 +93,9 @@ def test_cli_writes_into_the_run_and_refuses_to_overwrite(run, tmp_path, capsys)
     code, _, err = _derive_cli([run_dir, "--force"], capsys)
     assert code == 0, err
     assert not stale.exists()  # --force replaces the table, it does not add to it
-    assert read_table(run_dir, "aspects").equals(percept_tables(run.percepts,
-                                                                run.run_id)["aspects"])
+    assert read_table(run_dir, "aspects").equals(
+        percept_tables(run.percepts, run.run_id)["aspects"]
+    )
 
 
 def _replace_table(run_dir: Path, name: str, table: pa.Table) -> None:
@@ -107,8 +108,7 @@ def _set_cell(table: pa.Table, column: str, row: int, value) -> pa.Table:
     values = table.column(column).to_pylist()
     values[row] = value
     field = table.schema.field(column)
-    return table.set_column(table.column_names.index(column), field,
-                            pa.array(values, field.type))
+    return table.set_column(table.column_names.index(column), field, pa.array(values, field.type))
 
 
 def _row_of_step(table: pa.Table, step: int, **match) -> int:
@@ -133,8 +133,7 @@ def _duplicate_frame(table: pa.Table) -> pa.Table:
 
 
 def _nan_wrench(table: pa.Table) -> pa.Table:
-    return _set_cell(table, "fx", _row_of_step(table, 0, hand="right", observed=True),
-                     float("nan"))
+    return _set_cell(table, "fx", _row_of_step(table, 0, hand="right", observed=True), float("nan"))
 
 
 @pytest.mark.parametrize(
@@ -147,11 +146,18 @@ def _nan_wrench(table: pa.Table) -> pa.Table:
         ("frames", None, "frames: "),
         ("wrenches", None, "wrenches: "),
     ],
-    ids=["undecodable-rgb", "depth-wrong-size", "duplicate-frame", "wrench-nan", "no-frames",
-         "no-wrenches"],
+    ids=[
+        "undecodable-rgb",
+        "depth-wrong-size",
+        "duplicate-frame",
+        "wrench-nan",
+        "no-frames",
+        "no-wrenches",
+    ],
 )
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(run, tmp_path, capsys, table, damage,
-                                                         message):
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(
+    run, tmp_path, capsys, table, damage, message
+):
     run_dir = tmp_path / "run"
     shutil.copytree(run.run_dir, run_dir)
     if damage is None:
@@ -190,11 +196,13 @@ def test_the_perception_config_comes_from_the_manifest(run, tmp_path, capsys):
     shutil.copytree(run.run_dir, run_dir)
     assert run_perception_config(run_dir) == PerceptionConfig()  # no manifest: defaults
     recorded = PerceptionConfig(moved_distance=0.05, grasp=GraspThresholds(min_compression=4.0))
-    (run_dir / "manifest.json").write_text(json.dumps(
-        {"run_id": "run", "extra": {"perception": to_dict(recorded)}}))
+    (run_dir / "manifest.json").write_text(
+        json.dumps({"run_id": "run", "extra": {"perception": to_dict(recorded)}})
+    )
     assert run_perception_config(run_dir) == recorded
-    (run_dir / "manifest.json").write_text(json.dumps(
-        {"extra": {"perception": {"sweep_slop": 2.0}}}))
+    (run_dir / "manifest.json").write_text(
+        json.dumps({"extra": {"perception": {"sweep_slop": 2.0}}})
+    )
     code, _, err = _derive_cli([run_dir], capsys)
     assert code == 2 and "manifest.json: cannot read the perception config" in err
     assert "sweep_slop" in err and err.count("\n") == 1

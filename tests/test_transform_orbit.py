@@ -49,8 +49,16 @@ def test_the_cycle_alternates_single_and_double_face_views(survey):
     cycle = [aspect for aspect, *_ in widths]
     start = cycle.index(single(0))
     cycle = cycle[start:] + cycle[:start]
-    assert cycle == [single(0), double(0), single(1), double(1), single(2), double(2),
-                     single(3), double(3)]
+    assert cycle == [
+        single(0),
+        double(0),
+        single(1),
+        double(1),
+        single(2),
+        double(2),
+        single(3),
+        double(3),
+    ]
     assert sum(w for *_, w in widths) == pytest.approx(360.0, abs=0.5)
     for aspect, _, _, width in widths:
         # Geometry: a side tag is decodable to ~72 deg off its normal, so one face alone is seen

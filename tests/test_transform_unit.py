@@ -37,8 +37,14 @@ def _look_at_quat(pitch: float) -> np.ndarray:
     up = np.cross(right, forward)
     rot = np.column_stack([right, up, -forward])
     w = math.sqrt(max(0.0, 1.0 + np.trace(rot))) / 2.0
-    return np.array([w, (rot[2, 1] - rot[1, 2]) / (4 * w), (rot[0, 2] - rot[2, 0]) / (4 * w),
-                     (rot[1, 0] - rot[0, 1]) / (4 * w)])
+    return np.array(
+        [
+            w,
+            (rot[2, 1] - rot[1, 2]) / (4 * w),
+            (rot[0, 2] - rot[2, 0]) / (4 * w),
+            (rot[1, 0] - rot[0, 1]) / (4 * w),
+        ]
+    )
 
 
 def _camera(pitch: float = 0.5, position=(0.0, 0.0, 0.85)) -> Camera:
@@ -47,8 +53,13 @@ def _camera(pitch: float = 0.5, position=(0.0, 0.0, 0.85)) -> Camera:
 
 def _project(camera: Camera, world: np.ndarray) -> np.ndarray:
     cv = (np.asarray(world) - camera.position) @ camera.cv_to_world
-    return np.stack([camera.cx + camera.fx * cv[..., 0] / cv[..., 2],
-                     camera.cy + camera.fy * cv[..., 1] / cv[..., 2]], -1)
+    return np.stack(
+        [
+            camera.cx + camera.fx * cv[..., 0] / cv[..., 2],
+            camera.cy + camera.fy * cv[..., 1] / cv[..., 2],
+        ],
+        -1,
+    )
 
 
 def _plane_depth(camera: Camera, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -78,9 +89,13 @@ def test_camera_matches_the_documented_projection():
 def test_diagonal_crossing_is_the_projected_centre():
     cam = _camera()
     centre = np.array([1.0, 0.1, 0.2])
-    corners = centre + np.array([[-1, 1, 1], [1, 1, 1], [1, -1, -1], [-1, -1, -1]]) * 0.1 * \
-        np.array([0.0, 1.0, 1.0]) + np.array([[0.05, 0, 0], [-0.05, 0, 0], [-0.05, 0, 0],
-                                             [0.05, 0, 0]])
+    corners = (
+        centre
+        + np.array([[-1, 1, 1], [1, 1, 1], [1, -1, -1], [-1, -1, -1]])
+        * 0.1
+        * np.array([0.0, 1.0, 1.0])
+        + np.array([[0.05, 0, 0], [-0.05, 0, 0], [-0.05, 0, 0], [0.05, 0, 0]])
+    )
     px = _project(cam, corners)
     np.testing.assert_allclose(_diagonal_crossing(px), _project(cam, centre), atol=1e-9)
 
@@ -120,8 +135,9 @@ def test_plane_measurement_ignores_an_occluder_and_needs_depth():
     tag = measure_tag(detection, depth_mm, cam, PlaneSampling(), PerceptionConfig().depth_std)
     assert tag is not None and np.linalg.norm(tag.position - centre) < 1.5e-3
     no_depth = np.zeros_like(depth_mm)
-    assert measure_tag(detection, no_depth, cam, PlaneSampling(),
-                       PerceptionConfig().depth_std) is None
+    assert (
+        measure_tag(detection, no_depth, cam, PlaneSampling(), PerceptionConfig().depth_std) is None
+    )
 
 
 def test_filter_is_the_inverse_variance_mean():
@@ -157,10 +173,12 @@ def test_object_frame_axes():
     np.testing.assert_allclose(top[:, 0], [0.0, 1.0, 0.0], atol=1e-12)
     origin = np.array([1.0, 2.0, 0.145])
     frame = ObjectFrame(origin, side)
-    np.testing.assert_allclose(frame.point(origin + 0.1 * side[:, 0]), [0.1, 0.0, 0.0],
-                               atol=1e-12)
-    np.testing.assert_allclose(frame.covariance(side @ np.diag([1.0, 2.0, 3.0]) @ side.T),
-                               np.diag([1.0, 2.0, 3.0]), atol=1e-12)
+    np.testing.assert_allclose(frame.point(origin + 0.1 * side[:, 0]), [0.1, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        frame.covariance(side @ np.diag([1.0, 2.0, 3.0]) @ side.T),
+        np.diag([1.0, 2.0, 3.0]),
+        atol=1e-12,
+    )
     votes = [(np.array([1.0, 0.0, 0.0]), np.eye(3)), (np.array([2.0, 0.0, 0.0]), 3 * np.eye(3))]
     np.testing.assert_allclose(fuse_centre(votes), [1.25, 0.0, 0.0])
 
@@ -195,16 +213,16 @@ def test_canonical_order_is_permutation_invariant_and_noise_robust(phi, seed):
     perm = rng.permutation(len(ids))
     noisy = positions[perm] + rng.normal(0.0, 0.005, positions.shape)  # 5 mm, > our error
     tilted = right + rng.normal(0.0, 0.05, 3)  # and a few degrees of heading error
-    order = canonical_order(sweep_keys(noisy, tilted / np.linalg.norm(tilted), slope),
-                            [ids[i] for i in perm])
+    order = canonical_order(
+        sweep_keys(noisy, tilted / np.linalg.norm(tilted), slope), [ids[i] for i in perm]
+    )
     assert [ids[perm[i]] for i in order] == reference
 
 
 def test_configs_validate_themselves():
     nominal = NoiseConfig()
     cfg = PerceptionConfig()
-    assert (cfg.depth_noise_a, cfg.depth_noise_b) == (nominal.depth_noise_a,
-                                                      nominal.depth_noise_b)
+    assert (cfg.depth_noise_a, cfg.depth_noise_b) == (nominal.depth_noise_a, nominal.depth_noise_b)
     with pytest.raises(ValueError, match="cube_size"):
         PerceptionConfig(cube_size=0.0)
     with pytest.raises(ValueError, match="depth_noise_b"):
@@ -217,9 +235,16 @@ def test_configs_validate_themselves():
 
 def _frame(step: int, **changes) -> SensorFrame:
     fields = dict(
-        step=step, sim_time=0.1, rgb=np.full((H, W, 3), 128, np.uint8),
-        depth_mm=np.full((H, W), 1000, np.uint16), fx=FX, fy=FX, cx=CX, cy=CY,
-        cam_pos=np.zeros(3), cam_quat=np.array([1.0, 0.0, 0.0, 0.0]),
+        step=step,
+        sim_time=0.1,
+        rgb=np.full((H, W, 3), 128, np.uint8),
+        depth_mm=np.full((H, W), 1000, np.uint16),
+        fx=FX,
+        fy=FX,
+        cx=CX,
+        cy=CY,
+        cam_pos=np.zeros(3),
+        cam_quat=np.array([1.0, 0.0, 0.0, 0.0]),
         left=HandReading(np.zeros(3), np.array([0.0, 0.2, 0.5])),
         right=HandReading(np.zeros(3), np.array([0.0, -0.2, 0.5])),
     )

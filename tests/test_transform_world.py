@@ -96,8 +96,9 @@ def test_the_same_view_gives_the_same_aspect():
         world.orbit(head_on_theta(obs, face, math.radians(offset)), obs.object_pos)
         first, second = world.observe(), world.observe()
         assert not np.array_equal(first.rgb, second.rgb)  # different noise
-        aspects = {Perception().observe(frame_from_observation(o, 0)).aspect
-                   for o in (first, second)}
+        aspects = {
+            Perception().observe(frame_from_observation(o, 0)).aspect for o in (first, second)
+        }
         assert len(aspects) == 1, aspects
         obs = second
     world.close()

@@ -36,9 +36,11 @@ def _polar(world: World, centre: np.ndarray) -> tuple[float, float, float]:
     """(distance, polar angle about centre, heading error to centre) of the base."""
     b = world.base_pose()
     look = math.atan2(centre[1] - b[1], centre[0] - b[0])
-    return math.hypot(b[0] - centre[0], b[1] - centre[1]), math.atan2(
-        b[1] - centre[1], b[0] - centre[0]
-    ), _wrap(look - b[2])
+    return (
+        math.hypot(b[0] - centre[0], b[1] - centre[1]),
+        math.atan2(b[1] - centre[1], b[0] - centre[0]),
+        _wrap(look - b[2]),
+    )
 
 
 def _face_on(world: World, face: int) -> np.ndarray:
@@ -62,8 +64,9 @@ def _detect(rgb: np.ndarray) -> set[int]:
     return set() if ids is None else {int(i) for i in ids.ravel()}
 
 
-@pytest.mark.parametrize("theta", [-3 * math.pi / 4, -math.pi / 4, math.pi / 4, math.pi / 2,
-                                   -math.pi])
+@pytest.mark.parametrize(
+    "theta", [-3 * math.pi / 4, -math.pi / 4, math.pi / 4, math.pi / 2, -math.pi]
+)
 def test_orbit_reaches_commanded_angle(world: World, theta: float) -> None:
     world.reset(3)
     centre = world.observe().object_pos  # the caller's estimate; here the truth
@@ -206,8 +209,16 @@ def test_bad_theta_is_refused_and_world_unchanged(world: World, theta) -> None:
     assert np.array_equal(_state(world), before)
 
 
-@pytest.mark.parametrize("rho", [[0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, float("nan"), 0.0],
-                                 [0.0, 0.0, float("inf")], [0.5, 0.0, 0.0]])
+@pytest.mark.parametrize(
+    "rho",
+    [
+        [0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, float("nan"), 0.0],
+        [0.0, 0.0, float("inf")],
+        [0.5, 0.0, 0.0],
+    ],
+)
 def test_bad_rho_is_refused_and_world_unchanged(world: World, rho) -> None:
     world.reset(2)
     before = _state(world)

@@ -16,10 +16,12 @@ from transform._raw import DeriveError
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m transform", description=__doc__)
     parser.add_argument("run_dir", type=Path, help="data/runs/RUN_ID")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="write the derived tables here instead of RUN_DIR")
-    parser.add_argument("--force", action="store_true",
-                        help="replace features/aspects tables that already exist")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="write the derived tables here instead of RUN_DIR"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace features/aspects tables that already exist"
+    )
     args = parser.parse_args(argv)
     out_dir = args.out or args.run_dir
     try:
@@ -27,15 +29,16 @@ def main(argv: list[str] | None = None) -> int:
             raise DeriveError(f"{args.run_dir}: not a run directory")
         clash = existing_outputs(out_dir)
         if clash and not args.force:  # fail before the (long) derivation, not after
-            raise DeriveError(f"{clash[0]}: {out_dir / clash[0]} already has parts "
-                              f"(use --force)")
+            raise DeriveError(f"{clash[0]}: {out_dir / clash[0]} already has parts (use --force)")
         tables = derive_tables(args.run_dir)
         write_tables(out_dir, tables, replace=args.force)
     except DeriveError as exc:
         print(f"transform: error: {exc}", file=sys.stderr)
         return 2
-    print(f"transform: {tables['aspects'].num_rows} steps, {tables['features'].num_rows} "
-          f"feature rows -> {out_dir}")
+    print(
+        f"transform: {tables['aspects'].num_rows} steps, {tables['features'].num_rows} "
+        f"feature rows -> {out_dir}"
+    )
     return 0
 
 

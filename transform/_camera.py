@@ -36,11 +36,18 @@ class Camera:
     position: np.ndarray  # (3,) world
 
     @classmethod
-    def from_pose(cls, fx: float, fy: float, cx: float, cy: float, cam_pos: np.ndarray,
-                  cam_quat: np.ndarray) -> Camera:
+    def from_pose(
+        cls, fx: float, fy: float, cx: float, cy: float, cam_pos: np.ndarray, cam_quat: np.ndarray
+    ) -> Camera:
         rotation = quat_to_matrix(cam_quat) @ _CV_TO_GL
-        return cls(float(fx), float(fy), float(cx), float(cy), rotation,
-                   np.asarray(cam_pos, dtype=np.float64))
+        return cls(
+            float(fx),
+            float(fy),
+            float(cx),
+            float(cy),
+            rotation,
+            np.asarray(cam_pos, dtype=np.float64),
+        )
 
     def rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """(N, 3) OpenCV-frame rays with unit z through pixels (u, v)."""

@@ -1,4 +1,4 @@
-"""One Kalman filter per feature: a static 3-D position observed directly (GUIDE section 2).
+"""One Kalman filter per feature: a static 3-D position observed directly (design §2).
 
 State x = the feature's world position; F = I and Q = 0 (the object does not move on its own);
 H = I. Each update takes that observation's measurement covariance, so mu is the inverse-covariance

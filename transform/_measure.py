@@ -64,9 +64,13 @@ class TagMeasurement:
     corners: np.ndarray  # (4, 2) pixels, as detected
 
 
-def measure_tag(detection: TagDetection, depth_mm: np.ndarray, camera: Camera,
-                sampling: PlaneSampling, depth_std: Callable[[float], float]
-                ) -> TagMeasurement | None:
+def measure_tag(
+    detection: TagDetection,
+    depth_mm: np.ndarray,
+    camera: Camera,
+    sampling: PlaneSampling,
+    depth_std: Callable[[float], float],
+) -> TagMeasurement | None:
     """The tag's pose from `depth_mm` (uint16 mm, 0 = invalid), or None if it cannot be measured.
 
     `depth_std(z)` is the depth noise model; samples farther from the first plane fit than
@@ -88,8 +92,10 @@ def measure_tag(detection: TagDetection, depth_mm: np.ndarray, camera: Camera,
     if fit is None:
         return None
     centroid, normal, count = fit
-    rays = camera.rays(np.append(detection.corners[:, 0], detection.centre[0]),
-                       np.append(detection.corners[:, 1], detection.centre[1]))
+    rays = camera.rays(
+        np.append(detection.corners[:, 0], detection.centre[0]),
+        np.append(detection.corners[:, 1], detection.centre[1]),
+    )
     on_plane = _on_plane(rays, centroid, normal)
     if on_plane is None:
         return None
@@ -111,8 +117,9 @@ def measure_tag(detection: TagDetection, depth_mm: np.ndarray, camera: Camera,
     )
 
 
-def _fit_plane(points: np.ndarray, sampling: PlaneSampling, depth_std: Callable[[float], float]
-               ) -> tuple[np.ndarray, np.ndarray, int] | None:
+def _fit_plane(
+    points: np.ndarray, sampling: PlaneSampling, depth_std: Callable[[float], float]
+) -> tuple[np.ndarray, np.ndarray, int] | None:
     """Least-squares plane (centroid, unit normal towards the camera, samples used)."""
     centroid, normal = _plane(points)
     residual = np.abs((points - centroid) @ normal)

@@ -48,8 +48,9 @@ def fuse_centre(votes: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
 def frame_rotation(anchor_normal: np.ndarray, anchor_up: np.ndarray) -> np.ndarray:
     """Object axes from the anchor tag's mean normal and up axis (both world unit vectors)."""
     normal = np.asarray(anchor_normal, dtype=np.float64)
-    direction = np.asarray(anchor_up, dtype=np.float64) if abs(normal[2]) > _VERTICAL_COS \
-        else normal
+    direction = (
+        np.asarray(anchor_up, dtype=np.float64) if abs(normal[2]) > _VERTICAL_COS else normal
+    )
     x = direction - (direction @ _WORLD_UP) * _WORLD_UP
     x = x / np.linalg.norm(x)
     y = np.cross(_WORLD_UP, x)

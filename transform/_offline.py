@@ -59,8 +59,9 @@ def write_tables(out_dir: Path, tables: dict[str, pa.Table], replace: bool = Fal
     clash = existing_outputs(out_dir)
     if clash and not replace:
         raise DeriveError(f"{clash[0]}: {out_dir / clash[0]} already has parts (use --force)")
-    meta = file_metadata(_version("atg-lab"), {"mujoco_version": _version("mujoco"),
-                                                "written_by": "transform"})
+    meta = file_metadata(
+        _version("atg-lab"), {"mujoco_version": _version("mujoco"), "written_by": "transform"}
+    )
     for name, table in tables.items():
         final = write_part(out_dir, name, 0, table, meta)
         for stale in list_parts(out_dir, name):

@@ -75,27 +75,40 @@ class Perception:
         """Detect and measure the tags, update the feature filters, the centre estimate and the
         object frame, read the tactile percept, and return this step's aspect and features."""
         if self._last_step is not None and frame.step <= self._last_step:
-            raise ValueError(f"frames must come in increasing step order: step {frame.step} "
-                             f"after step {self._last_step}")
+            raise ValueError(
+                f"frames must come in increasing step order: step {frame.step} "
+                f"after step {self._last_step}"
+            )
         self._last_step = frame.step
         cfg = self.config
-        camera = Camera.from_pose(frame.fx, frame.fy, frame.cx, frame.cy, frame.cam_pos,
-                                  frame.cam_quat)
+        camera = Camera.from_pose(
+            frame.fx, frame.fy, frame.cx, frame.cy, frame.cam_pos, frame.cam_quat
+        )
         tags = self._measure(frame, camera)
-        keys = sweep_keys(np.array([t.position for t in tags]).reshape(-1, 3),
-                          camera.level_right(), cfg.sweep_slope)
+        keys = sweep_keys(
+            np.array([t.position for t in tags]).reshape(-1, 3),
+            camera.level_right(),
+            cfg.sweep_slope,
+        )
         tags = [tags[i] for i in canonical_order(keys, [t.tag_id for t in tags])]
         seen = [self._update_tag(t) for t in tags]
         if seen:
-            self._centre = fuse_centre([(t.filter.mean - cfg.cube_size / 2 * t.normal,
-                                         t.filter.covariance) for t in seen])
-        tactile = tactile_percept(frame.left.force, frame.right.force, frame.left.position,
-                                  frame.right.position, cfg.grasp)
+            self._centre = fuse_centre(
+                [(t.filter.mean - cfg.cube_size / 2 * t.normal, t.filter.covariance) for t in seen]
+            )
+        tactile = tactile_percept(
+            frame.left.force,
+            frame.right.force,
+            frame.left.position,
+            frame.right.position,
+            cfg.grasp,
+        )
         grasp = None
         if tactile.valid:  # the contact centroid locates the tactile feature
             centroid = (frame.left.position + frame.right.position) / 2.0
-            grasp = self._update(GRASP, GRASP_VALUE, centroid, cfg.tactile_std ** 2 * np.eye(3),
-                                 gate=False)
+            grasp = self._update(
+                GRASP, GRASP_VALUE, centroid, cfg.tactile_std**2 * np.eye(3), gate=False
+            )
         estimate = self._object_frame()
         features = [_feature(track, estimate, tag) for track, tag in zip(seen, tags, strict=True)]
         if grasp is not None:
@@ -125,20 +138,26 @@ class Perception:
 
     def _update_tag(self, tag: TagMeasurement) -> _Track:
         std = self.config.depth_std(tag.depth)
-        track = self._update(ARTAG, str(tag.tag_id), tag.position, std * std * np.eye(3),
-                             gate=True)
+        track = self._update(ARTAG, str(tag.tag_id), tag.position, std * std * np.eye(3), gate=True)
         track.normal_sum = track.normal_sum + tag.normal
         track.up_sum = track.up_sum + tag.up
         if self._anchor is None:
             self._anchor = track
         return track
 
-    def _update(self, kind: str, value: str, position: np.ndarray, covariance: np.ndarray,
-                gate: bool) -> _Track:
+    def _update(
+        self, kind: str, value: str, position: np.ndarray, covariance: np.ndarray, gate: bool
+    ) -> _Track:
         track = self._tracks.get((kind, value))
         if track is None:
-            track = _Track(len(self._tracks), kind, value, PositionFilter(position, covariance),
-                           np.zeros(3), np.zeros(3))
+            track = _Track(
+                len(self._tracks),
+                kind,
+                value,
+                PositionFilter(position, covariance),
+                np.zeros(3),
+                np.zeros(3),
+            )
             self._tracks[(kind, value)] = track
         elif gate and np.linalg.norm(position - track.filter.mean) > self.config.moved_distance:
             track.restart(position, covariance)

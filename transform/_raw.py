@@ -131,7 +131,8 @@ def _observed_hands(wrenches: pa.Table) -> dict[int, tuple[HandReading, HandRead
     for step, by_hand in readings.items():
         missing = [h for h in HANDS if h not in by_hand]
         if missing:
-            raise DeriveError(f"wrenches step {step}: no observed reading for the {missing[0]} "
-                              f"hand")
+            raise DeriveError(
+                f"wrenches step {step}: no observed reading for the {missing[0]} hand"
+            )
         out[step] = (by_hand["left"], by_hand["right"])
     return out

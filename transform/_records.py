@@ -65,13 +65,15 @@ class SensorFrame:
         if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         if depth.dtype != np.uint16 or depth.shape != rgb.shape[:2]:
-            raise ValueError(f"depth_mm must be uint16 of shape {rgb.shape[:2]}, got "
-                             f"{depth.shape} {depth.dtype}")
+            raise ValueError(
+                f"depth_mm must be uint16 of shape {rgb.shape[:2]}, got {depth.shape} {depth.dtype}"
+            )
         for name in ("fx", "fy", "cx", "cy", "sim_time"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or (name in ("fx", "fy") and value <= 0):
-                raise ValueError(f"{name} must be finite{' and > 0' if name[0] == 'f' else ''}, "
-                                 f"got {value!r}")
+                raise ValueError(
+                    f"{name} must be finite{' and > 0' if name[0] == 'f' else ''}, got {value!r}"
+                )
         object.__setattr__(self, "cam_pos", _vector(self.cam_pos, 3, "cam_pos"))
         quat = _vector(self.cam_quat, 4, "cam_quat")
         if not 0.5 < float(np.linalg.norm(quat)) < 2.0:
@@ -107,8 +109,14 @@ class PerceptionConfig:
     grasp: GraspThresholds = field(default_factory=GraspThresholds)
 
     def __post_init__(self) -> None:
-        for name in ("tag_size", "cube_size", "moved_distance", "tactile_std", "sweep_slope",
-                     "tag_size_tolerance"):
+        for name in (
+            "tag_size",
+            "cube_size",
+            "moved_distance",
+            "tactile_std",
+            "sweep_slope",
+            "tag_size_tolerance",
+        ):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise ValueError(f"perception.{name} must be finite and > 0, got {value!r}")
@@ -171,8 +179,10 @@ def frame_from_observation(observation: Any, step: int) -> SensorFrame:
     """
     k = observation.intrinsics
     if tuple(observation.rgb.shape[:2]) != (k.height, k.width):
-        raise ValueError(f"rgb is {observation.rgb.shape[1]}x{observation.rgb.shape[0]} but the "
-                         f"intrinsics say {k.width}x{k.height}")
+        raise ValueError(
+            f"rgb is {observation.rgb.shape[1]}x{observation.rgb.shape[0]} but the "
+            f"intrinsics say {k.width}x{k.height}"
+        )
     left, right = observation.wrenches
     return SensorFrame(
         step=step,

@@ -35,17 +35,17 @@ class DetectorConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 < self.threshold_constant < 255.0:
-            raise ValueError(f"threshold_constant must be in (0, 255), got "
-                             f"{self.threshold_constant}")
+            raise ValueError(
+                f"threshold_constant must be in (0, 255), got {self.threshold_constant}"
+            )
         if self.adaptive_window < 3 or self.adaptive_window % 2 == 0:
-            raise ValueError(f"adaptive_window must be an odd int >= 3, got "
-                             f"{self.adaptive_window}")
+            raise ValueError(f"adaptive_window must be an odd int >= 3, got {self.adaptive_window}")
         if not 0.0 < self.min_perimeter_rate < 4.0:
-            raise ValueError(f"min_perimeter_rate must be in (0, 4), got "
-                             f"{self.min_perimeter_rate}")
+            raise ValueError(f"min_perimeter_rate must be in (0, 4), got {self.min_perimeter_rate}")
         if not 0.0 <= self.min_marker_distance_rate < 1.0:
-            raise ValueError(f"min_marker_distance_rate must be in [0, 1), got "
-                             f"{self.min_marker_distance_rate}")
+            raise ValueError(
+                f"min_marker_distance_rate must be in [0, 1), got {self.min_marker_distance_rate}"
+            )
 
 
 @dataclass(frozen=True)
