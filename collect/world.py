@@ -354,17 +354,25 @@ class World:
         """An RGB image from a named camera (no sensor noise), e.g. "overview"."""
         if width is None and height is None:
             renderer = self._get_renderer()
-        else:
-            renderer = mujoco.Renderer(
-                self.model, height or self.config.camera.height, width or self.config.camera.width
-            )
-        renderer.update_scene(self.data, camera)
-        return renderer.render()
+            renderer.update_scene(self.data, camera)
+            return renderer.render()
+        # A one-off size gets its own renderer, closed here: a Renderer holds a GL context.
+        with mujoco.Renderer(
+            self.model, height or self.config.camera.height, width or self.config.camera.width
+        ) as renderer:
+            renderer.update_scene(self.data, camera)
+            return renderer.render()
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def _get_renderer(self) -> mujoco.Renderer:
         if self._renderer is None:

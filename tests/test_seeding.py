@@ -43,8 +43,7 @@ def test_stream_must_come_from_the_registry() -> None:
 
 def test_components_of_one_run_use_their_own_streams() -> None:
     """World, policy, coverage and stand-in, all given the same trial seed, never share a stream."""
-    world = World(WorldConfig(), seed=SEED)
-    try:
+    with World(WorldConfig(), seed=SEED) as world:
         placement, execution, sensor = world._rngs()
         learner = Learner(LearnerConfig(policy="random"), actions=("ORBIT",), seed=SEED)
         coverage = make_rng(SEED, Stream.COVERAGE, 0, 0, 0)
@@ -58,8 +57,6 @@ def test_components_of_one_run_use_their_own_streams() -> None:
                 "standin": StandIn(SEED)._rng,
             }
         )
-    finally:
-        world.close()
 
 
 def test_random_policy_is_not_the_execution_noise() -> None:

@@ -256,3 +256,12 @@ def test_observation_has_camera_and_wrist_sensing(world: World) -> None:
     assert 0.5 < float(np.median(obs.depth[230:250, 310:330])) < 1.5
     assert len(obs.wrenches) == 2 and {w.hand for w in obs.wrenches} == {"left", "right"}
     assert all(np.linalg.norm(w.force) < 1.0 for w in obs.wrenches)  # tared, no contact
+
+
+def test_world_is_a_context_manager_and_sized_renders_close_their_renderer() -> None:
+    with World(QUIET, seed=3) as w:
+        w.observe()
+        assert w._renderer is not None
+        image = w.render("overview", width=64, height=48)
+        assert image.shape == (48, 64, 3) and image.dtype == np.uint8
+    assert w._renderer is None
