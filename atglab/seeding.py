@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import enum
+from collections.abc import Callable
 
 import numpy as np
 
@@ -57,6 +58,28 @@ def check_streams_independent(rngs: dict[str, np.random.Generator]) -> None:
         if word in seen:
             raise ValueError(f"components {seen[word]!r} and {name!r} share a random stream")
         seen[word] = name
+
+
+def _equal(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b))
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
+    return type(a) is type(b) and a == b
+
+
+def check_seed_determinism(trace: Callable[[int], object], seed: int, other_seed: int) -> None:
+    """Raise AssertionError unless `trace(seed)` repeats exactly and `trace(other_seed)` differs.
+
+    `trace` runs a component from a fresh seed and returns what it produced (arrays, lists,
+    scalars); the negative twin catches a component that ignores its seed.
+    """
+    first, again = trace(seed), trace(seed)
+    if not _equal(first, again):
+        raise AssertionError(f"two runs from seed {seed} differ")
+    if _equal(first, trace(other_seed)):
+        raise AssertionError(f"seeds {seed} and {other_seed} gave the same trace")
 
 
 def spawn_seeds(root_seed: int, n: int) -> list[int]:

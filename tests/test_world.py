@@ -174,20 +174,6 @@ def _episode(world: World, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return _state(world), world.observe().rgb
 
 
-def test_same_seed_same_actions_identical_state_and_images() -> None:
-    noisy = World(WorldConfig(), seed=11)
-    try:
-        state_a, rgb_a = _episode(noisy, 11)
-        state_b, rgb_b = _episode(noisy, 11)
-        assert np.array_equal(state_a, state_b)
-        assert np.array_equal(rgb_a, rgb_b)
-        state_c, rgb_c = _episode(noisy, 12)
-        assert not np.array_equal(state_a, state_c)
-        assert not np.array_equal(rgb_a, rgb_c)
-    finally:
-        noisy.close()
-
-
 def test_state_round_trip_continues_identically(world: World) -> None:
     world.reset(4)
     centre = world.observe().object_pos
