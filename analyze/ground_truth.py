@@ -25,9 +25,9 @@ import numpy as np
 import pyarrow as pa
 from tqdm import tqdm
 
+from atglab.angles import circular_difference, circular_mean, wrap_scalar
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
-from collect.controllers import wrap_angle
 
 TRUTH_TABLES = ("gt_nodes", "gt_edges")
 DEFAULT_DIR = Path("data/ground_truth")
@@ -76,15 +76,11 @@ class AspectMap:
         return 2.0 * math.pi / len(self.phi)
 
 
-def _circular_mean(angles: np.ndarray) -> float:
-    return float(np.angle(np.mean(np.exp(1j * np.asarray(angles)))))
-
-
 # --------------------------------------------------------------------------- the pure part
 def orbit_truth(amap: AspectMap) -> dict[tuple[str, str], tuple[float, int, float]]:
     """(s, s') -> (circular mean theta, count, circular std) over the dense (start, theta) grid."""
     n = len(amap.aspects)
-    thetas = np.array([wrap_angle(j * amap.step) for j in range(n)])
+    thetas = np.array([wrap_scalar(j * amap.step) for j in range(n)])
     sums: dict[tuple[str, str], complex] = defaultdict(complex)
     counts: dict[tuple[str, str], int] = defaultdict(int)
     for i, s in enumerate(amap.aspects):
@@ -105,7 +101,7 @@ def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
     out = {}
     for aspect in dict.fromkeys(amap.aspects):
         phis = amap.phi[[a == aspect for a in amap.aspects]]
-        out[aspect] = (math.degrees(len(phis) * amap.step), math.degrees(_circular_mean(phis)))
+        out[aspect] = (math.degrees(len(phis) * amap.step), math.degrees(circular_mean(phis)))
     return out
 
 
@@ -167,15 +163,15 @@ def aspect_map(seed: int, step_deg: float, progress: bool) -> AspectMap:
         aspects.append(observer.aspect)
         observer.world.orbit(math.radians(step_deg), observer.centre)
         observer.look()
-        moved = wrap_angle(observer.phi() - phi)
+        moved = wrap_scalar(observer.phi() - phi)
         travelled += moved
         bar.update(math.degrees(moved))
     bar.close()
     observer.world.close()
     n = int(round(360.0 / step_deg))
-    grid = np.array([wrap_angle(start + k * 2 * math.pi / n) for k in range(n)])
+    grid = np.array([wrap_scalar(start + k * 2 * math.pi / n) for k in range(n)])
     seen = np.array(phis)
-    nearest = [int(np.argmin(np.abs(np.angle(np.exp(1j * (seen - g)))))) for g in grid]
+    nearest = [int(np.argmin(np.abs(circular_difference(seen, g)))) for g in grid]
     return AspectMap(grid, [aspects[i] for i in nearest])
 
 
@@ -189,7 +185,7 @@ def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) ->
         theta = float(rng.uniform(-math.pi, math.pi))
         phi = observer.phi() + theta
         observer.world.orbit(theta, observer.centre)
-        index = int(round(wrap_angle(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
+        index = int(round(wrap_scalar(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
         agree += observer.look() == amap.aspects[index]
     observer.world.close()
     return agree / samples
@@ -222,7 +218,7 @@ def grasp_truth(
     total = len(starts) * len(rhos)
     bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
     for _, phi in starts:
-        observer.world.orbit(wrap_angle(phi - observer.phi()), observer.centre)
+        observer.world.orbit(wrap_scalar(phi - observer.phi()), observer.centre)
         observer.restart()
         start_state = observer.world.get_state()
         for rho in rhos:

@@ -12,6 +12,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from atglab.angles import circular_difference
+
 Edge = tuple[str, str]  # (aspect_from, aspect_to) of an ORBIT transition
 
 
@@ -22,6 +24,5 @@ def model_error(learned: Mapping[Edge, float], truth: Mapping[Edge, float]) -> f
     keys = list(truth)
     true = np.array([truth[k] for k in keys], dtype=float)
     got = np.array([learned.get(k, np.nan) for k in keys], dtype=float)
-    # angle(exp(i d)) is d wrapped to (-pi, pi]; its magnitude is the circular distance in [0, pi].
-    error = np.abs(np.angle(np.exp(1j * (got - true))))
+    error = np.abs(circular_difference(got, true))  # the circular distance, in [0, pi]
     return float(np.where(np.isnan(got), math.pi, error).mean())

@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from atglab.angles import wrap_scalar
 from atglab.images import encode_depth_png, encode_rgb_png
 from atglab.parts import write_part
 from collect.config import WorldConfig
@@ -176,7 +177,7 @@ def accuracy_views(seeds: tuple[int, ...] = (0, 1)) -> list[Observation]:
                 yaw = _cube_yaw(obs)
                 base = obs.base_pose
                 bearing = math.atan2(base[1] - centre[1], base[0] - centre[0])
-                theta = _wrap(yaw + face * math.pi / 2 + math.radians(offset) - bearing)
+                theta = wrap_scalar(yaw + face * math.pi / 2 + math.radians(offset) - bearing)
                 world.orbit(theta, centre)
                 obs = world.observe()
                 views.append(obs)
@@ -306,10 +307,6 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 def _cube_yaw(obs: Observation) -> float:
     rotation = Rotation.from_quat(obs.object_quat, scalar_first=True).as_matrix()
     return math.atan2(rotation[1, 0], rotation[0, 0])
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -10,10 +10,7 @@ import math
 
 import numpy as np
 
-
-def wrap_angle(angle: float) -> float:
-    """Wrap to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+from atglab.angles import wrap_scalar
 
 
 def control_basis_step(jacobian: np.ndarray, dphi: np.ndarray, kappa: float) -> np.ndarray:
@@ -40,7 +37,7 @@ def orbit_potential(
     r2 = max(dx * dx + dy * dy, 1e-9)
     r = math.sqrt(r2)
     look = math.atan2(-dy, -dx)
-    dphi = np.array([radius - r, goal_angle - angle, wrap_angle(look - base[2])])
+    dphi = np.array([radius - r, goal_angle - angle, wrap_scalar(look - base[2])])
     d_alpha = np.array([-dy / r2, dx / r2])
     jacobian = np.array(
         [
@@ -55,7 +52,7 @@ def orbit_potential(
 
 def pose_potential(base: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Base to a goal pose (x, y, yaw): phi = u - u*, J = I."""
-    dphi = np.array([goal[0] - base[0], goal[1] - base[1], wrap_angle(goal[2] - base[2])])
+    dphi = np.array([goal[0] - base[0], goal[1] - base[1], wrap_scalar(goal[2] - base[2])])
     return dphi, np.eye(3)
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from atglab.angles import wrap_scalar
 from atglab.seeding import Stream, make_rng
 from collect.config import WorldConfig
 from collect.controllers import (
@@ -21,7 +22,6 @@ from collect.controllers import (
     gaze_pitch,
     orbit_potential,
     pose_potential,
-    wrap_angle,
 )
 from collect.observation import CameraIntrinsics, Observation, Wrench
 from collect.scene import ARM_HOME, ARM_JOINTS, HAND_RADIUS, HANDS, HEAD_OFFSET_X, build_model
@@ -211,7 +211,7 @@ class World:
         def step() -> bool:
             base = self.base_pose()
             raw = math.atan2(base[1] - centre[1], base[0] - centre[0])
-            tracker["angle"] += wrap_angle(raw - tracker["angle"])  # unwrap continuously
+            tracker["angle"] += wrap_scalar(raw - tracker["angle"])  # unwrap continuously
             dphi, jac = orbit_potential(base, centre, radius, goal, tracker["angle"])
             dphi[2] += heading_err
             du = control_basis_step(jac, dphi, ctl.orbit_gain)

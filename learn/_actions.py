@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learn._circular import wrap
+from atglab.angles import wrap
 
 RELEASE = "RELEASE"
 GRASP_TAG = "| grasp"  # the tactile part of an aspect string while a grasp holds (design §2)

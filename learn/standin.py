@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
+from atglab.angles import wrap
 from atglab.seeding import Stream, make_rng
 from learn._actions import GRASP_TAG
-from learn._circular import wrap
 
 _QUARTER = math.pi / 2
 SINGLE_HALF_WIDTH = math.radians(25.0)

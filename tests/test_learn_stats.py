@@ -9,9 +9,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from atglab.angles import circular_difference, circular_mean, wrap, wrap_scalar
 from learn._actions import ORBIT, action_spaces
 from learn._atg import ATG
-from learn._circular import circular_difference, circular_mean, wrap, wrap_scalar
 from learn._gaussian import RunningCircular, RunningGaussian
 
 finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)

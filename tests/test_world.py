@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from atglab.angles import wrap_scalar
 from collect.config import NoiseConfig, WorldConfig
 from collect.scene import TAG_DICTIONARY, TAG_FACES
 from collect.world import ActionError, World
@@ -28,10 +29,6 @@ def _yaw(quat: np.ndarray) -> float:
     return 2.0 * math.atan2(quat[3], quat[0])
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def _polar(world: World, centre: np.ndarray) -> tuple[float, float, float]:
     """(distance, polar angle about centre, heading error to centre) of the base."""
     b = world.base_pose()
@@ -39,7 +36,7 @@ def _polar(world: World, centre: np.ndarray) -> tuple[float, float, float]:
     return (
         math.hypot(b[0] - centre[0], b[1] - centre[1]),
         math.atan2(b[1] - centre[1], b[0] - centre[0]),
-        _wrap(look - b[2]),
+        wrap_scalar(look - b[2]),
     )
 
 
@@ -51,7 +48,7 @@ def _face_on(world: World, face: int) -> np.ndarray:
     yaw = _yaw(obs.object_quat)
     direction = math.atan2(normal[1], normal[0]) + yaw
     _, angle, _ = _polar(world, centre)
-    theta = _wrap(direction - angle)
+    theta = wrap_scalar(direction - angle)
     world.orbit(theta, centre)
     return centre
 
@@ -76,7 +73,7 @@ def test_orbit_reaches_commanded_angle(world: World, theta: float) -> None:
     distance, after, heading = _polar(world, centre)
     assert result.converged
     assert abs(distance - world.config.control.orbit_radius) < 0.05
-    assert abs(math.degrees(_wrap(after - before - theta))) < 3.0
+    assert abs(math.degrees(wrap_scalar(after - before - theta))) < 3.0
     assert abs(math.degrees(heading)) < 3.0
 
 
@@ -102,7 +99,7 @@ def test_orbit_by_minus_pi_goes_clockwise(world: World) -> None:
     assert world.sim_time > start_time
     # The first quarter of the way, the polar angle decreases from where it started.
     quarter = mid_angles[len(mid_angles) // 8]
-    assert _wrap(quarter - before) < 0
+    assert wrap_scalar(quarter - before) < 0
 
 
 @pytest.mark.parametrize("face", [0, 1, 2, 3])
@@ -143,7 +140,7 @@ def test_grasp_at_centre_is_valid_and_release_restores_pose(world: World) -> Non
     assert release.converged and not world.grasping
     after = world.base_pose()
     assert np.linalg.norm(after[:2] - pregrasp[:2]) < 0.02
-    assert abs(_wrap(after[2] - pregrasp[2])) < math.radians(2)
+    assert abs(wrap_scalar(after[2] - pregrasp[2])) < math.radians(2)
 
 
 def test_grasp_above_the_cube_fails_and_retreats(world: World) -> None:
