@@ -40,6 +40,7 @@ from analyze.table import (
     read_truth_checked,
     trace_by_policy,
 )
+from collect.settings import DEFAULT_STEPS
 
 FILES = {
     "fig2": "fig2_q_heatmaps.png",
@@ -326,7 +327,7 @@ def _run_command(args: argparse.Namespace) -> int:
             infos = explicit_runs(args.run_dirs)
             steps = args.steps or min(i.steps for i in infos)
         else:
-            steps = args.steps or 500
+            steps = args.steps or DEFAULT_STEPS
             runs = trials_mod.trial_runs_from_args(args, (PROPOSED, BASELINE), ORBIT, steps)
             runs += trials_mod.trial_runs_from_args(args, (PROPOSED,), ORBIT_GRASP, steps)
             infos = [read_run_info(r.run_dir) for r in runs]

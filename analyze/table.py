@@ -35,12 +35,12 @@ from scipy.stats import ttest_ind
 from analyze import trials as trials_mod
 from analyze.error_trace import RunInfo, RunTrace, TraceError, read_run_info, trace_run
 from atglab.parts import write_bytes_atomic
+from collect.settings import DEFAULT_STEPS
 
 PROPOSED, BASELINE = "imsl", "random"
 LABELS = {PROPOSED: "Proposed", BASELINE: "Rand+Memorize"}
 DEFAULT_TRUTH = Path("data/ground_truth")
 DEFAULT_OUT = Path("data/results")
-DEFAULT_STEPS = 500
 
 
 class TruthLike(Protocol):

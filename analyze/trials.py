@@ -36,7 +36,14 @@ from tqdm import tqdm
 from analyze.error_trace import RunInfo, TraceError, read_run_info
 from atglab.config_io import ConfigError, to_dict
 from atglab.seeding import spawn_seeds
-from collect.settings import ACTION_SETS, POLICIES, CollectConfig, load_config, parse_actions
+from collect.settings import (
+    ACTION_SETS,
+    DEFAULT_STEPS,
+    CollectConfig,
+    load_config,
+    parse_actions,
+)
+from learn import POLICIES
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -311,7 +318,9 @@ def run_trials(
 
 
 # ------------------------------------------------------------------- shared CLI options
-def add_trial_options(parser: argparse.ArgumentParser, trials: int = 5, steps: int = 500) -> None:
+def add_trial_options(
+    parser: argparse.ArgumentParser, trials: int = 5, steps: int = DEFAULT_STEPS
+) -> None:
     """The flags `table` and `figures` share: which trials, where, and how to run them."""
     parser.add_argument(
         "--trials", type=positive_int, default=trials, help=f"trials per policy (default: {trials})"

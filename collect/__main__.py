@@ -11,7 +11,8 @@ from pathlib import Path
 
 from atglab.config_io import ConfigError
 from collect.logbook import RunError
-from collect.settings import ACTION_SETS, POLICIES, load_config, parse_actions
+from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
+from learn import POLICIES
 
 
 def _int_at_least(minimum: int):
@@ -45,8 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--steps",
         type=_int_at_least(1),
-        default=500,
-        help="number of actions to execute (default: 500)",
+        default=DEFAULT_STEPS,
+        help=f"number of actions to execute (default: {DEFAULT_STEPS})",
     )
     parser.add_argument(
         "--seed",

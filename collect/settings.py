@@ -11,7 +11,7 @@ from collect.config import WorldConfig
 from learn import LearnerConfig
 from transform import PerceptionConfig
 
-POLICIES = ("imsl", "random")
+DEFAULT_STEPS = 500  # the action budget of a run when none is given (the paper's Table I)
 ACTION_SETS = {"orbit": ("ORBIT",), "orbit,grasp": ("ORBIT", "GRASP")}
 
 

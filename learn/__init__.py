@@ -8,7 +8,7 @@ Public API (everything else is private to the package):
 See docs/learner.md.
 """
 
-from learn._config import LearnerConfig
+from learn._config import POLICIES, LearnerConfig
 from learn._learner import Learner
 from learn._model import Model, Update
 from learn._policy import Selection
@@ -17,6 +17,7 @@ from learn._rewards import REWARDS, get_reward
 from learn._run import replay_run
 
 __all__ = [
+    "POLICIES",
     "REWARDS",
     "Learner",
     "LearnerConfig",
