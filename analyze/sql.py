@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import glob
 import math
-import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -24,6 +23,7 @@ from pathlib import Path
 import duckdb
 import pyarrow as pa
 
+from atglab.errors import AtgError, cli_main
 from atglab.schemas import TABLES
 
 DEFAULT_DB = Path("data/atg.duckdb")
@@ -113,13 +113,16 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    return cli_main("analyze sql", lambda _: _sql_command(args))
+
+
+def _sql_command(args: argparse.Namespace) -> int:
     try:
         refresh_views(args.db, args.runs)
         result = query(args.sql, args.db)
-    except (duckdb.Error, OSError) as exc:
+    except duckdb.Error as exc:
         # DuckDB messages span several lines (the SQL with a caret); the first says what failed.
-        print(f"error: {str(exc).strip().splitlines()[0]}", file=sys.stderr)
-        return 2
+        raise AtgError(str(exc).strip().splitlines()[0]) from exc
     print(format_table(result, args.max_rows))
     return 0
 

@@ -12,10 +12,12 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
+from atglab.errors import AtgError
+
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class ConfigError(AtgError, ValueError):
     """A config file or dict does not fit the dataclass it configures."""
 
 

@@ -12,10 +12,11 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from atglab.errors import AtgError
 from atglab.schemas import SCHEMA_VERSION, TABLES
 
 
-class TableError(ValueError):
+class TableError(AtgError, ValueError):
     """A table on disk is missing, corrupt or does not match its schema."""
 
 

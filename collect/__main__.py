@@ -9,8 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from atglab.config_io import ConfigError
-from collect.logbook import RunError
+from atglab.errors import cli_main
 from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
 from learn import POLICIES
 
@@ -103,6 +102,11 @@ def default_run_id(policy: str, actions: tuple[str, ...], seed: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit 0 complete, 130 interrupted, 2 with one line `collect: error: ...` on bad input."""
+    return cli_main("collect", _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.resume and args.force:
@@ -110,11 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     # Import the heavy parts only once the flags are known to be good.
     from collect.collector import RunRequest, collect_run
 
-    try:
-        config = load_config(args.config)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    config = load_config(args.config)
     out = args.out or Path("data/runs") / default_run_id(args.policy, args.actions, args.seed)
     request = RunRequest(
         out=out,
@@ -128,11 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         force=args.force,
         progress=not args.quiet,
     )
-    try:
-        outcome = collect_run(request)
-    except RunError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    outcome = collect_run(request)
     manifest = outcome.manifest
     _refresh_database(out)
     if outcome.interrupted:

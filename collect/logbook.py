@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from atglab.errors import AtgError
 from atglab.parts import TableError, list_parts, read_table, write_bytes_atomic, write_part
 
 MANIFEST = "manifest.json"
@@ -24,7 +25,7 @@ RAW_TABLES = ("experiences", "frames", "wrenches", "poses")
 _INDEXED = re.compile(r"^(?:part|recording|state)-(\d{5})\.")
 
 
-class RunError(ValueError):
+class RunError(AtgError, ValueError):
     """The run folder cannot be used as asked (exists, mismatched, corrupt)."""
 
 

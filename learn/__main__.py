@@ -11,13 +11,17 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from atglab.parts import TableError
-from learn._replay import ReplayError, ReplayMismatch
+from atglab.errors import AtgError, cli_main, one_line
+from learn._replay import ReplayMismatch
 from learn._rewards import REWARDS
 from learn._run import load_config, replay_run
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    return cli_main("learn", _main, argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="python -m learn")
     sub = parser.add_subparsers(dest="command", required=True)
     rp = sub.add_parser("replay", help="rebuild the ATG and value trace from RUN_DIR/experiences")
@@ -40,10 +44,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         config = load_config(args.run_dir, args.config)
         written = replay_run(args.run_dir, args.reward, config, check=args.check)
-    except (ReplayError, TableError) as exc:
-        message = " ".join(str(exc).split())  # one line, whatever pyarrow put in it
-        print(f"learn replay: error: {message}", file=sys.stderr)
-        return 1 if isinstance(exc, ReplayMismatch) else 2
+    except ReplayMismatch as exc:
+        print(f"learn replay: error: {one_line(exc)}", file=sys.stderr)
+        return 1
+    except (AtgError, OSError) as exc:
+        print(f"learn replay: error: {one_line(exc)}", file=sys.stderr)
+        return 2
     print(f"learn replay: wrote {len(written)} files under {args.run_dir}")
     return 0
 

@@ -12,6 +12,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from atglab.errors import AtgError
 from atglab.schemas import ACTIONS, EXPERIENCES, SELECTIONS
 from learn._actions import action_spaces
 from learn._config import LearnerConfig
@@ -21,7 +22,7 @@ _REQUIRED = ("run_id", "step", "action", "rho", "aspect_before", "aspect_after",
 _RHO_DIMS = {name: space.dim for name, space in action_spaces().items()}
 
 
-class ReplayError(ValueError):
+class ReplayError(AtgError, ValueError):
     """An experiences table that cannot be replayed; the message names the row and column."""
 
 

@@ -145,13 +145,13 @@ def test_cli_bad_sql_is_one_line_and_exit_2(tmp_path: Path, runs: Path) -> None:
     )
     assert proc.returncode == 2
     assert proc.stdout == ""
-    assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
+    assert proc.stderr.startswith("analyze sql: error: ") and proc.stderr.count("\n") == 1
 
 
 def test_cli_unknown_table_exit_2(tmp_path: Path, runs: Path, capsys) -> None:
     args = ["sql", "SELECT * FROM frames", "--db", str(tmp_path / "a.duckdb"), "--runs", str(runs)]
     assert main(args) == 2
-    assert capsys.readouterr().err.startswith("error: Catalog Error")
+    assert capsys.readouterr().err.startswith("analyze sql: error: Catalog Error")
 
 
 def test_format_table_cells_and_truncation() -> None:

@@ -9,11 +9,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from atglab.errors import cli_main
 from transform._offline import derive_tables, existing_outputs, write_tables
 from transform._raw import DeriveError
 
 
 def main(argv: list[str] | None = None) -> int:
+    return cli_main("transform", _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="python -m transform", description=__doc__)
     parser.add_argument("run_dir", type=Path, help="data/runs/RUN_ID")
     parser.add_argument(
@@ -24,17 +29,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     out_dir = args.out or args.run_dir
-    try:
-        if not args.run_dir.is_dir():
-            raise DeriveError(f"{args.run_dir}: not a run directory")
-        clash = existing_outputs(out_dir)
-        if clash and not args.force:  # fail before the (long) derivation, not after
-            raise DeriveError(f"{clash[0]}: {out_dir / clash[0]} already has parts (use --force)")
-        tables = derive_tables(args.run_dir)
-        write_tables(out_dir, tables, replace=args.force)
-    except DeriveError as exc:
-        print(f"transform: error: {exc}", file=sys.stderr)
-        return 2
+    if not args.run_dir.is_dir():
+        raise DeriveError(f"{args.run_dir}: not a run directory")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DeriveError(f"{out_dir}: --out is not a folder")
+    clash = existing_outputs(out_dir)
+    if clash and not args.force:  # fail before the (long) derivation, not after
+        raise DeriveError(f"{clash[0]}: {out_dir / clash[0]} already has parts (use --force)")
+    tables = derive_tables(args.run_dir)
+    write_tables(out_dir, tables, replace=args.force)
     print(
         f"transform: {tables['aspects'].num_rows} steps, {tables['features'].num_rows} "
         f"feature rows -> {out_dir}"

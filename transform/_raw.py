@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pyarrow as pa
 
+from atglab.errors import AtgError
 from atglab.images import decode_depth_png, decode_rgb_png
 from atglab.parts import TableError, read_table
 from transform._records import HandReading, SensorFrame
@@ -22,7 +23,7 @@ HANDS = ("left", "right")
 _WRENCH_NUMBERS = ("sim_time", "fx", "fy", "fz", "tx", "ty", "tz", "px", "py", "pz")
 
 
-class DeriveError(ValueError):
+class DeriveError(AtgError, ValueError):
     """The raw tables cannot be turned into features: the message names the table and step."""
 
 
