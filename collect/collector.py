@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import signal
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +18,7 @@ from collect.recording import AtgSnapshot, write_segment
 from collect.rollout import Rollout, StepRows
 from collect.settings import CollectConfig, learner_config, perception_config
 from collect.world import World
-from learn import Learner
+from learn import Learner, LearnerConfig
 from transform import Perception, read_raw_run
 
 
@@ -62,8 +62,11 @@ class _StopFlag:
             signal.signal(sig, handler)
 
 
-def _manifest_for(request: RunRequest) -> Manifest:
-    learner = learner_config(request.config, request.policy)
+def manifest_for(request: RunRequest, learner: LearnerConfig | None = None) -> Manifest:
+    """A fresh run's manifest. `learner` is the effective learner config when the actions come
+    from elsewhere (a Gymnasium agent, whose `policy` label is not a learner policy)."""
+    if learner is None:
+        learner = learner_config(request.config, request.policy)
     return Manifest(
         run_id=request.out.name,
         seed=request.seed,
@@ -110,9 +113,11 @@ def _metadata(manifest: Manifest) -> dict[str, str]:
     }
 
 
-def _open_run(request: RunRequest, run: RunDir) -> tuple[Manifest, dict[str, pa.Table] | None]:
+def open_run(
+    request: RunRequest, run: RunDir, learner: LearnerConfig | None = None
+) -> tuple[Manifest, dict[str, pa.Table] | None]:
     """Create a new run folder, or check and clean an existing one for --resume."""
-    fresh = _manifest_for(request)
+    fresh = manifest_for(request, learner)
     if not request.resume:
         if run.path.exists() and any(run.path.iterdir()) and not request.force:
             raise RunError(
@@ -138,10 +143,78 @@ def _clear(path: Path) -> None:
         child.unlink() if child.is_file() or child.is_symlink() else child.rmdir()
 
 
+class SegmentLog:
+    """A run's rows on their way to disk: buffered, committed every `commit_every` actions.
+
+    The one writer of run folders: `collect` and the Gymnasium logging wrapper
+    (collect/logging_wrapper.py) both feed it the rows a `Rollout` returns. Commits run on
+    `worker` (FIFO, so they keep their order, after the PNG encodings queued before them).
+    """
+
+    def __init__(
+        self,
+        run: RunDir,
+        manifest: Manifest,
+        world: World,
+        learner: Learner,
+        worker: Executor,
+        commit_every: int,
+        recording: bool,
+    ) -> None:
+        self.run = run
+        self.manifest = manifest
+        self._world = world
+        self._learner = learner
+        self._worker = worker
+        self._commit_every = commit_every
+        self._recording = recording
+        self._metadata = _metadata(manifest)
+        self._pending = StepRows()
+        self._commits: list[Future] = []
+
+    def add(self, rows: StepRows) -> None:
+        """Buffer one step's rows; commit a segment once it holds `commit_every` actions."""
+        self._pending.extend(rows)
+        if len(self._pending.experiences) >= self._commit_every:
+            self._commit(self._pending)
+            self._pending = StepRows()
+
+    def flush(self) -> None:
+        """Commit what is buffered (if it holds an action) and wait for every commit."""
+        if self._pending.experiences:
+            self._commit(self._pending)
+            self._pending = StepRows()
+        for future in self._commits:
+            future.result()
+        self._commits = []
+
+    def _commit(self, rows: StepRows) -> None:
+        # The world state and the graph are taken now, on this thread; the I/O runs behind.
+        checkpoint = state_to_json(self._world.get_state())
+        snapshot = (
+            atg_snapshot(self._learner, rows.experiences[-1]["step"]) if self._recording else None
+        )
+        run, manifest, metadata = self.run, self.manifest, self._metadata
+
+        def write() -> None:
+            tables = _to_tables(rows.resolve())
+            writer = None
+            if snapshot is not None:
+
+                def writer(path: Path) -> None:
+                    write_segment(path, manifest.run_id, tables, rows.tags, snapshot)
+
+            run.commit(manifest, manifest.segments, tables, checkpoint, metadata, writer)
+
+        for done in [f for f in self._commits if f.done()]:
+            done.result()  # surface a failed commit at once
+        self._commits.append(self._worker.submit(write))
+
+
 def collect_run(request: RunRequest) -> RunOutcome:
     """Run the trial described by `request`, committing every `commit_every` actions."""
     run = RunDir(request.out)
-    manifest, committed = _open_run(request, run)
+    manifest, committed = open_run(request, run)
     if manifest.status == "complete":
         return RunOutcome(manifest, interrupted=False)
     config = request.config
@@ -157,9 +230,9 @@ def collect_run(request: RunRequest) -> RunOutcome:
     # runs each segment's commit after that segment's encodings, so commits keep their order.
     worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="collect-io")
     rollout = Rollout(manifest.run_id, world, perception, learner, worker)
-    pending = StepRows()
+    log = SegmentLog(run, manifest, world, learner, worker, config.commit_every, request.recording)
     if committed is None or manifest.segments == 0:
-        pending = rollout.begin()
+        log.add(rollout.begin())
         start = 0
     else:
         start = manifest.steps_committed
@@ -170,30 +243,6 @@ def collect_run(request: RunRequest) -> RunOutcome:
         learner.resume(committed["experiences"])
     manifest.status = "running"
     run.write_manifest(manifest)
-    metadata = _metadata(manifest)
-
-    commits: list[Future] = []
-
-    def commit(rows: StepRows) -> None:
-        # The world state and the graph are taken now, on this thread; the I/O runs behind.
-        checkpoint = state_to_json(world.get_state())
-        snapshot = (
-            atg_snapshot(learner, rows.experiences[-1]["step"]) if request.recording else None
-        )
-
-        def write() -> None:
-            tables = _to_tables(rows.resolve())
-            writer = None
-            if snapshot is not None:
-
-                def writer(path: Path) -> None:
-                    write_segment(path, manifest.run_id, tables, rows.tags, snapshot)
-
-            run.commit(manifest, manifest.segments, tables, checkpoint, metadata, writer)
-
-        for done in [f for f in commits if f.done()]:
-            done.result()  # surface a failed commit at once
-        commits.append(worker.submit(write))
 
     interrupted = False
     bar = tqdm(
@@ -206,22 +255,16 @@ def collect_run(request: RunRequest) -> RunOutcome:
     try:
         with _StopFlag() as stop:
             for step in range(start, request.steps):
-                pending.extend(rollout.step(step))
+                log.add(rollout.step(step))
                 bar.update(1)
                 atg = learner.model.atg
                 bar.set_postfix(aspects=len(atg.nodes), edges=len(atg.edges), refresh=False)
-                if len(pending.experiences) >= config.commit_every:
-                    commit(pending)
-                    pending = StepRows()
                 if stop.raised:
                     interrupted = True
                     break
                 if request.policy == "imsl" and learner.converged():
                     break  # Algorithm 1: no value left anywhere (the baseline runs its budget)
-        if pending.experiences:
-            commit(pending)
-        for future in commits:
-            future.result()
+        log.flush()
     finally:
         bar.close()
         worker.shutdown(wait=True)

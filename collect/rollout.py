@@ -1,7 +1,9 @@
 """One trial's loop, with no disk I/O: observe, select, act, observe, perceive, learn, emit rows.
 
-`Rollout.begin()` makes the step -1 rows (the initial observation); each `Rollout.step(k)` runs
-one action and returns its rows for every raw table. The collector decides when to write them.
+`Rollout.begin()` makes the step -1 rows (the initial observation); each `Rollout.step(k)` selects
+one action with the learner's policy and runs it through `Rollout.act(k, selection)`, which
+returns its rows for every raw table. The collector decides when to write them. The Gymnasium
+environment (collect/env.py) calls `act` with the agent's own choice: one code path for the world.
 """
 
 from __future__ import annotations
@@ -15,8 +17,8 @@ from atglab.images import encode_depth_png, encode_rgb_png
 from collect.observation import Observation, Wrench
 from collect.recording import TagOutline
 from collect.world import ActionResult, World
-from learn import Learner
-from transform import Percept, Perception, frame_from_observation
+from learn import Learner, Selection
+from transform import Percept, Perception, SensorFrame, frame_from_observation
 
 
 @dataclass
@@ -63,14 +65,23 @@ def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bo
 
 class Rollout:
     def __init__(
-        self, run_id: str, world: World, perception: Perception, learner: Learner, worker: Executor
+        self,
+        run_id: str,
+        world: World,
+        perception: Perception,
+        learner: Learner,
+        worker: Executor | None,
     ) -> None:
         self.run_id = run_id
         self.world = world
         self.perception = perception
         self.learner = learner
-        self._worker = worker  # encodes PNGs off the simulation thread
+        # Encodes PNGs off the simulation thread; None (an environment nobody logs) skips encoding.
+        self._worker = worker
         self.aspect = ""
+        # The latest observation and its perception input, for the environment's views.
+        self.observation: Observation | None = None
+        self.frame: SensorFrame | None = None
         # Until a tag is seen, the object is assumed where a trial puts it: ahead of the robot.
         cube = world.config.cube
         self.centre = np.array([cube.distance, 0.0, cube.size / 2])
@@ -80,9 +91,12 @@ class Rollout:
         return self._observe(-1, self.world.observe(), StepRows())
 
     def step(self, step: int) -> StepRows:
-        """Select and execute one action, then observe and learn from it."""
+        """Select one action with the learner's policy, execute it, observe and learn from it."""
+        return self.act(step, self.learner.select(self.aspect, self.world.grasping))
+
+    def act(self, step: int, selection: Selection) -> StepRows:
+        """Execute `selection` (already checked to be available), then observe and learn."""
         before, centre = self.aspect, self.centre.copy()
-        selection = self.learner.select(before, self.world.grasping)
         result = self._execute(selection.action, selection.rho)
         rows = StepRows()
         for sample in result.samples:
@@ -115,6 +129,9 @@ class Rollout:
         if percept.centre is not None:
             self.centre = np.asarray(percept.centre, float)
 
+    def _encode(self, encode, image: np.ndarray) -> Future | None:
+        return None if self._worker is None else self._worker.submit(encode, image)
+
     def _execute(self, action: str, rho: np.ndarray) -> ActionResult:
         if action == "ORBIT":
             return self.world.orbit(float(np.asarray(rho).reshape(-1)[0]), self.centre)
@@ -124,6 +141,7 @@ class Rollout:
 
     def _observe(self, step: int, obs: Observation, rows: StepRows) -> StepRows:
         frame = frame_from_observation(obs, step)  # exactly what the frames row stores
+        self.observation, self.frame = obs, frame
         percept = self.perception.observe(frame)
         self.absorb(percept)
         k = obs.intrinsics
@@ -134,8 +152,8 @@ class Rollout:
                 "sim_time": obs.sim_time,
                 # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
                 # StepRows.resolve() swaps the futures for the bytes before anything is written.
-                "rgb_png": self._worker.submit(encode_rgb_png, frame.rgb),
-                "depth_png": self._worker.submit(encode_depth_png, frame.depth_mm),
+                "rgb_png": self._encode(encode_rgb_png, frame.rgb),
+                "depth_png": self._encode(encode_depth_png, frame.depth_mm),
                 "width": k.width,
                 "height": k.height,
                 "fx": k.fx,
