@@ -21,6 +21,9 @@ from collect.settings import CollectConfig
 
 TRIALS, STEPS, EVERY, ROOT = 2, 30, 10, 3
 
+# Eight real runs and a ground-truth build: the whole module belongs to the slow set.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory) -> dict[str, Path]:

@@ -110,10 +110,10 @@ def test_same_seed_is_byte_identical_other_seed_differs(tmp_path, reference, con
     assert main(_args(again, config_file, "--no-recording")) == 0
     assert _experiences_bytes(again) == _experiences_bytes(reference)
     other = tmp_path / "runs" / "other"
-    assert main(_args(other, config_file, "--no-recording", seed=6)) == 0
-    mine = read_table(reference, "experiences").drop_columns(["run_id"])
+    assert main(_args(other, config_file, "--no-recording", seed=6, steps=6)) == 0
+    mine = read_table(reference, "experiences").drop_columns(["run_id"]).slice(0, 6)
     theirs = read_table(other, "experiences").drop_columns(["run_id"])
-    assert not mine.equals(theirs)
+    assert not mine.equals(theirs)  # already within the first segment
 
 
 def test_duckdb_views_answer_over_two_runs(tmp_path, config_file) -> None:
@@ -131,6 +131,8 @@ def test_duckdb_views_answer_over_two_runs(tmp_path, config_file) -> None:
     assert table.to_pylist() == [{"run_id": "s1", "n": 6}, {"run_id": "s2", "n": 6}]
 
 
+# Two subprocess runs; the SIGINT test below keeps interruption in the default set.
+@pytest.mark.slow
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_file) -> None:
     out = tmp_path / "runs" / "reference"
     env = dict(os.environ, PYTHONHASHSEED="0")
@@ -187,17 +189,34 @@ def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) 
     assert read_table(out, "experiences").equals(read_table(reference, "experiences"))
 
 
-def test_refuses_to_overwrite_and_mismatched_resume(tmp_path, reference, config_file) -> None:
+# The bad-input tests call the CLI's main() in this process (a subprocess costs ~2 s of imports
+# each); test_bad_flags_exit_2_from_the_command_line keeps the real entry point covered.
+def _main_exit(args: list[str], capsys) -> tuple[int, str]:
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse reports bad flags by exiting
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
+def test_refuses_to_overwrite_and_mismatched_resume(tmp_path, reference, config_file, capsys):
     before = _digest(reference)
-    refused = _run(_args(reference, config_file))
-    assert refused.returncode == 2 and "--resume" in refused.stderr
+    code, err = _main_exit(_args(reference, config_file), capsys)
+    assert code == 2 and "--resume" in err
     other_config = tmp_path / "other.toml"
     other_config.write_text("commit_every = 6\n[world.noise]\npixel_noise = 3.0\n")
-    mismatch = _run(_args(reference, other_config, "--resume"))
-    assert mismatch.returncode == 2
-    assert "config.world.noise.pixel_noise" in mismatch.stderr
-    assert len(mismatch.stderr.strip().splitlines()) == 1
+    code, err = _main_exit(_args(reference, other_config, "--resume"), capsys)
+    assert code == 2
+    assert "config.world.noise.pixel_noise" in err
+    assert len(err.strip().splitlines()) == 1
     assert _digest(reference) == before
+
+
+def test_bad_flags_exit_2_from_the_command_line(tmp_path) -> None:
+    result = _run(["--steps", "0", "--out", str(tmp_path / "x")])
+    assert result.returncode == 2
+    assert "--steps" in result.stderr
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.parametrize(
@@ -210,23 +229,25 @@ def test_refuses_to_overwrite_and_mismatched_resume(tmp_path, reference, config_
         (["--seed", "-3"], "--seed"),
     ],
 )
-def test_bad_flags_exit_2(tmp_path, flags, needle) -> None:
-    result = _run([*flags, "--out", str(tmp_path / "x")])
-    assert result.returncode == 2
-    assert needle in result.stderr
+def test_bad_flags_exit_2(tmp_path, flags, needle, capsys) -> None:
+    code, err = _main_exit([*flags, "--out", str(tmp_path / "x")], capsys)
+    assert code == 2
+    assert needle in err
     assert not (tmp_path / "x").exists()
 
 
-def test_bad_config_file_exit_2(tmp_path) -> None:
+def test_bad_config_file_exit_2(tmp_path, capsys) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[world.noise]\npixel_nois = 3.0\n")
-    result = _run(["--steps", "2", "--out", str(tmp_path / "x"), "--config", str(bad)])
-    assert result.returncode == 2
-    assert "world.noise.pixel_nois" in result.stderr and str(bad) in result.stderr
+    code, err = _main_exit(
+        ["--steps", "2", "--out", str(tmp_path / "x"), "--config", str(bad)], capsys
+    )
+    assert code == 2
+    assert "world.noise.pixel_nois" in err and str(bad) in err
     assert not (tmp_path / "x").exists()
 
 
-def test_corrupt_part_on_resume_exit_2_and_nothing_changes(tmp_path, config_file) -> None:
+def test_corrupt_part_on_resume_exit_2_and_nothing_changes(tmp_path, config_file, capsys) -> None:
     out = tmp_path / "runs" / "r"
     assert main(_args(out, config_file, "--no-recording", steps=12)) == 0
     manifest = json.loads((out / "manifest.json").read_text())
@@ -235,8 +256,9 @@ def test_corrupt_part_on_resume_exit_2_and_nothing_changes(tmp_path, config_file
     part = list_parts(out, "frames")[1]
     part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])  # truncated
     before = _digest(out)
-    result = _run(_args(out, config_file, "--no-recording", "--resume", steps=12))
-    assert result.returncode == 2
-    assert "part-00001.parquet" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
+    capsys.readouterr()
+    code, err = _main_exit(_args(out, config_file, "--no-recording", "--resume", steps=12), capsys)
+    assert code == 2
+    assert "part-00001.parquet" in err
+    assert len(err.strip().splitlines()) == 1
     assert _digest(out) == before

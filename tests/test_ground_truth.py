@@ -28,6 +28,7 @@ def test_orbit_truth_on_a_two_region_map() -> None:
     assert widths["A"][0] == pytest.approx(180.0)
 
 
+@pytest.mark.slow
 def test_reduced_build_is_deterministic_and_finds_the_documented_aspects(tmp_path) -> None:
     outs = [tmp_path / "a", tmp_path / "b"]
     for out in outs:

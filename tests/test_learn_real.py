@@ -1,4 +1,5 @@
-"""The learner on a real 300-step imsl ORBIT-only run (paper, Fig. 2: reward is consumed)."""
+"""The learner on real imsl ORBIT-only runs: a short one by default, a 300-step one (paper, Fig. 2:
+reward is consumed) in the slow set."""
 
 from __future__ import annotations
 
@@ -25,13 +26,11 @@ DOCUMENTED_ASPECTS = {
 }
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("runs") / "imsl-orbit-300"
+def _collect(out: Path, steps: int) -> Path:
     outcome = collect_run(
         RunRequest(
             out=out,
-            steps=300,
+            steps=steps,
             seed=3,
             policy="imsl",
             actions=("ORBIT",),
@@ -44,12 +43,38 @@ def run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory) -> Path:
+    return _collect(tmp_path_factory.mktemp("runs") / "imsl-orbit-20", 20)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    return _collect(tmp_path_factory.mktemp("runs") / "imsl-orbit-300", 300)
+
+
+def test_a_short_run_replays_exactly_and_sees_only_documented_aspects(short_run: Path) -> None:
+    log = read_table(short_run, "experiences").to_pylist()
+    assert [r["step"] for r in log] == list(range(20))
+    model = Model(load_config(short_run), "diffvar")
+    for r in log:
+        update = model.update(
+            r["aspect_before"], r["action"], r["rho"], r["aspect_after"], r["step"]
+        )
+        assert update.reward == r["reward"] and update.value == r["value"]
+    seen = {r["aspect_before"] for r in log} | {r["aspect_after"] for r in log}
+    # 20 coverage-driven ORBITs leave the first aspect for several others, all of them real views.
+    assert seen <= DOCUMENTED_ASPECTS and len(seen) >= 4
+
+
+@pytest.mark.slow
 def test_finds_every_documented_aspect(run: Path) -> None:
     log = read_table(run, "experiences").to_pylist()
     seen = {r["aspect_before"] for r in log} | {r["aspect_after"] for r in log}
     assert seen == DOCUMENTED_ASPECTS
 
 
+@pytest.mark.slow
 def test_value_of_every_revisited_edge_falls(run: Path) -> None:
     log = read_table(run, "experiences").to_pylist()
     model = Model(load_config(run), "diffvar")
