@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import re
 import shutil
@@ -9,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from analyze.trials import run_name, seeds_yaml
@@ -54,40 +56,87 @@ def test_table_and_figures_depend_on_every_run_they_read() -> None:
 
 
 def _dvc(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, DVC_NO_ANALYTICS="1")
+    # The stages call `python`: make it this interpreter, as in an activated venv.
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
+    env = dict(os.environ, DVC_NO_ANALYTICS="1", PATH=path)
     return subprocess.run(
         [sys.executable, "-m", "dvc", *args],
         cwd=cwd,
         env=env,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=3600,
     )
 
 
-def test_dvc_repro_dry_lists_every_stage(tmp_path: Path) -> None:
-    """In a fresh copy: nothing built yet, so every stage must be listed with its command.
+# What a clone needs for `dvc repro`: the pipeline, dvc's own files and the code the stages run.
+CHECKOUT_FILES = ("dvc.yaml", "params.yaml", ".dvcignore", ".gitignore", "pyproject.toml")
+CHECKOUT_DIRS = ("analyze", "atglab", "collect", "learn", "transform")
 
-    `--force` because dvc 3.67's plain `--dry` crashes when a stage's dependency is another
-    stage's not-yet-built output (it hashes the missing file for the run cache); once the
-    pipeline has run, plain `dvc repro --dry` works too.
+
+def _git(args: list[str], cwd: Path) -> str:
+    result = subprocess.run(
+        ["git", "-c", "user.name=test", "-c", "user.email=test@example.com", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return result.stdout
+
+
+def git_clone(tmp_path: Path, params: dict | None = None) -> Path:
+    """A fresh `git clone` of a repository holding this tree's pipeline and code.
+
+    The clone is what a user gets: dvc.yaml, params.yaml (or `params` in its place), .dvc/config
+    and the .gitignore files as committed, nothing built, no dvc.lock.
     """
-    for name in ("dvc.yaml", "params.yaml", ".dvcignore"):
-        shutil.copy(REPO / name, tmp_path / name)
-    assert _dvc(["init", "--no-scm", "-q", "--force"], tmp_path).returncode == 0
-    result = _dvc(["repro", "--dry", "--force"], tmp_path)
-    assert result.returncode == 0, result.stderr
-    listed = re.findall(r"Running stage '([^']+)':\n> (.+)", result.stdout)
-    stages = dict(listed)
+    source = tmp_path / "source"
+    source.mkdir()
+    for name in CHECKOUT_FILES:
+        shutil.copy(REPO / name, source / name)
+    (source / ".dvc").mkdir()
+    for name in ("config", ".gitignore"):
+        shutil.copy(REPO / ".dvc" / name, source / ".dvc" / name)
+    for name in CHECKOUT_DIRS:
+        shutil.copytree(REPO / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
+    (source / "data").mkdir()
+    (source / "data" / ".gitkeep").touch()
+    if params is not None:
+        (source / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    _git(["init", "-q"], source)
+    _git(["add", "-A"], source)
+    _git(["commit", "-q", "-m", "pipeline"], source)
+    _git(["clone", "-q", str(source), "clone"], tmp_path)
+    return tmp_path / "clone"
+
+
+def expected_stages(params: dict) -> set[str]:
     expected = {"ground_truth", "table", "figures"}
     for kind in ("collect", "transform", "learn"):
         expected |= {
             f"{kind}@{p}-actions{i}-trial{k}"
-            for p in PARAMS["policies"]
-            for i in range(len(PARAMS["action_sets"]))
-            for k in range(PARAMS["n_trials"])
+            for p in params["policies"]
+            for i in range(len(params["action_sets"]))
+            for k in range(params["n_trials"])
         }
-    assert set(stages) == expected
+    return expected
+
+
+def test_dvc_repro_dry_in_a_git_clone_lists_every_stage(tmp_path: Path) -> None:
+    """In a fresh git clone: nothing built yet, so every stage must be listed with its command.
+
+    `--force` because dvc 3.67's plain `--dry` crashes when a stage's dependency is another
+    stage's not-yet-built output (it hashes the missing file for the run cache); once the
+    pipeline has run, plain `dvc repro --dry` works too (test_dvc_repro_runs_in_a_git_clone).
+    """
+    clone = git_clone(tmp_path)
+    assert not (clone / "dvc.lock").exists()
+    result = _dvc(["repro", "--dry", "--force"], clone)
+    assert result.returncode == 0, result.stderr
+    listed = re.findall(r"Running stage '([^']+)':\n> (.+)", result.stdout)
+    stages = dict(listed)
+    assert set(stages) == expected_stages(PARAMS)
     order = [name for name, _ in listed]
     assert order.index("ground_truth") < order.index("table")
     assert max(i for i, n in enumerate(order) if n.startswith("learn@")) < order.index("table")
@@ -97,3 +146,29 @@ def test_dvc_repro_dry_lists_every_stage(tmp_path: Path) -> None:
         assert f"--seed {seed} " in command and "--actions orbit,grasp" in command
         assert f"--out data/runs/dvc-random-orbit-grasp-t{k} " in command
     assert "--reuse-only" in stages["table"] and "--reuse-only" in stages["figures"]
+
+
+# The same pipeline on a tiny budget: 4 actions per run, a coarse ORBIT-only ground truth.
+TINY = {
+    **PARAMS,
+    "steps": 4,
+    "every": 2,
+    "ground_truth": {"actions": "orbit", "seed": 0, "step_deg": 30.0, "validate": 0},
+}
+
+
+@pytest.mark.slow
+def test_dvc_repro_runs_in_a_git_clone(tmp_path: Path) -> None:
+    """`dvc repro` exactly as the README says, in a fresh clone, then up to date and listable."""
+    clone = git_clone(tmp_path, TINY)
+    result = _dvc(["repro"], clone)
+    assert result.returncode == 0, result.stdout + result.stderr
+    ran = set(re.findall(r"Running stage '([^']+)'", result.stdout))
+    assert ran == expected_stages(TINY)
+    with (clone / "data" / "results" / "table_i.csv").open() as table:
+        assert [row["actions"] for row in csv.DictReader(table)] == ["2", "4"]
+    # dvc.lock is written (not git-ignored) and is the only thing git sees change.
+    assert _git(["status", "--porcelain"], clone).split() == ["??", "dvc.lock"]
+    again = _dvc(["repro", "--dry"], clone)
+    assert again.returncode == 0, again.stderr
+    assert "Running stage" not in again.stdout
