@@ -26,6 +26,7 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.angles import circular_difference, circular_mean, wrap_scalar
+from atglab.objects import DEFAULT_OBJECT, CatalogueError, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 
@@ -50,6 +51,11 @@ GT_EDGES = pa.schema(
         ("sigma", pa.list_(pa.float64())),
     ]
 )
+
+
+def truth_dir(obj: str = DEFAULT_OBJECT, root: Path = DEFAULT_DIR) -> Path:
+    """Where an object's ground truth lives by default: the ARcube's where it always was."""
+    return Path(root) if obj == DEFAULT_OBJECT else Path(root) / obj
 
 
 class TruthError(ValueError):
@@ -109,13 +115,13 @@ def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
 class _Observer:
     """A noise-free world plus the collector's perception: actions in, aspects out."""
 
-    def __init__(self, seed: int) -> None:
+    def __init__(self, seed: int, obj: str = DEFAULT_OBJECT) -> None:
         from collect.config import NoiseConfig, WorldConfig
         from collect.settings import perception_config
         from collect.world import World
         from transform import Perception, frame_from_observation
 
-        config = WorldConfig(noise=NoiseConfig(enabled=False))
+        config = WorldConfig(noise=NoiseConfig(enabled=False), object=obj)
         self.world = World(config, seed=seed)
         self._perception_config = perception_config(config)
         self._perception_cls = Perception
@@ -144,13 +150,13 @@ class _Observer:
         return math.atan2(base[1] - cube[1], base[0] - cube[0])
 
 
-def aspect_map(seed: int, step_deg: float, progress: bool) -> AspectMap:
+def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OBJECT) -> AspectMap:
     """Orbit a full turn in small steps, then put each grid angle's nearest view on the grid.
 
     The views land a little off the commanded angles (the orbit converges within a tolerance and
     circles the perceived centre), so they are matched to the grid by their measured angle.
     """
-    observer = _Observer(seed)
+    observer = _Observer(seed, obj)
     observer.world.orbit(0.0, observer.centre)  # onto the circle, facing the cube
     observer.look()
     phis, aspects = [], []
@@ -175,9 +181,11 @@ def aspect_map(seed: int, step_deg: float, progress: bool) -> AspectMap:
     return AspectMap(grid, [aspects[i] for i in nearest])
 
 
-def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) -> float:
+def validate_orbits(
+    amap: AspectMap, seed: int, samples: int, progress: bool, obj: str = DEFAULT_OBJECT
+) -> float:
     """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts."""
-    observer = _Observer(seed)
+    observer = _Observer(seed, obj)
     rng = make_rng(seed, Stream.GROUND_TRUTH)
     observer.world.orbit(0.0, observer.centre)
     agree = 0
@@ -192,7 +200,12 @@ def validate_orbits(amap: AspectMap, seed: int, samples: int, progress: bool) ->
 
 
 def grasp_truth(
-    amap: AspectMap, seed: int, grid: tuple[int, int, int], starts_per_aspect: int, progress: bool
+    amap: AspectMap,
+    seed: int,
+    grid: tuple[int, int, int],
+    starts_per_aspect: int,
+    progress: bool,
+    obj: str = DEFAULT_OBJECT,
 ) -> tuple[list[dict], set[str]]:
     """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE)."""
     from collect.config import WorldConfig
@@ -203,7 +216,7 @@ def grasp_truth(
         for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid, strict=True)
     ]
     rhos = [np.array([x, y, z]) for x in axes[0] for y in axes[1] for z in axes[2]]
-    observer = _Observer(seed)
+    observer = _Observer(seed, obj)
     observer.world.orbit(0.0, observer.centre)
     stats: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
     grasp_aspects: set[str] = set()
@@ -364,8 +377,9 @@ def build(
     grasp_grid: tuple[int, int, int],
     grasp_starts: int,
     progress: bool,
+    obj: str = DEFAULT_OBJECT,
 ) -> dict:
-    amap = aspect_map(seed, step_deg, progress)
+    amap = aspect_map(seed, step_deg, progress, obj)
     orbit_rows = [
         {
             "aspect_from": s,
@@ -378,12 +392,14 @@ def build(
         for (s, s2), (mu, n, std) in orbit_truth(amap).items()
     ]
     info = {"seed": seed, "step_deg": step_deg}
+    if obj != DEFAULT_OBJECT:  # the ARcube's summary stays as it was before the catalogue
+        info["object"] = obj
     if validate:
         info["orbit_validation_samples"] = validate
-        info["orbit_validation_agreement"] = validate_orbits(amap, seed, validate, progress)
+        info["orbit_validation_agreement"] = validate_orbits(amap, seed, validate, progress, obj)
     grasp_rows, grasp_aspects = [], set()
     if "GRASP" in actions:
-        grasp_rows, grasp_aspects = grasp_truth(amap, seed, grasp_grid, grasp_starts, progress)
+        grasp_rows, grasp_aspects = grasp_truth(amap, seed, grasp_grid, grasp_starts, progress, obj)
     write_truth(out, amap, orbit_rows, grasp_rows, grasp_aspects, actions, info)
     plot_regions(amap, out / "aspect_regions.png")
     return json.loads((out / "summary.json").read_text())
@@ -395,7 +411,18 @@ def add_command(subparsers) -> None:
         help="build the empirical ground-truth ATG",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--out", type=Path, default=DEFAULT_DIR)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"output folder (default: {DEFAULT_DIR}, or {DEFAULT_DIR}/NAME for --object NAME "
+        "other than the ARcube)",
+    )
+    parser.add_argument(
+        "--object",
+        default=DEFAULT_OBJECT,
+        help=f"catalogue object to build the truth of (default: {DEFAULT_OBJECT})",
+    )
     parser.add_argument(
         "--actions", default="orbit,grasp", help="orbit or orbit,grasp (default: orbit,grasp)"
     )
@@ -433,11 +460,13 @@ def _run(args) -> int:
             raise ValueError(f"--grasp-grid needs three counts >= 1, got {args.grasp_grid!r}")
         if not 0.1 <= args.step_deg <= 30 or args.seed < 0 or args.validate < 0:
             raise ValueError("--step-deg must be in [0.1, 30], --seed and --validate >= 0")
-    except ValueError as exc:
+        get_object(args.object)
+    except (ValueError, CatalogueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    out = args.out or truth_dir(args.object)
     summary = build(
-        args.out,
+        out,
         actions,
         args.seed,
         args.step_deg,
@@ -445,6 +474,7 @@ def _run(args) -> int:
         grid,
         args.grasp_starts,
         not args.quiet,
+        args.object,
     )
     print(json.dumps(summary, indent=2))
     return 0

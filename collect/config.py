@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from atglab.objects import DEFAULT_OBJECT, get_object
 from transform.tactile import GraspThresholds
 
 
@@ -45,10 +46,15 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class CubeConfig:
-    size: float = 0.29  # m, edge length
-    mass: float = 1.0  # kg
+    """What the robot assumes about the object, and where a trial places it.
+
+    The physical body (extents, mass, friction, tag layout) is the catalogue entry
+    `WorldConfig.object` (atglab/objects.toml); `size` is the robot's prior: the edge perception
+    and the grasp controller assume, the ARcube's, whatever object is really there.
+    """
+
+    size: float = 0.29  # m, edge length the robot assumes
     tag_size: float = 0.20  # m, side of the tag's black square; the white margin is the rest
-    friction: float = 0.8
     # A trial places the cube this far in front of the robot, +/- jitter, at a uniform random yaw.
     distance: float = 1.0
     position_jitter: float = 0.10
@@ -106,3 +112,10 @@ class WorldConfig:
     # corner-on tipped it over (measured on 3 seeds), which a robot exploring must not do.
     grasp_low: tuple[float, float, float] = (-0.10, -0.05, -0.08)
     grasp_high: tuple[float, float, float] = (0.10, 0.05, 0.20)
+    # The object in front of the robot: a name in the catalogue (atglab/objects.toml, or the TOML
+    # file `catalogue` names when it is not empty).
+    object: str = DEFAULT_OBJECT
+    catalogue: str = ""
+
+    def __post_init__(self) -> None:
+        get_object(self.object, self.catalogue or None)  # an unknown name or a bad file fails here

@@ -1,6 +1,8 @@
-"""The MJCF scene: a simplified uBot-6 and the ARcube, with tag textures generated at build time.
+"""The MJCF scene: a simplified uBot-6 and one catalogue object, tags generated at build time.
 
-Tag `k` sits on face `k` of the cube: 0 +x, 1 +y, 2 -x, 3 -y, 4 top, 5 bottom (cube frame).
+The object is an `atglab.objects.ObjectSpec` (a box with tags on some faces); the default, the
+ARcube, has tag `k` on face `k`: 0 +x, 1 +y, 2 -x, 3 -y, 4 top, 5 bottom (object frame). The body
+keeps the name `cube` whatever the object, so the world and the logs address it the same way.
 """
 
 from __future__ import annotations
@@ -11,16 +13,11 @@ import cv2
 import mujoco
 import numpy as np
 
+from atglab.objects import DEFAULT_OBJECT, ObjectSpec, get_object
 from collect.config import WorldConfig
 
-TAG_FACES: dict[int, tuple[float, float, float]] = {
-    0: (1.0, 0.0, 0.0),
-    1: (0.0, 1.0, 0.0),
-    2: (-1.0, 0.0, 0.0),
-    3: (0.0, -1.0, 0.0),
-    4: (0.0, 0.0, 1.0),
-    5: (0.0, 0.0, -1.0),
-}
+# The ARcube's layout, tag id -> face normal (tests and the perception benchmark build on it).
+TAG_FACES: dict[int, tuple[float, float, float]] = get_object(DEFAULT_OBJECT).tag_normals()
 TAG_DICTIONARY = cv2.aruco.DICT_APRILTAG_36h11
 TAG_TEXTURE_PX = 256
 
@@ -80,16 +77,17 @@ def _arm_xml(side: str, sign: int) -> str:
       </body>"""
 
 
-def scene_xml(cfg: WorldConfig) -> str:
+def scene_xml(cfg: WorldConfig, obj: ObjectSpec) -> str:
     cam = cfg.camera
-    half = cfg.cube.size / 2
+    half = cfg.cube.size / 2  # the robot's prior: its initial camera tilt
+    hx, hy, hz = obj.half
     tag_half = cfg.cube.tag_size / 2
     shadows = "true" if cam.shadows else "false"
     head_z = cam.height_m
     tags = []
-    for tag_id, normal in TAG_FACES.items():
+    for tag_id, normal in obj.tag_normals().items():
         x_axis, y_axis = _tag_axes(normal)
-        pos = np.asarray(normal) * (half + 0.0005)
+        pos = np.asarray(normal) * (np.asarray(obj.half) + 0.0005)
         tags.append(
             f'<geom name="tag{tag_id}" type="mesh" mesh="tag_quad" material="tag{tag_id}" '
             f'pos="{pos[0]:g} {pos[1]:g} {pos[2]:g}" '
@@ -137,10 +135,10 @@ def scene_xml(cfg: WorldConfig) -> str:
         <camera name="head" pos="0.045 0 0" xyaxes="0 -1 0 0 0 1" fovy="{cam.fovy_deg}"/>
       </body>{arms}
     </body>
-    <body name="cube" pos="{cfg.cube.distance} 0 {half}">
+    <body name="cube" pos="{cfg.cube.distance} 0 {hz}">
       <freejoint name="cube"/>
-      <geom name="cube" type="box" size="{half} {half} {half}" rgba=".97 .97 .97 1"
-            mass="{cfg.cube.mass}" friction="{cfg.cube.friction} 0.02 0.001" contype="3"
+      <geom name="cube" type="box" size="{hx} {hy} {hz}" rgba=".97 .97 .97 1"
+            mass="{obj.mass}" friction="{obj.friction} 0.02 0.001" contype="3"
             conaffinity="3" condim="4"/>
       {" ".join(tags)}
     </body>
@@ -159,7 +157,7 @@ def scene_xml(cfg: WorldConfig) -> str:
     <torque name="right_torque" site="right_wrist"/>
   </sensor>
   <keyframe>
-    <key name="home" qpos="{_home_qpos(cfg, tilt)}"/>
+    <key name="home" qpos="{_home_qpos(cfg, tilt, hz)}"/>
   </keyframe>
 </mujoco>
 """
@@ -180,18 +178,17 @@ def _arm_actuators() -> str:
     return "\n    ".join(lines)
 
 
-def _home_qpos(cfg: WorldConfig, tilt: float) -> str:
-    half = cfg.cube.size / 2
+def _home_qpos(cfg: WorldConfig, tilt: float, half: float) -> str:
     left = ARM_HOME
     right = (-ARM_HOME[0], ARM_HOME[1], ARM_HOME[2])
     values = [0.0, 0.0, 0.0, tilt, *left, *right, cfg.cube.distance, 0.0, half, 1.0, 0.0, 0.0, 0.0]
     return " ".join(f"{v:.9g}" for v in values)
 
 
-def build_model(cfg: WorldConfig) -> mujoco.MjModel:
-    """Compile the scene, attaching the generated tag textures through MjSpec."""
-    spec = mujoco.MjSpec.from_string(scene_xml(cfg))
-    for tag_id in TAG_FACES:
+def build_model(cfg: WorldConfig, obj: ObjectSpec) -> mujoco.MjModel:
+    """Compile the scene around `obj`, attaching the generated tag textures through MjSpec."""
+    spec = mujoco.MjSpec.from_string(scene_xml(cfg, obj))
+    for tag_id in obj.tag_normals():
         image = tag_image(tag_id)
         texture = spec.add_texture(
             name=f"tag{tag_id}",

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from atglab.angles import wrap_scalar
+from atglab.objects import get_object
 from atglab.seeding import Stream, make_rng
 from collect.config import WorldConfig
 from collect.controllers import (
@@ -65,7 +66,9 @@ class World:
 
     def __init__(self, config: WorldConfig | None = None, seed: int = 0) -> None:
         self.config = config or WorldConfig()
-        self.model = build_model(self.config)
+        # The physical object; the controllers only ever use the robot's prior (config.cube).
+        self.object = get_object(self.config.object, self.config.catalogue or None)
+        self.model = build_model(self.config, self.object)
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
         m = self.model
@@ -108,7 +111,7 @@ class World:
         jitter = self._placement_rng.uniform(-cube.position_jitter, cube.position_jitter, size=2)
         yaw = self._placement_rng.uniform(-math.pi, math.pi)
         adr = self._cube_qpos
-        self.data.qpos[adr : adr + 3] = (cube.distance + jitter[0], jitter[1], cube.size / 2)
+        self.data.qpos[adr : adr + 3] = (cube.distance + jitter[0], jitter[1], self.object.half[2])
         self.data.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         self.data.ctrl[:] = 0.0
         self.data.ctrl[self._head_act] = self.data.qpos[self._head_qpos]
