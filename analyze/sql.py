@@ -59,7 +59,35 @@ def refresh_views(db_path: Path = DEFAULT_DB, runs_root: Path = DEFAULT_RUNS) ->
                 created.append(table)
             else:
                 con.execute(f"DROP VIEW IF EXISTS {_ident(table)}")
+        if _refresh_runs_view(con, runs_root):
+            created.append("runs")
     return created
+
+
+# One row per run from its manifest: the object (and the run's identity) as columns, so any table
+# joins it `USING (run_id)` to work per object. Read as JSON text, so manifests written before the
+# catalogue (no object recorded: the ARcube) or with other extras never break the view.
+_RUNS_SQL = """
+CREATE OR REPLACE VIEW runs AS
+SELECT coalesce(json_extract_string(content, '$.run_id'), '') AS run_id,
+       coalesce(json_extract_string(content, '$.config.world.object'), 'ARcube') AS object,
+       CAST(json_extract(content, '$.seed') AS BIGINT) AS seed,
+       json_extract_string(content, '$.policy') AS policy,
+       json_extract_string(content, '$.reward') AS reward,
+       CAST(json_extract(content, '$.steps') AS BIGINT) AS steps,
+       CAST(json_extract(content, '$.steps_committed') AS BIGINT) AS steps_committed,
+       json_extract_string(content, '$.status') AS status
+FROM read_text({pattern})
+"""
+
+
+def _refresh_runs_view(con: duckdb.DuckDBPyConnection, runs_root: Path) -> bool:
+    pattern = f"{Path(runs_root).as_posix()}/*/manifest.json"
+    if not glob.glob(pattern):
+        con.execute("DROP VIEW IF EXISTS runs")
+        return False
+    con.execute(_RUNS_SQL.format(pattern=_literal(pattern)))
+    return True
 
 
 def query(sql: str, db_path: Path = DEFAULT_DB) -> pa.Table:

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
+from atglab.errors import AtgError
+
 CATALOGUE = Path(__file__).with_name("objects.toml")
 DEFAULT_OBJECT = "ARcube"
 
@@ -33,7 +35,7 @@ N_TAG_IDS = 587  # AprilTag 36h11
 _KEYS = {"description", "size", "mass", "friction", "tags"}
 
 
-class CatalogueError(ValueError):
+class CatalogueError(AtgError, ValueError):
     """The catalogue file, or a name asked of it, is not valid."""
 
 

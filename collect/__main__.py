@@ -6,10 +6,12 @@ Thin entry point: parse flags, build the request, call the collector, report.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from atglab.errors import cli_main
+from atglab.objects import DEFAULT_OBJECT, get_object
 from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
 from learn import POLICIES
 
@@ -93,12 +95,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="TOML file for everything else (commit_every, reward, [world.*], "
         "[learner]); see docs/collector.md",
     )
+    parser.add_argument(
+        "--object",
+        default=None,
+        metavar="NAME",
+        help=f"catalogue object in front of the robot (default: {DEFAULT_OBJECT}); "
+        "see docs/objects.md",
+    )
+    parser.add_argument(
+        "--catalogue",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="object catalogue TOML (default: the package's atglab/objects.toml)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
-def default_run_id(policy: str, actions: tuple[str, ...], seed: int) -> str:
-    return f"{policy}-{'-'.join(a.lower() for a in actions)}-seed{seed}"
+def default_run_id(
+    policy: str, actions: tuple[str, ...], seed: int, obj: str = DEFAULT_OBJECT
+) -> str:
+    run_id = f"{policy}-{'-'.join(a.lower() for a in actions)}-seed{seed}"
+    # The ARcube's runs keep the names they always had; another object leads its run's name.
+    return run_id if obj == DEFAULT_OBJECT else f"{obj}-{run_id}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,8 +134,9 @@ def _main(argv: list[str] | None) -> int:
     # Import the heavy parts only once the flags are known to be good.
     from collect.collector import RunRequest, collect_run
 
-    config = load_config(args.config)
-    out = args.out or Path("data/runs") / default_run_id(args.policy, args.actions, args.seed)
+    config = _with_object(load_config(args.config), args.object, args.catalogue)
+    obj = config.world.object
+    out = args.out or Path("data/runs") / default_run_id(args.policy, args.actions, args.seed, obj)
     request = RunRequest(
         out=out,
         steps=args.steps,
@@ -140,6 +161,17 @@ def _main(argv: list[str] | None) -> int:
         return 130
     print(f"{manifest.status}: {manifest.steps_committed} actions in {out}")
     return 0
+
+
+def _with_object(config, name: str | None, catalogue: Path | None):
+    """The config with --object / --catalogue applied (checked before anything is written)."""
+    if name is None and catalogue is None:
+        return config
+    world = config.world
+    cat = str(catalogue) if catalogue is not None else world.catalogue
+    name = name or world.object
+    get_object(name, cat or None)  # one line naming the file, the object or the field
+    return dataclasses.replace(config, world=dataclasses.replace(world, object=name, catalogue=cat))
 
 
 def _refresh_database(out: Path) -> None:

@@ -11,6 +11,7 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.config_io import differences, to_dict
+from atglab.objects import get_object
 from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
 from collect.logbook import RAW_TABLES, Manifest, RunDir, RunError, state_to_json
@@ -67,6 +68,7 @@ def manifest_for(request: RunRequest, learner: LearnerConfig | None = None) -> M
     from elsewhere (a Gymnasium agent, whose `policy` label is not a learner policy)."""
     if learner is None:
         learner = learner_config(request.config, request.policy)
+    world = request.config.world
     return Manifest(
         run_id=request.out.name,
         seed=request.seed,
@@ -84,6 +86,8 @@ def manifest_for(request: RunRequest, learner: LearnerConfig | None = None) -> M
         extra={
             "learner": to_dict(learner),
             "perception": to_dict(perception_config(request.config.world)),
+            # The catalogue entry itself, so the run says what was there even if the file changes.
+            "object": to_dict(get_object(world.object, world.catalogue or None)),
         },
     )
 
