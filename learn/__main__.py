@@ -1,4 +1,5 @@
-"""`python -m learn replay RUN_DIR --reward NAME` and `python -m learn compare` (stand-in study).
+"""`python -m learn replay RUN_DIR --reward NAME`, `python -m learn library RUN_DIR... --out DIR`
+and `python -m learn compare` (stand-in study).
 
 Exit codes: 0 done; 2 bad input (one line on stderr, nothing written); 1 with --check when the
 replay does not reproduce the logged reward/value (nothing written).
@@ -31,6 +32,14 @@ def _main(argv: Sequence[str] | None) -> int:
     rp.add_argument(
         "--check", action="store_true", help="fail unless the logged reward/value are reproduced"
     )
+    lp = sub.add_parser(
+        "library", help="each run's learned ATG as an object's forward model, with provenance"
+    )
+    lp.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    lp.add_argument("--out", type=Path, default=Path("data/models"))
+    lp.add_argument(
+        "--budget", type=int, default=None, help="replay only the first N actions (default: all)"
+    )
     cp = sub.add_parser("compare", help="selection rules vs random on the geometric stand-in")
     cp.add_argument("--steps", type=int, nargs="+", default=[100, 300])
     cp.add_argument("--seeds", type=int, default=5)
@@ -41,6 +50,22 @@ def _main(argv: Sequence[str] | None) -> int:
         from learn.compare import main as compare_main  # the stand-in is a dev aid; load on demand
 
         return compare_main(args.steps, args.seeds, args.reward)
+    if args.command == "library":
+        from learn.library import LibraryError, build_library
+
+        try:
+            models = build_library(args.run_dirs, args.out, args.budget)
+        except LibraryError as exc:
+            print(f"learn library: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+        for m in models:
+            p = m.provenance
+            print(
+                f"{m.object}: {len(m.aspects)} aspects, {len(m.edges)} edges from {p.run_id} "
+                f"({p.policy}, {p.reward}, rule {p.rule}, {p.budget} actions) "
+                f"-> {args.out / m.object}"
+            )
+        return 0
     try:
         config = load_config(args.run_dir, args.config)
         written = replay_run(args.run_dir, args.reward, config, check=args.check)
