@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from atglab.angles import wrap
+
 DEFAULT_FLOOR = 0.02
 # Per action type, the std (rad for ORBIT, m for GRASP) added to every edge's width.
 DEFAULT_MIN_STD = {"ORBIT": 0.05, "GRASP": 0.01}
@@ -39,10 +41,6 @@ class ModelEdge:
     sigma: tuple[float, ...]  # row-major covariance (angular variance for ORBIT)
 
 
-def _wrap(x: np.ndarray) -> np.ndarray:
-    return (x + math.pi) % (2 * math.pi) - math.pi
-
-
 def log_gaussian(rho: np.ndarray, edge: ModelEdge, min_std: float) -> float:
     """log N(rho; mu, Sigma + min_std^2 I), the difference wrapped for ORBIT."""
     mu = np.asarray(edge.mu, float)
@@ -51,7 +49,7 @@ def log_gaussian(rho: np.ndarray, edge: ModelEdge, min_std: float) -> float:
         return 0.0
     diff = np.asarray(rho, float).reshape(-1) - mu
     if edge.action == "ORBIT":
-        diff = _wrap(diff)
+        diff = wrap(diff)
     cov = np.asarray(edge.sigma, float).reshape(d, d) + (min_std**2) * np.eye(d)
     sign, logdet = np.linalg.slogdet(cov)
     if sign <= 0:
