@@ -1,0 +1,193 @@
+"""Belief over (object, aspect) with learned ATGs as forward models (design §6). Pure logic.
+
+The belief b(o, s) is an array over the objects of the library and a shared aspect vocabulary
+(every model's aspects plus UNKNOWN, which stands for any aspect no model has seen). An action
+(a, rho) predicts with each object's model (learn.forward.predict, with its floor):
+
+    b'(o, s') = sum_s b(o, s) p_o(s' | s, a, rho)
+
+and the observed aspect z corrects it: b''(o, s') ~ b'(o, s') L(z | s'), with
+L(z | s') = (1 - eta) [z = s'] + eta / K, perception's small chance of reporting another aspect.
+The evidence p(z) = sum b'(o, s') L(z | s') is what surprise is made of. Expected information
+gain of (a, rho) is H(O) - E_z[H(O | z)] under the predicted observation distribution.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from learn.forward import DEFAULT_FLOOR, DEFAULT_MIN_STD, ModelEdge, predict
+
+UNKNOWN = "?"  # any aspect outside the library's vocabulary
+
+
+@dataclass(frozen=True)
+class BeliefConfig:
+    floor: float = DEFAULT_FLOOR  # forward-model share for unseen outcomes (learn.forward)
+    obs_error: float = 0.02  # eta: perception reports another aspect than the true one
+    # Mixed into every posterior: no (object, aspect) ever reaches exactly zero by underflow, so
+    # a belief can always recover (after a swap, say) and logs never meet log(0).
+    belief_floor: float = 1e-9
+    orbit_min_std: float = DEFAULT_MIN_STD["ORBIT"]  # rad, added to every ORBIT edge width
+    grasp_min_std: float = DEFAULT_MIN_STD["GRASP"]  # m, added to every GRASP edge width
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.floor <= 1.0:
+            raise ValueError(f"floor must be in (0, 1], got {self.floor!r}")
+        if not 0.0 < self.obs_error < 1.0:
+            raise ValueError(f"obs_error must be in (0, 1), got {self.obs_error!r}")
+        if not 0.0 <= self.belief_floor < 1e-3:
+            raise ValueError(f"belief_floor must be in [0, 1e-3), got {self.belief_floor!r}")
+        if self.orbit_min_std < 0 or self.grasp_min_std < 0:
+            raise ValueError("minimum edge widths must be >= 0")
+
+    @property
+    def min_std(self) -> dict[str, float]:
+        return {"ORBIT": self.orbit_min_std, "GRASP": self.grasp_min_std}
+
+
+@dataclass(frozen=True)
+class Library:
+    """What the belief needs of each model: its aspects and its edges, grouped for lookup."""
+
+    objects: tuple[str, ...]
+    vocab: tuple[str, ...]  # every model's aspects, sorted, then UNKNOWN
+    aspects: tuple[frozenset[str], ...]  # per object
+    out: tuple[Mapping[tuple[str, str], tuple[ModelEdge, ...]], ...]  # per object: (s, a) -> edges
+
+    @classmethod
+    def build(cls, models: Mapping[str, tuple[Sequence[str], Sequence[ModelEdge]]]) -> Library:
+        """From {object: (aspects, edges)} (e.g. learn.library.ObjectModel's)."""
+        if not models:
+            raise ValueError("a library needs at least one object")
+        objects = tuple(models)
+        vocab = sorted({a for aspects, _ in models.values() for a in aspects})
+        outs = []
+        for _, edges in models.values():
+            table: dict[tuple[str, str], list[ModelEdge]] = {}
+            for e in edges:
+                table.setdefault((e.aspect_from, e.action), []).append(e)
+            outs.append({k: tuple(v) for k, v in table.items()})
+        return cls(
+            objects,
+            (*vocab, UNKNOWN),
+            tuple(frozenset(models[o][0]) for o in objects),
+            tuple(outs),
+        )
+
+    def index(self, aspect: str) -> int:
+        """The vocabulary slot of an observed aspect (UNKNOWN's for one no model has seen)."""
+        try:
+            return self.vocab.index(aspect)
+        except ValueError:
+            return len(self.vocab) - 1
+
+
+def _likelihood(lib: Library, z: int, cfg: BeliefConfig) -> np.ndarray:
+    """L(z | s') over the vocabulary."""
+    k = len(lib.vocab)
+    out = np.full(k, cfg.obs_error / k)
+    out[z] += 1.0 - cfg.obs_error
+    return out
+
+
+def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray, float]:
+    """Uniform over objects, uniform over each object's non-grasp aspects, corrected by z."""
+    b = np.zeros((len(lib.objects), len(lib.vocab)))
+    for i, aspects in enumerate(lib.aspects):
+        views = [lib.vocab.index(a) for a in aspects if "grasp" not in a]
+        if views:
+            b[i, views] = 1.0 / len(views)
+        else:
+            b[i, :] = 1.0 / len(lib.vocab)
+    b /= len(lib.objects)
+    # Every object keeps a floor share of prior mass on every view, so a first view no model
+    # has seen (UNKNOWN) never zeroes the whole belief.
+    b = (1.0 - cfg.floor) * b + cfg.floor / b.size
+    return correct(b, lib, z, cfg)
+
+
+def transition(
+    lib: Library, obj: int, action: str, rho: Sequence[float], cfg: BeliefConfig, rows: np.ndarray
+) -> np.ndarray:
+    """T[s, s'] = p_obj(s' | s, action, rho) for the vocabulary rows `rows` (others left zero)."""
+    k = len(lib.vocab)
+    t = np.zeros((k, k))
+    for s in rows:
+        edges = lib.out[obj].get((lib.vocab[s], action), ())
+        t[s] = predict(edges, rho, lib.vocab, cfg.floor, cfg.min_std)
+    return t
+
+
+def predict_belief(
+    b: np.ndarray, lib: Library, action: str, rho: Sequence[float], cfg: BeliefConfig
+) -> np.ndarray:
+    """b'(o, s') = sum_s b(o, s) p_o(s' | s, a, rho)."""
+    out = np.zeros_like(b)
+    for o in range(len(lib.objects)):
+        rows = np.flatnonzero(b[o] > 1e-12)
+        out[o] = b[o] @ transition(lib, o, action, rho, cfg, rows)
+    return out
+
+
+def correct(b: np.ndarray, lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray, float]:
+    """The posterior after observing aspect z, and the evidence p(z) under the prior b."""
+    joint = b * _likelihood(lib, lib.index(z), cfg)[None, :]
+    evidence = float(joint.sum())
+    if not evidence > 0.0:  # cannot happen with the floors; guard the invariant anyway
+        raise ValueError("belief lost all mass")
+    post = (1.0 - cfg.belief_floor) * (joint / evidence) + cfg.belief_floor / joint.size
+    return post, evidence
+
+
+def object_marginal(b: np.ndarray) -> np.ndarray:
+    m = b.sum(axis=1)
+    return m / m.sum()
+
+
+def entropy(p: np.ndarray) -> float:
+    p = p[p > 0]
+    return float(-(p * np.log(p)).sum())
+
+
+def expected_info_gain(
+    b: np.ndarray, lib: Library, action: str, rho: Sequence[float], cfg: BeliefConfig
+) -> float:
+    """H(O) - E_z[H(O | z)] in nats, z over the vocabulary, after (action, rho)."""
+    pred = predict_belief(b, lib, action, rho, cfg)
+    k = len(lib.vocab)
+    # L[z, s'] = (1 - eta) [z = s'] + eta / K; joint[o, z] = sum_s' pred[o, s'] L[z, s'].
+    joint = (1.0 - cfg.obs_error) * pred + (cfg.obs_error / k) * pred.sum(axis=1, keepdims=True)
+    pz = joint.sum(axis=0)
+    h_prior = entropy(object_marginal(b))
+    h_post = 0.0
+    for z in np.flatnonzero(pz > 1e-15):
+        h_post += pz[z] * entropy(joint[:, z] / pz[z])
+    return max(0.0, h_prior - h_post)
+
+
+def choose(
+    b: np.ndarray,
+    lib: Library,
+    candidates: Sequence[tuple[str, tuple[float, ...]]],
+    cfg: BeliefConfig,
+) -> tuple[int, list[float]]:
+    """The candidate with the largest expected information gain (the first of ties), and all."""
+    gains = [expected_info_gain(b, lib, a, rho, cfg) for a, rho in candidates]
+    best = int(np.argmax(np.round(gains, 12)))  # rounding: ties broken by order, not by noise
+    return best, gains
+
+
+def surprise(
+    b: np.ndarray, lib: Library, obj: int, action: str, rho: Sequence[float], z: str, cfg
+) -> float:
+    """-log p(z | history, a, rho) under object `obj`'s model alone (its slice of the belief)."""
+    row = b[obj] / b[obj].sum()
+    rows = np.flatnonzero(row > 1e-12)
+    pred = row @ transition(lib, obj, action, rho, cfg, rows)
+    p = float(pred @ _likelihood(lib, lib.index(z), cfg))
+    return -math.log(max(p, 1e-300))
