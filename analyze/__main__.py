@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from analyze import compare, figures, ground_truth, rules, sql, table, trials
+from analyze import compare, figures, ground_truth, identify, rules, sql, table, trials
 
 # Each module registers its own subcommand(s); trials registers `seeds`.
-_COMMANDS = (sql, ground_truth, rules, table, figures, compare, trials)
+_COMMANDS = (sql, ground_truth, rules, table, figures, compare, trials, identify)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,6 +25,7 @@ class Stream(enum.IntEnum):
     STANDIN = 6  # the analytic stand-in world used to design rules
     GROUND_TRUTH = 7  # the ground-truth builder's own draws (validation orbits)
     BENCH = 8  # benchmarks' action draws
+    IDENTIFY = 9  # object identification: episode plan, random policy and monitor actions
 
 
 def _check_seed(seed: int) -> int:

@@ -1,0 +1,467 @@
+"""`python -m analyze identify`: which catalogue object is in front of the robot? (design §6)
+
+Each episode places a hidden object (seeded) in front of the robot and runs the real simulator
+and perception. The robot keeps a belief over (object, aspect) with the library's learned ATGs as
+forward models (analyze.belief), picks each action by expected information gain over a fixed
+candidate set of (action, rho), or at random among them for the baseline, and stops when one
+object reaches the threshold probability (0.95) or at the action budget.
+
+After the decision the robot carries on for --monitor actions (random candidates: it has other
+work to do) while a monitor watches the surprise, -log p(z | s, a, rho) of each observed
+transition under the decided object's model. A swap is flagged when `surprise_run` transitions
+in a row each have p < `surprise_p` (defaults 2 and 0.05: one improbable transition happens at
+region boundaries and after perception glitches; two in a row under the right model are rare).
+With --swap every episode swaps the object for another (seeded) at the decision; the detection
+delay is the number of actions after the swap until the flag. Episodes without a swap give the
+false-alarm rate.
+
+Outputs under --out: episodes/ and belief_trace/ (Parquet parts), summary.json, one Rerun
+recording per episode (camera image, aspect and belief bars), and DuckDB views
+`identify_episodes` and `identify_trace` over every identification folder next to it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from analyze.belief import (
+    BeliefConfig,
+    Library,
+    choose,
+    correct,
+    initial_belief,
+    object_marginal,
+    predict_belief,
+    surprise,
+)
+from atglab.parts import file_metadata, write_bytes_atomic, write_part
+from atglab.seeding import Stream, make_rng
+from atglab.version import code_version
+
+POLICIES = ("infogain", "random")
+DEFAULT_ROOT = Path("data/identify")
+
+EPISODES = pa.schema(
+    [
+        ("episode", pa.int64()),
+        ("policy", pa.string()),
+        ("seed", pa.int64()),
+        ("object", pa.string()),  # the hidden object
+        ("decision", pa.string()),  # the most probable object when the episode stopped
+        ("decided", pa.bool_()),  # it reached the threshold (else the budget ended it)
+        ("correct", pa.bool_()),
+        ("actions", pa.int64()),  # actions until the decision
+        ("final_belief", pa.list_(pa.float64())),  # per object, in `objects` order
+        ("objects", pa.list_(pa.string())),
+        ("swap_to", pa.string()),  # null without a swap
+        ("flagged", pa.bool_()),  # the monitor flagged a swap
+        ("flag_delay", pa.int64()),  # actions after the decision (the swap) until the flag
+        ("monitor_actions", pa.int64()),
+        ("wall_s_per_action", pa.float64()),  # wall time per executed action, incl. choosing
+    ]
+)
+TRACE = pa.schema(
+    [
+        ("episode", pa.int64()),
+        ("t", pa.int64()),  # 0 = the first view, k = after the k-th action
+        ("phase", pa.string()),  # start | identify | monitor
+        ("action", pa.string()),
+        ("rho", pa.list_(pa.float64())),
+        ("aspect_before", pa.string()),
+        ("aspect_after", pa.string()),
+        ("gain", pa.float64()),  # expected information gain of the chosen action (nats)
+        ("surprise", pa.float64()),  # -log p(z) under the decided/most probable object's model
+        ("belief", pa.list_(pa.float64())),  # object marginal after this step
+        ("true_object", pa.string()),
+        ("map_object", pa.string()),
+    ]
+)
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    policy: str = "infogain"
+    budget: int = 12  # identification actions at most (RELEASE included)
+    threshold: float = 0.95
+    actions: tuple[str, ...] = ("ORBIT", "GRASP")
+    orbit_candidates: int = 16  # thetas evenly over [-pi, pi)
+    grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
+    monitor: int = 0  # actions after the decision, watched for a swap
+    swap: bool = False
+    surprise_p: float = 0.05
+    surprise_run: int = 2
+    belief: BeliefConfig = field(default_factory=BeliefConfig)
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        if self.budget < 1 or self.monitor < 0:
+            raise ValueError("budget must be >= 1 and monitor >= 0")
+        if not 0.5 < self.threshold < 1.0:
+            raise ValueError(f"threshold must be in (0.5, 1), got {self.threshold!r}")
+        if self.swap and self.monitor < 1:
+            raise ValueError("--swap needs --monitor >= 1 (the actions that watch for it)")
+        if not 0.0 < self.surprise_p < 1.0 or self.surprise_run < 1:
+            raise ValueError("surprise_p must be in (0, 1) and surprise_run >= 1")
+
+
+def candidates(
+    cfg: IdentifyConfig, grasp_low: Sequence[float], grasp_high: Sequence[float]
+) -> list[tuple[str, tuple[float, ...]]]:
+    """The fixed candidate set of (action, rho) the policies choose among (not while grasping)."""
+    out: list[tuple[str, tuple[float, ...]]] = []
+    if "ORBIT" in cfg.actions:
+        n = cfg.orbit_candidates
+        out += [("ORBIT", (-math.pi + 2 * math.pi * k / n,)) for k in range(n)]
+    if "GRASP" in cfg.actions:
+        axes = [
+            np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
+            for lo, hi, k in zip(grasp_low, grasp_high, cfg.grasp_grid, strict=True)
+        ]
+        grid = [(float(x), float(y), float(z)) for x in axes[0] for y in axes[1] for z in axes[2]]
+        out += [("GRASP", rho) for rho in grid]
+    return out
+
+
+class _Robot:
+    """The real world and perception, as the collector drives them (collect.rollout)."""
+
+    def __init__(self, obj: str, seed: int) -> None:
+        from collect.config import WorldConfig
+        from collect.settings import perception_config
+        from collect.world import World
+        from transform import Perception, frame_from_observation
+
+        self.config = WorldConfig(object=obj)
+        self.world = World(self.config, seed=seed)
+        self.perception = Perception(perception_config(self.config))
+        self._frame = frame_from_observation
+        cube = self.config.cube
+        self.centre = np.array([cube.distance, 0.0, cube.size / 2])
+        self.step = -1
+        self.aspect = ""
+        self.rgb: np.ndarray | None = None
+        self.look()
+
+    def look(self) -> str:
+        obs = self.world.observe()
+        self.rgb = obs.rgb
+        percept = self.perception.observe(self._frame(obs, self.step))
+        self.step += 1
+        self.aspect = percept.aspect
+        if percept.centre is not None:
+            self.centre = np.asarray(percept.centre, float)
+        return self.aspect
+
+    def act(self, action: str, rho: Sequence[float]) -> str:
+        if action == "ORBIT":
+            self.world.orbit(float(rho[0]), self.centre)
+        elif action == "GRASP":
+            self.world.grasp(np.asarray(rho, float), self.centre)
+        else:
+            self.world.release(self.centre)
+        return self.look()
+
+    def swap(self, obj: str) -> None:
+        """Put object `obj` where the current one is, in the same state, robot and all."""
+        from collect.world import World
+
+        state = self.world.get_state()
+        config = dataclasses.replace(self.config, object=obj)
+        world = World(config, seed=self.world.seed)
+        world.set_state(state)
+        self.world.close()
+        self.world, self.config = world, config
+
+    def close(self) -> None:
+        self.world.close()
+
+
+@dataclass
+class EpisodeResult:
+    episode: dict
+    trace: list[dict]
+    frames: list[tuple[int, np.ndarray, str, list[float]]]  # for the recording
+
+
+def run_episode(
+    lib: Library,
+    cfg: IdentifyConfig,
+    episode: int,
+    seed: int,
+    hidden: str,
+    swap_to: str | None,
+    keep_frames: bool = False,
+) -> EpisodeResult:
+    """One identification episode on the simulator (plus its monitor phase)."""
+    from collect.config import WorldConfig
+
+    box = WorldConfig()
+    cands = candidates(cfg, box.grasp_low, box.grasp_high)
+    rng = make_rng(seed, Stream.IDENTIFY)
+    robot = _Robot(hidden, seed)
+    bcfg = cfg.belief
+    b, _ = initial_belief(lib, robot.aspect, bcfg)
+    trace: list[dict] = []
+    frames: list[tuple[int, np.ndarray, str, list[float]]] = []
+
+    def record(t, phase, action, rho, before, gain, surp, true_obj):
+        p = object_marginal(b)
+        trace.append(
+            {
+                "episode": episode,
+                "t": t,
+                "phase": phase,
+                "action": action,
+                "rho": [float(v) for v in rho],
+                "aspect_before": before,
+                "aspect_after": robot.aspect,
+                "gain": gain,
+                "surprise": surp,
+                "belief": p.tolist(),
+                "true_object": true_obj,
+                "map_object": lib.objects[int(np.argmax(p))],
+            }
+        )
+        if keep_frames and robot.rgb is not None:
+            frames.append((t, robot.rgb, robot.aspect, p.tolist()))
+
+    def pick(policy: str) -> tuple[str, tuple[float, ...], float | None]:
+        if robot.world.grasping:
+            return "RELEASE", (), None
+        if policy == "random":
+            types = sorted({a for a, _ in cands})
+            kind = types[int(rng.integers(len(types)))]
+            of_kind = [c for c in cands if c[0] == kind]
+            action, rho = of_kind[int(rng.integers(len(of_kind)))]
+            return action, rho, None
+        best, gains = choose(b, lib, cands, bcfg)
+        return cands[best][0], cands[best][1], float(gains[best])
+
+    record(0, "start", None, (), None, None, None, hidden)
+    started = time.perf_counter()
+    t = 0
+    while t < cfg.budget and object_marginal(b).max() < cfg.threshold:
+        action, rho, gain = pick(cfg.policy)
+        before = robot.aspect
+        map_obj = int(np.argmax(object_marginal(b)))
+        robot.act(action, rho)
+        surp = surprise(b, lib, map_obj, action, rho, robot.aspect, bcfg)
+        b, _ = correct(predict_belief(b, lib, action, rho, bcfg), lib, robot.aspect, bcfg)
+        t += 1
+        record(t, "identify", action, rho, before, gain, surp, hidden)
+    # A held object is released before the verdict is acted on (and before any swap).
+    while robot.world.grasping:
+        before = robot.aspect
+        robot.act("RELEASE", ())
+        b, _ = correct(predict_belief(b, lib, "RELEASE", (), bcfg), lib, robot.aspect, bcfg)
+        t += 1
+        record(t, "identify", "RELEASE", (), before, None, None, hidden)
+    identify_actions = t
+    p = object_marginal(b)
+    decision = int(np.argmax(p))
+    current = hidden
+    if swap_to is not None:
+        robot.swap(swap_to)
+        current = swap_to
+    run, flag_delay = 0, None
+    threshold = -math.log(cfg.surprise_p)
+    for m in range(1, cfg.monitor + 1):
+        action, rho, _ = pick("random")
+        before = robot.aspect
+        robot.act(action, rho)
+        surp = surprise(b, lib, decision, action, rho, robot.aspect, bcfg)
+        b, _ = correct(predict_belief(b, lib, action, rho, bcfg), lib, robot.aspect, bcfg)
+        t += 1
+        record(t, "monitor", action, rho, before, None, surp, current)
+        run = run + 1 if surp > threshold else 0
+        if flag_delay is None and run >= cfg.surprise_run:
+            flag_delay = m
+    wall = (time.perf_counter() - started) / max(t, 1)
+    robot.close()
+    row = {
+        "episode": episode,
+        "policy": cfg.policy,
+        "seed": seed,
+        "object": hidden,
+        "decision": lib.objects[decision],
+        "decided": bool(p.max() >= cfg.threshold),
+        "correct": lib.objects[decision] == hidden,
+        "actions": identify_actions,
+        "final_belief": p.tolist(),
+        "objects": list(lib.objects),
+        "swap_to": swap_to,
+        "flagged": flag_delay is not None,
+        "flag_delay": flag_delay,
+        "monitor_actions": cfg.monitor,
+        "wall_s_per_action": wall,
+    }
+    return EpisodeResult(row, trace, frames)
+
+
+def episode_plan(
+    objects: Sequence[str], episodes: int, seed: int, swap: bool
+) -> list[tuple[int, int, str, str | None]]:
+    """(episode, world seed, hidden object, swap-to) for each episode: objects in turn, so each
+    gets episodes // len(objects) or one more; world seeds and swap partners from the seed."""
+    rng = make_rng(seed, Stream.IDENTIFY, 0)
+    plan = []
+    for k in range(episodes):
+        hidden = objects[k % len(objects)]
+        world_seed = int(rng.integers(0, 2**31))
+        other = None
+        if swap:
+            others = [o for o in objects if o != hidden]
+            other = others[int(rng.integers(len(others)))]
+        plan.append((k, world_seed, hidden, other))
+    return plan
+
+
+def write_outputs(out: Path, results: list[EpisodeResult], summary: dict) -> None:
+    meta = file_metadata(code_version(), {"summary": json.dumps(summary, sort_keys=True)})
+    episodes = pa.Table.from_pylist([r.episode for r in results], schema=EPISODES)
+    trace = pa.Table.from_pylist([row for r in results for row in r.trace], schema=TRACE)
+    write_part(out, "episodes", 0, episodes, meta, schema=EPISODES)
+    write_part(out, "belief_trace", 0, trace, meta, schema=TRACE)
+    write_bytes_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+
+
+def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
+    rows = [r.episode for r in results]
+    n = len(rows)
+    actions = [r["actions"] for r in rows]
+    out = {
+        "policy": cfg.policy,
+        "episodes": n,
+        "accuracy": sum(r["correct"] for r in rows) / n if n else None,
+        "decided": sum(r["decided"] for r in rows),
+        "median_actions": float(np.median(actions)) if n else None,
+        "mean_actions": float(np.mean(actions)) if n else None,
+        "wall_s_per_action": (
+            float(np.median([r["wall_s_per_action"] for r in rows])) if n else None
+        ),
+        "threshold": cfg.threshold,
+        "budget": cfg.budget,
+        "actions": list(cfg.actions),
+        "surprise_p": cfg.surprise_p,
+        "surprise_run": cfg.surprise_run,
+        "monitor": cfg.monitor,
+    }
+    if cfg.monitor:
+        swapped = [r for r in rows if r["swap_to"] is not None]
+        plain = [r for r in rows if r["swap_to"] is None]
+        if swapped:
+            delays = [r["flag_delay"] for r in swapped if r["flagged"]]
+            out["swap_episodes"] = len(swapped)
+            out["swaps_flagged"] = len(delays)
+            out["swaps_flagged_within_3"] = sum(d <= 3 for d in delays)
+            out["median_flag_delay"] = float(np.median(delays)) if delays else None
+        if plain:
+            out["no_swap_episodes"] = len(plain)
+            out["false_alarms"] = sum(r["flagged"] for r in plain)
+    return out
+
+
+def refresh_identify_views(db_path: Path, root: Path) -> None:
+    """DuckDB views over every identification folder under `root` (next to the run views)."""
+    import glob
+
+    from analyze.sql import _connect, _literal
+
+    with _connect(Path(db_path), read_only=False) as con:
+        for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
+            pattern = f"{Path(root).as_posix()}/*/{table}/*.parquet"
+            if glob.glob(pattern):
+                con.execute(
+                    f"CREATE OR REPLACE VIEW {view} AS SELECT * FROM read_parquet("
+                    f"{_literal(pattern)}, union_by_name = true, filename = true)"
+                )
+
+
+def add_command(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "identify",
+        help="identify hidden objects with the learned ATGs (belief space, info gain)",
+        description=__doc__.split("\n")[0],
+    )
+    parser.add_argument("--models", type=Path, default=Path("data/models"))
+    parser.add_argument(
+        "--objects", nargs="+", default=None, help="objects to identify among (default: all)"
+    )
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--policy", choices=POLICIES, default="infogain")
+    parser.add_argument("--seed", type=int, default=0, help="root seed of the episode plan")
+    parser.add_argument("--budget", type=int, default=12, help="identification actions at most")
+    parser.add_argument("--threshold", type=float, default=0.95)
+    parser.add_argument("--actions", default="orbit,grasp", help="orbit or orbit,grasp")
+    parser.add_argument("--monitor", type=int, default=0, help="actions watched after deciding")
+    parser.add_argument("--swap", action="store_true", help="swap the object at the decision")
+    parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
+    parser.add_argument("--db", type=Path, default=Path("data/atg.duckdb"))
+    parser.add_argument("--no-recording", dest="recording", action="store_false")
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(run=_run)
+
+
+def _run(args) -> int:
+    from atglab.objects import CatalogueError, get_object
+    from collect.settings import parse_actions
+    from learn.library import LibraryError, load_library
+
+    try:
+        cfg = IdentifyConfig(
+            policy=args.policy,
+            budget=args.budget,
+            threshold=args.threshold,
+            actions=parse_actions(args.actions),
+            monitor=args.monitor,
+            swap=args.swap,
+        )
+        if args.episodes < 1 or args.seed < 0:
+            raise ValueError("--episodes must be >= 1 and --seed >= 0")
+        models = load_library(args.models, args.objects)
+        for name in models:
+            get_object(name)  # a model of an object the catalogue no longer has cannot be placed
+        if args.swap and len(models) < 2:
+            raise ValueError("--swap needs at least two objects")
+    except (ValueError, LibraryError, CatalogueError) as exc:
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
+    out = args.out or DEFAULT_ROOT / cfg.policy
+    plan = episode_plan(lib.objects, args.episodes, args.seed, cfg.swap)
+    results = []
+    for episode, seed, hidden, swap_to in plan:
+        result = run_episode(lib, cfg, episode, seed, hidden, swap_to, keep_frames=args.recording)
+        results.append(result)
+        if args.recording:
+            from analyze.identify_recording import write_episode_recording
+
+            write_episode_recording(out, result, lib.objects)
+        if not args.quiet:
+            e = result.episode
+            print(
+                f"episode {episode}: {hidden} -> {e['decision']} "
+                f"({'ok' if e['correct'] else 'WRONG'}) in {e['actions']} actions"
+                + (f", swap to {swap_to}: flagged after {e['flag_delay']}" if swap_to else "")
+                + (f", false alarm at {e['flag_delay']}" if not swap_to and e["flagged"] else ""),
+                flush=True,
+            )
+    summary = summarise(results, cfg)
+    summary["objects"] = list(lib.objects)
+    summary["seed"] = args.seed
+    summary["models"] = {o: m.provenance.run_id for o, m in models.items()}
+    write_outputs(out, results, summary)
+    refresh_identify_views(args.db, out.parent)
+    print(json.dumps(summary, indent=2))
+    return 0
