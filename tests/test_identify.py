@@ -1,0 +1,147 @@
+"""The model library (Parquet + JSON, provenance) and identification episodes on the simulator."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pyarrow as pa
+import pytest
+
+from analyze.belief import Library
+from analyze.identify import IdentifyConfig, candidates, episode_plan, run_episode
+from atglab.parts import read_table, write_part
+from learn.__main__ import main as learn_main
+from learn.forward import ModelEdge
+from learn.library import MODEL_EDGES, LibraryError, build_library, load_library
+
+ROWS = [
+    ("a", "ORBIT", [0.5], "b"),
+    ("b", "ORBIT", [0.6], "a"),
+    ("a", "ORBIT", [0.4], "b"),
+    ("b", "GRASP", [0.0, 0.0, 0.05], "b | grasp"),
+    ("b | grasp", "RELEASE", [], "b"),
+]
+
+
+def _run(root: Path, name: str, obj: str | None) -> Path:
+    """A run folder with a hand-written experiences table and manifest (the collector's form)."""
+    run = root / name
+    rows = [
+        {
+            "run_id": name,
+            "step": i,
+            "action": action,
+            "rho": rho,
+            "aspect_before": s,
+            "aspect_after": s2,
+            "selection": "coverage",
+            "reward": 0.0,
+            "value": 0.0,
+            "sim_time_start": float(i),
+            "sim_time_end": float(i) + 0.5,
+            "converged": True,
+            "centre": [1.0, 0.0, 0.145],
+        }
+        for i, (s, action, rho, s2) in enumerate(ROWS)
+    ]
+    write_part(run, "experiences", 0, pa.Table.from_pylist(rows))
+    world = {} if obj is None else {"object": obj}
+    manifest = {
+        "run_id": name,
+        "seed": 3,
+        "policy": "imsl",
+        "reward": "diffvar",
+        "config": {"world": world},
+        "code_version": "0.1.0+test",
+        "extra": {},
+    }
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    return run
+
+
+def test_library_round_trip_with_provenance(tmp_path) -> None:
+    old = _run(tmp_path / "runs", "old", None)  # before the catalogue: the ARcube
+    box = _run(tmp_path / "runs", "box", "ARbox")
+    out = tmp_path / "models"
+    assert learn_main(["library", str(old), str(box), "--out", str(out), "--budget", "3"]) == 0
+    models = load_library(out)
+    assert sorted(models) == ["ARbox", "ARcube"]
+    p = models["ARbox"].provenance
+    assert (p.run_id, p.object, p.reward, p.rule, p.budget, p.seed) == (
+        "box",
+        "ARbox",
+        "diffvar",
+        "coverage",
+        3,
+        3,
+    )
+    assert p.run_code_version == "0.1.0+test" and p.code_version
+    edges = models["ARbox"].edges
+    assert [(e.aspect_from, e.aspect_to, e.n) for e in edges] == [("a", "b", 2), ("b", "a", 1)]
+    assert edges[0].mu[0] == pytest.approx(0.45, abs=1e-3)  # circular mean of 0.5 and 0.4
+    table = read_table(out / "ARbox", "model_edges", schema=MODEL_EDGES)
+    assert table.column("object").to_pylist() == ["ARbox", "ARbox"]
+    # The full run: GRASP and RELEASE edges too, the grasp aspect a node.
+    full = build_library([box], tmp_path / "full")[0]
+    assert {e.action for e in full.edges} == {"ORBIT", "GRASP", "RELEASE"}
+    assert "b | grasp" in dict(full.aspects)
+
+
+def test_library_bad_input_exits_2_and_writes_nothing(tmp_path, capsys) -> None:
+    a = _run(tmp_path / "runs", "a", "ARbox")
+    b = _run(tmp_path / "runs", "b", "ARbox")
+    out = tmp_path / "models"
+    assert learn_main(["library", str(a), str(b), "--out", str(out)]) == 2
+    assert "two runs of object 'ARbox'" in capsys.readouterr().err
+    assert learn_main(["library", str(a), "--out", str(out), "--budget", "99"]) == 2
+    assert "--budget 99" in capsys.readouterr().err
+    assert learn_main(["library", str(tmp_path / "nope"), "--out", str(out)]) == 2
+    assert not out.exists()
+    with pytest.raises(LibraryError, match="no models"):
+        load_library(out)
+
+
+def test_candidates_and_plan_are_fixed_and_seeded() -> None:
+    cfg = IdentifyConfig()
+    cands = candidates(cfg, (-0.1, -0.05, -0.08), (0.1, 0.05, 0.2))
+    assert len(cands) == 16 + 9 and cands[0] == ("ORBIT", (-math.pi,))
+    grasps = [rho for action, rho in cands if action == "GRASP"]
+    assert any(rho == pytest.approx((0.0, 0.0, 0.06)) for rho in grasps)
+    plan = episode_plan(("A", "B", "C"), 7, seed=1, swap=True)
+    assert plan == episode_plan(("A", "B", "C"), 7, seed=1, swap=True)
+    assert [p[2] for p in plan] == ["A", "B", "C", "A", "B", "C", "A"]
+    assert all(p[3] not in (None, p[2]) for p in plan)
+    assert episode_plan(("A", "B", "C"), 7, seed=2, swap=True) != plan
+
+
+def _cycle_model(sides: list[int]) -> tuple[tuple[str, ...], tuple[ModelEdge, ...]]:
+    """A hand-made ORBIT model of a cube with side tags `sides` at +x, +y, -x, -y: eight views
+    45 deg apart (single faces, then face pairs read left to right), ORBIT(theta) moving
+    round(theta / 45 deg) views on."""
+    views = []
+    for i, tag in enumerate(sides):
+        views.append(f"ARtag:{tag} ARtag:4")
+        views.append(f"ARtag:{tag} ARtag:{sides[(i + 1) % 4]} ARtag:4")
+    step = math.pi / 4
+    edges = []
+    for i, s in enumerate(views):
+        for k in range(-3, 5):
+            theta = math.remainder(k * step, 2 * math.pi)
+            edges.append(ModelEdge(s, "ORBIT", views[(i + k) % 8], 10, (theta,), (0.12,)))
+    return tuple(views), tuple(edges)
+
+
+@pytest.mark.slow
+def test_a_real_episode_tells_the_cube_from_its_mirror_image() -> None:
+    lib = Library.build(
+        {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
+    )
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6)
+    for episode, hidden in enumerate(lib.objects):
+        result = run_episode(lib, cfg, episode, seed=11, hidden=hidden, swap_to=None)
+        row = result.episode
+        assert row["decided"] and row["correct"], row
+        assert 0 <= row["actions"] <= 6
+        assert result.trace[-1]["belief"][lib.objects.index(hidden)] >= 0.95
