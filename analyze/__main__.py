@@ -9,10 +9,32 @@ from __future__ import annotations
 import argparse
 import sys
 
-from analyze import compare, figures, ground_truth, identify, rules, sql, table, trials
+from analyze import (
+    compare,
+    figures,
+    ground_truth,
+    identify,
+    identify_report,
+    objects_report,
+    rules,
+    sql,
+    table,
+    trials,
+)
 
 # Each module registers its own subcommand(s); trials registers `seeds`.
-_COMMANDS = (sql, ground_truth, rules, table, figures, compare, trials, identify)
+_COMMANDS = (
+    sql,
+    ground_truth,
+    rules,
+    table,
+    figures,
+    compare,
+    trials,
+    identify,
+    identify_report,
+    objects_report,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
