@@ -1,0 +1,71 @@
+"""Identification action cost against a collect action, measured side by side.
+
+Run as `python -m bench.identify --models data/models [--steps 40] [--episodes 4]`. Times
+`python -m collect --steps N --no-recording` and `python -m analyze identify --episodes E
+--monitor 4 --no-recording` (infogain) in turn, each less the interpreter start-up and imports,
+divided by the actions each executed; prints both and their ratio. Both use the real world and
+perception; identification adds the belief update and, per action, the expected information gain
+of every candidate, the collector adds learning and the Parquet writes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from atglab.parts import read_table
+
+
+def _timed(command: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.identify")
+    parser.add_argument("--models", type=Path, default=Path("data/models"))
+    parser.add_argument("--steps", type=int, default=40)
+    parser.add_argument("--episodes", type=int, default=4)
+    args = parser.parse_args()
+    py = sys.executable
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        startup = min(
+            _timed([py, "-c", "import collect.collector"]),
+            _timed([py, "-c", "import analyze.identify, collect.world, transform"]),
+        )
+        run = tmp / "runs" / "bench"
+        collect_wall = _timed(
+            [py, "-m", "collect", "--steps", str(args.steps), "--out", str(run), "--quiet"]
+            + ["--no-recording"]
+        )
+        collect_actions = read_table(run, "experiences").num_rows
+        out = tmp / "identify" / "bench"
+        identify_wall = _timed(
+            [py, "-m", "analyze", "identify", "--models", str(args.models)]
+            + ["--episodes", str(args.episodes), "--monitor", "4", "--no-recording", "--quiet"]
+            + ["--out", str(out), "--db", str(tmp / "bench.duckdb")]
+        )
+        trace = read_table(out, "belief_trace", schema=_trace_schema())
+        identify_actions = sum(1 for a in trace.column("action").to_pylist() if a is not None)
+    per_collect = (collect_wall - startup) / collect_actions
+    per_identify = (identify_wall - startup) / max(identify_actions, 1)
+    print(f"startup: {startup:.1f} s")
+    print(f"collect_action: {per_collect:.3f} s ({collect_actions} actions)")
+    print(f"identify_action: {per_identify:.3f} s ({identify_actions} actions)")
+    print(f"identify_over_collect: {per_identify / per_collect:.2f}")
+
+
+def _trace_schema():
+    from analyze.identify import TRACE
+
+    return TRACE
+
+
+if __name__ == "__main__":
+    main()
