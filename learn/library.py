@@ -21,6 +21,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from atglab.config_io import to_dict
+from atglab.errors import AtgError
 from atglab.objects import DEFAULT_OBJECT
 from atglab.parts import TableError, file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.version import code_version
@@ -42,7 +43,7 @@ MODEL_EDGES = pa.schema(
 )
 
 
-class LibraryError(ValueError):
+class LibraryError(AtgError, ValueError):
     """A run cannot become a model, or a library folder cannot be read."""
 
 
