@@ -1,66 +1,148 @@
-"""DuckDB over every run: one view per table (design §4, docs/data.md).
+"""DuckDB over every run: one view per table (design §4, docs/data.md), and a read-only query.
 
-`data/atg.duckdb` holds only views, no data: each is `read_parquet` over the parts of one table in
-every run, so new runs show up without copying anything. Paths in the views are stored as given:
-the default relative `data/runs` is resolved by DuckDB against the working directory, so the
-database works when opened from the repository root (`duckdb data/atg.duckdb`) and survives the
-repository being moved or cloned; pass an absolute `runs_root` for a database used from anywhere.
+`data/atg.duckdb` holds only views, no data: each is `read_parquet` over an explicit list of the
+parts of one table in every run, by absolute path, so the database works from any folder and in
+any DuckDB client (it is written in the v1.0.0 storage format, which DuckDB 1.0 and later read).
+A refresh lists the runs anew; moving the runs folder needs a refresh (`analyze sql` does one).
 
-The database file is opened only for the duration of one call, so several runs can refresh it one
-after another; a call that finds it locked by another process waits briefly and retries.
+What a refresh takes in, run by run:
+- only files named `part-NNNNN.parquet` (for derived tables also in subfolders); in a run with a
+  manifest, only the raw tables' parts below its commit point (`segments`: a part past it
+  belongs to an unfinished commit);
+- only parts whose footer reads and whose columns have the contract's types (atglab.schemas);
+  a run with one bad part or an unreadable manifest is left out of every view, with one warning
+  naming the file, so one damaged run never hides the others.
+
+`query` (and `python -m analyze sql`) only reads: it accepts one statement, a query (SELECT, WITH,
+VALUES, FROM, DESCRIBE, SHOW, SUMMARIZE, or EXPLAIN [ANALYZE] of one), opens the database
+read-only and gives DuckDB no file access outside the runs folder (`enable_external_access` off,
+`allowed_directories` = the runs folder, no extension loading, configuration locked).
+
+The database file is replaced atomically by each refresh (built under a temporary name, then
+renamed), so readers see the old views or the new ones, and several runs can refresh at once.
 """
 
 from __future__ import annotations
 
 import argparse
-import glob
 import math
+import os
+import re
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import duckdb
 import pyarrow as pa
 
 from atglab.errors import AtgError, cli_main
+from atglab.parts import MANIFEST, RAW_TABLES, TableError, check_part, committed_parts, part_index
 from atglab.schemas import TABLES
 
 DEFAULT_DB = Path("data/atg.duckdb")
 DEFAULT_RUNS = Path("data/runs")
 MAX_CELL = 48  # characters shown of one cell
 MAX_LIST = 6  # list items shown of one cell
+STORAGE_VERSION = "v1.0.0"  # the oldest format DuckDB writes: any client since 1.0 reads it
 _LOCK_RETRIES = 50
-_LOCK_WAIT = 0.2  # s between attempts: a refresh takes milliseconds, so this is ample
+_LOCK_WAIT = 0.2  # s between attempts: another client holds the file's write lock briefly
+RUNS_ROOT_MACRO = "atg_runs_root"  # the database's runs folder: SELECT atg_runs_root()
+_QUERY_TYPES = {duckdb.StatementType.SELECT}  # DESCRIBE, SHOW, SUMMARIZE, VALUES parse as SELECT
+_EXPLAIN = re.compile(r"^\s*EXPLAIN\s+(?:ANALYZE\s+)?(?P<inner>.*)$", re.IGNORECASE | re.DOTALL)
 
 
-def table_glob(runs_root: Path, table: str) -> str:
-    """Every part of `table` in every run; `**` also reaches parts in nested folders."""
-    return f"{Path(runs_root).as_posix()}/*/{table}/**/*.parquet"
+class SqlRefused(AtgError):
+    """The SQL is not one read-only query."""
 
 
-def refresh_views(db_path: Path = DEFAULT_DB, runs_root: Path = DEFAULT_RUNS) -> list[str]:
-    """Create or replace one view per table that has at least one part; return their names.
+@dataclass(frozen=True)
+class Catalog:
+    """What the views cover: per table, the checked parts of the runs taken in."""
 
-    A view over no files fails when queried, so tables without parts get no view (and lose a
-    stale one from an earlier refresh).
-    """
+    files: dict[str, list[Path]]
+    runs: list[str]
+    skipped: list[str]  # one message per run left out, naming the bad file
+    manifests: list[Path]  # of the runs taken in (the `runs` view)
+
+
+def _warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def scan_runs(runs_root: Path) -> Catalog:
+    """Check every run under `runs_root` (footers and schemas only) and list its parts."""
+    files: dict[str, list[Path]] = {table: [] for table in TABLES}
+    runs, skipped, manifests = [], [], []
+    root = Path(runs_root).resolve()
+    folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    for run in folders:
+        if run.name.startswith("."):
+            continue
+        try:
+            mine = {table: _view_parts(run, table) for table in TABLES}
+            for table, parts in mine.items():
+                for part in parts:
+                    check_part(part, table)
+        except TableError as exc:
+            skipped.append(f"run {run.name} left out of the views: {exc}")
+            continue
+        if any(mine.values()):
+            runs.append(run.name)
+        for table, parts in mine.items():
+            files[table].extend(parts)
+        if (run / MANIFEST).is_file():
+            manifests.append(run / MANIFEST)
+    return Catalog(files, runs, skipped, manifests)
+
+
+def _view_parts(run: Path, table: str) -> list[Path]:
+    if table in RAW_TABLES:
+        return committed_parts(run, table)
+    # Derived tables may keep parts in subfolders (one per variant); all of them are final.
+    return sorted(p for p in (run / table).rglob("part-*.parquet") if part_index(p) is not None)
+
+
+def refresh_views(
+    db_path: Path = DEFAULT_DB,
+    runs_root: Path = DEFAULT_RUNS,
+    warn: Callable[[str], None] = _warn,
+) -> list[str]:
+    """Rewrite the database with one view per table that has at least one part; return their
+    names. A view over no files fails when queried, so tables without parts get no view."""
     db_path = Path(db_path)
+    catalog = scan_runs(runs_root)
+    for message in catalog.skipped:
+        warn(message)
     db_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = db_path.parent / f".{db_path.name}.{os.getpid()}.tmp"
+    _remove_db(tmp)
     created = []
-    with _connect(db_path, read_only=False) as con:
-        for table in TABLES:
-            pattern = table_glob(runs_root, table)
-            if glob.glob(pattern, recursive=True):
+    try:
+        con = duckdb.connect(str(tmp), config={"storage_compatibility_version": STORAGE_VERSION})
+        try:
+            # Readers sandbox DuckDB to this folder (query); keeping it here makes the file
+            # self-describing for them.
+            root = Path(runs_root).resolve().as_posix()
+            con.execute(f"CREATE MACRO {RUNS_ROOT_MACRO}() AS {_literal(root)}")
+            for table, parts in catalog.files.items():
+                if not parts:
+                    continue
+                paths = ", ".join(_literal(p.as_posix()) for p in parts)
                 con.execute(
-                    f"CREATE OR REPLACE VIEW {_ident(table)} AS SELECT * FROM read_parquet("
-                    f"{_literal(pattern)}, union_by_name = true, hive_partitioning = false)"
+                    f"CREATE VIEW {_ident(table)} AS SELECT * FROM read_parquet([{paths}], "
+                    "union_by_name = true, hive_partitioning = false)"
                 )
                 created.append(table)
-            else:
-                con.execute(f"DROP VIEW IF EXISTS {_ident(table)}")
-        if _refresh_runs_view(con, runs_root):
-            created.append("runs")
+            if _create_runs_view(con, catalog.manifests):
+                created.append("runs")
+        finally:
+            con.close()
+        os.replace(tmp, db_path)
+    finally:
+        _remove_db(tmp)
     return created
 
 
@@ -68,7 +150,7 @@ def refresh_views(db_path: Path = DEFAULT_DB, runs_root: Path = DEFAULT_RUNS) ->
 # joins it `USING (run_id)` to work per object. Read as JSON text, so manifests written before the
 # catalogue (no object recorded: the ARcube) or with other extras never break the view.
 _RUNS_SQL = """
-CREATE OR REPLACE VIEW runs AS
+CREATE VIEW runs AS
 SELECT coalesce(json_extract_string(content, '$.run_id'), '') AS run_id,
        coalesce(json_extract_string(content, '$.config.world.object'), 'ARcube') AS object,
        CAST(json_extract(content, '$.seed') AS BIGINT) AS seed,
@@ -77,28 +159,71 @@ SELECT coalesce(json_extract_string(content, '$.run_id'), '') AS run_id,
        CAST(json_extract(content, '$.steps') AS BIGINT) AS steps,
        CAST(json_extract(content, '$.steps_committed') AS BIGINT) AS steps_committed,
        json_extract_string(content, '$.status') AS status
-FROM read_text({pattern})
+FROM read_text([{paths}])
 """
 
 
-def _refresh_runs_view(con: duckdb.DuckDBPyConnection, runs_root: Path) -> bool:
-    pattern = f"{Path(runs_root).as_posix()}/*/manifest.json"
-    if not glob.glob(pattern):
-        con.execute("DROP VIEW IF EXISTS runs")
+def _create_runs_view(con: duckdb.DuckDBPyConnection, manifests: list[Path]) -> bool:
+    if not manifests:
         return False
-    con.execute(_RUNS_SQL.format(pattern=_literal(pattern)))
+    paths = ", ".join(_literal(p.as_posix()) for p in manifests)
+    con.execute(_RUNS_SQL.format(paths=paths))
     return True
 
 
+def _remove_db(path: Path) -> None:
+    for leftover in (path, path.with_name(path.name + ".wal")):
+        leftover.unlink(missing_ok=True)
+
+
+def check_read_only(sql: str) -> None:
+    """Raise SqlRefused unless `sql` is exactly one query that cannot write anything."""
+    statements = duckdb.extract_statements(sql)
+    if len(statements) != 1:
+        raise SqlRefused(f"expected one SQL statement, got {len(statements)}")
+    statement = statements[0]
+    if statement.type == duckdb.StatementType.EXPLAIN:
+        match = _EXPLAIN.match(statement.query)
+        inner = duckdb.extract_statements(match.group("inner")) if match else []
+        if len(inner) == 1 and inner[0].type in _QUERY_TYPES:
+            return
+        raise SqlRefused("EXPLAIN is allowed only of one query (SELECT ...)")
+    if statement.type not in _QUERY_TYPES:
+        kind = statement.type.name.replace("_STATEMENT", "")
+        raise SqlRefused(
+            f"only queries are allowed (SELECT, WITH, DESCRIBE, SHOW, EXPLAIN ...), got {kind}"
+        )
+
+
 def query(sql: str, db_path: Path = DEFAULT_DB) -> pa.Table:
-    """The result of `sql` against the database (read-only), as an Arrow table."""
+    """The result of the read-only query `sql` against the database, as an Arrow table.
+
+    DuckDB may read files under the runs folder the views were built from, nothing else."""
+    check_read_only(sql)
     db_path = Path(db_path)
     if not db_path.exists():
         raise FileNotFoundError(f"{db_path}: no database; refresh_views() creates it")
     with _connect(db_path, read_only=True) as con:
+        _sandbox(con, _runs_root_of(con))
         relation = con.sql(sql)
-        # Statements without a result (SET, COPY ... TO) return None.
         return relation.to_arrow_table() if relation is not None else pa.table({})
+
+
+def _runs_root_of(con: duckdb.DuckDBPyConnection) -> str | None:
+    found = con.execute(
+        "SELECT count(*) FROM duckdb_functions() WHERE function_name = ?", [RUNS_ROOT_MACRO]
+    ).fetchone()[0]
+    return con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()[0] if found else None
+
+
+def _sandbox(con: duckdb.DuckDBPyConnection, runs_root: str | None) -> None:
+    # The database is attached already; from here on DuckDB touches no file outside the runs.
+    allowed = [] if runs_root is None else [runs_root.rstrip("/") + "/"]
+    con.execute(f"SET allowed_directories = [{', '.join(_literal(a) for a in allowed)}]")
+    con.execute("SET enable_external_access = false")
+    con.execute("SET autoinstall_known_extensions = false")
+    con.execute("SET autoload_known_extensions = false")
+    con.execute("SET lock_configuration = true")
 
 
 def format_table(table: pa.Table, max_rows: int = 50) -> str:
@@ -136,7 +261,9 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("sql", help='e.g. "SELECT run_id, count(*) FROM experiences GROUP BY 1"')
     parser.add_argument("--db", type=Path, default=DEFAULT_DB, help="database file")
     parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS, help="folder of run folders")
-    parser.add_argument("--max-rows", type=int, default=50, help="rows to print at most")
+    parser.add_argument(
+        "--max-rows", type=_whole_number, default=50, help="rows to print at most (>= 0)"
+    )
     parser.set_defaults(run=_run_command)
 
 
@@ -144,9 +271,22 @@ def _run_command(args: argparse.Namespace) -> int:
     return cli_main("analyze sql", lambda _: _sql_command(args))
 
 
+def _whole_number(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, got {value}")
+    return value
+
+
 def _sql_command(args: argparse.Namespace) -> int:
     try:
-        refresh_views(args.db, args.runs)
+        check_read_only(args.sql)  # refuse before touching anything
+        refresh_views(
+            args.db, args.runs, warn=lambda m: print(f"analyze sql: warning: {m}", file=sys.stderr)
+        )
         result = query(args.sql, args.db)
     except duckdb.Error as exc:
         # DuckDB messages span several lines (the SQL with a caret); the first says what failed.

@@ -92,6 +92,8 @@ def load_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: no such config file") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+    except OSError as exc:  # a folder, no permission
+        raise ConfigError(f"{path}: cannot read the config file ({exc.strerror})") from exc
 
 
 def differences(a: Any, b: Any, where: str = "") -> list[str]:

@@ -1,12 +1,20 @@
 """Atomic Parquet parts: a table is a folder of `part-NNNNN.parquet` files (design §4).
 
 A part is written under a hidden temporary name in the same folder, fsynced, then renamed into
-place, so a killed writer leaves only whole parts. Reading checks every part against the schema.
+place, so a killed writer leaves only whole parts (and a failed write removes its temporary).
+Only files named exactly `part-NNNNN.parquet` belong to a table; anything else in its folder is
+ignored by every reader. Reading checks every part against the schema (types, not nullability).
+
+The commit point: in a run folder with a `manifest.json`, the raw tables (RAW_TABLES, written by
+the collector segment by segment) hold only the parts whose index is below the manifest's
+`segments`; a part at or past it is an orphan of an interrupted commit and no reader sees it.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import re
 from pathlib import Path
 
 import pyarrow as pa
@@ -18,6 +26,12 @@ from atglab.schemas import SCHEMA_VERSION, TABLES
 
 class TableError(AtgError, ValueError):
     """A table on disk is missing, corrupt or does not match its schema."""
+
+
+MANIFEST = "manifest.json"
+# The tables the collector commits segment by segment; part NNNNN is segment NNNNN.
+RAW_TABLES = ("experiences", "frames", "wrenches", "poses")
+_PART = re.compile(r"^part-(\d{5})\.parquet$")
 
 
 def part_path(run_dir: Path, table: str, index: int) -> Path:
@@ -61,16 +75,21 @@ def write_part(
 def write_bytes_atomic(path: Path, data: bytes) -> None:
     """Write `data` to `path` via a hidden temporary name in the same folder, fsynced, renamed.
 
-    A killed writer leaves either the old file or the new one, never a torn one.
+    A killed writer leaves either the old file or the new one, never a torn one; a write that
+    fails (a full disk, a read-only folder) removes its temporary and raises the OSError.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f".{path.name}.tmp"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     dir_fd = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
@@ -78,32 +97,84 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         os.close(dir_fd)
 
 
+def part_index(path: Path) -> int | None:
+    """NNNNN of `part-NNNNN.parquet`, or None for any other name."""
+    match = _PART.match(Path(path).name)
+    return int(match.group(1)) if match else None
+
+
 def list_parts(run_dir: Path, table: str) -> list[Path]:
-    return sorted((Path(run_dir) / table).glob("part-*.parquet"))
+    """Every part of `table` on disk, committed or not, in index order."""
+    folder = Path(run_dir) / table
+    return sorted(p for p in folder.glob("part-*.parquet") if part_index(p) is not None)
+
+
+def committed_segments(run_dir: Path) -> int | None:
+    """The manifest's `segments` (the commit point), or None if the folder has no manifest."""
+    path = Path(run_dir) / MANIFEST
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise TableError(f"{path}: not a readable manifest ({exc})") from exc
+    segments = data.get("segments") if isinstance(data, dict) else None
+    if isinstance(segments, bool) or not isinstance(segments, int) or segments < 0:
+        raise TableError(f"{path}: field 'segments' must be a whole number >= 0, got {segments!r}")
+    return segments
+
+
+def committed_parts(run_dir: Path, table: str) -> list[Path]:
+    """The parts of `table` a reader may see: for a raw table of a run with a manifest, only
+    those below its commit point; otherwise every part."""
+    parts = list_parts(run_dir, table)
+    if table not in RAW_TABLES:
+        return parts
+    segments = committed_segments(run_dir)
+    if segments is None:
+        return parts
+    return [p for p in parts if part_index(p) < segments]
+
+
+def check_schema(path: Path, got: pa.Schema, table: str, schema: pa.Schema) -> None:
+    """Raise TableError unless `got` has every column of `schema` with its type."""
+    for field in schema:
+        if field.name not in got.names:
+            raise TableError(f"{path}: missing column '{field.name}' of table '{table}'")
+        found = got.field(field.name).type
+        if found != field.type:
+            raise TableError(
+                f"{path}: column '{field.name}' has type {found}, expected {field.type}"
+            )
+
+
+def check_part(path: Path, table: str, schema: pa.Schema | None = None) -> None:
+    """Read only the footer of one part and check its schema (cheap: no data pages)."""
+    try:
+        got = pq.read_schema(path)
+    except Exception as exc:  # pyarrow raises several types for damaged files
+        raise TableError(f"{path}: not a readable Parquet part ({exc})") from exc
+    check_schema(path, got, table, schema or TABLES[table])
+
+
+def read_part(path: Path, table: str, schema: pa.Schema | None = None) -> pa.Table:
+    """One part, checked, with the contract's columns in order and its nullability."""
+    schema = schema or TABLES[table]
+    try:
+        piece = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises several types for damaged files
+        raise TableError(f"{path}: not a readable Parquet part ({exc})") from exc
+    check_schema(path, piece.schema, table, schema)
+    # Cast: a part written by another tool (DuckDB's COPY marks fields NOT NULL) differs only in
+    # nullability, which concat_tables would refuse.
+    return piece.select(schema.names).cast(schema.remove_metadata())
 
 
 def read_table(
     run_dir: Path, table: str, parts: list[Path] | None = None, schema: pa.Schema | None = None
 ) -> pa.Table:
-    """All parts of `table` under `run_dir` (or just `parts`), concatenated, schema-checked."""
-    parts = list_parts(run_dir, table) if parts is None else parts
+    """The committed parts of `table` under `run_dir` (or just `parts`), concatenated, checked."""
+    parts = committed_parts(run_dir, table) if parts is None else parts
     if not parts:
         raise TableError(f"{Path(run_dir) / table}: table '{table}' has no parts")
-    schema = schema or TABLES[table]
-    pieces = []
-    for path in parts:
-        try:
-            piece = pq.read_table(path)
-        except Exception as exc:  # pyarrow raises several types for damaged files
-            raise TableError(f"{path}: not a readable Parquet part ({exc})") from exc
-        missing = [n for n in schema.names if n not in piece.column_names]
-        if missing:
-            raise TableError(f"{path}: missing column '{missing[0]}' of table '{table}'")
-        for field in schema:
-            got = piece.schema.field(field.name).type
-            if got != field.type:
-                raise TableError(
-                    f"{path}: column '{field.name}' has type {got}, expected {field.type}"
-                )
-        pieces.append(piece.select(schema.names).replace_schema_metadata(None))
-    return pa.concat_tables(pieces)
+    return pa.concat_tables([read_part(path, table, schema) for path in parts])

@@ -10,14 +10,18 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from atglab.errors import cli_main
+from atglab.errors import cli_main, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
 from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
 from learn import POLICIES
 
+MAX_STEPS = 10_000_000  # days of simulation: anything above is a typo, not a budget
+MAX_SEED = 2**63 - 1  # stored as int64
 
-def _int_at_least(minimum: int):
-    """An argparse type: a whole number >= minimum, with a message naming what was wrong."""
+
+def _int_at_least(minimum: int, maximum: int):
+    """An argparse type: a whole number in [minimum, maximum], with a message naming what was
+    wrong."""
 
     def parse(text: str) -> int:
         try:
@@ -26,6 +30,8 @@ def _int_at_least(minimum: int):
             raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        if value > maximum:
+            raise argparse.ArgumentTypeError(f"must be at most {maximum}, got {value}")
         return value
 
     return parse
@@ -46,13 +52,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--steps",
-        type=_int_at_least(1),
+        type=_int_at_least(1, MAX_STEPS),
         default=DEFAULT_STEPS,
         help=f"number of actions to execute (default: {DEFAULT_STEPS})",
     )
     parser.add_argument(
         "--seed",
-        type=_int_at_least(0),
+        type=_int_at_least(0, MAX_SEED),
         default=0,
         help="trial seed: cube placement, noise and policy draws (default: 0)",
     )
@@ -113,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+DEFAULT_RUNS = Path("data/runs")
+
+
 def default_run_id(
     policy: str, actions: tuple[str, ...], seed: int, obj: str = DEFAULT_OBJECT
 ) -> str:
@@ -136,7 +145,7 @@ def _main(argv: list[str] | None) -> int:
 
     config = _with_object(load_config(args.config), args.object, args.catalogue)
     obj = config.world.object
-    out = args.out or Path("data/runs") / default_run_id(args.policy, args.actions, args.seed, obj)
+    out = args.out or DEFAULT_RUNS / default_run_id(args.policy, args.actions, args.seed, obj)
     request = RunRequest(
         out=out,
         steps=args.steps,
@@ -153,11 +162,14 @@ def _main(argv: list[str] | None) -> int:
     manifest = outcome.manifest
     _refresh_database(out)
     if outcome.interrupted:
-        print(
-            f"interrupted after {manifest.steps_committed} actions; continue with: "
-            f"python -m collect --resume --out {out} (and the same flags)",
-            file=sys.stderr,
-        )
+        if not (out / "manifest.json").exists():
+            print("collect: interrupted before the first action; nothing written", file=sys.stderr)
+        else:
+            print(
+                f"interrupted after {manifest.steps_committed} actions; continue with: "
+                f"python -m collect --resume --out {out} (and the same flags)",
+                file=sys.stderr,
+            )
         return 130
     print(f"{manifest.status}: {manifest.steps_committed} actions in {out}")
     return 0
@@ -175,11 +187,23 @@ def _with_object(config, name: str | None, catalogue: Path | None):
 
 
 def _refresh_database(out: Path) -> None:
-    """Refresh the DuckDB views over all runs next to this one (data/atg.duckdb by default)."""
+    """Refresh the DuckDB views over the runs next to this one: data/atg.duckdb for a run in
+    the default data/runs, else only a database that already sits beside the runs folder (no
+    file appears outside the run). The run is complete by now: a failure here only warns."""
     from analyze.sql import refresh_views
 
     runs_root = out.resolve().parent
-    refresh_views(db_path=runs_root.parent / "atg.duckdb", runs_root=runs_root)
+    db_path = runs_root.parent / "atg.duckdb"
+    if runs_root != DEFAULT_RUNS.resolve() and not db_path.exists():
+        return
+    try:
+        refresh_views(db_path=db_path, runs_root=runs_root, warn=_warn)
+    except Exception as exc:  # any failure: the run's data is safe, the views are a convenience
+        _warn(f"{db_path}: views not refreshed ({one_line(exc)})")
+
+
+def _warn(message: str) -> None:
+    print(f"collect: warning: {message}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -12,15 +12,18 @@ from tqdm import tqdm
 
 from atglab.config_io import differences, to_dict
 from atglab.objects import get_object
+from atglab.parts import part_path, read_part
 from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
+from collect.checks import check_config
 from collect.logbook import RAW_TABLES, Manifest, RunDir, RunError, state_to_json
 from collect.recording import AtgSnapshot, write_segment
 from collect.rollout import Rollout, StepRows
 from collect.settings import CollectConfig, learner_config, perception_config
 from collect.world import World
 from learn import Learner, LearnerConfig
-from transform import Perception, read_raw_run
+from transform import Perception
+from transform._raw import raw_run_from_tables
 
 
 @dataclass(frozen=True)
@@ -120,16 +123,24 @@ def _metadata(manifest: Manifest) -> dict[str, str]:
 def open_run(
     request: RunRequest, run: RunDir, learner: LearnerConfig | None = None
 ) -> tuple[Manifest, dict[str, pa.Table] | None]:
-    """Create a new run folder, or check and clean an existing one for --resume."""
+    """Create a new run folder, or check and clean an existing one for --resume (the caller
+    holds the folder's lock: `with run.lock(create=not request.resume)`)."""
+    manifest, committed = check_run(request, run, learner)
+    start_run(request, run, manifest)
+    return manifest, committed
+
+
+def check_run(
+    request: RunRequest, run: RunDir, learner: LearnerConfig | None = None
+) -> tuple[Manifest, dict[str, pa.Table] | None]:
+    """Check a new run folder, or an existing one for --resume; writes nothing. For a resume,
+    `committed` holds the committed `experiences` (the parts are verified one at a time)."""
     fresh = manifest_for(request, learner)
     if not request.resume:
         if run.path.exists() and any(run.path.iterdir()) and not request.force:
             raise RunError(
                 f"{run.path}: run exists; pass --resume to continue it or --force to overwrite it"
             )
-        if run.path.exists() and request.force:
-            _clear(run.path)
-        run.write_manifest(fresh)
         return fresh, None
     manifest = run.read_manifest()
     diff = differences(manifest.identity(), fresh.identity())
@@ -138,8 +149,20 @@ def open_run(
             f"{run.manifest_path}: cannot resume, the run differs in {', '.join(diff[:5])}"
         )
     committed = run.verify(manifest)  # read-only: a corrupt part stops us before any change
-    run.remove_orphans(manifest)
     return manifest, committed
+
+
+def start_run(request: RunRequest, run: RunDir, manifest: Manifest) -> None:
+    """The first write into a checked run folder: a fresh manifest (after clearing the folder
+    for --force), or for --resume the removal of orphans and of stale derived tables."""
+    if request.resume:
+        if manifest.status != "complete":
+            run.remove_orphans(manifest)
+            run.remove_derived()
+        return
+    if run.path.exists() and request.force:
+        _clear(run.path)
+    run.write_manifest(manifest)
 
 
 def _clear(path: Path) -> None:
@@ -175,6 +198,7 @@ class SegmentLog:
         self._metadata = _metadata(manifest)
         self._pending = StepRows()
         self._commits: list[Future] = []
+        self._failed: list[bool] = []  # set by the worker when a commit fails
 
     def add(self, rows: StepRows) -> None:
         """Buffer one step's rows; commit a segment once it holds `commit_every` actions."""
@@ -199,8 +223,18 @@ class SegmentLog:
             atg_snapshot(self._learner, rows.experiences[-1]["step"]) if self._recording else None
         )
         run, manifest, metadata = self.run, self.manifest, self._metadata
+        failed = self._failed
 
         def write() -> None:
+            if failed:
+                return  # a later segment must never take the index of one that failed
+            try:
+                _write()
+            except BaseException:
+                failed.append(True)
+                raise
+
+        def _write() -> None:
             tables = _to_tables(rows.resolve())
             writer = None
             if snapshot is not None:
@@ -216,13 +250,42 @@ class SegmentLog:
 
 
 def collect_run(request: RunRequest) -> RunOutcome:
-    """Run the trial described by `request`, committing every `commit_every` actions."""
+    """Run the trial described by `request`, committing every `commit_every` actions.
+
+    Everything is checked (config, folder, lock, a resumed run's parts) and the world and learner
+    are built before the first write; SIGINT/SIGTERM from the start on end the run cleanly."""
+    check_config(request.config)
     run = RunDir(request.out)
-    manifest, committed = open_run(request, run)
-    if manifest.status == "complete":
-        return RunOutcome(manifest, interrupted=False)
+    with _StopFlag() as stop, run.lock(create=not request.resume):
+        manifest, committed = check_run(request, run)
+        if manifest.status == "complete":
+            return RunOutcome(manifest, interrupted=False)
+        with World(request.config.world, seed=request.seed) as world:
+            return _collect(request, run, stop, manifest, committed, world)
+
+
+def _replay_segments(
+    run: RunDir, manifest: Manifest, rollout: Rollout, perception: Perception
+) -> None:
+    """Feed the stored frames through perception, one committed segment at a time (memory)."""
+    for segment in range(manifest.segments):
+        tables = {
+            name: read_part(part_path(run.path, name, segment), name)
+            for name in ("frames", "wrenches")
+        }
+        for frame in raw_run_from_tables(tables["frames"], tables["wrenches"]).sensor_frames():
+            rollout.absorb(perception.observe(frame))
+
+
+def _collect(
+    request: RunRequest,
+    run: RunDir,
+    stop: _StopFlag,
+    manifest: Manifest,
+    committed: dict[str, pa.Table] | None,
+    world: World,
+) -> RunOutcome:
     config = request.config
-    world = World(config.world, seed=request.seed)
     perception = Perception(perception_config(config.world))
     learner = Learner(
         learner_config(config, request.policy),
@@ -233,18 +296,41 @@ def collect_run(request: RunRequest) -> RunOutcome:
     # One worker thread, FIFO: it encodes each step's PNGs while the next action simulates, then
     # runs each segment's commit after that segment's encodings, so commits keep their order.
     worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="collect-io")
+    try:
+        return _loop(request, run, stop, manifest, committed, world, perception, learner, worker)
+    finally:
+        worker.shutdown(wait=True)
+
+
+def _loop(
+    request: RunRequest,
+    run: RunDir,
+    stop: _StopFlag,
+    manifest: Manifest,
+    committed: dict[str, pa.Table] | None,
+    world: World,
+    perception: Perception,
+    learner: Learner,
+    worker: ThreadPoolExecutor,
+) -> RunOutcome:
+    config = request.config
     rollout = Rollout(manifest.run_id, world, perception, learner, worker)
     log = SegmentLog(run, manifest, world, learner, worker, config.commit_every, request.recording)
     if committed is None or manifest.segments == 0:
-        log.add(rollout.begin())
+        first = rollout.begin()
         start = 0
     else:
+        first = None
         start = manifest.steps_committed
         world.set_state(run.read_checkpoint(manifest.segments - 1))
         # Perception and policy state are rebuilt by replaying the log through the same code.
-        for frame in read_raw_run(run.path).sensor_frames():
-            rollout.absorb(perception.observe(frame))
+        _replay_segments(run, manifest, rollout, perception)
         learner.resume(committed["experiences"])
+    if stop.raised:  # a signal during start-up: leave the folder as it was
+        return RunOutcome(manifest, interrupted=True)
+    start_run(request, run, manifest)  # the first write of this process
+    if first is not None:
+        log.add(first)
     manifest.status = "running"
     run.write_manifest(manifest)
 
@@ -257,22 +343,19 @@ def collect_run(request: RunRequest) -> RunOutcome:
         dynamic_ncols=True,
     )
     try:
-        with _StopFlag() as stop:
-            for step in range(start, request.steps):
-                log.add(rollout.step(step))
-                bar.update(1)
-                atg = learner.model.atg
-                bar.set_postfix(aspects=len(atg.nodes), edges=len(atg.edges), refresh=False)
-                if stop.raised:
-                    interrupted = True
-                    break
-                if request.policy == "imsl" and learner.converged():
-                    break  # Algorithm 1: no value left anywhere (the baseline runs its budget)
+        for step in range(start, request.steps):
+            if stop.raised:
+                interrupted = True
+                break
+            log.add(rollout.step(step))
+            bar.update(1)
+            atg = learner.model.atg
+            bar.set_postfix(aspects=len(atg.nodes), edges=len(atg.edges), refresh=False)
+            if request.policy == "imsl" and learner.converged():
+                break  # Algorithm 1: no value left anywhere (the baseline runs its budget)
         log.flush()
     finally:
         bar.close()
-        worker.shutdown(wait=True)
-        world.close()
     manifest.status = "interrupted" if interrupted else "complete"
     run.write_manifest(manifest)
     return RunOutcome(manifest, interrupted)

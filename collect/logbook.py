@@ -3,13 +3,24 @@
 A segment commits in this order: its Parquet parts, the world checkpoint, its recording, and last
 the manifest, each written under a temporary name and renamed into place. The manifest is the
 commit point: whatever carries a segment index at or past its `segments` count is an orphan of
-an interrupted commit, removed on --resume and rewritten identically.
+an interrupted commit, invisible to readers (atglab.parts.committed_parts), removed on --resume
+and rewritten identically.
+
+One writer at a time: a collector holds an exclusive OS lock (flock) on the run folder itself
+while it runs (RunDir.lock). The kernel drops it when the process ends, however it ends, so a
+killed collector never leaves a stale lock, and a second writer is refused with one line.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import fcntl
 import json
+import os
 import re
+import typing
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,10 +29,20 @@ import numpy as np
 import pyarrow as pa
 
 from atglab.errors import AtgError
-from atglab.parts import TableError, list_parts, read_table, write_bytes_atomic, write_part
+from atglab.parts import (
+    MANIFEST,
+    RAW_TABLES,
+    TableError,
+    list_parts,
+    part_index,
+    read_part,
+    write_bytes_atomic,
+    write_part,
+)
+from atglab.schemas import TABLES
 
-MANIFEST = "manifest.json"
-RAW_TABLES = ("experiences", "frames", "wrenches", "poses")
+# Tables (and learn's graph folder) derived from the raw ones; a resumed run makes them stale.
+DERIVED = (*(t for t in TABLES if t not in RAW_TABLES), "atg")
 _INDEXED = re.compile(r"^(?:part|recording|state)-(\d{5})\.")
 
 
@@ -55,9 +76,27 @@ class Manifest:
     def from_json(cls, text: str, path: Path) -> Manifest:
         try:
             data = json.loads(text)
-            return cls(**data)
-        except (json.JSONDecodeError, TypeError) as exc:
+        except json.JSONDecodeError as exc:
             raise RunError(f"{path}: not a valid manifest ({exc})") from exc
+        if not isinstance(data, dict):
+            raise RunError(f"{path}: not a valid manifest (expected a JSON object)")
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            if (
+                f.name not in data
+                and f.default is dataclasses.MISSING
+                and (f.default_factory is dataclasses.MISSING)
+            ):
+                raise RunError(f"{path}: field '{f.name}' is missing")
+            if f.name in data and not _fits(data[f.name], hints[f.name]):
+                raise RunError(f"{path}: field '{f.name}' has the wrong type: {data[f.name]!r}")
+        unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise RunError(f"{path}: unknown field '{unknown[0]}'")
+        manifest = cls(**data)
+        if min(manifest.steps_committed, manifest.segments, manifest.seed) < 0:
+            raise RunError(f"{path}: negative seed, segments or steps_committed")
+        return manifest
 
     def identity(self) -> dict[str, Any]:
         """What must match for --resume to continue this run."""
@@ -76,9 +115,49 @@ class Manifest:
         }
 
 
+def _fits(value: Any, hint: Any) -> bool:
+    """A manifest value against its field's type (JSON: int, str, bool, list[str], dict)."""
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    origin = typing.get_origin(hint)
+    if origin is list:
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
+    if origin is dict:
+        return isinstance(value, dict)
+    return True
+
+
 class RunDir:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
+
+    @contextmanager
+    def lock(self, create: bool) -> Iterator[None]:
+        """Hold the run folder's writer lock (creating the folder if `create`), or raise RunError
+        if another live process holds it. The lock is flock on the folder itself: no lock file
+        to go stale, nothing written into the run."""
+        if self.path.exists() and not self.path.is_dir():
+            raise RunError(f"{self.path}: exists and is not a folder")
+        if create:
+            self.path.mkdir(parents=True, exist_ok=True)
+        elif not self.path.is_dir():
+            raise RunError(f"{self.path}: no such run folder, nothing to resume")
+        fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise RunError(
+                    f"{self.path}: another collector is writing this run right now "
+                    "(wait for it or stop it)"
+                ) from None
+            yield
+        finally:
+            os.close(fd)  # releases the lock
 
     @property
     def manifest_path(self) -> Path:
@@ -120,26 +199,29 @@ class RunDir:
         manifest.steps_committed += tables["experiences"].num_rows
         self.write_manifest(manifest)
 
-    def verify(self, manifest: Manifest) -> dict[str, pa.Table]:
-        """Read back every committed part of the raw tables; a corrupt one is a RunError."""
-        out = {}
+    def verify(self, manifest: Manifest) -> dict[str, pa.Table | None]:
+        """Read back every committed part of the raw tables, one part at a time (memory stays
+        at one part); a corrupt one is a RunError. Returns {"experiences": committed rows}."""
+        experiences = []
         for name in RAW_TABLES:
             committed = [
-                p
-                for p in list_parts(self.path, name)
-                if int(_INDEXED.match(p.name).group(1)) < manifest.segments
+                p for p in list_parts(self.path, name) if part_index(p) < manifest.segments
             ]
-            if len(committed) != manifest.segments:
+            if [part_index(p) for p in committed] != list(range(manifest.segments)):
                 raise RunError(
                     f"{self.path / name}: {len(committed)} committed parts, manifest "
                     f"says {manifest.segments}"
                 )
-            try:
-                table = read_table(self.path, name, parts=committed) if committed else None
-            except TableError as exc:
-                raise RunError(str(exc)) from exc
-            out[name] = table
-        steps = 0 if out["experiences"] is None else out["experiences"].num_rows
+            for path in committed:
+                try:
+                    part = read_part(path, name)
+                except TableError as exc:
+                    raise RunError(str(exc)) from exc
+                if name == "experiences":
+                    experiences.append(part)
+                del part  # the frames' PNG bytes: one part at a time
+        table = pa.concat_tables(experiences) if experiences else None
+        steps = 0 if table is None else table.num_rows
         if steps != manifest.steps_committed:
             raise RunError(
                 f"{self.path / 'experiences'}: {steps} rows, manifest says "
@@ -147,7 +229,20 @@ class RunDir:
             )
         if manifest.segments and not self.checkpoint_path(manifest.segments - 1).exists():
             raise RunError(f"{self.checkpoint_path(manifest.segments - 1)}: missing checkpoint")
-        return out
+        return {"experiences": table}
+
+    def remove_derived(self) -> list[Path]:
+        """Delete the tables derived from this run (transform, learn replay): a resumed run
+        changes what they were derived from."""
+        removed = []
+        for name in DERIVED:
+            folder = self.path / name
+            if folder.is_dir():
+                for path in sorted(folder.rglob("*"), reverse=True):
+                    path.rmdir() if path.is_dir() else path.unlink()
+                    removed.append(path)
+                folder.rmdir()
+        return removed
 
     def remove_orphans(self, manifest: Manifest) -> list[Path]:
         """Delete what an interrupted commit left past the manifest's last segment."""

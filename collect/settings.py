@@ -32,11 +32,15 @@ class CollectConfig:
 def load_config(path: Path | None) -> CollectConfig:
     if path is None:
         return CollectConfig()
+    from collect.checks import check_config  # it needs this module's CollectConfig
+
     data = load_toml(path)
     try:
-        return from_dict(CollectConfig, data)
+        config = from_dict(CollectConfig, data)
+        check_config(config)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from exc
+    return config
 
 
 def learner_config(config: CollectConfig, policy: str) -> LearnerConfig:

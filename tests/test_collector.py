@@ -118,13 +118,12 @@ def test_same_seed_is_byte_identical_other_seed_differs(tmp_path, reference, con
 
 def test_duckdb_views_answer_over_two_runs(tmp_path, config_file) -> None:
     runs = tmp_path / "runs"
-    for seed in (1, 2):
-        assert (
-            main(_args(runs / f"s{seed}", config_file, "--no-recording", steps=6, seed=seed)) == 0
-        )
     db = tmp_path / "atg.duckdb"
-    assert db.exists()  # refreshed by the collector itself
+    assert main(_args(runs / "s1", config_file, "--no-recording", steps=6, seed=1)) == 0
+    assert not db.exists()  # outside data/runs the collector creates no database of its own
     refresh_views(db, runs)
+    assert main(_args(runs / "s2", config_file, "--no-recording", steps=6, seed=2)) == 0
+    # ... but keeps one that is there up to date: s2 shows up without another refresh.
     table = query(
         "SELECT run_id, count(*) AS n FROM experiences GROUP BY run_id ORDER BY run_id", db
     )

@@ -71,8 +71,12 @@ class RawRun:
 
 def read_raw_run(run_dir: Path) -> RawRun:
     """Load and check the raw tables (everything but the image payloads, checked when decoded)."""
-    frames = _read(run_dir, "frames")
-    wrenches = _read(run_dir, "wrenches")
+    return raw_run_from_tables(_read(run_dir, "frames"), _read(run_dir, "wrenches"))
+
+
+def raw_run_from_tables(frames: pa.Table, wrenches: pa.Table) -> RawRun:
+    """Check `frames` and `wrenches` rows (a whole run, or whole steps of it such as one
+    committed segment, which lets a reader stream a long run segment by segment)."""
     run_ids = set(frames.column("run_id").to_pylist())
     if len(run_ids) != 1:
         raise DeriveError(f"frames: expected one run_id, found {sorted(map(str, run_ids))}")
