@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from analyze.error_trace import EdgeKey, TraceError, read_run_info
+from atglab.errors import cli_main
 from atglab.parts import TableError, read_table, write_bytes_atomic
 from learn import REWARDS, LearnerConfig, ReplayError, replay, validate
 
@@ -184,6 +185,11 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    # An OSError (an --out that is a file, a full disk) is one line and exit 2 too.
+    return cli_main("analyze compare", lambda _: _compare_command(args))
+
+
+def _compare_command(args: argparse.Namespace) -> int:
     try:
         rewards = parse_rewards(args.rewards)
         info = read_run_info(args.run_dir)

@@ -34,6 +34,7 @@ from scipy.stats import ttest_ind
 
 from analyze import trials as trials_mod
 from analyze.error_trace import RunInfo, RunTrace, TraceError, read_run_info, trace_run
+from atglab.errors import cli_main
 from atglab.parts import write_bytes_atomic
 from collect.settings import DEFAULT_STEPS
 
@@ -449,6 +450,11 @@ def trace_by_policy(
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    # An OSError (an --out that is a file, a full disk) is one line and exit 2 too.
+    return cli_main("analyze table", lambda _: _table_command(args))
+
+
+def _table_command(args: argparse.Namespace) -> int:
     try:
         if args.run_dirs:
             infos = explicit_runs(args.run_dirs)

@@ -18,6 +18,16 @@ from learn._rewards import REWARDS
 from learn._run import load_config, replay_run
 
 
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     return cli_main("learn", _main, argv)
 
@@ -41,8 +51,8 @@ def _main(argv: Sequence[str] | None) -> int:
         "--budget", type=int, default=None, help="replay only the first N actions (default: all)"
     )
     cp = sub.add_parser("compare", help="selection rules vs random on the geometric stand-in")
-    cp.add_argument("--steps", type=int, nargs="+", default=[100, 300])
-    cp.add_argument("--seeds", type=int, default=5)
+    cp.add_argument("--steps", type=_positive, nargs="+", default=[100, 300])
+    cp.add_argument("--seeds", type=_positive, default=5)
     cp.add_argument("--reward", default="diffvar", choices=list(REWARDS))
     args = parser.parse_args(argv)
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -168,3 +171,154 @@ def test_format_table_cells_and_truncation() -> None:
     assert "[0.1, 0.2]" in text and "(1 of 2 rows shown)" in text
     assert "[0, 1, 2, 3, 4, 5, …]" in format_table(table)
     assert format_table(pa.table({})) == "(no result)"
+
+
+# Issue 11: `analyze sql` only reads, and one bad run never hides the others.
+
+
+def _sql(tmp_path: Path, runs: Path, sql: str, *extra: str, process: bool = False):
+    """`python -m analyze sql` in this process (fast) or, with `process`, as a real process."""
+    args = ["sql", sql, "--db", str(tmp_path / "atg.duckdb"), "--runs", str(runs), *extra]
+    if process:
+        return subprocess.run(
+            [sys.executable, "-m", "analyze", *args],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(args)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+@pytest.mark.parametrize(
+    "sql, needle",
+    [
+        ("COPY (SELECT * FROM experiences LIMIT 1) TO '{part}' (FORMAT parquet)", "COPY"),
+        ("COPY (SELECT 1) TO '{out}/x.csv'", "COPY"),
+        ("EXPORT DATABASE '{out}/dump'", "EXPORT"),
+        ("EXPLAIN ANALYZE COPY (SELECT 1) TO '{out}/x.csv'", "EXPLAIN"),
+        ("SELECT 1; SELECT 2", "one SQL statement"),
+        ("SET enable_external_access = true", "SET"),
+        ("ATTACH '{out}/other.duckdb'", "ATTACH"),
+        ("CREATE TABLE t AS SELECT 1", "CREATE"),
+        ("INSTALL httpfs", "got LOAD"),
+        ("SELECT * FROM read_csv('/etc/passwd')", "Permission"),
+        ("SELECT * FROM read_text('{runs}/../../../../etc/hostname')", "Permission"),
+        ("SELECT * FROM glob('/*')", "Permission"),
+    ],
+)
+def test_sql_only_reads(tmp_path: Path, runs: Path, sql: str, needle: str) -> None:
+    part = runs / "r1" / "experiences" / "part-00000.parquet"
+    out = tmp_path / "out"
+    out.mkdir()
+    before = _tree(runs)
+    # The first case as a real process, as the hostile user ran it.
+    process = sql.startswith("COPY (SELECT * FROM experiences")
+    proc = _sql(tmp_path, runs, sql.format(part=part, out=out, runs=runs), process=process)
+    assert proc.returncode == 2, proc.stdout
+    assert proc.stderr.startswith("analyze sql: error: ") and proc.stderr.count("\n") == 1
+    assert needle in proc.stderr
+    assert _tree(runs) == before and list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "sql",
+    [
+        "SELECT count(*) AS n FROM experiences",
+        "WITH a AS (SELECT * FROM experiences) SELECT count(*) FROM a",
+        "DESCRIBE experiences",
+        "SHOW TABLES",
+        "EXPLAIN SELECT * FROM experiences",
+        "EXPLAIN ANALYZE SELECT count(*) FROM experiences",
+        "SUMMARIZE experiences",
+        "FROM experiences LIMIT 1",
+    ],
+)
+def test_sql_queries_still_work(tmp_path: Path, runs: Path, sql: str) -> None:
+    proc = _sql(tmp_path, runs, sql)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+
+
+def test_damaged_run_is_left_out_with_one_warning(tmp_path: Path, runs: Path) -> None:
+    part = runs / "r1" / "experiences" / "part-00001.parquet"
+    part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])  # truncated
+    (runs / "r2" / "experiences" / "notes.parquet").write_text("not parquet")  # not a part
+    proc = _sql(tmp_path, runs, "SELECT run_id, count(*) AS n FROM experiences GROUP BY 1")
+    assert proc.returncode == 0, proc.stderr
+    warnings = proc.stderr.strip().splitlines()
+    assert len(warnings) == 1 and "r1" in warnings[0] and str(part) in warnings[0]
+    assert "| r2 " in proc.stdout and "r1" not in proc.stdout
+    assert _sql(tmp_path, runs, "SELECT 42").returncode == 0
+
+
+def test_a_part_with_a_wrong_type_cannot_change_the_view(tmp_path: Path, runs: Path) -> None:
+    bad = pa.Table.from_pydict(_experiences("r3", 1)).set_column(
+        1, "step", pa.array(["zero"], pa.string())
+    )
+    (runs / "r3" / "experiences").mkdir(parents=True)
+    import pyarrow.parquet as pq
+
+    pq.write_table(bad, runs / "r3" / "experiences" / "part-00000.parquet")
+    messages: list[str] = []
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs, warn=messages.append)
+    assert len(messages) == 1 and "r3" in messages[0] and "'step'" in messages[0]
+    described = query("DESCRIBE experiences", db).to_pylist()
+    types = {row["column_name"]: row["column_type"] for row in described}
+    assert types["step"] == "BIGINT"
+
+
+def test_views_read_committed_parts_only(tmp_path: Path, runs: Path) -> None:
+    # r1 has two experiences parts; a manifest saying one is committed hides the second.
+    (runs / "r1" / "manifest.json").write_text('{"segments": 1}')
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs)
+    result = query("SELECT run_id, count(*) AS n FROM experiences GROUP BY 1 ORDER BY 1", db)
+    assert result.to_pydict() == {"run_id": ["r1", "r2"], "n": [2, 2]}
+
+
+def test_unreadable_manifest_leaves_the_run_out(tmp_path: Path, runs: Path) -> None:
+    (runs / "r1" / "manifest.json").write_text('{"segments": "2"}')
+    messages: list[str] = []
+    refresh_views(tmp_path / "atg.duckdb", runs, warn=messages.append)
+    assert len(messages) == 1 and "manifest.json" in messages[0] and "segments" in messages[0]
+
+
+def test_database_opens_in_the_duckdb_cli_from_any_folder(
+    tmp_path: Path, runs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cli = shutil.which("duckdb") or str(Path(sys.executable).parent / "duckdb")
+    if not Path(cli).exists():
+        pytest.skip("the DuckDB CLI (pip install duckdb-cli, in the dev extra) is not installed")
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    proc = subprocess.run(
+        [cli, "-readonly", "-csv", str(db), "-c", "SELECT count(*) AS n FROM experiences"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["n", "5"]
+    # And in Python, from another folder.
+    monkeypatch.chdir(elsewhere)
+    assert query("SELECT count(*) AS n FROM experiences", db).to_pylist() == [{"n": 5}]
+
+
+def test_max_rows_must_not_be_negative(runs: Path, capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["sql", "SELECT 1", "--runs", str(runs), "--max-rows", "-1"])
+    assert exit_.value.code == 2 and "--max-rows" in capsys.readouterr().err
