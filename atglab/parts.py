@@ -12,6 +12,7 @@ the collector segment by segment) hold only the parts whose index is below the m
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -79,6 +80,8 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
     fails (a full disk, a read-only folder) removes its temporary and raises the OSError.
     """
     path = Path(path)
+    if path.is_dir():  # else the rename's error would name the temporary
+        raise IsADirectoryError(errno.EISDIR, "is a folder, expected a file", str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f".{path.name}.tmp"
     try:
