@@ -4,12 +4,18 @@ Run as `python -m bench.collector [--steps N]`. The overhead ratio divides the c
 time by that of the same action sequence (the logged actions and centre estimates, same seed)
 executed with physics and rendering alone (World actions + observe, nothing else). Peak memory
 is the collector process's max RSS.
+
+`resume_peak_rss` is the max RSS of `--resume` on the same run with its last segment uncommitted
+(as a kill during the last commit leaves it): the resume verifies every part and replays every
+stored frame through perception, so this is where a resume that held the whole run would show;
+`resume_peak_ratio` divides it by the run's own peak (the target is at most 1.1).
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
+import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -17,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 
 from atglab.parts import read_table
 from collect.world import World
@@ -46,6 +53,29 @@ def simulate_only(run_dir: Path, seed: int) -> float:
     return elapsed
 
 
+def _measured(command: list[str]) -> tuple[float, float]:
+    """Wall time (s) and max RSS (MiB) of one child process, measured for it alone."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise subprocess.CalledProcessError(proc.returncode, command)
+    return time.perf_counter() - start, usage.ru_maxrss / 1024  # KiB -> MiB
+
+
+def resume_peak(command: list[str], out: Path) -> tuple[float, float]:
+    """Uncommit the run's last segment (its parts stay, as orphans), resume it: wall, peak."""
+    manifest_path = out / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    last = manifest["segments"] - 1
+    rows = pq.read_metadata(out / "experiences" / f"part-{last:05d}.parquet").num_rows
+    manifest.update(segments=last, steps_committed=manifest["steps_committed"] - rows)
+    manifest["status"] = "interrupted"
+    manifest_path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return _measured([*command, "--resume"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.collector")
     parser.add_argument("--steps", type=int, default=500)
@@ -62,10 +92,8 @@ def main() -> None:
             str(out),
             "--quiet",
         ]
-        start = time.perf_counter()
-        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-        wall = time.perf_counter() - start
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # KiB -> MiB
+        wall, peak = _measured(command)
+        resume_wall, resume_rss = resume_peak(command, out)
         sim = simulate_only(out, seed=0)
         steps = read_table(out, "experiences").num_rows
         # The collector's in-loop time: its wall time less interpreter start-up and imports.
@@ -78,6 +106,9 @@ def main() -> None:
         print(f"simulate_only_{args.steps}: {sim:.1f} s")
         print(f"overhead_ratio: {(wall - startup) / sim:.2f}")
         print(f"peak_rss: {peak:.0f} MiB")
+        print(f"resume_{args.steps}: {resume_wall:.1f} s")
+        print(f"resume_peak_rss: {resume_rss:.0f} MiB")
+        print(f"resume_peak_ratio: {resume_rss / peak:.2f}")
         print(f"run_size: {_size(out) / 2**20:.0f} MiB")
         print(
             f"run_size_parquet: {sum(_size(p) for p in out.iterdir() if p.is_dir()) / 2**20:.0f}"

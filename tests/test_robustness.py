@@ -25,6 +25,7 @@ import pytest
 from atglab.parts import committed_parts, list_parts, read_table
 from collect.__main__ import main
 from collect.logbook import RunDir, RunError
+from learn.__main__ import main as learn_main
 
 REPO = Path(__file__).resolve().parents[1]
 STEPS = 6
@@ -107,6 +108,7 @@ def _uncommit(run: Path, keep: int) -> None:
 # 2. A damaged run elsewhere in the tree never fails a collector whose run completed.
 
 
+@pytest.mark.slow
 def test_collector_completes_beside_a_damaged_run(tmp_path, reference, tiny) -> None:
     runs = tmp_path / "data" / "runs"
     bad = runs / "bad"
@@ -159,6 +161,7 @@ def test_lock_refuses_while_held_and_dies_with_its_holder(tmp_path) -> None:
     assert list(folder.iterdir()) == []  # the lock wrote nothing into the run
 
 
+@pytest.mark.slow
 def test_second_writer_and_resume_against_a_live_run_are_refused(tmp_path, tiny, reference):
     out = tmp_path / "runs" / "live"
     writer = subprocess.Popen(
@@ -229,6 +232,7 @@ def test_bad_config_against_an_existing_run_changes_nothing(tmp_path, run, capsy
 # 5. File-system errors.
 
 
+@pytest.mark.slow
 def test_out_naming_a_file_is_one_line(tmp_path, tiny) -> None:
     target = tmp_path / "a-file"
     target.write_text("x")
@@ -236,6 +240,7 @@ def test_out_naming_a_file_is_one_line(tmp_path, tiny) -> None:
     assert target.read_text() == "x"
 
 
+@pytest.mark.slow
 def test_failed_write_is_one_line_leaves_no_tmp_and_resume_completes(tmp_path, tiny, reference):
     out = tmp_path / "runs" / "ref"  # the reference's run id
     # A file-size limit below one frames part: the first commit fails like a full disk would.
@@ -249,6 +254,7 @@ def test_failed_write_is_one_line_leaves_no_tmp_and_resume_completes(tmp_path, t
     assert read_table(out, "experiences").equals(read_table(reference, "experiences"))
 
 
+@pytest.mark.slow
 def test_derived_outputs_to_bad_places_are_one_line(tmp_path, run) -> None:
     a_file = tmp_path / "a-file"
     a_file.write_text("x")
@@ -270,6 +276,7 @@ def test_derived_outputs_to_bad_places_are_one_line(tmp_path, run) -> None:
     assert not [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
 
 
+@pytest.mark.slow
 def test_learn_replay_write_failure_is_one_line(tmp_path, run) -> None:
     def limit() -> None:
         resource.setrlimit(resource.RLIMIT_FSIZE, (100, 100))
@@ -292,6 +299,7 @@ def test_learn_replay_write_failure_is_one_line(tmp_path, run) -> None:
 # 6. --resume on damaged folders.
 
 
+@pytest.mark.slow
 def test_resume_ignores_a_stray_file_and_rebuilds_the_run(tmp_path, run, tiny, reference) -> None:
     _uncommit(run, 1)
     stray = run / "experiences" / "part-old.parquet"
@@ -311,6 +319,7 @@ def test_resume_refuses_a_manifest_field_of_the_wrong_type(run, tiny) -> None:
     assert _digest(run) == before
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_manifest_field_of_the_wrong_type_one_line(run, tiny) -> None:
     manifest = json.loads((run / "manifest.json").read_text())
     manifest.update(segments="2", status="interrupted")
@@ -336,13 +345,7 @@ def test_readers_ignore_parts_past_the_commit_point(tmp_path, run) -> None:
     _uncommit(run, 2)  # parts of segment 2 stay on disk, as after a kill in mid-commit
     assert read_table(run, "experiences").num_rows == 4
     assert len(read_table(run, "frames").column("step").unique()) == 5  # steps -1 to 3
-    proc = subprocess.run(
-        [sys.executable, "-m", "learn", "replay", str(run), "--reward", "diffvar"],
-        env=_env(),
-        capture_output=True,
-        text=True,
-    )
-    assert proc.returncode == 0, proc.stderr
+    assert learn_main(["replay", str(run), "--reward", "diffvar"]) == 0
     assert read_table(run, "values").num_rows == 4
 
 
@@ -365,6 +368,7 @@ def test_resume_removes_stale_derived_tables(run, tiny, reference) -> None:
 # 10. Signals at start-up.
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_during_start_up_exits_130_in_one_line(tmp_path, tiny, sig) -> None:
     out = tmp_path / "runs" / "r"
@@ -399,11 +403,7 @@ def test_absurd_step_budget_is_refused(tmp_path, capsys) -> None:
     assert not (tmp_path / "r").exists()
 
 
-def test_learn_compare_negative_steps_is_refused() -> None:
-    proc = subprocess.run(
-        [sys.executable, "-m", "learn", "compare", "--steps", "-5"],
-        env=_env(),
-        capture_output=True,
-        text=True,
-    )
-    assert proc.returncode == 2 and "--steps" in proc.stderr and "Traceback" not in proc.stderr
+def test_learn_compare_negative_steps_is_refused(capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        learn_main(["compare", "--steps", "-5"])
+    assert exit_.value.code == 2 and "--steps" in capsys.readouterr().err
