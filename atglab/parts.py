@@ -121,7 +121,11 @@ def committed_segments(run_dir: Path) -> int | None:
         return None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise TableError(f"{path}: not a readable manifest ({exc})") from exc
-    segments = data.get("segments") if isinstance(data, dict) else None
+    if not isinstance(data, dict):
+        raise TableError(f"{path}: not a readable manifest (expected a JSON object)")
+    if "segments" not in data:
+        return None  # not a collector's manifest (hand-made, older): every part counts
+    segments = data["segments"]
     if isinstance(segments, bool) or not isinstance(segments, int) or segments < 0:
         raise TableError(f"{path}: field 'segments' must be a whole number >= 0, got {segments!r}")
     return segments
