@@ -17,7 +17,7 @@ from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
 from collect.checks import check_config
 from collect.logbook import RAW_TABLES, Manifest, RunDir, RunError, state_to_json
-from collect.recording import AtgSnapshot, write_segment
+from collect.recording import AtgEdge, AtgSnapshot, write_segment
 from collect.rollout import Rollout, StepRows
 from collect.settings import CollectConfig, learner_config, perception_config
 from collect.world import World
@@ -95,14 +95,17 @@ def manifest_for(request: RunRequest, learner: LearnerConfig | None = None) -> M
     )
 
 
-def atg_snapshot(learner: Learner, step: int) -> AtgSnapshot:
-    """The learner's graph for the recording: edges labelled with the action and its mean."""
-    atg = learner.model.atg
-    edges = []
-    for (s, action, s2), edge in atg.edges.items():
-        mean = ", ".join(f"{v:.2f}" for v in edge.mu)
-        edges.append((s, s2, f"{action}({mean}) n={edge.n}"))
-    return AtgSnapshot(nodes=tuple(atg.nodes), edges=tuple(edges), step=step)
+def atg_snapshot(learner: Learner, step: int, current: str) -> AtgSnapshot:
+    """The learner's graph after `step` for the recording: counts, means and values per edge."""
+    atg, f = learner.model.atg, learner.model.q.f
+    edges = tuple(
+        AtgEdge(
+            s, action, s2, edge.n, tuple(float(v) for v in edge.mu), f.get((s, action, s2), 0.0)
+        )
+        for (s, action, s2), edge in atg.edges.items()
+    )
+    visits = tuple(node.visits for node in atg.nodes.values())
+    return AtgSnapshot(step, tuple(atg.nodes), edges, visits, current)
 
 
 def _to_tables(rows: StepRows) -> dict[str, pa.Table]:
@@ -197,12 +200,18 @@ class SegmentLog:
         self._recording = recording
         self._metadata = _metadata(manifest)
         self._pending = StepRows()
+        self._graphs: list[AtgSnapshot] = []  # the graph after each pending step
         self._commits: list[Future] = []
         self._failed: list[bool] = []  # set by the worker when a commit fails
 
     def add(self, rows: StepRows) -> None:
         """Buffer one step's rows; commit a segment once it holds `commit_every` actions."""
         self._pending.extend(rows)
+        if self._recording and rows.experiences:
+            # Every step changes the graph (an edge's count, mean and value at least), so the
+            # recording gets it after every step, taken now that the learner has the step.
+            last = rows.experiences[-1]
+            self._graphs.append(atg_snapshot(self._learner, last["step"], last["aspect_after"]))
         if len(self._pending.experiences) >= self._commit_every:
             self._commit(self._pending)
             self._pending = StepRows()
@@ -217,13 +226,11 @@ class SegmentLog:
         self._commits = []
 
     def _commit(self, rows: StepRows) -> None:
-        # The world state and the graph are taken now, on this thread; the I/O runs behind.
+        # The world state is taken now, on this thread; the I/O runs behind.
         checkpoint = state_to_json(self._world.get_state())
-        snapshot = (
-            atg_snapshot(self._learner, rows.experiences[-1]["step"]) if self._recording else None
-        )
+        snapshots, self._graphs = tuple(self._graphs), []
         run, manifest, metadata = self.run, self.manifest, self._metadata
-        failed = self._failed
+        recording, failed = self._recording, self._failed
 
         def write() -> None:
             if failed:
@@ -236,13 +243,17 @@ class SegmentLog:
 
         def _write() -> None:
             tables = _to_tables(rows.resolve())
+            segment = manifest.segments
             writer = None
-            if snapshot is not None:
+            if recording:
 
                 def writer(path: Path) -> None:
-                    write_segment(path, manifest.run_id, tables, rows.tags, snapshot)
+                    # The layout travels once per run, in its first segment.
+                    write_segment(
+                        path, manifest.run_id, tables, rows.tags, snapshots, blueprint=segment == 0
+                    )
 
-            run.commit(manifest, manifest.segments, tables, checkpoint, metadata, writer)
+            run.commit(manifest, segment, tables, checkpoint, metadata, writer)
 
         for done in [f for f in self._commits if f.done()]:
             done.result()  # surface a failed commit at once

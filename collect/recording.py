@@ -1,11 +1,13 @@
 """Rerun recordings: one `.rrd` per committed segment of a run (design §4, docs/data.md).
 
 Parquet is the truth and the recording only a view of it, built from a segment's rows of
-experiences, frames, wrenches and poses. Every segment of a run is logged under the same
-application id and recording id, so `rerun data/runs/RUN_ID/*.rrd` merges them into one recording.
-This is the only module in the project that imports rerun.
+experiences, frames, wrenches and poses, and the learner's graph after each of its steps. Every
+segment of a run is logged under the same application id and recording id, so
+`rerun data/runs/RUN_ID/*.rrd` merges them into one recording; the first segment alone carries
+the default blueprint (a layout sent once per run). This is the only module in the project that
+imports rerun; what it shows of the ATG is computed in collect/_atg_view.py.
 
-Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds, on every entity):
+Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds):
 
     world                     right-handed, z up (static)
     world/camera              Transform3D: head camera pose, camera -> world
@@ -17,10 +19,13 @@ Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds
     world/robot/hands         Points3D (left, right)
     world/robot/wrist_force   Arrows3D: observed wrist forces at the wrist sites
     world/object              Boxes3D: the cube
-    wrench/{left,right}/{force,torque}   Scalars (x, y, z), every sample at its own time
+    wrench/{left,right}/{force,torque}   Scalars (x, y, z): every sample on `sim_time` only;
+                              on `step` one sample per action (>= 0), the one of largest norm
     log/actions               TextLog: action, rho, aspect_before -> aspect_after
     log/transition            TextDocument: the latest transition
-    atg                       GraphNodes + GraphEdges: the ATG learned so far
+    log/aspect                TextDocument: the current aspect's out-edges (n, mean, value)
+    atg                       GraphNodes (laid out around the cube) + GraphEdges, every step
+    values/q                  EncodedImage: f(s, a, s') as in the paper's Fig. 2, every step
 """
 
 from __future__ import annotations
@@ -38,6 +43,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from atglab.schemas import TABLES
+from collect import _atg_view
+from collect._atg_view import AtgEdge, AtgSnapshot
+
+__all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "capture_views", "write_segment"]
 
 APPLICATION_ID = "atg-lab"
 
@@ -55,7 +64,9 @@ OBJECT = "world/object"
 WRENCH = "wrench"
 ACTION_LOG = "log/actions"
 TRANSITION = "log/transition"
+ASPECT = "log/aspect"
 ATG = "atg"
+Q_VALUES = "values/q"
 
 # Drawing sizes. The recording cannot import collect.scene (it would pull in mujoco), so the
 # geometry is repeated here; it only affects the picture, never the data.
@@ -65,6 +76,12 @@ HEADING_LENGTH = 0.35  # m
 FORCE_SCALE = 0.01  # m per N for the wrist force arrows
 IMAGE_PLANE_DISTANCE = 0.15  # m, depth of the drawn frustum
 HANDS_ORDER = ("left", "right")
+WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"), "N·m"))
+_AXIS_COLORS = [[230, 70, 70], [80, 200, 80], [80, 140, 255]]  # x, y, z alike in every plot
+# The 3-D default eye: behind and above the start pose, framing the orbit circle (R = 1 m about
+# the cube, which starts 1 m ahead) with the robot in front.
+EYE_POSITION = (-0.5, -1.9, 1.7)
+EYE_TARGET = (1.0, 0.0, 0.2)
 _TAG_COLORS = np.array(
     [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180]],
     dtype=np.uint8,
@@ -91,38 +108,18 @@ class TagOutline:
         object.__setattr__(self, "corners", tuple((float(u), float(v)) for u, v in corners))
 
 
-@dataclass(frozen=True)
-class AtgSnapshot:
-    """The ATG after `step`: aspect nodes and (aspect_from, aspect_to, label) edges."""
-
-    nodes: tuple[str, ...]
-    edges: tuple[tuple[str, str, str], ...]
-    step: int
-
-    def __post_init__(self) -> None:
-        nodes = tuple(str(n) for n in self.nodes)
-        edges = tuple((str(a), str(b), str(label)) for a, b, label in self.edges)
-        if len(set(nodes)) != len(nodes):
-            raise ValueError("AtgSnapshot nodes must be unique")
-        known = set(nodes)
-        for a, b, _ in edges:
-            if a not in known or b not in known:
-                raise ValueError(f"AtgSnapshot edge {a!r} -> {b!r} names a node not in nodes")
-        if self.step < -1:
-            raise ValueError(f"AtgSnapshot step must be >= -1, got {self.step}")
-        object.__setattr__(self, "nodes", nodes)
-        object.__setattr__(self, "edges", edges)
-
-
 def write_segment(
     path: Path,
     run_id: str,
     tables: dict[str, pa.Table],
     tags: list[TagOutline] | None = None,
-    atg: AtgSnapshot | None = None,
+    atg: Sequence[AtgSnapshot] = (),
     blueprint: bool = True,
 ) -> None:
     """Write one segment's rows (experiences, frames, wrenches, poses; any may be absent) to `path`.
+
+    `atg` holds the graph after each step of the segment (or fewer); `blueprint` is for the
+    run's first segment only, so that a run carries its layout once.
 
     Written under a hidden temporary name in the same folder and renamed into place, so a killed
     writer never leaves a half `.rrd` under the final name.
@@ -134,7 +131,7 @@ def write_segment(
     tmp = path.parent / f".{path.name}.tmp"
     stream = _open_stream(run_id)
     try:
-        stream.save(tmp, default_blueprint=_blueprint() if blueprint else None)
+        stream.save(tmp, default_blueprint=default_blueprint() if blueprint else None)
         _log_all(stream, run_id, rows, tags or [], atg)
         stream.flush()
     except BaseException:
@@ -163,7 +160,7 @@ def _log_all(
     run_id: str,
     rows: dict[str, pa.Table],
     tags: list[TagOutline],
-    atg: AtgSnapshot | None,
+    atg: Sequence[AtgSnapshot],
 ) -> None:
     stream.send_recording_name(run_id)
     _log_static(stream)
@@ -175,8 +172,8 @@ def _log_all(
         _log_wrenches(stream, rows["wrenches"])
     if "experiences" in rows:
         _log_experiences(stream, rows["experiences"])
-    if atg is not None:
-        _log_atg(stream, atg, _sim_time_of_step(rows, atg.step))
+    for snapshot in atg:
+        _log_atg(stream, snapshot, _sim_time_of_step(rows, snapshot.step))
 
 
 def _checked(name: str, table: pa.Table, run_id: str) -> pa.Table:
@@ -212,9 +209,13 @@ def _set_time(stream: rr.RecordingStream, step: int, sim_time: float) -> None:
 def _log_static(stream: rr.RecordingStream) -> None:
     stream.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     for hand in HANDS_ORDER:
-        for kind, unit in (("force", "N"), ("torque", "N·m")):
-            names = [f"{kind[0]}{axis} [{unit}]" for axis in "xyz"]
-            stream.log(f"{WRENCH}/{hand}/{kind}", rr.SeriesLines(names=names), static=True)
+        for kind, cols, unit in WRENCH_KINDS:
+            names = [f"{c} ({unit})" for c in cols]
+            stream.log(
+                f"{WRENCH}/{hand}/{kind}",
+                rr.SeriesLines(names=names, colors=_AXIS_COLORS),
+                static=True,
+            )
 
 
 def _log_frames(stream: rr.RecordingStream, frames: pa.Table, tags: Sequence[TagOutline]) -> None:
@@ -297,20 +298,51 @@ def _yaw_quat(yaw: float) -> rr.Quaternion:
 
 def _log_wrenches(stream: rr.RecordingStream, wrenches: pa.Table) -> None:
     # Columnar: a run has many samples per action, one rr.log call each would dominate the cost.
+    # Every sample goes on `sim_time` alone: on `step` the ~15 samples of an action would share
+    # one x and draw a vertical comb. The `step` timeline gets one sample per action instead.
     hands = np.asarray(wrenches.column("hand").to_pylist())
     for hand in HANDS_ORDER:
         sel = wrenches.filter(pa.array(hands == hand))
         if sel.num_rows == 0:
             continue
-        indexes = [
-            rr.TimeColumn("step", sequence=sel.column("step").to_numpy()),
-            rr.TimeColumn("sim_time", duration=sel.column("sim_time").to_numpy()),
-        ]
-        for kind, cols in (("force", ("fx", "fy", "fz")), ("torque", ("tx", "ty", "tz"))):
+        steps = sel.column("step").to_numpy()
+        times = sel.column("sim_time").to_numpy()
+        for kind, cols, _ in WRENCH_KINDS:
             values = np.column_stack([sel.column(c).to_numpy() for c in cols])
+            entity = f"{WRENCH}/{hand}/{kind}"
             scalars = rr.Scalars.columns(scalars=values.ravel()).partition([3] * sel.num_rows)
-            stream.send_columns(f"{WRENCH}/{hand}/{kind}", indexes=indexes, columns=scalars)
+            stream.send_columns(
+                entity, indexes=[rr.TimeColumn("sim_time", duration=times)], columns=scalars
+            )
+            peaks = _peak_per_step(steps, values)
+            if len(peaks):
+                stream.send_columns(
+                    entity,
+                    indexes=[
+                        rr.TimeColumn("step", sequence=steps[peaks]),
+                        rr.TimeColumn("sim_time", duration=times[peaks]),
+                    ],
+                    columns=rr.Scalars.columns(scalars=values[peaks].ravel()).partition(
+                        [3] * len(peaks)
+                    ),
+                )
     _log_wrist_forces(stream, wrenches)
+
+
+def _peak_per_step(steps: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Row index of the sample of largest norm within each action's samples (steps >= 0).
+
+    The initial observation (step -1) is left out: it is no action, and it would start the
+    plot's axis at #-1. The peak shows a contact even when the action ended without one (a
+    failed grasp retreats, so its last sample reads zero)."""
+    norms = np.linalg.norm(values, axis=1)
+    out = []
+    for step in np.unique(steps):
+        if step < 0:
+            continue
+        idx = np.flatnonzero(steps == step)
+        out.append(idx[np.argmax(norms[idx])])
+    return np.asarray(out, dtype=np.int64)
 
 
 def _log_wrist_forces(stream: rr.RecordingStream, wrenches: pa.Table) -> None:
@@ -332,26 +364,29 @@ def _log_wrist_forces(stream: rr.RecordingStream, wrenches: pa.Table) -> None:
 
 
 def _log_experiences(stream: rr.RecordingStream, experiences: pa.Table) -> None:
+    short = _atg_view.short_label
     for row in experiences.to_pylist():
         _set_time(stream, row["step"], row["sim_time_end"])
-        rho = ", ".join(f"{r:.3f}" for r in row["rho"] or [])
+        rho = _atg_view.mean_text(row["action"], row["rho"] or [])
+        rho_short = _atg_view.mean_text(row["action"], row["rho"] or [], short=True)
+        # Short aspect labels ('3 0 4' for 'ARtag:3 ARtag:0 ARtag:4'), so a row fits its view;
+        # the transition document below has the full names.
         stream.log(
             ACTION_LOG,
             rr.TextLog(
-                f"step {row['step']}: {row['action']}(rho=[{rho}]) "
-                f"{row['aspect_before']} -> {row['aspect_after']} "
-                f"[{row['selection']}, reward {row['reward']:.3g}, value {row['value']:.3g}]",
+                f"{row['action']} {rho_short}: {short(row['aspect_before'])} → "
+                f"{short(row['aspect_after'])}  ({row['selection']}, r {row['reward']:.3g}, "
+                f"f {row['value']:.3g})",
                 level="INFO",
             ),
         )
         stream.log(
             TRANSITION,
             rr.TextDocument(
-                f"### step {row['step']}: {row['action']}\n\n"
-                f"rho = [{rho}]\n\n"
-                f"`{row['aspect_before']}` → `{row['aspect_after']}`\n\n"
-                f"selection {row['selection']}, reward {row['reward']:.4g}, "
-                f"value {row['value']:.4g}",
+                f"### step {row['step']}: {row['action']} {rho}\n\n"
+                f"`{row['aspect_before']}`\n\n→ `{row['aspect_after']}`\n\n"
+                f"selected by {row['selection']}; reward {row['reward']:.4g}; "
+                f"f(s, a, s') {row['value']:.4g}",
                 media_type=rr.MediaType.MARKDOWN,
             ),
         )
@@ -372,45 +407,184 @@ def _sim_time_of_step(rows: dict[str, pa.Table], step: int) -> float:
 
 
 def _log_atg(stream: rr.RecordingStream, atg: AtgSnapshot, sim_time: float) -> None:
-    # GraphEdges carries no labels, so each edge is drawn through a small labelled node of its
-    # own (from -> label -> to); parallel edges between two aspects then stay distinguishable.
-    label_ids = [f"edge-{i}" for i in range(len(atg.edges))]
-    node_ids = list(atg.nodes) + label_ids
-    labels = list(atg.nodes) + [label for _, _, label in atg.edges]
-    radii = [12.0] * len(atg.nodes) + [3.0] * len(label_ids)
-    colors = [[0, 130, 200]] * len(atg.nodes) + [[150, 150, 150]] * len(label_ids)
-    pairs = []
-    for (a, b, _), mid in zip(atg.edges, label_ids, strict=True):
-        pairs += [(a, mid), (mid, b)]
+    # One node per aspect at a fixed place (the graph view pins nodes that have positions) and
+    # one plain directed edge per (s, a, s'); the graph view draws parallel and self edges as
+    # arcs. Rerun's GraphEdges carry no colour or width, so counts and values are in the aspect
+    # table and the value image next to the graph.
+    positions = _atg_view.layout(atg.nodes)
+    colors = [
+        [255, 200, 0]
+        if node == atg.current
+        else ([240, 130, 50] if "|" in node else [60, 150, 230])
+        for node in atg.nodes
+    ]
+    radii = [8.0 + 2.0 * math.sqrt(v) for v in atg.visits]
     _set_time(stream, atg.step, sim_time)
     stream.log(
         ATG,
-        rr.GraphNodes(node_ids, labels=labels, radii=radii, colors=colors, show_labels=True),
-        rr.GraphEdges(pairs, graph_type=rr.GraphType.Directed),
+        rr.GraphNodes(
+            list(atg.nodes),
+            positions=[positions[n] for n in atg.nodes],
+            labels=[_atg_view.short_label(n) for n in atg.nodes],
+            colors=colors,
+            radii=radii,
+            show_labels=True,
+        ),
+        rr.GraphEdges(
+            [(e.aspect_from, e.aspect_to) for e in atg.edges], graph_type=rr.GraphType.Directed
+        ),
+    )
+    stream.log(ASPECT, rr.TextDocument(_atg_view.edge_table(atg), media_type=rr.MediaType.MARKDOWN))
+    stream.log(
+        Q_VALUES, rr.EncodedImage(contents=_atg_view.q_matrix_png(atg), media_type="image/png")
     )
 
 
-def _blueprint() -> rrb.Blueprint:
+TABS = ("scene", "ATG", "wrenches")
+
+
+def default_blueprint() -> rrb.Blueprint:
+    """Three tabs (scene, ATG, wrenches), each with room at a 1600x1000 window."""
     camera = rrb.Vertical(
         rrb.Spatial2DView(
             name="head camera", origin=IMAGE, contents=["$origin/rgb", "$origin/tags"]
         ),
         rrb.Spatial2DView(name="depth", origin=IMAGE, contents=["$origin/depth"]),
     )
-    world = rrb.Vertical(
-        rrb.Spatial3DView(name="world", origin=WORLD),
-        rrb.GraphView(name="ATG", origin=ATG),
-        row_shares=[3, 2],
+    world = rrb.Spatial3DView(
+        name="world",
+        origin=WORLD,
+        # The depth image would be drawn as a point cloud over the whole floor, hiding the robot
+        # and the cube; it has its own view.
+        contents=["+ $origin/**", f"- /{DEPTH}"],
+        eye_controls=rrb.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital,
+            position=EYE_POSITION,
+            look_target=EYE_TARGET,
+            eye_up=(0.0, 0.0, 1.0),
+        ),
     )
-    signals = rrb.Vertical(
+    text = rrb.Vertical(
+        rrb.TextDocumentView(name="transition", origin=TRANSITION),
+        _action_log(),
+        row_shares=[1, 3],
+    )
+    scene = rrb.Horizontal(camera, world, text, column_shares=[1.0, 1.5, 1.3], name="scene")
+    atg = rrb.Horizontal(
+        rrb.GraphView(
+            name="ATG: aspects where the robot stands around the cube (top view)",
+            origin=ATG,
+            # Positions are pinned; no forces, so nothing drifts.
+            force_link=rrb.archetypes.ForceLink(enabled=False),
+            force_many_body=rrb.archetypes.ForceManyBody(enabled=False),
+            force_position=rrb.archetypes.ForcePosition(enabled=False),
+            force_collision_radius=rrb.archetypes.ForceCollisionRadius(enabled=False),
+            force_center=rrb.archetypes.ForceCenter(enabled=False),
+        ),
+        rrb.Vertical(
+            rrb.Spatial2DView(name="values f(s, a, s') (paper Fig. 2)", origin=Q_VALUES),
+            rrb.TextDocumentView(name="current aspect: out-edges", origin=ASPECT),
+            row_shares=[3, 2],
+        ),
+        column_shares=[1.2, 1.0],
+        name="ATG",
+    )
+    plots = rrb.Grid(
         *[
-            rrb.TimeSeriesView(name=f"{hand} wrist wrench", origin=f"{WRENCH}/{hand}")
+            rrb.TimeSeriesView(
+                name=f"{hand} wrist {kind} ({unit})",
+                origin=f"{WRENCH}/{hand}/{kind}",
+                plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
+            )
+            for kind, _, unit in WRENCH_KINDS
             for hand in HANDS_ORDER
         ],
-        rrb.TextDocumentView(name="transition", origin=TRANSITION),
-        rrb.TextLogView(name="actions", origin=ACTION_LOG),
+        grid_columns=2,
     )
-    return rrb.Blueprint(rrb.Horizontal(camera, world, signals))
+    wrenches = rrb.Horizontal(
+        plots,
+        rrb.Vertical(
+            rrb.Spatial2DView(
+                name="head camera", origin=IMAGE, contents=["$origin/rgb", "$origin/tags"]
+            ),
+            _action_log(),
+        ),
+        column_shares=[2.2, 1.0],
+        name="wrenches",
+    )
+    return rrb.Blueprint(
+        rrb.Tabs(scene, atg, wrenches, active_tab=0),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(
+            state="collapsed",
+            timeline="step",
+        ),
+        collapse_panels=False,
+    )
+
+
+def _action_log() -> rrb.TextLogView:
+    # The step column and the body only: the entity path and level say the same on every row.
+    return rrb.TextLogView(
+        name="actions",
+        origin=ACTION_LOG,
+        columns=rrb.archetypes.TextLogColumns(
+            timeline_columns=[rrb.encodings.TimelineColumn("step", visible=True)],
+            text_log_columns=[
+                rrb.encodings.TextLogColumn("EntityPath", visible=False),
+                rrb.encodings.TextLogColumn("LogLevel", visible=False),
+                rrb.encodings.TextLogColumn("Body", visible=True),
+            ],
+        ),
+    )
+
+
+def capture_views(
+    url: str, files: Sequence[Path], shots: Sequence[tuple[str, Path]], step: int, timeout: float
+) -> None:
+    """Drive a running viewer at `url`: open `files`, then for each (tab, path) in `shots` make
+    that tab of the run's own blueprint the active one, put the time cursor at `step` and save
+    what the viewer shows as PNG (collect/screenshots.py)."""
+    import time
+
+    from rerun.experimental import ViewerClient
+
+    deadline = time.monotonic() + timeout
+    while True:  # the viewer takes a few seconds to start serving
+        try:
+            client = ViewerClient.connect(url)
+            client.get_state()
+            break
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(1.0)
+    client.open([str(f) for f in files])
+    client.set_time("step", sequence=step, play_state="paused")
+    blueprint = client.get_blueprint().blueprint
+    containers = {
+        k: v["ContainerBlueprint"] for k, v in blueprint.items() if "ContainerBlueprint" in v
+    }
+    tabs = next(c for c in containers.values() if c.get("container_kind") == "Tabs")
+    by_name = {c.get("display_name"): k.lstrip("/") for k, c in containers.items()}
+    for tab, path in shots:
+        tabs["active_tab"] = by_name[tab]
+        client.set_blueprint(blueprint, of="recording")
+        # Chunks load on demand and a software renderer is slow: wait for two equal pictures.
+        previous, picture, settle_by = None, None, time.monotonic() + timeout
+        while time.monotonic() < settle_by:
+            time.sleep(3.0)
+            try:
+                picture = client.take_screenshot()
+            except TimeoutError:  # a frame took longer than the client waits (15 s)
+                continue
+            if picture == previous:
+                break
+            previous = picture
+        if picture is None:
+            raise TimeoutError(f"the viewer painted no {tab!r} tab within {timeout:.0f} s")
+        Path(path).write_bytes(picture)
 
 
 def _fsync(path: Path) -> None:

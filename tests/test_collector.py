@@ -105,6 +105,63 @@ def test_recordings_load_with_the_rerun_reader(reference: Path) -> None:
     assert any("atg" in p for p in paths), paths
 
 
+def _recorded_rows(run: Path, entity: str) -> list[dict]:
+    import rerun as rr
+
+    return [
+        row
+        for path in sorted(run.glob("recording-*.rrd"))
+        for chunk in rr.chunk.RrdReader(path).stream()
+        if chunk.entity_path == entity and not chunk.is_static
+        # sim_time (nanoseconds) does not convert to timedelta exactly; no test reads it.
+        for row in _without(chunk.to_record_batch(), "sim_time").to_pylist()
+    ]
+
+
+def _without(batch, column: str):
+    names = batch.schema.names
+    return batch.drop_columns([column]) if column in names else batch
+
+
+def test_recording_sends_the_blueprint_once_per_run(reference: Path) -> None:
+    import rerun as rr
+
+    files = sorted(reference.glob("recording-*.rrd"))
+    assert [len(rr.chunk.RrdReader(p).blueprints()) for p in files] == [1] + [0] * (len(files) - 1)
+
+
+def test_recorded_graph_has_a_node_per_aspect_and_an_edge_per_transition(reference) -> None:
+    experiences = read_table(reference, "experiences").to_pylist()
+    graphs = {row["step"]: row for row in _recorded_rows(reference, "/atg")}
+    assert sorted(graphs) == list(range(STEPS))  # after every step, not once per segment
+    for step, graph in graphs.items():
+        done = experiences[: step + 1]
+        aspects = {e["aspect_before"] for e in done} | {e["aspect_after"] for e in done}
+        transitions = {(e["aspect_before"], e["action"], e["aspect_after"]) for e in done}
+        assert sorted(graph["GraphNodes:node_ids"]) == sorted(aspects)
+        assert len(graph["GraphNodes:positions"]) == len(aspects)
+        edges = [(e["first"], e["second"]) for e in graph["GraphEdges:edges"]]
+        assert sorted(edges) == sorted((s, s2) for s, _, s2 in transitions)
+
+
+def test_recorded_wrenches_name_units_and_sum_up_each_action(reference: Path) -> None:
+    import rerun as rr
+
+    first = rr.chunk.RrdReader(reference / "recording-00000.rrd")
+    names = {
+        c.entity_path: c.to_record_batch().column("SeriesLines:names").to_pylist()[0]
+        for c in first.stream()
+        if c.is_static and c.entity_path.startswith("/wrench/")
+    }
+    assert len(names) == 4
+    for entity, series in names.items():
+        unit = "(N)" if entity.endswith("force") else "(N·m)"
+        assert all(name.endswith(unit) for name in series), (entity, series)
+    steps = [r.get("step") for r in _recorded_rows(reference, "/wrench/left/force")]
+    assert sorted(s for s in steps if s is not None) == list(range(STEPS))  # one each, no -1
+    assert steps.count(None) > 2 * STEPS  # every sample, on sim_time alone
+
+
 def test_same_seed_is_byte_identical_other_seed_differs(tmp_path, reference, config_file):
     again = tmp_path / "runs" / "reference"
     assert main(_args(again, config_file, "--no-recording")) == 0

@@ -12,7 +12,7 @@ import rerun as rr
 
 from atglab.schemas import TABLES
 from collect import recording
-from collect.recording import AtgSnapshot, TagOutline, write_segment
+from collect.recording import AtgEdge, AtgSnapshot, TagOutline, write_segment
 
 RUN = "run-test"
 W, H = 64, 48
@@ -125,7 +125,11 @@ def _corners(u: float) -> np.ndarray:
 
 def _write(path: Path, actions: list[int], with_initial: bool = True) -> None:
     tags = [TagOutline(step=actions[0], tag_id=3, corners=_corners(5.0))]
-    atg = AtgSnapshot(nodes=["a0", "a1"], edges=[("a0", "a1", "ORBIT 0.79")], step=actions[-1])
+    edge = AtgEdge("a0", "ORBIT", "a1", n=1, mu=(0.79,), value=0.5)
+    atg = [
+        AtgSnapshot(step=s, nodes=("a0", "a1"), edges=(edge,), visits=(1, 0), current="a1")
+        for s in actions
+    ]
     write_segment(path, RUN, _segment(actions, with_initial), tags=tags, atg=atg)
 
 
@@ -150,11 +154,13 @@ def test_segment_holds_every_view_on_both_timelines(tmp_path: Path) -> None:
         recording.ACTION_LOG,
         recording.TRANSITION,
         recording.ATG,
+        recording.ASPECT,
+        recording.Q_VALUES,
         *(f"wrench/{h}/{k}" for h in ("left", "right") for k in ("force", "torque")),
     }
     assert expected <= entities
     for chunk in chunks:
-        if not chunk.is_static:
+        if not chunk.is_static and not chunk.entity_path.startswith("/wrench"):
             assert set(chunk.timeline_names) == {"sim_time", "step"}, chunk.entity_path
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
     assert len(rr.chunk.RrdReader(path).store()) > 0  # the footer (chunk manifest) was written
@@ -170,19 +176,60 @@ def test_images_stay_encoded_png(tmp_path: Path) -> None:
     assert not any(n.startswith("Image:") for n in columns[recording.RGB])
 
 
+def _wrench_rows(path: Path, entity: str) -> list[dict]:
+    return [
+        row
+        for c in _chunks(path)
+        if c.entity_path == entity and not c.is_static
+        for row in c.to_record_batch().to_pylist()
+    ]
+
+
 def test_wrench_samples_keep_their_own_times(tmp_path: Path) -> None:
     path = tmp_path / "recording-00000.rrd"
     _write(path, [0, 1])
     batches = [
         c.to_record_batch()
         for c in _chunks(path)
-        if c.entity_path == "/wrench/left/force" and not c.is_static
+        if c.entity_path == "/wrench/left/force" and c.timeline_names == ["sim_time"]
     ]
-    steps = [s for b in batches for s in b.column("step").to_pylist()]
-    nanos = [t for b in batches for t in b.column("sim_time").cast(pa.int64()).to_pylist()]
-    assert sorted(steps) == [-1] * 4 + [0] * 4 + [1] * 4  # steps -1, 0, 1: four samples each
+    # sim_time is a duration, in nanoseconds
+    nanos = sorted(t for b in batches for t in b.column("sim_time").cast(pa.int64()).to_pylist())
     expected = [round((1.0 + s + i / 4) * 1e9) for s in (-1, 0, 1) for i in range(4)]
-    assert sorted(nanos) == expected  # sim_time is a duration, in nanoseconds
+    assert nanos == expected  # every sample of steps -1, 0, 1 on sim_time
+
+
+def test_wrench_step_timeline_has_one_peak_per_action(tmp_path: Path) -> None:
+    path = tmp_path / "recording-00000.rrd"
+    _write(path, [0, 1])  # samples i = 0..3 read i newtons on every axis
+    per_step = [r for r in _wrench_rows(path, "/wrench/right/torque") if r.get("step") is not None]
+    assert sorted(r["step"] for r in per_step) == [0, 1]  # no comb, nothing at step -1
+    assert all(r["Scalars:scalars"] == [3.0, 3.0, 3.0] for r in per_step)  # the largest sample
+
+
+def test_wrench_series_name_their_units(tmp_path: Path) -> None:
+    path = tmp_path / "recording-00000.rrd"
+    _write(path, [0])
+    names = {
+        c.entity_path: c.to_record_batch().column("SeriesLines:names").to_pylist()[0]
+        for c in _chunks(path)
+        if c.is_static and c.entity_path.startswith("/wrench")
+    }
+    for hand in ("left", "right"):
+        assert names[f"/wrench/{hand}/force"] == ["fx (N)", "fy (N)", "fz (N)"]
+        assert names[f"/wrench/{hand}/torque"] == ["tx (N·m)", "ty (N·m)", "tz (N·m)"]
+
+
+def test_graph_is_logged_after_every_step(tmp_path: Path) -> None:
+    path = tmp_path / "recording-00000.rrd"
+    _write(path, [0, 1, 2])
+    for entity in ("/atg", f"/{recording.ASPECT}", f"/{recording.Q_VALUES}"):
+        steps = sorted(r["step"] for r in _wrench_rows(path, entity))
+        assert steps == [0, 1, 2], entity
+    last = max(_wrench_rows(path, "/atg"), key=lambda r: r["step"])
+    assert last["GraphNodes:node_ids"] == ["a0", "a1"]
+    assert last["GraphEdges:edges"] == [{"first": "a0", "second": "a1"}]
+    assert len(last["GraphNodes:positions"]) == 2  # laid out, not left to the force layout
 
 
 def test_segments_of_one_run_share_the_recording(tmp_path: Path) -> None:
@@ -221,7 +268,9 @@ def test_records_validate_themselves() -> None:
     with pytest.raises(ValueError, match="4x2"):
         TagOutline(step=0, tag_id=1, corners=np.zeros((3, 2)))
     with pytest.raises(ValueError, match="not in nodes"):
-        AtgSnapshot(nodes=["a"], edges=[("a", "b", "ORBIT")], step=0)
+        AtgSnapshot(step=0, nodes=("a",), edges=(AtgEdge("a", "ORBIT", "b", 1, (0.1,), 0.0),))
+    with pytest.raises(ValueError, match="current"):
+        AtgSnapshot(step=0, nodes=("a",), edges=(), current="b")
     tag = TagOutline(step=0, tag_id=1, corners=_corners(1.0))
     assert tag == TagOutline(step=0, tag_id=1, corners=_corners(1.0).tolist())
     assert hash(tag)  # frozen and hashable: corners are stored as tuples

@@ -1,0 +1,299 @@
+"""What the recording shows of the ATG: node layout, labels, the edge table and the Q-value image.
+
+Pure functions over an `AtgSnapshot` (no rerun import: collect/recording.py logs what these
+return). The layout is a top view of where the robot stands around the cube: tag k sits on face
+k (0 +x, 1 +y, 2 -x, 3 -y, 4 top, 5 bottom; collect/scene.py, repeated here because importing the
+scene would pull in mujoco), so a visual aspect goes on a circle at the mean azimuth of the side
+faces it shows, counter-clockwise as an ORBIT with theta > 0 travels. Aspects that show no top tag
+sit on an inner circle, and each grasp aspect sits just outside its visual aspect.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+
+import cv2
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+SIDE_AZIMUTH_DEG = {0: 0.0, 1: 90.0, 2: 180.0, 3: 270.0}  # face k's outward normal, cube frame
+TOP_TAG = 4
+RING_RADIUS = 300.0  # graph-view units (points at zoom 1)
+INNER_RADIUS = 0.72 * RING_RADIUS  # side faces only, no top tag
+GRASP_OFFSET = 0.30 * RING_RADIUS  # a grasp aspect, radially outside its visual aspect
+NUDGE_DEG = 9.0  # two aspects that would share a place are spread along the circle by this
+ACTION_ORDER = ("ORBIT", "GRASP", "RELEASE")
+Q_RANGE = (0.01, 1.0)  # the colour scale of the paper's Fig. 2 (analyze/figures.py), log
+
+
+@dataclass(frozen=True)
+class AtgEdge:
+    """One (aspect_from, action, aspect_to) edge: its count, mean rho and value f(s, a, s')."""
+
+    aspect_from: str
+    action: str
+    aspect_to: str
+    n: int
+    mu: tuple[float, ...]
+    value: float
+
+
+@dataclass(frozen=True)
+class AtgSnapshot:
+    """The ATG after `step`: aspects (with how often the robot acted from each), edges, and
+    `current`, the aspect the robot is in after the step."""
+
+    step: int
+    nodes: tuple[str, ...]
+    edges: tuple[AtgEdge, ...]
+    visits: tuple[int, ...] = ()
+    current: str | None = None
+
+    def __post_init__(self) -> None:
+        nodes = tuple(str(n) for n in self.nodes)
+        if len(set(nodes)) != len(nodes):
+            raise ValueError("AtgSnapshot nodes must be unique")
+        visits = tuple(int(v) for v in self.visits) or (0,) * len(nodes)
+        if len(visits) != len(nodes):
+            raise ValueError(f"AtgSnapshot has {len(nodes)} nodes but {len(visits)} visit counts")
+        known = set(nodes)
+        for e in self.edges:
+            if e.aspect_from not in known or e.aspect_to not in known:
+                name = f"{e.aspect_from!r} -> {e.aspect_to!r}"
+                raise ValueError(f"AtgSnapshot edge {name} names a node not in nodes")
+        if self.current is not None and self.current not in known:
+            raise ValueError(f"AtgSnapshot current aspect {self.current!r} is not in nodes")
+        if self.step < -1:
+            raise ValueError(f"AtgSnapshot step must be >= -1, got {self.step}")
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "edges", tuple(self.edges))
+        object.__setattr__(self, "visits", visits)
+
+
+@dataclass(frozen=True)
+class _Parsed:
+    tags: tuple[int, ...]
+    grasp: bool
+
+
+def _parse(aspect: str) -> _Parsed:
+    visual, _, tactile = aspect.partition("|")
+    tags = []
+    for token in visual.split():
+        _, _, tag = token.partition(":")
+        if tag.isdigit():
+            tags.append(int(tag))
+    return _Parsed(tuple(tags), bool(tactile.strip()))
+
+
+def short_label(aspect: str) -> str:
+    """'ARtag:3 ARtag:0 ARtag:4 | grasp' -> '3 0 4 +G', as in the Fig. 2 heatmap labels."""
+    parsed = _parse(aspect)
+    text = " ".join(str(t) for t in parsed.tags) if parsed.tags else aspect.split("|")[0].strip()
+    return (text or "-") + (" +G" if parsed.grasp else "")
+
+
+def _place(aspect: str) -> tuple[float | None, float]:
+    """(azimuth in degrees or None for the centre, radius) of an aspect before nudging."""
+    parsed = _parse(aspect)
+    sides = [SIDE_AZIMUTH_DEG[t] for t in parsed.tags if t in SIDE_AZIMUTH_DEG]
+    grasp = GRASP_OFFSET if parsed.grasp else 0.0
+    if not sides:
+        return None, grasp  # only the top (or no) tag: the centre of the circle
+    s = sum(math.sin(math.radians(a)) for a in sides)
+    c = sum(math.cos(math.radians(a)) for a in sides)
+    azimuth = math.degrees(math.atan2(s, c)) % 360.0
+    radius = RING_RADIUS if TOP_TAG in parsed.tags else INNER_RADIUS
+    return azimuth, radius + grasp
+
+
+def node_order(nodes: Sequence[str]) -> list[str]:
+    """Aspects around the cube: by azimuth, visual before grasp, the centre ones last."""
+
+    def key(aspect: str) -> tuple:
+        azimuth, radius = _place(aspect)
+        return (azimuth is None, azimuth or 0.0, radius, aspect)
+
+    return sorted(nodes, key=key)
+
+
+def layout(nodes: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """Graph-view positions (y down, so counter-clockwise on screen is counter-clockwise on the
+    floor seen from above); aspects that would coincide are spread along their circle."""
+    taken: dict[tuple[float | None, float], int] = {}
+    out = {}
+    for aspect in node_order(nodes):
+        azimuth, radius = _place(aspect)
+        k = taken.get((azimuth, radius), 0)
+        taken[(azimuth, radius)] = k + 1
+        if azimuth is None:
+            # The centre: spread to the right (a grasp is already offset by GRASP_OFFSET).
+            out[aspect] = (radius + 0.25 * RING_RADIUS * k, 0.0)
+            continue
+        a = math.radians(azimuth + NUDGE_DEG * k)
+        out[aspect] = (radius * math.cos(a), -radius * math.sin(a))
+    return out
+
+
+def mean_text(action: str, mu: Sequence[float], short: bool = False) -> str:
+    """rho for people: 'θ = +0.79 rad' for ORBIT, '(-0.086, +0.038, +0.111) m' for GRASP;
+    `short` writes a GRASP point in centimetres, one decimal, for the one-line action log."""
+    if action == "ORBIT" and len(mu) == 1:
+        return f"θ {mu[0]:+.2f} rad" if short else f"θ = {mu[0]:+.2f} rad"
+    if not mu:
+        return ""
+    if short:
+        return "(" + ", ".join(f"{100 * v:+.1f}" for v in mu) + ") cm"
+    return "(" + ", ".join(f"{v:+.3f}" for v in mu) + ") m"
+
+
+def edge_table(snapshot: AtgSnapshot) -> str:
+    """Markdown: the current aspect and its out-edges, highest value first."""
+    aspect = snapshot.current
+    if aspect is None:
+        return f"### step {snapshot.step}\n\nno current aspect"
+    visits = dict(zip(snapshot.nodes, snapshot.visits, strict=True))[aspect]
+    out = [e for e in snapshot.edges if e.aspect_from == aspect]
+    out.sort(key=lambda e: (-e.value, e.action, e.aspect_to))
+    lines = [
+        f"### aspect `{aspect}` ({short_label(aspect)}) after step {snapshot.step}",
+        "",
+        f"acted from here {visits} times; {len(out)} out-edges; the graph has "
+        f"{len(snapshot.nodes)} aspects and {len(snapshot.edges)} edges",
+        "",
+        "| action | to | n | mean ρ | f(s, a, s') |",
+        "| --- | --- | ---: | --- | ---: |",
+    ]
+    for e in out:
+        lines.append(
+            f"| {e.action} | {short_label(e.aspect_to)} | {e.n} | {mean_text(e.action, e.mu)} "
+            f"| {e.value:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def q_matrix_axes(snapshot: AtgSnapshot) -> tuple[list[str], list[tuple[str, str]]]:
+    """Rows (aspects s, around the cube) and columns ((a, s') of the edges so far)."""
+    rows = node_order(snapshot.nodes)
+    present = {(e.action, e.aspect_to) for e in snapshot.edges}
+    actions = [a for a in ACTION_ORDER if any(p[0] == a for p in present)]
+    actions += sorted({p[0] for p in present} - set(actions))
+    cols = [(a, s2) for a in actions for s2 in rows if (a, s2) in present]
+    return rows, cols
+
+
+def q_matrix(snapshot: AtgSnapshot) -> tuple[list[str], list[tuple[str, str]], np.ndarray]:
+    """f(s, a, s') laid out rows x cols, NaN where the edge is not (yet) in the graph."""
+    rows, cols = q_matrix_axes(snapshot)
+    r = {s: i for i, s in enumerate(rows)}
+    c = {col: j for j, col in enumerate(cols)}
+    values = np.full((len(rows), len(cols)), np.nan)
+    for e in snapshot.edges:
+        values[r[e.aspect_from], c[(e.action, e.aspect_to)]] = e.value
+    return rows, cols, values
+
+
+# --- the Q-value image -------------------------------------------------------------------------
+# Drawn here with Pillow rather than logged as a bare array, so rows and columns carry their
+# aspect labels; about 2 ms per image, once per step.
+
+_CELL = 18  # px per matrix cell
+_PAD = 8
+_BACKGROUND = (24, 24, 24)
+_TEXT = (225, 225, 225)
+_MISSING = (62, 62, 62)  # no such edge (yet)
+
+
+@cache
+def _font(size: int) -> ImageFont.ImageFont:
+    return ImageFont.load_default(size=size)
+
+
+@cache
+def _turbo() -> np.ndarray:
+    ramp = np.arange(256, dtype=np.uint8).reshape(-1, 1)
+    return cv2.applyColorMap(ramp, cv2.COLORMAP_TURBO)[:, 0, ::-1]  # BGR -> RGB, (256, 3)
+
+
+def _colour(values: np.ndarray) -> np.ndarray:
+    """(rows, cols, 3) uint8: turbo over log10 f in Q_RANGE, values below it at the low end."""
+    lo, hi = (math.log10(v) for v in Q_RANGE)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (np.log10(np.clip(values, Q_RANGE[0], Q_RANGE[1])) - lo) / (hi - lo)
+    index = np.nan_to_num(np.round(t * 255), nan=0).astype(np.uint8)
+    rgb = _turbo()[index]
+    rgb[np.isnan(values)] = _MISSING
+    return rgb
+
+
+def _text_width(draw: ImageDraw.ImageDraw, text: str, font) -> int:
+    left, _, right, _ = draw.textbbox((0, 0), text, font=font)
+    return int(right - left)
+
+
+def q_matrix_png(snapshot: AtgSnapshot) -> bytes:
+    """The value matrix of the paper's Fig. 2 after this step, labelled, as PNG bytes."""
+    rows, cols, values = q_matrix(snapshot)
+    font, small = _font(13), _font(12)
+    probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    row_labels = [short_label(s) for s in rows]
+    col_labels = [f"{a}: {short_label(s2)}" for a, s2 in cols]
+    label_w = max([_text_width(probe, t, font) for t in row_labels] + [40]) + _PAD
+    header_h = max([_text_width(probe, t, small) for t in col_labels] + [40]) + _PAD
+    title_h, legend_h = 24, 44
+    grid_w, grid_h = max(1, len(cols)) * _CELL, max(1, len(rows)) * _CELL
+    width = max(_PAD + label_w + grid_w + _PAD, 330)
+    height = title_h + header_h + grid_h + legend_h
+    image = Image.new("RGB", (width, height), _BACKGROUND)
+    draw = ImageDraw.Draw(image)
+    draw.text((_PAD, 4), f"f(s, a, s') after step {snapshot.step}", fill=_TEXT, font=font)
+    x0, y0 = _PAD + label_w, title_h + header_h
+    if cols:
+        cells = np.repeat(np.repeat(_colour(values), _CELL, axis=0), _CELL, axis=1)
+        image.paste(Image.fromarray(cells), (x0, y0))
+    # Grid lines between cells, so neighbouring equal colours stay countable.
+    for j in range(len(cols) + 1):
+        draw.line([(x0 + j * _CELL, y0), (x0 + j * _CELL, y0 + grid_h)], fill=_BACKGROUND)
+    for i in range(len(rows) + 1):
+        draw.line([(x0, y0 + i * _CELL), (x0 + grid_w, y0 + i * _CELL)], fill=_BACKGROUND)
+    for i, text in enumerate(row_labels):
+        bold = rows[i] == snapshot.current
+        w = _text_width(draw, text, font)
+        y = y0 + i * _CELL + 2
+        draw.text((x0 - _PAD - w, y), text, fill=(255, 210, 0) if bold else _TEXT, font=font)
+    for j, text in enumerate(col_labels):
+        # Column labels run bottom to top, drawn on a strip and rotated.
+        strip = Image.new("RGB", (header_h, _CELL), _BACKGROUND)
+        ImageDraw.Draw(strip).text((2, 2), text, fill=_TEXT, font=small)
+        image.paste(strip.rotate(90, expand=True), (x0 + j * _CELL, title_h))
+    if snapshot.current in rows:  # outline the current aspect's row
+        i = rows.index(snapshot.current)
+        draw.rectangle(
+            [(x0 - 1, y0 + i * _CELL - 1), (x0 + grid_w, y0 + (i + 1) * _CELL)],
+            outline=(255, 210, 0),
+            width=2,
+        )
+    _legend(image, draw, y0 + grid_h + 10, small)
+    buf = io.BytesIO()
+    image.save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _legend(image: Image.Image, draw: ImageDraw.ImageDraw, y: int, font) -> None:
+    x, w, h = _PAD + 4, 200, 10
+    ramp = np.logspace(math.log10(Q_RANGE[0]), math.log10(Q_RANGE[1]), w).reshape(1, -1)
+    image.paste(Image.fromarray(np.repeat(_colour(ramp), h, axis=0)), (x, y))
+    lo, hi = (math.log10(v) for v in Q_RANGE)
+    for v in (0.01, 0.1, 1.0):
+        u = x + round((math.log10(v) - lo) / (hi - lo) * (w - 1))
+        draw.line([(u, y + h), (u, y + h + 3)], fill=_TEXT)
+        label = f"{v:g}"
+        draw.text(
+            (u - _text_width(draw, label, font) // 2, y + h + 4), label, fill=_TEXT, font=font
+        )
+    draw.rectangle([(x + w + 16, y), (x + w + 26, y + h)], fill=_MISSING)
+    draw.text((x + w + 32, y - 3), "no edge yet", fill=_TEXT, font=font)

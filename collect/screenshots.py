@@ -1,0 +1,173 @@
+"""`python -m collect.screenshots`: the Rerun viewer on a short real run, as PNG screenshots.
+
+Runs a short trial (or takes `--run DIR`), opens it in the native Rerun viewer on a virtual X
+screen and saves what each tab of the run's default blueprint shows, with the time cursor on
+`--step` (default: the last), to `--out` (docs/img by default): `rerun-scene.png`,
+`rerun-atg.png`, `rerun-wrenches.png`. The viewer is driven through the SDK's viewer client
+(collect.recording.capture_views).
+
+Needs Xvfb (a 24-bit screen with the Composite extension), xdotool (to park the pointer) and a
+Vulkan driver; here that is Mesa's lavapipe (`apt-get install xvfb xdotool
+mesa-vulkan-drivers`): the viewer's GL backend stops with "Adapter does not support drawing to
+texture format R32Float", so the viewer is started with `--renderer vulkan`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+TABS = {"scene": "rerun-scene.png", "ATG": "rerun-atg.png", "wrenches": "rerun-wrenches.png"}
+TOOLS = ("Xvfb", "xdotool")
+
+
+class ScreenshotError(RuntimeError):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m collect.screenshots",
+        description="Render the default Rerun blueprint of a short real run to PNG screenshots.",
+    )
+    parser.add_argument("--out", type=Path, default=Path("docs/img"), help="folder for the PNGs")
+    parser.add_argument(
+        "--run", type=Path, default=None, help="an existing run folder (default: a fresh run)"
+    )
+    parser.add_argument("--steps", type=int, default=100, help="actions of the fresh run")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the fresh run")
+    parser.add_argument("--size", default="1600x1000", help="window size in points (WxH)")
+    parser.add_argument(
+        "--step", type=int, default=None, help="time cursor (default: the run's last step)"
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=180.0, help="seconds to wait for a view to settle"
+    )
+    return parser
+
+
+def _check_tools() -> None:
+    missing = [t for t in TOOLS if shutil.which(t) is None]
+    if missing:
+        raise ScreenshotError(
+            f"missing {', '.join(missing)}: apt-get install xvfb xdotool mesa-vulkan-drivers"
+        )
+    if shutil.which("rerun") is None:
+        raise ScreenshotError("the `rerun` viewer is not on PATH (pip install rerun-sdk)")
+
+
+def _fresh_run(folder: Path, steps: int, seed: int) -> Path:
+    from collect.collector import RunRequest, collect_run
+    from collect.settings import ACTION_SETS, load_config
+
+    out = folder / f"imsl-orbit-grasp-seed{seed}"
+    request = RunRequest(
+        out=out,
+        steps=steps,
+        seed=seed,
+        policy="imsl",
+        actions=ACTION_SETS["orbit,grasp"],
+        config=load_config(None),
+        progress=False,
+    )
+    collect_run(request)
+    return out
+
+
+@contextmanager
+def _virtual_screen(width: int, height: int):
+    """An Xvfb server on a free display number, chosen by Xvfb itself (-displayfd)."""
+    read, write = os.pipe()
+    server = subprocess.Popen(
+        [
+            "Xvfb",
+            "-displayfd",
+            str(write),
+            "-screen",
+            "0",
+            f"{width}x{height}x24",
+            "+extension",
+            "Composite",
+            "-nolisten",
+            "tcp",
+        ],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write)
+    try:
+        with os.fdopen(read) as pipe:
+            number = pipe.readline().strip()
+        if not number:
+            raise ScreenshotError("Xvfb did not start")
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def render(run: Path, out: Path, size: str, step: int | None, timeout: float) -> list[Path]:
+    from collect.logbook import RunDir
+    from collect.recording import capture_views
+
+    files = sorted(run.glob("recording-*.rrd"))
+    if not files:
+        raise ScreenshotError(f"{run}: no recording-*.rrd files (was it run with --no-recording?)")
+    if step is None:
+        step = RunDir(run).read_manifest().steps_committed - 1
+    width, height = (int(v) for v in size.split("x"))
+    out.mkdir(parents=True, exist_ok=True)
+    shots = [(tab, out / name) for tab, name in TABS.items()]
+    port = _free_port()
+    with _virtual_screen(width, height) as display:
+        env = {**os.environ, "DISPLAY": display}
+        # The pointer in a corner, away from anything that shows a tooltip.
+        subprocess.run(["xdotool", "mousemove", str(width - 1), "0"], env=env, check=True)
+        viewer = subprocess.Popen(
+            ["rerun", "--renderer", "vulkan", "--window-size", size, "--port", str(port)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,  # its own process group, ended as a whole below
+        )
+        try:
+            capture_views(f"rerun+http://127.0.0.1:{port}/proxy", files, shots, step, timeout)
+        finally:
+            os.killpg(viewer.pid, signal.SIGTERM)
+            viewer.wait(timeout=20)
+    return [path for _, path in shots]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if "x" not in args.size or not all(v.isdigit() for v in args.size.split("x")):
+            raise ScreenshotError(f"--size {args.size!r}: expected WIDTHxHEIGHT, e.g. 1600x1000")
+        _check_tools()
+        with tempfile.TemporaryDirectory() as tmp:
+            run = args.run or _fresh_run(Path(tmp), args.steps, args.seed)
+            for path in render(run, args.out, args.size, args.step, args.timeout):
+                print(f"wrote {path}")
+    except ScreenshotError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""What the recording shows of the ATG: layout around the cube, the edge table, the value image."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+from PIL import Image
+
+from collect._atg_view import (
+    AtgEdge,
+    AtgSnapshot,
+    edge_table,
+    layout,
+    node_order,
+    q_matrix,
+    q_matrix_png,
+    short_label,
+)
+
+SIDES = ["ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4", "ARtag:1 ARtag:4", "ARtag:3 ARtag:0 ARtag:4"]
+
+
+def _azimuth(xy: tuple[float, float]) -> float:
+    x, y = xy
+    return math.degrees(math.atan2(-y, x)) % 360  # the graph view's y points down
+
+
+def test_visual_aspects_sit_on_a_circle_in_their_order_around_the_cube() -> None:
+    pos = layout(SIDES)
+    assert [round(_azimuth(pos[a])) for a in SIDES] == [0, 45, 90, 315]
+    radii = {round(math.hypot(*pos[a]), 6) for a in SIDES}
+    assert len(radii) == 1  # one circle
+    assert node_order(reversed(SIDES)) == SIDES[:3] + SIDES[3:]
+
+
+def test_a_grasp_aspect_sits_just_outside_its_visual_aspect() -> None:
+    visual, grasp = "ARtag:1 ARtag:4", "ARtag:1 ARtag:4 | grasp"
+    pos = layout([visual, grasp, "ARtag:0 ARtag:4"])
+    assert round(_azimuth(pos[grasp])) == round(_azimuth(pos[visual])) == 90
+    assert math.hypot(*pos[grasp]) > math.hypot(*pos[visual])
+    assert node_order([grasp, visual]) == [visual, grasp]
+
+
+def test_aspects_that_would_coincide_are_spread_apart() -> None:
+    # Same side faces, no top tag, or no side face at all: every node gets a place of its own.
+    nodes = ["ARtag:0", "ARtag:0 ARtag:5", "ARtag:4", "-", "ARtag:4 | grasp", "- | grasp"]
+    pos = layout(nodes)
+    assert len({(round(x, 3), round(y, 3)) for x, y in pos.values()}) == len(nodes)
+
+
+def test_short_labels() -> None:
+    assert short_label("ARtag:3 ARtag:0 ARtag:4 | grasp") == "3 0 4 +G"
+    assert short_label("-") == "-"
+
+
+def _snapshot() -> AtgSnapshot:
+    a, b, g = SIDES[0], SIDES[2], "ARtag:0 ARtag:4 | grasp"
+    edges = (
+        AtgEdge(a, "ORBIT", b, 3, (1.57,), 0.4),
+        AtgEdge(a, "GRASP", g, 1, (0.01, -0.02, 0.05), 0.9),
+        AtgEdge(g, "RELEASE", a, 1, (), 0.2),
+        AtgEdge(b, "ORBIT", a, 2, (-1.6,), 0.005),
+    )
+    return AtgSnapshot(step=7, nodes=(a, b, g), edges=edges, visits=(4, 2, 1), current=a)
+
+
+def test_edge_table_lists_the_current_aspects_out_edges_by_value() -> None:
+    text = edge_table(_snapshot())
+    rows = [line for line in text.splitlines() if line.startswith("| GRASP") or "| ORBIT" in line]
+    assert rows[0].startswith("| GRASP | 0 4 +G | 1 |")  # f 0.9 first
+    assert rows[1].startswith("| ORBIT | 1 4 | 3 | θ = +1.57 rad | 0.400")
+    assert len(rows) == 2  # only the out-edges of the current aspect
+    assert "acted from here 4 times" in text
+
+
+def test_value_matrix_is_fig2s_layout_and_renders() -> None:
+    rows, cols, values = q_matrix(_snapshot())
+    assert rows == [SIDES[0], "ARtag:0 ARtag:4 | grasp", SIDES[2]]
+    assert [a for a, _ in cols] == ["ORBIT", "ORBIT", "GRASP", "RELEASE"]
+    assert values[0, cols.index(("GRASP", "ARtag:0 ARtag:4 | grasp"))] == 0.9
+    assert np.isnan(values[1, 0])  # no such edge
+    assert np.count_nonzero(~np.isnan(values)) == 4
+    image = Image.open(io.BytesIO(q_matrix_png(_snapshot())))
+    assert image.format == "PNG" and image.width > 100 and image.height > 100
