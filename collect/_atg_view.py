@@ -10,7 +10,6 @@ sit on an inner circle, and each grasp aspect sits just outside its visual aspec
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -199,7 +198,7 @@ def q_matrix(snapshot: AtgSnapshot) -> tuple[list[str], list[tuple[str, str]], n
 
 # --- the Q-value image -------------------------------------------------------------------------
 # Drawn here with Pillow rather than logged as a bare array, so rows and columns carry their
-# aspect labels; about 2 ms per image, once per step.
+# aspect labels; once per step, on the collector's I/O thread.
 
 _CELL = 18  # px per matrix cell
 _PAD = 8
@@ -230,8 +229,9 @@ def _colour(values: np.ndarray) -> np.ndarray:
     return rgb
 
 
-def _text_width(draw: ImageDraw.ImageDraw, text: str, font) -> int:
-    left, _, right, _ = draw.textbbox((0, 0), text, font=font)
+@cache
+def _text_width(text: str, size: int) -> int:
+    left, _, right, _ = _font(size).getbbox(text)
     return int(right - left)
 
 
@@ -239,11 +239,10 @@ def q_matrix_png(snapshot: AtgSnapshot) -> bytes:
     """The value matrix of the paper's Fig. 2 after this step, labelled, as PNG bytes."""
     rows, cols, values = q_matrix(snapshot)
     font, small = _font(13), _font(12)
-    probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
     row_labels = [short_label(s) for s in rows]
     col_labels = [f"{a}: {short_label(s2)}" for a, s2 in cols]
-    label_w = max([_text_width(probe, t, font) for t in row_labels] + [40]) + _PAD
-    header_h = max([_text_width(probe, t, small) for t in col_labels] + [40]) + _PAD
+    label_w = max([_text_width(t, 13) for t in row_labels] + [40]) + _PAD
+    header_h = max([_text_width(t, 12) for t in col_labels] + [40]) + _PAD
     title_h, legend_h = 24, 44
     grid_w, grid_h = max(1, len(cols)) * _CELL, max(1, len(rows)) * _CELL
     width = max(_PAD + label_w + grid_w + _PAD, 330)
@@ -262,14 +261,11 @@ def q_matrix_png(snapshot: AtgSnapshot) -> bytes:
         draw.line([(x0, y0 + i * _CELL), (x0 + grid_w, y0 + i * _CELL)], fill=_BACKGROUND)
     for i, text in enumerate(row_labels):
         bold = rows[i] == snapshot.current
-        w = _text_width(draw, text, font)
+        w = _text_width(text, 13)
         y = y0 + i * _CELL + 2
         draw.text((x0 - _PAD - w, y), text, fill=(255, 210, 0) if bold else _TEXT, font=font)
     for j, text in enumerate(col_labels):
-        # Column labels run bottom to top, drawn on a strip and rotated.
-        strip = Image.new("RGB", (header_h, _CELL), _BACKGROUND)
-        ImageDraw.Draw(strip).text((2, 2), text, fill=_TEXT, font=small)
-        image.paste(strip.rotate(90, expand=True), (x0 + j * _CELL, title_h))
+        image.paste(_column_label(text, header_h), (x0 + j * _CELL, title_h))
     if snapshot.current in rows:  # outline the current aspect's row
         i = rows.index(snapshot.current)
         draw.rectangle(
@@ -278,9 +274,19 @@ def q_matrix_png(snapshot: AtgSnapshot) -> bytes:
             width=2,
         )
     _legend(image, draw, y0 + grid_h + 10, small)
-    buf = io.BytesIO()
-    image.save(buf, format="PNG")
-    return buf.getvalue()
+    # OpenCV's PNG encoder is faster than Pillow's here; flat colours stay small at level 1.
+    ok, png = cv2.imencode(".png", np.asarray(image)[:, :, ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not ok:
+        raise RuntimeError("PNG encoding of the value matrix failed")
+    return png.tobytes()
+
+
+@cache
+def _column_label(text: str, height: int) -> Image.Image:
+    """A column label running bottom to top, drawn once per run and label (text is the cost)."""
+    strip = Image.new("RGB", (height, _CELL), _BACKGROUND)
+    ImageDraw.Draw(strip).text((2, 2), text, fill=_TEXT, font=_font(12))
+    return strip.rotate(90, expand=True)
 
 
 def _legend(image: Image.Image, draw: ImageDraw.ImageDraw, y: int, font) -> None:
@@ -292,8 +298,6 @@ def _legend(image: Image.Image, draw: ImageDraw.ImageDraw, y: int, font) -> None
         u = x + round((math.log10(v) - lo) / (hi - lo) * (w - 1))
         draw.line([(u, y + h), (u, y + h + 3)], fill=_TEXT)
         label = f"{v:g}"
-        draw.text(
-            (u - _text_width(draw, label, font) // 2, y + h + 4), label, fill=_TEXT, font=font
-        )
+        draw.text((u - _text_width(label, 12) // 2, y + h + 4), label, fill=_TEXT, font=font)
     draw.rectangle([(x + w + 16, y), (x + w + 26, y + h)], fill=_MISSING)
     draw.text((x + w + 32, y - 3), "no edge yet", fill=_TEXT, font=font)

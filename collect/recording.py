@@ -80,8 +80,8 @@ WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"
 _AXIS_COLORS = [[230, 70, 70], [80, 200, 80], [80, 140, 255]]  # x, y, z alike in every plot
 # The 3-D default eye: behind and above the start pose, framing the orbit circle (R = 1 m about
 # the cube, which starts 1 m ahead) with the robot in front.
-EYE_POSITION = (-0.5, -1.9, 1.7)
-EYE_TARGET = (1.0, 0.0, 0.2)
+EYE_POSITION = (0.0, -1.7, 1.5)
+EYE_TARGET = (1.0, 0.0, 0.15)
 _TAG_COLORS = np.array(
     [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180]],
     dtype=np.uint8,
@@ -418,7 +418,6 @@ def _log_atg(stream: rr.RecordingStream, atg: AtgSnapshot, sim_time: float) -> N
         else ([240, 130, 50] if "|" in node else [60, 150, 230])
         for node in atg.nodes
     ]
-    radii = [8.0 + 2.0 * math.sqrt(v) for v in atg.visits]
     _set_time(stream, atg.step, sim_time)
     stream.log(
         ATG,
@@ -427,8 +426,7 @@ def _log_atg(stream: rr.RecordingStream, atg: AtgSnapshot, sim_time: float) -> N
             positions=[positions[n] for n in atg.nodes],
             labels=[_atg_view.short_label(n) for n in atg.nodes],
             colors=colors,
-            radii=radii,
-            show_labels=True,
+            show_labels=True,  # drawn as labelled boxes; visits are in the aspect table
         ),
         rr.GraphEdges(
             [(e.aspect_from, e.aspect_to) for e in atg.edges], graph_type=rr.GraphType.Directed
@@ -441,6 +439,20 @@ def _log_atg(stream: rr.RecordingStream, atg: AtgSnapshot, sim_time: float) -> N
 
 
 TABS = ("scene", "ATG", "wrenches")
+# The wrench plots show the actions around the time cursor, so that one grasp is a readable
+# spike among 40 rather than among hundreds; the selection panel widens it to the whole run.
+_WRENCH_WINDOW = [
+    rrb.VisibleTimeRange(
+        "step",
+        start=rrb.TimeRangeBoundary.cursor_relative(seq=-40),
+        end=rrb.TimeRangeBoundary.cursor_relative(seq=5),
+    ),
+    rrb.VisibleTimeRange(
+        "sim_time",
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-60.0),
+        end=rrb.TimeRangeBoundary.cursor_relative(seconds=5.0),
+    ),
+]
 
 
 def default_blueprint() -> rrb.Blueprint:
@@ -469,7 +481,7 @@ def default_blueprint() -> rrb.Blueprint:
         _action_log(),
         row_shares=[1, 3],
     )
-    scene = rrb.Horizontal(camera, world, text, column_shares=[1.0, 1.5, 1.3], name="scene")
+    scene = rrb.Horizontal(camera, world, text, column_shares=[1.0, 1.5, 1.3], name=TABS[0])
     atg = rrb.Horizontal(
         rrb.GraphView(
             name="ATG: aspects where the robot stands around the cube (top view)",
@@ -487,7 +499,7 @@ def default_blueprint() -> rrb.Blueprint:
             row_shares=[3, 2],
         ),
         column_shares=[1.2, 1.0],
-        name="ATG",
+        name=TABS[1],
     )
     plots = rrb.Grid(
         *[
@@ -495,6 +507,7 @@ def default_blueprint() -> rrb.Blueprint:
                 name=f"{hand} wrist {kind} ({unit})",
                 origin=f"{WRENCH}/{hand}/{kind}",
                 plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
+                time_ranges=_WRENCH_WINDOW,
             )
             for kind, _, unit in WRENCH_KINDS
             for hand in HANDS_ORDER
@@ -510,7 +523,7 @@ def default_blueprint() -> rrb.Blueprint:
             _action_log(),
         ),
         column_shares=[2.2, 1.0],
-        name="wrenches",
+        name=TABS[2],
     )
     return rrb.Blueprint(
         rrb.Tabs(scene, atg, wrenches, active_tab=0),

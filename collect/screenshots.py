@@ -25,7 +25,6 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-TABS = {"scene": "rerun-scene.png", "ATG": "rerun-atg.png", "wrenches": "rerun-wrenches.png"}
 TOOLS = ("Xvfb", "xdotool")
 
 
@@ -123,7 +122,7 @@ def _free_port() -> int:
 
 def render(run: Path, out: Path, size: str, step: int | None, timeout: float) -> list[Path]:
     from collect.logbook import RunDir
-    from collect.recording import capture_views
+    from collect.recording import TABS, capture_views
 
     files = sorted(run.glob("recording-*.rrd"))
     if not files:
@@ -132,12 +131,10 @@ def render(run: Path, out: Path, size: str, step: int | None, timeout: float) ->
         step = RunDir(run).read_manifest().steps_committed - 1
     width, height = (int(v) for v in size.split("x"))
     out.mkdir(parents=True, exist_ok=True)
-    shots = [(tab, out / name) for tab, name in TABS.items()]
+    shots = [(tab, out / f"rerun-{tab.lower()}.png") for tab in TABS]
     port = _free_port()
     with _virtual_screen(width, height) as display:
         env = {**os.environ, "DISPLAY": display}
-        # The pointer in a corner, away from anything that shows a tooltip.
-        subprocess.run(["xdotool", "mousemove", str(width - 1), "0"], env=env, check=True)
         viewer = subprocess.Popen(
             ["rerun", "--renderer", "vulkan", "--window-size", size, "--port", str(port)],
             env=env,
@@ -146,6 +143,16 @@ def render(run: Path, out: Path, size: str, step: int | None, timeout: float) ->
             start_new_session=True,  # its own process group, ended as a whole below
         )
         try:
+            # Once the window is up, park the pointer on the empty end of the tab bar, where it
+            # raises no tooltip (the window opens with the pointer over the middle view).
+            subprocess.run(
+                ["xdotool", "search", "--sync", "--onlyvisible", "--name", "Rerun"],
+                env=env,
+                capture_output=True,
+                timeout=timeout,
+                check=True,
+            )
+            subprocess.run(["xdotool", "mousemove", str(width // 2), "44"], env=env, check=True)
             capture_views(f"rerun+http://127.0.0.1:{port}/proxy", files, shots, step, timeout)
         finally:
             os.killpg(viewer.pid, signal.SIGTERM)
