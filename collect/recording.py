@@ -80,7 +80,7 @@ WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"
 _AXIS_COLORS = [[230, 70, 70], [80, 200, 80], [80, 140, 255]]  # x, y, z alike in every plot
 # The 3-D default eye: behind and above the start pose, framing the orbit circle (R = 1 m about
 # the cube, which starts 1 m ahead) with the robot in front.
-EYE_POSITION = (0.0, -1.7, 1.5)
+EYE_POSITION = (-0.5, -2.1, 1.9)
 EYE_TARGET = (1.0, 0.0, 0.15)
 _TAG_COLORS = np.array(
     [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180]],
