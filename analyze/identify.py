@@ -376,16 +376,18 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
     """DuckDB views over every identification folder under `root` (next to the run views)."""
     import glob
 
-    from analyze.sql import _connect, _literal
+    from analyze.sql import _literal, add_views
 
-    with _connect(Path(db_path), read_only=False) as con:
-        for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
-            pattern = f"{Path(root).as_posix()}/*/{table}/*.parquet"
-            if glob.glob(pattern):
-                con.execute(
-                    f"CREATE OR REPLACE VIEW {view} AS SELECT * FROM read_parquet("
-                    f"{_literal(pattern)}, union_by_name = true, filename = true)"
-                )
+    views = {}
+    for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
+        # Absolute, so the views work from any folder; analyze sql may read under `root`.
+        pattern = f"{Path(root).resolve().as_posix()}/*/{table}/*.parquet"
+        if glob.glob(pattern):
+            views[view] = (
+                f"SELECT * FROM read_parquet({_literal(pattern)}, union_by_name = true, "
+                "filename = true)"
+            )
+    add_views(Path(db_path), Path(root), views)
 
 
 def add_command(subparsers) -> None:

@@ -38,7 +38,7 @@ from pathlib import Path
 import duckdb
 import pyarrow as pa
 
-from atglab.errors import AtgError, cli_main
+from atglab.errors import AtgError, cli_main, one_line
 from atglab.parts import MANIFEST, RAW_TABLES, TableError, check_part, committed_parts, part_index
 from atglab.schemas import TABLES
 
@@ -50,6 +50,7 @@ STORAGE_VERSION = "v1.0.0"  # the oldest format DuckDB writes: any client since 
 _LOCK_RETRIES = 50
 _LOCK_WAIT = 0.2  # s between attempts: another client holds the file's write lock briefly
 RUNS_ROOT_MACRO = "atg_runs_root"  # the database's runs folder: SELECT atg_runs_root()
+FOLDERS_MACRO = "atg_view_folders"  # other folders views may read (add_views): a list
 _QUERY_TYPES = {duckdb.StatementType.SELECT}  # DESCRIBE, SHOW, SUMMARIZE, VALUES parse as SELECT
 _EXPLAIN = re.compile(r"^\s*EXPLAIN\s+(?:ANALYZE\s+)?(?P<inner>.*)$", re.IGNORECASE | re.DOTALL)
 
@@ -116,6 +117,7 @@ def refresh_views(
     catalog = scan_runs(runs_root)
     for message in catalog.skipped:
         warn(message)
+    foreign, folders = _kept_from(db_path, warn)
     db_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = db_path.parent / f".{db_path.name}.{os.getpid()}.tmp"
     _remove_db(tmp)
@@ -138,6 +140,12 @@ def refresh_views(
                 created.append(table)
             if _create_runs_view(con, catalog.manifests):
                 created.append("runs")
+            _set_folders(con, folders)
+            for name, sql in foreign.items():  # views other modules added (add_views)
+                try:
+                    con.execute(sql)
+                except duckdb.Error as exc:
+                    warn(f"view {name} dropped: {one_line(exc)}")
         finally:
             con.close()
         os.replace(tmp, db_path)
@@ -169,6 +177,60 @@ def _create_runs_view(con: duckdb.DuckDBPyConnection, manifests: list[Path]) -> 
     paths = ", ".join(_literal(p.as_posix()) for p in manifests)
     con.execute(_RUNS_SQL.format(paths=paths))
     return True
+
+
+def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:
+    """Add (or replace) views of another module, e.g. `{"name": "SELECT * FROM read_parquet(
+    '/abs/folder/*/t/*.parquet')"}`, reading files under `folder` (absolute paths, please).
+    `query` lets DuckDB read `folder` from then on, and refresh_views keeps these views."""
+    db_path = Path(db_path)
+    db_path.parent.mkdir(parents=True, exist_ok=True)
+    if not db_path.exists():
+        refresh_views(db_path, runs_root=db_path.parent / "runs")
+    with _connect(db_path, read_only=False) as con:
+        folders = _folders_of(con)
+        mine = Path(folder).resolve().as_posix()
+        _set_folders(con, folders if mine in folders else [*folders, mine])
+        for name, sql in views.items():
+            con.execute(f"CREATE OR REPLACE VIEW {_ident(name)} AS {sql}")
+
+
+def _folders_of(con: duckdb.DuckDBPyConnection) -> list[str]:
+    return (
+        list(con.execute(f"SELECT {FOLDERS_MACRO}()").fetchone()[0])
+        if _has_macro(con, FOLDERS_MACRO)
+        else []
+    )
+
+
+def _set_folders(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
+    items = ", ".join(_literal(f) for f in folders)
+    con.execute(f"CREATE OR REPLACE MACRO {FOLDERS_MACRO}() AS CAST([{items}] AS VARCHAR[])")
+
+
+def _has_macro(con: duckdb.DuckDBPyConnection, name: str) -> bool:
+    found = con.execute(
+        "SELECT count(*) FROM duckdb_functions() WHERE function_name = ?", [name]
+    ).fetchone()[0]
+    return bool(found)
+
+
+def _kept_from(db_path: Path, warn: Callable[[str], None]) -> tuple[dict[str, str], list[str]]:
+    """The views (name -> CREATE statement) and view folders another module added to the
+    existing database, to carry over into the rebuilt one."""
+    if not db_path.is_file():
+        return {}, []
+    owned = {*TABLES, "runs"}
+    try:
+        with _connect(db_path, read_only=True) as con:
+            rows = con.execute(
+                "SELECT view_name, sql FROM duckdb_views() WHERE NOT internal"
+            ).fetchall()
+            folders = _folders_of(con)
+    except duckdb.Error as exc:
+        warn(f"{db_path}: its own views are rebuilt, others lost ({one_line(exc)})")
+        return {}, []
+    return {name: sql for name, sql in rows if name not in owned}, folders
 
 
 def _remove_db(path: Path) -> None:
@@ -204,21 +266,21 @@ def query(sql: str, db_path: Path = DEFAULT_DB) -> pa.Table:
     if not db_path.exists():
         raise FileNotFoundError(f"{db_path}: no database; refresh_views() creates it")
     with _connect(db_path, read_only=True) as con:
-        _sandbox(con, _runs_root_of(con))
+        _sandbox(con, _readable_folders(con))
         relation = con.sql(sql)
         return relation.to_arrow_table() if relation is not None else pa.table({})
 
 
-def _runs_root_of(con: duckdb.DuckDBPyConnection) -> str | None:
-    found = con.execute(
-        "SELECT count(*) FROM duckdb_functions() WHERE function_name = ?", [RUNS_ROOT_MACRO]
-    ).fetchone()[0]
-    return con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()[0] if found else None
+def _readable_folders(con: duckdb.DuckDBPyConnection) -> list[str]:
+    """The runs folder the views were built from, and the folders of add_views."""
+    if not _has_macro(con, RUNS_ROOT_MACRO):
+        return _folders_of(con)
+    return [con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()[0], *_folders_of(con)]
 
 
-def _sandbox(con: duckdb.DuckDBPyConnection, runs_root: str | None) -> None:
+def _sandbox(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
     # The database is attached already; from here on DuckDB touches no file outside the runs.
-    allowed = [] if runs_root is None else [runs_root.rstrip("/") + "/"]
+    allowed = [f.rstrip("/") + "/" for f in folders]
     con.execute(f"SET allowed_directories = [{', '.join(_literal(a) for a in allowed)}]")
     con.execute("SET enable_external_access = false")
     con.execute("SET autoinstall_known_extensions = false")

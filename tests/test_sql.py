@@ -14,7 +14,7 @@ import pyarrow as pa
 import pytest
 
 from analyze.__main__ import main
-from analyze.sql import format_table, query, refresh_views
+from analyze.sql import add_views, format_table, query, refresh_views
 from atglab.parts import write_part
 
 ACTIONS = ["ORBIT", "GRASP", "RELEASE"]
@@ -322,3 +322,19 @@ def test_max_rows_must_not_be_negative(runs: Path, capsys: pytest.CaptureFixture
     with pytest.raises(SystemExit) as exit_:
         main(["sql", "SELECT 1", "--runs", str(runs), "--max-rows", "-1"])
     assert exit_.value.code == 2 and "--max-rows" in capsys.readouterr().err
+
+
+def test_views_of_other_modules_survive_a_refresh_and_read_their_folder(
+    tmp_path: Path, runs: Path
+) -> None:
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs)
+    other = tmp_path / "identify"
+    write_part(other / "e1", "experiences", 0, _experiences("e1", 4))
+    pattern = (other.resolve() / "*" / "experiences" / "*.parquet").as_posix()
+    add_views(db, other, {"episodes": f"SELECT * FROM read_parquet('{pattern}')"})
+    refresh_views(db, runs)  # rebuilds the file: the added view and its folder stay
+    assert query("SELECT count(*) AS n FROM episodes", db).to_pylist() == [{"n": 4}]
+    assert query("SELECT count(*) AS n FROM experiences", db).to_pylist() == [{"n": 5}]
+    with pytest.raises(duckdb.PermissionException):  # still nothing outside those folders
+        query("SELECT * FROM read_text('/etc/hostname')", db)
