@@ -94,6 +94,11 @@ def main() -> None:
         ]
         wall, peak = _measured(command)
         resume_wall, resume_rss = resume_peak(command, out)
+        # Memory first: the simulate-only replay below takes as long as the run again.
+        print(f"peak_rss: {peak:.0f} MiB")
+        print(f"resume_{args.steps}: {resume_wall:.1f} s")
+        print(f"resume_peak_rss: {resume_rss:.0f} MiB")
+        print(f"resume_peak_ratio: {resume_rss / peak:.2f}", flush=True)
         sim = simulate_only(out, seed=0)
         steps = read_table(out, "experiences").num_rows
         # The collector's in-loop time: its wall time less interpreter start-up and imports.
@@ -105,10 +110,6 @@ def main() -> None:
         print(f"collect_startup: {startup:.1f} s")
         print(f"simulate_only_{args.steps}: {sim:.1f} s")
         print(f"overhead_ratio: {(wall - startup) / sim:.2f}")
-        print(f"peak_rss: {peak:.0f} MiB")
-        print(f"resume_{args.steps}: {resume_wall:.1f} s")
-        print(f"resume_peak_rss: {resume_rss:.0f} MiB")
-        print(f"resume_peak_ratio: {resume_rss / peak:.2f}")
         print(f"run_size: {_size(out) / 2**20:.0f} MiB")
         print(
             f"run_size_parquet: {sum(_size(p) for p in out.iterdir() if p.is_dir()) / 2**20:.0f}"
