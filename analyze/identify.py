@@ -376,7 +376,8 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
     """DuckDB views over every identification folder under `root` (next to the run views)."""
     import glob
 
-    from analyze.sql import _literal, add_views
+    from analyze.sql import add_views
+    from atglab.views import sql_literal
 
     views = {}
     for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
@@ -384,7 +385,7 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
         pattern = f"{Path(root).resolve().as_posix()}/*/{table}/*.parquet"
         if glob.glob(pattern):
             views[view] = (
-                f"SELECT * FROM read_parquet({_literal(pattern)}, union_by_name = true, "
+                f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "
                 "filename = true)"
             )
     add_views(Path(db_path), Path(root), views)

@@ -1,241 +1,53 @@
-"""DuckDB over every run: one view per table (design §4, docs/data.md), and a read-only query.
+"""`python -m analyze sql`: one read-only query over the views of every run (docs/data.md).
 
-`data/atg.duckdb` holds only views, no data: each is `read_parquet` over an explicit list of the
-parts of one table in every run, by absolute path, so the database works from any folder and in
-any DuckDB client (it is written in the v1.0.0 storage format, which DuckDB 1.0 and later read).
-A refresh lists the runs anew; moving the runs folder needs a refresh (`analyze sql` does one).
-
-What a refresh takes in, run by run:
-- only files named `part-NNNNN.parquet` (for derived tables also in subfolders); in a run with a
-  manifest, only the raw tables' parts below its commit point (`segments`: a part past it
-  belongs to an unfinished commit);
-- only parts whose footer reads and whose columns have the contract's types (atglab.schemas);
-  a run with one bad part or an unreadable manifest is left out of every view, with one warning
-  naming the file, so one damaged run never hides the others.
+The views themselves, and how a refresh builds them, are in atglab.views.
 
 `query` (and `python -m analyze sql`) only reads: it accepts one statement, a query (SELECT, WITH,
 VALUES, FROM, DESCRIBE, SHOW, SUMMARIZE, or EXPLAIN [ANALYZE] of one), opens the database
 read-only and gives DuckDB no file access outside the runs folder (`enable_external_access` off,
 `allowed_directories` = the runs folder, no extension loading, configuration locked).
-
-The database file is replaced atomically by each refresh (built under a temporary name, then
-renamed), so readers see the old views or the new ones, and several runs can refresh at once.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import sys
-import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
 import duckdb
 import pyarrow as pa
 
-from atglab.errors import AtgError, cli_main, one_line
-from atglab.parts import MANIFEST, RAW_TABLES, TableError, check_part, committed_parts, part_index
-from atglab.schemas import TABLES
+from atglab.errors import AtgError, cli_main
+from atglab.views import (
+    DEFAULT_DB,
+    DEFAULT_RUNS,
+    RUNS_ROOT_MACRO,
+    add_views,
+    connect,
+    has_macro,
+    refresh_views,
+    sql_literal,
+    view_folders,
+)
 
-DEFAULT_DB = Path("data/atg.duckdb")
-DEFAULT_RUNS = Path("data/runs")
+__all__ = ["SqlRefused", "add_views", "check_read_only", "format_table", "query", "refresh_views"]
+
 MAX_CELL = 48  # characters shown of one cell
+
+
 MAX_LIST = 6  # list items shown of one cell
-STORAGE_VERSION = "v1.0.0"  # the oldest format DuckDB writes: any client since 1.0 reads it
-_LOCK_RETRIES = 50
-_LOCK_WAIT = 0.2  # s between attempts: another client holds the file's write lock briefly
-RUNS_ROOT_MACRO = "atg_runs_root"  # the database's runs folder: SELECT atg_runs_root()
-FOLDERS_MACRO = "atg_view_folders"  # other folders views may read (add_views): a list
+
+
 _QUERY_TYPES = {duckdb.StatementType.SELECT}  # DESCRIBE, SHOW, SUMMARIZE, VALUES parse as SELECT
+
+
 _EXPLAIN = re.compile(r"^\s*EXPLAIN\s+(?:ANALYZE\s+)?(?P<inner>.*)$", re.IGNORECASE | re.DOTALL)
 
 
 class SqlRefused(AtgError):
     """The SQL is not one read-only query."""
-
-
-@dataclass(frozen=True)
-class Catalog:
-    """What the views cover: per table, the checked parts of the runs taken in."""
-
-    files: dict[str, list[Path]]
-    runs: list[str]
-    skipped: list[str]  # one message per run left out, naming the bad file
-    manifests: list[Path]  # of the runs taken in (the `runs` view)
-
-
-def _warn(message: str) -> None:
-    print(f"warning: {message}", file=sys.stderr)
-
-
-def scan_runs(runs_root: Path) -> Catalog:
-    """Check every run under `runs_root` (footers and schemas only) and list its parts."""
-    files: dict[str, list[Path]] = {table: [] for table in TABLES}
-    runs, skipped, manifests = [], [], []
-    root = Path(runs_root).resolve()
-    folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
-    for run in folders:
-        if run.name.startswith("."):
-            continue
-        try:
-            mine = {table: _view_parts(run, table) for table in TABLES}
-            for table, parts in mine.items():
-                for part in parts:
-                    check_part(part, table)
-        except TableError as exc:
-            skipped.append(f"run {run.name} left out of the views: {exc}")
-            continue
-        if any(mine.values()):
-            runs.append(run.name)
-        for table, parts in mine.items():
-            files[table].extend(parts)
-        if (run / MANIFEST).is_file():
-            manifests.append(run / MANIFEST)
-    return Catalog(files, runs, skipped, manifests)
-
-
-def _view_parts(run: Path, table: str) -> list[Path]:
-    if table in RAW_TABLES:
-        return committed_parts(run, table)
-    # Derived tables may keep parts in subfolders (one per variant); all of them are final.
-    return sorted(p for p in (run / table).rglob("part-*.parquet") if part_index(p) is not None)
-
-
-def refresh_views(
-    db_path: Path = DEFAULT_DB,
-    runs_root: Path = DEFAULT_RUNS,
-    warn: Callable[[str], None] = _warn,
-) -> list[str]:
-    """Rewrite the database with one view per table that has at least one part; return their
-    names. A view over no files fails when queried, so tables without parts get no view."""
-    db_path = Path(db_path)
-    catalog = scan_runs(runs_root)
-    for message in catalog.skipped:
-        warn(message)
-    foreign, folders = _kept_from(db_path, warn)
-    db_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = db_path.parent / f".{db_path.name}.{os.getpid()}.tmp"
-    _remove_db(tmp)
-    created = []
-    try:
-        con = duckdb.connect(str(tmp), config={"storage_compatibility_version": STORAGE_VERSION})
-        try:
-            # Readers sandbox DuckDB to this folder (query); keeping it here makes the file
-            # self-describing for them.
-            root = Path(runs_root).resolve().as_posix()
-            con.execute(f"CREATE MACRO {RUNS_ROOT_MACRO}() AS {_literal(root)}")
-            for table, parts in catalog.files.items():
-                if not parts:
-                    continue
-                paths = ", ".join(_literal(p.as_posix()) for p in parts)
-                con.execute(
-                    f"CREATE VIEW {_ident(table)} AS SELECT * FROM read_parquet([{paths}], "
-                    "union_by_name = true, hive_partitioning = false)"
-                )
-                created.append(table)
-            if _create_runs_view(con, catalog.manifests):
-                created.append("runs")
-            _set_folders(con, folders)
-            for name, sql in foreign.items():  # views other modules added (add_views)
-                try:
-                    con.execute(sql)
-                except duckdb.Error as exc:
-                    warn(f"view {name} dropped: {one_line(exc)}")
-        finally:
-            con.close()
-        os.replace(tmp, db_path)
-    finally:
-        _remove_db(tmp)
-    return created
-
-
-# One row per run from its manifest: the object (and the run's identity) as columns, so any table
-# joins it `USING (run_id)` to work per object. Read as JSON text, so manifests written before the
-# catalogue (no object recorded: the ARcube) or with other extras never break the view.
-_RUNS_SQL = """
-CREATE VIEW runs AS
-SELECT coalesce(json_extract_string(content, '$.run_id'), '') AS run_id,
-       coalesce(json_extract_string(content, '$.config.world.object'), 'ARcube') AS object,
-       CAST(json_extract(content, '$.seed') AS BIGINT) AS seed,
-       json_extract_string(content, '$.policy') AS policy,
-       json_extract_string(content, '$.reward') AS reward,
-       CAST(json_extract(content, '$.steps') AS BIGINT) AS steps,
-       CAST(json_extract(content, '$.steps_committed') AS BIGINT) AS steps_committed,
-       json_extract_string(content, '$.status') AS status
-FROM read_text([{paths}])
-"""
-
-
-def _create_runs_view(con: duckdb.DuckDBPyConnection, manifests: list[Path]) -> bool:
-    if not manifests:
-        return False
-    paths = ", ".join(_literal(p.as_posix()) for p in manifests)
-    con.execute(_RUNS_SQL.format(paths=paths))
-    return True
-
-
-def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:
-    """Add (or replace) views of another module, e.g. `{"name": "SELECT * FROM read_parquet(
-    '/abs/folder/*/t/*.parquet')"}`, reading files under `folder` (absolute paths, please).
-    `query` lets DuckDB read `folder` from then on, and refresh_views keeps these views."""
-    db_path = Path(db_path)
-    db_path.parent.mkdir(parents=True, exist_ok=True)
-    if not db_path.exists():
-        refresh_views(db_path, runs_root=db_path.parent / "runs")
-    with _connect(db_path, read_only=False) as con:
-        folders = _folders_of(con)
-        mine = Path(folder).resolve().as_posix()
-        _set_folders(con, folders if mine in folders else [*folders, mine])
-        for name, sql in views.items():
-            con.execute(f"CREATE OR REPLACE VIEW {_ident(name)} AS {sql}")
-
-
-def _folders_of(con: duckdb.DuckDBPyConnection) -> list[str]:
-    return (
-        list(con.execute(f"SELECT {FOLDERS_MACRO}()").fetchone()[0])
-        if _has_macro(con, FOLDERS_MACRO)
-        else []
-    )
-
-
-def _set_folders(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
-    items = ", ".join(_literal(f) for f in folders)
-    con.execute(f"CREATE OR REPLACE MACRO {FOLDERS_MACRO}() AS CAST([{items}] AS VARCHAR[])")
-
-
-def _has_macro(con: duckdb.DuckDBPyConnection, name: str) -> bool:
-    found = con.execute(
-        "SELECT count(*) FROM duckdb_functions() WHERE function_name = ?", [name]
-    ).fetchone()[0]
-    return bool(found)
-
-
-def _kept_from(db_path: Path, warn: Callable[[str], None]) -> tuple[dict[str, str], list[str]]:
-    """The views (name -> CREATE statement) and view folders another module added to the
-    existing database, to carry over into the rebuilt one."""
-    if not db_path.is_file():
-        return {}, []
-    owned = {*TABLES, "runs"}
-    try:
-        with _connect(db_path, read_only=True) as con:
-            rows = con.execute(
-                "SELECT view_name, sql FROM duckdb_views() WHERE NOT internal"
-            ).fetchall()
-            folders = _folders_of(con)
-    except duckdb.Error as exc:
-        warn(f"{db_path}: its own views are rebuilt, others lost ({one_line(exc)})")
-        return {}, []
-    return {name: sql for name, sql in rows if name not in owned}, folders
-
-
-def _remove_db(path: Path) -> None:
-    for leftover in (path, path.with_name(path.name + ".wal")):
-        leftover.unlink(missing_ok=True)
 
 
 def check_read_only(sql: str) -> None:
@@ -265,7 +77,7 @@ def query(sql: str, db_path: Path = DEFAULT_DB) -> pa.Table:
     db_path = Path(db_path)
     if not db_path.exists():
         raise FileNotFoundError(f"{db_path}: no database; refresh_views() creates it")
-    with _connect(db_path, read_only=True) as con:
+    with connect(db_path, read_only=True) as con:
         _sandbox(con, _readable_folders(con))
         relation = con.sql(sql)
         return relation.to_arrow_table() if relation is not None else pa.table({})
@@ -273,15 +85,15 @@ def query(sql: str, db_path: Path = DEFAULT_DB) -> pa.Table:
 
 def _readable_folders(con: duckdb.DuckDBPyConnection) -> list[str]:
     """The runs folder the views were built from, and the folders of add_views."""
-    if not _has_macro(con, RUNS_ROOT_MACRO):
-        return _folders_of(con)
-    return [con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()[0], *_folders_of(con)]
+    if not has_macro(con, RUNS_ROOT_MACRO):
+        return view_folders(con)
+    return [con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()[0], *view_folders(con)]
 
 
 def _sandbox(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
     # The database is attached already; from here on DuckDB touches no file outside the runs.
     allowed = [f.rstrip("/") + "/" for f in folders]
-    con.execute(f"SET allowed_directories = [{', '.join(_literal(a) for a in allowed)}]")
+    con.execute(f"SET allowed_directories = [{', '.join(sql_literal(a) for a in allowed)}]")
     con.execute("SET enable_external_access = false")
     con.execute("SET autoinstall_known_extensions = false")
     con.execute("SET autoload_known_extensions = false")
@@ -355,38 +167,6 @@ def _sql_command(args: argparse.Namespace) -> int:
         raise AtgError(str(exc).strip().splitlines()[0]) from exc
     print(format_table(result, args.max_rows))
     return 0
-
-
-@contextmanager
-def _connect(db_path: Path, read_only: bool) -> Iterator[duckdb.DuckDBPyConnection]:
-    con = _retry_on_lock(lambda: duckdb.connect(str(db_path), read_only=read_only))
-    try:
-        yield con
-    finally:
-        con.close()
-
-
-def _retry_on_lock(
-    open_db: Callable[[], duckdb.DuckDBPyConnection],
-) -> duckdb.DuckDBPyConnection:
-    # Another process refreshing the views holds the file's write lock for a moment.
-    for attempt in range(_LOCK_RETRIES):
-        try:
-            return open_db()
-        except duckdb.IOException as exc:
-            if "lock" not in str(exc).lower() or attempt + 1 == _LOCK_RETRIES:
-                raise
-            time.sleep(_LOCK_WAIT)
-    raise AssertionError("unreachable")
-
-
-def _ident(name: str) -> str:
-    # Quoted, because some table names are SQL keywords (`values`).
-    return '"' + name.replace('"', '""') + '"'
-
-
-def _literal(text: str) -> str:
-    return "'" + text.replace("'", "''") + "'"
 
 
 def _is_numeric(type_: pa.DataType) -> bool:

@@ -190,7 +190,7 @@ def _refresh_database(out: Path) -> None:
     """Refresh the DuckDB views over the runs next to this one: data/atg.duckdb for a run in
     the default data/runs, else only a database that already sits beside the runs folder (no
     file appears outside the run). The run is complete by now: a failure here only warns."""
-    from analyze.sql import refresh_views
+    from atglab.views import refresh_views
 
     runs_root = out.resolve().parent
     db_path = runs_root.parent / "atg.duckdb"
