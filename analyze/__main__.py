@@ -18,6 +18,7 @@ from analyze import (
     objects_report,
     rules,
     sql,
+    sweep,
     table,
     trials,
 )
@@ -29,6 +30,7 @@ _COMMANDS = (
     rules,
     table,
     figures,
+    sweep,
     compare,
     trials,
     identify,

@@ -16,7 +16,15 @@ an error unless `force`, which overwrites it.
 Executors. `Executor.map(fn, tasks)` returns the results in task order. `InlineExecutor` runs in
 this process (tests, one worker); `LocalProcessPool` runs tasks in worker processes started with
 "forkserver" (or "spawn"), never plain fork: a forked child would inherit the parent's MuJoCo and
-EGL state. Anything with the same `map` (a cluster, a queue) can stand in.
+EGL state. Its workers die with the command (analyze.lifeline), and a task whose worker died is
+run again (up to `max_retries` times). `analyze.ray_executor.RayExecutor` runs one Ray task per
+trial, on a local Ray or a cluster (`--executor ray --address ...`). Anything with the same `map`
+can stand in.
+
+Retries are safe because a trial task is idempotent: the worker decides again, from the folder as
+it finds it, whether to collect, resume or reuse (`decide`), so a task re-run after its worker
+died resumes the run it had started (`--resume` semantics: the result is byte-identical to an
+undisturbed run) instead of refusing a folder that now exists.
 """
 
 from __future__ import annotations
@@ -24,9 +32,11 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, TypeVar
@@ -34,8 +44,10 @@ from typing import Protocol, TypeVar
 from tqdm import tqdm
 
 from analyze.error_trace import RunInfo, TraceError, read_run_info
+from analyze.lifeline import die_with
 from atglab.config_io import ConfigError, to_dict
 from atglab.seeding import spawn_seeds
+from atglab.version import code_version
 from collect.settings import (
     ACTION_SETS,
     DEFAULT_STEPS,
@@ -72,34 +84,134 @@ class InlineExecutor:
 
 @dataclass(frozen=True)
 class LocalProcessPool:
-    """A process pool on this machine; `fn` and the tasks must be picklable."""
+    """A process pool on this machine; `fn` and the tasks must be picklable.
+
+    Workers die with this process (analyze.lifeline). A worker that dies mid-task breaks the whole
+    pool (concurrent.futures' rule), so the pool is started again for the tasks without a result,
+    at most `max_retries` times; the tasks must therefore be safe to run again.
+    """
 
     workers: int
     start_method: str = "forkserver"
+    max_retries: int = 3
 
     def __post_init__(self) -> None:
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
         if self.start_method not in START_METHODS:
             raise ValueError(f"start_method must be one of {', '.join(START_METHODS)}")
+        if self.max_retries < 0:
+            raise ValueError(f"max_retries must be >= 0, got {self.max_retries}")
 
     def map(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
-        if not tasks:
-            return
         context = multiprocessing.get_context(self.start_method)
-        with ProcessPoolExecutor(min(self.workers, len(tasks)), mp_context=context) as pool:
-            futures = [pool.submit(fn, task) for task in tasks]
+        remaining = list(range(len(tasks)))  # still to yield, in task order
+        finished: dict[int, R] = {}  # results that arrived before a pool broke
+        deaths = 0
+        while remaining:
+            to_run = [i for i in remaining if i not in finished]
+            pool = ProcessPoolExecutor(
+                max(1, min(self.workers, len(to_run))),
+                mp_context=context,
+                initializer=die_with,
+                initargs=(os.getpid(),),
+            )
+            futures = {i: pool.submit(fn, tasks[i]) for i in to_run}
             try:
-                for future in futures:
-                    yield future.result()
+                while remaining:
+                    i = remaining[0]
+                    result = finished.pop(i) if i in finished else futures[i].result()
+                    remaining.pop(0)
+                    yield result
+            except BrokenProcessPool:
+                deaths += 1
+                if deaths > self.max_retries:
+                    raise TrialError(
+                        f"a worker process died {deaths} times (killed, or out of memory); "
+                        f"gave up after {self.max_retries} retries"
+                    ) from None
+                for i, future in futures.items():
+                    if future.done() and not future.cancelled() and future.exception() is None:
+                        finished[i] = future.result()
             finally:
-                for future in futures:  # after a failure, don't start the trials still queued
+                for future in futures.values():  # after a failure, don't start the tasks queued
                     future.cancel()
+                pool.shutdown(wait=True, cancel_futures=True)
+
+
+# URI schemes of object stores that pyarrow.fs reaches; a run root must be a file system path.
+_OBJECT_STORES = ("s3", "gs", "gcs", "abfs", "az", "hdfs")
+
+
+def run_root(text: str | Path) -> Path:
+    """A run root as a path; TrialError (one line) for an object-store URI such as s3://."""
+    text = str(text)
+    scheme, sep, _ = text.partition("://")
+    if sep:
+        kind = "object storage" if scheme.lower() in _OBJECT_STORES else "a URL"
+        raise TrialError(
+            f"{text}: a run root on {kind} ({scheme}://) is not supported; use a folder that "
+            f"every worker mounts at the same path, e.g. NFS (docs/sweeps.md: what "
+            f"{scheme}:// would take)"
+        )
+    # Absolute, so that a worker started elsewhere (a `ray start` node) finds the same folder.
+    return Path(text).absolute()
 
 
 def executor_for(workers: int) -> Executor:
     """One worker runs inline (no process start-up); more use a local process pool."""
     return InlineExecutor() if workers == 1 else LocalProcessPool(workers)
+
+
+EXECUTORS = ("local", "ray")
+
+
+def add_executor_options(parser: argparse.ArgumentParser) -> None:
+    """--workers, --executor, --address, --cpus-per-task: where and how wide the runs go."""
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="runs at once: local processes, or the CPUs of a local Ray (default: 1, in-process)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local: a process pool on this machine (default); ray: one Ray task per run "
+        '(needs pip install -e ".[cluster]")',
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --executor ray: a cluster to join, 'auto' or HOST:PORT of a `ray start` "
+        "head (default: a local Ray with --workers CPUs, started for this command)",
+    )
+    parser.add_argument(
+        "--cpus-per-task",
+        type=float,
+        default=1.0,
+        help="with --executor ray: CPUs each run asks for (default: 1)",
+    )
+
+
+def executor_from_args(args: argparse.Namespace) -> Executor:
+    """The executor the flags of `add_executor_options` ask for; TrialError if they clash."""
+    if args.executor == "local":
+        if args.address is not None:
+            raise TrialError("--address joins a Ray cluster: it needs --executor ray")
+        return executor_for(args.workers)
+    from analyze.ray_executor import RayExecutor, RayUnavailable, ray_module
+
+    if not args.cpus_per_task > 0:
+        raise TrialError(f"--cpus-per-task must be > 0, got {args.cpus_per_task}")
+    try:
+        ray_module()
+    except RayUnavailable as exc:
+        raise TrialError(str(exc)) from None
+    if args.address is not None:
+        return RayExecutor(address=args.address, cpus_per_task=args.cpus_per_task)
+    return RayExecutor(num_cpus=args.workers, cpus_per_task=args.cpus_per_task)
 
 
 @dataclass(frozen=True)
@@ -229,18 +341,33 @@ def decide(spec: TrialSpec, config: CollectConfig, force: bool = False) -> str:
 
 
 @dataclass(frozen=True)
-class _Task:
+class TrialTask:
     spec: TrialSpec
     config: CollectConfig
-    mode: str  # collect | resume | overwrite
+    mode: str  # collect | resume | overwrite, as the planner decided
+    code: str = ""  # the planner's code version; a worker running other code refuses the task
 
 
-def _collect(task: _Task) -> Path:
-    """Worker side: run one trial (imports the simulator here, in the worker)."""
+def run_trial_task(task: TrialTask) -> Path:
+    """Worker side: run (or resume, or reuse) one trial (imports the simulator here, in the worker).
+
+    The mode is decided again here, from the folder as this worker finds it: a task run again
+    after its worker died finds the run it had started and resumes it.
+    """
     from collect.collector import RunRequest, collect_run
     from collect.logbook import RunError
 
     spec = task.spec
+    if task.code and task.code != code_version():
+        # A run records the code version that made it; one tree for every worker keeps a run
+        # independent of which worker made it (and lets any worker resume it).
+        raise TrialError(
+            f"{spec.run_dir}: this worker runs code {code_version()}, the planner "
+            f"{task.code}; install the same tree on every node"
+        )
+    mode = _redecide(task)
+    if mode == "reuse":
+        return spec.run_dir
     request = RunRequest(
         out=spec.run_dir,
         steps=spec.steps,
@@ -249,8 +376,8 @@ def _collect(task: _Task) -> Path:
         actions=spec.actions,
         config=task.config,
         recording=False,
-        resume=task.mode == "resume",
-        force=task.mode == "overwrite",
+        resume=mode == "resume",
+        force=mode == "overwrite",
         progress=False,
     )
     try:
@@ -265,9 +392,19 @@ def _collect(task: _Task) -> Path:
     return spec.run_dir
 
 
+def _redecide(task: TrialTask) -> str:
+    """The mode for the folder as it is now; the planned one where nothing has happened yet."""
+    try:
+        return decide(task.spec, task.config)
+    except TrialError:
+        if task.mode == "overwrite":  # the clash the planner was told to overwrite
+            return "overwrite"
+        raise
+
+
 def collect_trial(spec: TrialSpec, config: CollectConfig, mode: str) -> Path:
     """Collect one trial in this process, `mode` as `decide` returned it (not 'reuse')."""
-    return _collect(_Task(spec, config, mode))
+    return run_trial_task(TrialTask(spec, config, mode, code_version()))
 
 
 def run_trials(
@@ -300,7 +437,10 @@ def run_trials(
                     f"{spec.run_dir}: no complete run with seed {spec.seed} "
                     f"(--reuse-only; collect it first, e.g. dvc repro)"
                 )
-    tasks = [_Task(s, config, m) for s, m in zip(specs, modes, strict=True) if m != "reuse"]
+    code = code_version()
+    tasks = [
+        TrialTask(s, config, m, code) for s, m in zip(specs, modes, strict=True) if m != "reuse"
+    ]
     bar = tqdm(
         total=len(specs),
         initial=len(specs) - len(tasks),
@@ -310,7 +450,7 @@ def run_trials(
         dynamic_ncols=True,
     )
     try:
-        for _ in executor.map(_collect, tasks):
+        for _ in executor.map(run_trial_task, tasks):
             bar.update(1)
     finally:
         bar.close()
@@ -338,15 +478,9 @@ def add_trial_options(
         default=0,
         help="root seed; trial k's seed is its k-th child (default: 0)",
     )
-    parser.add_argument(
-        "--workers",
-        type=positive_int,
-        default=1,
-        help="trials run at once, one process each (default: 1, in-process)",
-    )
+    add_executor_options(parser)
     parser.add_argument(
         "--runs",
-        type=Path,
         default=DEFAULT_RUNS,
         help=f"folder of run folders (default: {DEFAULT_RUNS})",
     )
@@ -388,8 +522,8 @@ def trial_runs_from_args(
         steps,
         actions,
         args.root_seed,
-        args.runs,
-        executor_for(args.workers),
+        run_root(args.runs),
+        executor_from_args(args),
         config,
         prefix=args.prefix,
         reuse_only=args.reuse_only,
