@@ -168,17 +168,31 @@ class Plan:
     skipped: int  # runs whose results are already there
 
 
-def plan_tasks(sweep: Sweep, truth: Mapping[tuple[str, str], float], force: bool) -> Plan:
-    """Decide every run before any starts: TrialError on a clash; skip the finished ones."""
+def trial_specs(sweep: Sweep) -> list[trials_mod.TrialSpec]:
+    return [
+        trials_mod.TrialSpec(
+            r.coords.policy, r.coords.actions, r.coords.trial, r.seed, r.coords.budget, r.run_dir
+        )
+        for r in sweep.runs
+    ]
+
+
+def decide_all(sweep: Sweep, force: bool) -> list[str]:
+    """Every run folder's mode, before anything starts: TrialError (one line) on a clash."""
+    return [
+        trials_mod.decide(spec, run.config, force)
+        for spec, run in zip(trial_specs(sweep), sweep.runs, strict=True)
+    ]
+
+
+def plan_tasks(sweep: Sweep, truth: Mapping[tuple[str, str], float], modes: Sequence[str]) -> Plan:
+    """The tasks still to run; a reused run whose results part is current is skipped."""
     digest = truth_digest(truth)
     items = tuple(sorted(truth.items()))
     code = code_version()
     tasks, keys, skipped = [], [], 0
-    for run in sweep.runs:
-        c = run.coords
-        spec = trials_mod.TrialSpec(c.policy, c.actions, c.trial, run.seed, c.budget, run.run_dir)
-        mode = trials_mod.decide(spec, run.config, force)
-        checkpoints = checkpoints_for(c.budget, sweep.every)
+    for run, spec, mode in zip(sweep.runs, trial_specs(sweep), modes, strict=True):
+        checkpoints = checkpoints_for(run.coords.budget, sweep.every)
         key = part_key(run, checkpoints, digest)
         if mode == "reuse" and _part_is_current(part_path(sweep, run), key):
             skipped += 1
@@ -198,8 +212,9 @@ def run_sweep(
     db: Path | None = DEFAULT_DB,
 ) -> pa.Table:
     """Run what is missing, then write the summary, figure and view; returns the results."""
+    modes = decide_all(sweep, force)
     truth = _truth(sweep)
-    plan = plan_tasks(sweep, truth.orbit, force)
+    plan = plan_tasks(sweep, truth.orbit, modes)
     _remove_stale_parts(sweep)
     bar = tqdm(
         total=len(sweep.runs),

@@ -354,9 +354,6 @@ def run_trial_task(task: TrialTask) -> Path:
     The mode is decided again here, from the folder as this worker finds it: a task run again
     after its worker died finds the run it had started and resumes it.
     """
-    from collect.collector import RunRequest, collect_run
-    from collect.logbook import RunError
-
     spec = task.spec
     if task.code and task.code != code_version():
         # A run records the code version that made it; one tree for every worker keeps a run
@@ -368,6 +365,9 @@ def run_trial_task(task: TrialTask) -> Path:
     mode = _redecide(task)
     if mode == "reuse":
         return spec.run_dir
+    from collect.collector import RunRequest, collect_run
+    from collect.logbook import RunError
+
     request = RunRequest(
         out=spec.run_dir,
         steps=spec.steps,

@@ -1,5 +1,45 @@
-"""Shared test set-up: headless rendering before anything imports mujoco."""
+"""Shared test set-up: headless rendering before anything imports mujoco; shared fixtures."""
 
 import os
+from pathlib import Path
+
+import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="session")
+def coarse_truth(tmp_path_factory) -> Path:
+    """ORBIT ground truth from the real builder on a coarse 30-degree map (seconds, not minutes)."""
+    from analyze.__main__ import main
+
+    out = tmp_path_factory.mktemp("truth") / "truth"
+    flags = ["--actions", "orbit", "--step-deg", "30", "--validate", "0", "--quiet"]
+    assert main(["ground-truth", *flags, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def ray_local():
+    """A local Ray with 2 CPUs for the whole session; skipped when the extra is not installed.
+
+    Its workers inherit this environment, so PYTHONPATH gets the repository and tests/ (where
+    tests' task wrappers live), as a worker of the executor under test must import them.
+    """
+    ray = pytest.importorskip(
+        "ray", reason='Ray is not installed (the "cluster" extra: pip install -e ".[cluster]")'
+    )
+    paths = [str(TESTS.parent), str(TESTS), *filter(None, [os.environ.get("PYTHONPATH")])]
+    previous = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join(paths)
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=80 * 1024**2)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+        if previous is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = previous

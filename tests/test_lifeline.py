@@ -1,0 +1,83 @@
+"""Pool workers die with the command that started them (issue 11 item 8): real processes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+# A command with a 2-worker pool whose tasks write a heartbeat forever, as trials write parts:
+# after the command is killed, nothing may write any more.
+DRIVER = """
+import os, sys, time
+
+def beat(path):
+    while True:
+        with open(path, "a") as fh:
+            fh.write(f"{os.getpid()}\\n")
+        time.sleep(0.05)
+
+if __name__ == "__main__":
+    from analyze.trials import LocalProcessPool  # here: the workers need not import it
+
+    list(LocalProcessPool(2).map(beat, [sys.argv[1], sys.argv[1]]))
+"""
+
+
+def _session(sid: int) -> list[int]:
+    """Pids of the live (not zombie) processes in session `sid`."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2 :].split()
+        if int(fields[3]) == sid and fields[0] != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+def _wait(predicate, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_pool_workers_die_when_the_command_is_killed(tmp_path: Path) -> None:
+    script = tmp_path / "driver.py"
+    script.write_text(DRIVER)
+    beats = tmp_path / "beats.txt"
+    env = os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    driver = subprocess.Popen(
+        [sys.executable, str(script), str(beats)], env=env, start_new_session=True
+    )
+    try:
+
+        def both_beating() -> bool:
+            return beats.exists() and len(set(beats.read_text().split())) == 2
+
+        assert _wait(both_beating, 60), "the two workers never started"
+        assert len(_session(driver.pid)) >= 4  # command, forkserver, resource tracker, 2 workers
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
+        gone = _wait(lambda: not _session(driver.pid), 10)
+        left = _session(driver.pid)
+        assert gone, f"processes outlived the killed command: {left}"
+        size = beats.stat().st_size
+        time.sleep(0.3)
+        assert beats.stat().st_size == size  # and nothing writes any more
+    finally:
+        for pid in _session(driver.pid):
+            os.kill(pid, signal.SIGKILL)
