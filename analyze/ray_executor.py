@@ -102,7 +102,15 @@ class RayExecutor:
         if self.address is None:
             # A Ray of our own for this command: it ends with it (ray.shutdown, or with this
             # process if it is killed: Ray's local processes share its fate).
-            ray.init(num_cpus=self.num_cpus, object_store_memory=_OBJECT_STORE_BYTES, **options)
+            # Ray runs its workers 15 nicer than the command by default; the local pool's
+            # workers run at the command's priority, and so do ours, or a busy machine starves
+            # the simulations (measured: 4% CPU each against the pool's share).
+            ray.init(
+                num_cpus=self.num_cpus,
+                object_store_memory=_OBJECT_STORE_BYTES,
+                _system_config={"worker_niceness": 0},
+                **options,
+            )
         else:
             ray.init(address=self.address, **options)
 
