@@ -183,3 +183,8 @@ def test_a_worker_killed_mid_sweep_loses_nothing(name, request, tiny, inline_swe
     run_sweep(sweep, Faulty(inner, marker), progress=False, db=None)
     assert marker.exists(), "the fault was never injected"
     assert _parts(sweep) == _parts(inline_sweep[0])  # the results table, byte for byte
+
+
+def test_the_shipped_example_is_the_40_run_sweep(tmp_path) -> None:
+    sweep = load_sweep(Path(__file__).resolve().parents[1] / "sweeps/rules.toml", tmp_path)
+    assert len(sweep.runs) == 40 and {r.coords.budget for r in sweep.runs} == {300}
