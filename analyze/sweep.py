@@ -24,7 +24,6 @@ import argparse
 import hashlib
 import io
 import json
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +37,7 @@ from analyze.error_trace import TraceError, trace_run
 from analyze.sweep_report import write_report
 from analyze.sweep_spec import DEFAULT_SWEEPS, PlannedRun, SpecError, Sweep, load_sweep
 from analyze.table import TableError, checkpoints_for, read_truth_checked
+from atglab.errors import AtgError, cli_main, one_line
 from atglab.parts import write_bytes_atomic
 from atglab.version import code_version
 
@@ -301,13 +301,16 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    return cli_main("analyze sweep", lambda _: _sweep_command(args))
+
+
+def _sweep_command(args: argparse.Namespace) -> int:
     try:
         sweep = load_sweep(args.spec, args.sweeps)
         executor = trials_mod.executor_from_args(args)
         table = run_sweep(sweep, executor, force=args.force, progress=not args.quiet, db=args.db)
     except (SpecError, trials_mod.TrialError, TraceError) as exc:
-        print(f"analyze sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        raise AtgError(one_line(exc)) from exc
     placement = getattr(executor, "placement", None)
     if placement:
         shown = ", ".join(f"{node[:8]}: {n}" for node, n in sorted(placement.items()))
