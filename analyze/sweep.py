@@ -185,20 +185,22 @@ def decide_all(sweep: Sweep, force: bool) -> list[str]:
     ]
 
 
-def plan_tasks(sweep: Sweep, truth: Mapping[tuple[str, str], float], modes: Sequence[str]) -> Plan:
+def plan_tasks(
+    sweep: Sweep, truths: Mapping[str, Mapping[tuple[str, str], float]], modes: Sequence[str]
+) -> Plan:
     """The tasks still to run; a reused run whose results part is current is skipped."""
-    digest = truth_digest(truth)
-    items = tuple(sorted(truth.items()))
+    digests = {obj: truth_digest(t) for obj, t in truths.items()}
+    items = {obj: tuple(sorted(t.items())) for obj, t in truths.items()}
     code = code_version()
     tasks, keys, skipped = [], [], 0
     for run, spec, mode in zip(sweep.runs, trial_specs(sweep), modes, strict=True):
         checkpoints = checkpoints_for(run.coords.budget, sweep.every)
-        key = part_key(run, checkpoints, digest)
+        key = part_key(run, checkpoints, digests[run.coords.object])
         if mode == "reuse" and _part_is_current(part_path(sweep, run), key):
             skipped += 1
             continue
         trial = trials_mod.TrialTask(spec, run.config, mode, code)
-        tasks.append(SweepTask(sweep.name, run, trial, items, checkpoints))
+        tasks.append(SweepTask(sweep.name, run, trial, items[run.coords.object], checkpoints))
         keys.append(key)
     return Plan(tuple(tasks), tuple(keys), skipped)
 
@@ -213,8 +215,7 @@ def run_sweep(
 ) -> pa.Table:
     """Run what is missing, then write the summary, figure and view; returns the results."""
     modes = decide_all(sweep, force)
-    truth = _truth(sweep)
-    plan = plan_tasks(sweep, truth.orbit, modes)
+    plan = plan_tasks(sweep, _truths(sweep), modes)
     _remove_stale_parts(sweep)
     bar = tqdm(
         total=len(sweep.runs),
@@ -238,13 +239,16 @@ def run_sweep(
     return table
 
 
-def _truth(sweep: Sweep):
-    action_sets = {run.coords.actions for run in sweep.runs}
-    widest = max(action_sets, key=len)  # orbit,grasp covers orbit
-    try:
-        return read_truth_checked(sweep.truth, widest)
-    except TableError as exc:
-        raise SpecError(f"{sweep.source}: truth: {exc}") from None
+def _truths(sweep: Sweep) -> dict[str, Mapping[tuple[str, str], float]]:
+    """Each object's true ORBIT edges, checked against the sweep's widest action set."""
+    widest = max({run.coords.actions for run in sweep.runs}, key=len)  # orbit,grasp covers orbit
+    truths = {}
+    for obj, path in sweep.truth.items():
+        try:
+            truths[obj] = read_truth_checked(path, widest).orbit
+        except TableError as exc:
+            raise SpecError(f"{sweep.source}: truth for {obj}: {exc}") from None
+    return truths
 
 
 def _remove_stale_parts(sweep: Sweep) -> None:

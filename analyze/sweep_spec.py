@@ -2,13 +2,13 @@
 
     name = "rules"                    # data/sweeps/NAME/ (default: the file's stem)
     runs = "/mnt/shared/atg/runs"     # a run root every worker reaches (default: .../NAME/runs)
-    truth = "data/ground_truth"       # ground truth the error is measured against
+    truth = "data/gt/{object}"        # ground truth per object (default: analyze ground-truth's)
     every = 50                        # checkpoint spacing in actions (the budget is always one)
     config = "my-collect.toml"        # base collect config of every run (default: embedded)
     folder = "{policy}-{rule}-t{trial}"  # run folder names (default: every axis, FOLDER)
 
     [grid]                              # every axis optional, each a non-empty list
-    objects = ["cube"]
+    objects = ["ARcube", "ARbox"]     # names in the object catalogue (atglab/objects.toml)
     policies = ["imsl", "random"]
     rules = ["coverage", "greedy"]      # learner.rule (random ignores it: it is still a run each)
     rewards = ["diffvar"]
@@ -34,22 +34,23 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
+from analyze.ground_truth import truth_dir
 from analyze.trials import ACTION_SETS, TrialError, actions_slug, run_root
 from atglab.config_io import ConfigError, load_toml
+from atglab.errors import AtgError
+from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.seeding import spawn_seeds
 from collect.settings import CollectConfig, load_config
 from learn import POLICIES, REWARDS
 from learn._config import RULES
 
-# Objects the world can place. Only the cube until the object catalogue lands; then its names.
-OBJECTS = ("cube",)
 DEFAULT_SWEEPS = Path("data/sweeps")
 FOLDER = "{object}-{policy}-{rule}-{reward}-{actions}-b{budget}-r{root_seed}-t{trial}"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _TOP = ("name", "runs", "truth", "every", "config", "folder", "grid")
 _AXES = ("objects", "policies", "rules", "rewards", "actions", "root_seeds", "trials", "budgets")
 _DEFAULTS: dict[str, Any] = {
-    "objects": ["cube"],
+    "objects": [DEFAULT_OBJECT],
     "policies": ["imsl", "random"],
     "rules": ["coverage"],
     "rewards": ["diffvar"],
@@ -97,7 +98,7 @@ class Sweep:
     source: Path
     out: Path  # data/sweeps/NAME
     runs_root: Path
-    truth: Path
+    truth: dict[str, Path]  # object -> its ground truth folder
     every: int
     runs: tuple[PlannedRun, ...]
 
@@ -127,7 +128,6 @@ def plan_sweep(data: dict[str, Any], source: Path, sweeps_root: Path = DEFAULT_S
         runs_root = run_root(_string(data.get("runs", str(out / "runs")), where, "runs"))
     except TrialError as exc:
         raise SpecError(f"{where}: runs: {exc}") from None
-    truth = Path(_string(data.get("truth", "data/ground_truth"), where, "truth"))
     every = _positive(data.get("every", 50), where, "every")
     base = _base_config(data, where)
     template = _string(data.get("folder", FOLDER), where, "folder")
@@ -136,6 +136,12 @@ def plan_sweep(data: dict[str, Any], source: Path, sweeps_root: Path = DEFAULT_S
         raise SpecError(f"{where}: grid: expected a table of axes, got {grid!r}")
     _known(grid, _AXES, where, "grid.")
     axes = {axis: _axis(axis, grid.get(axis, _DEFAULTS[axis]), where) for axis in _AXES}
+    for obj in axes["objects"]:
+        try:
+            get_object(obj, Path(base.world.catalogue) if base.world.catalogue else None)
+        except AtgError as exc:
+            raise SpecError(f"{where}: grid.objects: {_one_line(exc)}") from None
+    truth = _truth_paths(data.get("truth"), axes["objects"], where)
     runs = _plan(axes, base, runs_root, template, where)
     return Sweep(name, source, out, runs_root, truth, every, tuple(runs))
 
@@ -166,7 +172,8 @@ def _plan(
             )
         folders[folder] = coords
         learner = dataclasses.replace(base.learner, rule=rule)
-        config = dataclasses.replace(base, reward=reward, learner=learner)
+        world = dataclasses.replace(base.world, object=obj)
+        config = dataclasses.replace(base, reward=reward, learner=learner, world=world)
         runs.append(PlannedRun(coords, seed, folder, config))
     return runs
 
@@ -208,7 +215,9 @@ def _axis(axis: str, value: Any, where: str) -> list:
 
 
 def _value(axis: str, v: Any, where: str, key: str) -> Any:
-    choices = {"objects": OBJECTS, "policies": POLICIES, "rules": RULES, "rewards": tuple(REWARDS)}
+    choices = {"policies": POLICIES, "rules": RULES, "rewards": tuple(REWARDS)}
+    if axis == "objects":
+        return _string(v, where, key)  # checked against the catalogue once the config is known
     if axis in choices:
         if v not in choices[axis]:
             raise SpecError(
@@ -225,6 +234,16 @@ def _value(axis: str, v: Any, where: str, key: str) -> Any:
     if not _is_int(v) or v < 0:  # root_seeds, trial indices
         raise SpecError(f"{where}: {key}: expected a whole number >= 0, got {v!r}")
     return v
+
+
+def _truth_paths(value: Any, objects: Sequence[str], where: str) -> dict[str, Path]:
+    """Each object's ground truth: `truth` with {object} filled in, else ground-truth's default."""
+    if value is None:
+        return {obj: truth_dir(obj) for obj in objects}
+    text = _string(value, where, "truth")
+    if len(objects) > 1 and "{object}" not in text:
+        raise SpecError(f"{where}: truth {text!r}: several objects need '{{object}}' in the path")
+    return {obj: Path(text.replace("{object}", obj)) for obj in objects}
 
 
 def _base_config(data: dict[str, Any], where: str) -> CollectConfig:

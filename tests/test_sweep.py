@@ -50,6 +50,8 @@ budgets = [4]
         ('runs = "s3://bucket/runs"\n', "(s3://) is not supported"),
         ("every = 'x'\n", "every"),
         ("[grid\n", "not valid TOML"),
+        ("[grid]\nobjects = ['ARteapot']\n", "unknown object 'ARteapot'"),
+        ('truth = "t"\n[grid]\nobjects = ["ARcube", "ARbox"]\n', "need '{object}'"),
     ],
 )
 def test_a_bad_spec_exits_2_with_one_line_and_starts_nothing(tmp_path, capsys, text, needle):
@@ -68,10 +70,16 @@ def test_the_plan_is_the_full_grid_with_paired_seeds(tmp_path) -> None:
     seeds = {(r.coords.trial, r.seed) for r in sweep.runs}
     assert len(seeds) == 3  # trial k has one seed, whatever the variant
     run = sweep.runs[0]
-    assert run.run_dir == (tmp_path / "sweeps/s/runs/cube-imsl-coverage-diffvar-orbit-b500-r0-t0")
+    assert run.run_dir == (tmp_path / "sweeps/s/runs/ARcube-imsl-coverage-diffvar-orbit-b500-r0-t0")
     assert {(r.coords.rule, r.config.learner.rule) for r in sweep.runs} == {
         ("coverage", "coverage"),
         ("greedy", "greedy"),
+    }
+    two = load_sweep(_spec(tmp_path, '[grid]\nobjects = ["ARcube", "ARbox"]\n'), tmp_path)
+    assert {r.config.world.object for r in two.runs} == {"ARcube", "ARbox"}
+    assert two.truth == {
+        "ARcube": Path("data/ground_truth"),
+        "ARbox": Path("data/ground_truth/ARbox"),
     }
     with pytest.raises(SpecError, match="no such config file"):
         load_sweep(_spec(tmp_path, 'config = "missing.toml"\n'))
@@ -84,7 +92,7 @@ def test_a_clash_or_missing_truth_exits_2_and_changes_nothing(tmp_path, capsys) 
     assert "no usable ground truth" in capsys.readouterr().err
     assert not sweeps.exists()
     # A folder of the plan already holds something that is not this run: refused, untouched.
-    mine = sweeps / "s/runs/cube-random-coverage-diffvar-orbit-b4-r0-t0/notes.txt"
+    mine = sweeps / "s/runs/ARcube-random-coverage-diffvar-orbit-b4-r0-t0/notes.txt"
     mine.parent.mkdir(parents=True)
     mine.write_text("mine")
     assert main(["sweep", str(spec), "--sweeps", str(sweeps), "--quiet"]) == 2
@@ -161,7 +169,7 @@ def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inlin
     con.close()
     assert rows == [("imsl", 2), ("random", 2)]
     summary = (sweep.out / "summary.md").read_text()
-    assert "| cube | imsl | coverage | diffvar | orbit | 4 | 1 |" in summary
+    assert "| ARcube | imsl | coverage | diffvar | orbit | 4 | 1 |" in summary
     with Image.open(sweep.out / "error_vs_actions.png") as image:
         assert image.size[0] > 300
     again = run_sweep(sweep, NoTasks(), progress=False, db=None)  # everything is there
