@@ -266,16 +266,16 @@ def read_results(sweep: Sweep) -> pa.Table:
 
 
 def create_view(db: Path, sweeps_root: Path) -> None:
-    """`sweep_results` in the DuckDB database: every sweep's parts (paths as given, as sql.py)."""
-    from analyze import sql
+    """`sweep_results` in the DuckDB database: every sweep's parts, by absolute path, so the view
+    works from any folder; `analyze sql` may then read under `sweeps_root` (sql.add_views)."""
+    from analyze.sql import _literal, add_views
 
-    pattern = f"{Path(sweeps_root).as_posix()}/*/results/part-*.parquet"
-    Path(db).parent.mkdir(parents=True, exist_ok=True)
-    with sql._connect(Path(db), read_only=False) as con:
-        con.execute(
-            "CREATE OR REPLACE VIEW sweep_results AS SELECT * FROM read_parquet("
-            f"{sql._literal(pattern)}, union_by_name = true, hive_partitioning = false)"
-        )
+    pattern = f"{Path(sweeps_root).resolve().as_posix()}/*/results/part-*.parquet"
+    view = (
+        f"SELECT * FROM read_parquet({_literal(pattern)}, union_by_name = true, "
+        "hive_partitioning = false)"
+    )
+    add_views(Path(db), Path(sweeps_root), {"sweep_results": view})
 
 
 # ------------------------------------------------------------------------ the CLI

@@ -154,7 +154,7 @@ def inline_sweep(tiny):
 
 
 @pytest.mark.slow
-def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inline_sweep):
+def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inline_sweep, capsys):
     sweep, table = inline_sweep
     assert table.schema.equals(RESULTS_SCHEMA)
     assert table.num_rows == 2 * 2  # 2 runs x checkpoints 2 and 4
@@ -168,6 +168,10 @@ def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inlin
     rows = con.sql("SELECT policy, count(*) FROM sweep_results GROUP BY ALL ORDER BY 1").fetchall()
     con.close()
     assert rows == [("imsl", 2), ("random", 2)]
+    # analyze sql keeps the view through its refresh, and its sandbox lets it read the parts.
+    sql = "SELECT count(*) AS n FROM sweep_results"
+    assert main(["sql", sql, "--db", str(tiny / "atg.duckdb"), "--runs", str(tiny / "runs")]) == 0
+    assert "|   4 |" in capsys.readouterr().out
     summary = (sweep.out / "summary.md").read_text()
     assert "| ARcube | imsl | coverage | diffvar | orbit | 4 | 1 |" in summary
     with Image.open(sweep.out / "error_vs_actions.png") as image:
