@@ -122,6 +122,10 @@ class World:
         self._pending_wrenches = None
         self._settle(self.config.control.settle_time)
         self._tare()
+        if self._renderer is not None:
+            # As after set_state: the renderer's last bits depend on the frame it drew before, and
+            # drawing this scene once makes the first observation equal a fresh World's.
+            self._render_rgbd()
 
     def get_state(self) -> dict:
         """Everything that determines the future: MuJoCo state, RNG states, bookkeeping."""
