@@ -159,4 +159,5 @@ TABLES: dict[str, pa.Schema] = {
 }
 
 ACTIONS = ("ORBIT", "GRASP", "RELEASE")
-SELECTIONS = ("coverage", "refine", "random")
+# "agent": chosen by an agent outside atg-lab, through the Gymnasium environment (collect/env.py).
+SELECTIONS = ("coverage", "refine", "random", "agent")

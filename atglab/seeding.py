@@ -26,6 +26,8 @@ class Stream(enum.IntEnum):
     GROUND_TRUTH = 7  # the ground-truth builder's own draws (validation orbits)
     BENCH = 8  # benchmarks' action draws
     IDENTIFY = 9  # object identification: episode plan, random policy and monitor actions
+    EPISODES = 10  # the Gymnasium environment: trial seeds of resets without a seed
+    AGENT = 11  # the example Gymnasium agents' draws (docs/examples/gym_agents.py)
 
 
 def _check_seed(seed: int) -> int:

@@ -1,6 +1,9 @@
-"""World speed: physics per ORBIT, render per RGB and depth frame, whole ORBIT actions.
+"""World speed: physics per ORBIT, render per RGB and depth frame, whole ORBIT actions, and
+the same ORBIT as a Gymnasium `env.step` (world + online perception + the ATG's reward).
 
-Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on.
+Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on. The
+environment steps interleave with the bare world's actions (same thetas, same minute), so
+`env_step_ratio` (env_step / orbit_action) compares the two under the same load.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ import statistics
 import time
 
 from atglab.seeding import Stream, make_rng
+from collect.env import ARCubeEnv
 from collect.world import World
 
 N_ACTIONS = 60
@@ -21,6 +25,9 @@ def main() -> None:
     centre = world.observe().object_pos  # the estimate; the benchmark only times the world
     physics, rgb_ms, whole = [], [], []
     renderer = world._get_renderer()
+    env = ARCubeEnv(actions="orbit")  # default world and camera; nobody logs, so no PNGs
+    env.reset(seed=0)
+    env_ms = []
     for _ in range(N_ACTIONS):
         theta = float(rng.uniform(-math.pi, math.pi))
         t0 = time.perf_counter()
@@ -34,6 +41,11 @@ def main() -> None:
         t3 = time.perf_counter()
         renderer.render()
         rgb_ms.append(time.perf_counter() - t3)
+        action = env.make_action("ORBIT", [theta])
+        t4 = time.perf_counter()
+        env.step(action)
+        env_ms.append(time.perf_counter() - t4)
+    env.close()
     renderer.enable_depth_rendering()
     depth_ms = []
     for _ in range(20):
@@ -48,6 +60,8 @@ def main() -> None:
     print(f"render_depth_640x480: {statistics.median(depth_ms) * ms:.1f} ms")
     print(f"orbit_action: {statistics.median(whole) * ms:.1f} ms")
     print(f"orbit_actions_per_s: {1.0 / statistics.mean(whole):.1f} 1/s")
+    print(f"env_step: {statistics.median(env_ms) * ms:.1f} ms")
+    print(f"env_step_ratio: {statistics.median(env_ms) / statistics.median(whole):.3f} x")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,378 @@
+"""The world and online perception as a Gymnasium environment: `atg-lab/ARcube-v0`.
+
+    import gymnasium, collect           # importing collect registers the id
+    env = gymnasium.make("atg-lab/ARcube-v0", config="small.toml", actions="orbit,grasp")
+    obs, info = env.reset(seed=5)       # the placement and noise of `python -m collect --seed 5`
+    action = env.action_space.sample(mask=info["action_mask"])
+    obs, reward, terminated, truncated, info = env.step(action)
+
+One code path for the world: every step runs `collect.rollout.Rollout.act`, exactly what
+`python -m collect` runs after its own policy selected, and produces the same rows for the raw
+tables (docs/gym.md). The contract, in Gymnasium's terms:
+
+- action: `Dict(type=Discrete(k), theta=Box(-pi, pi, (1,)), rho=Box(grasp_low, grasp_high, (3,)))`
+  in float64; `type` indexes `ARCubeEnv.action_types` (ORBIT, GRASP, RELEASE; ORBIT alone for
+  `actions="orbit"`). theta is ORBIT's angle (pi is the same angle as -pi), rho GRASP's offset
+  about the perceived centre; the parameter the chosen type does not use is ignored.
+- an action outside the space (wrong keys, type out of range, a parameter out of its box, not
+  finite, wrong shape) raises `gymnasium.error.InvalidAction` naming the key and value; nothing
+  runs.
+- an unavailable combination (RELEASE while not grasping; ORBIT or GRASP while grasping) is a
+  flagged no-op by default: nothing runs, nothing is logged, reward 0, the step budget is not
+  used, and `info["invalid_action"]` says why. `invalid_action="raise"` raises InvalidAction
+  instead. `info["action_mask"]` is the mask `action_space.sample(mask=...)` takes.
+- observation: `tags` (MultiBinary(6): the tag ids in the current aspect), `grasp` (Discrete(2):
+  holding a grasp, so only RELEASE is available); with `images=True` also `rgb` (H, W, 3 uint8)
+  and `depth` (H, W uint16 millimetres, as stored), with `wrenches=True` `wrench` ((2, 6): left,
+  right force N and torque N m, tared, world frame). The aspect string itself, and its index in
+  the episode's vocabulary (order of first appearance), are in `info`.
+- reward: the intrinsic reward (config `reward`: diffvar, novelty or infogain) of the step's
+  experience on the episode's own growing ATG -- the number `collect` logs -- or 0.0 with
+  `intrinsic_reward=False`. `terminated` is always False (the world never ends); `truncated`
+  becomes True after `max_steps` executed actions, and stepping on raises `ResetNeeded`.
+- `reset(seed=s)` starts trial s (the world's seed rules, atglab.seeding); `reset()` without a
+  seed draws the next trial seed from `make_rng(s, Stream.EPISODES)` of the last seed given (0 if
+  none was). Each episode is a fresh trial: a new world, perception and ATG.
+- `render()` (render_mode="rgb_array") returns the head camera's latest image, as the robot saw
+  it (sensor noise included); it never renders again, so it cannot disturb the next observation.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import InvalidAction, ResetNeeded
+
+from atglab.config_io import from_dict
+from atglab.schemas import SELECTIONS
+from atglab.seeding import Stream, make_rng
+from collect.rollout import Rollout, StepRows
+from collect.scene import TAG_FACES
+from collect.settings import (
+    CollectConfig,
+    learner_config,
+    load_config,
+    parse_actions,
+    perception_config,
+)
+from collect.world import World
+from learn import Learner, Selection
+from transform import Perception
+
+ENV_ID = "atg-lab/ARcube-v0"
+RELEASE = "RELEASE"
+# The visual tokens of an aspect string (docs/data.md): `ARtag:0 ARtag:4 | grasp`.
+_TAG_TOKEN = re.compile(r"\bARtag:(\d+)\b")
+N_TAGS = len(TAG_FACES)
+INVALID_ACTION_MODES = ("noop", "raise")
+# Bounds of the wrench observation: far beyond anything the hands meet (a squeeze holds ~15 N),
+# finite so that the space can be sampled; readings are clipped to them.
+FORCE_LIMIT = 1000.0  # N
+TORQUE_LIMIT = 100.0  # N m
+_SEED_LIMIT = 2**31 - 1  # trial seeds drawn for unseeded resets lie in [0, 2^31 - 1)
+
+
+def _resolve_config(config: CollectConfig | Mapping | str | os.PathLike | None) -> CollectConfig:
+    if config is None or isinstance(config, CollectConfig):
+        return config or CollectConfig()
+    if isinstance(config, Mapping):
+        return from_dict(CollectConfig, dict(config))
+    if isinstance(config, str | os.PathLike):
+        return load_config(Path(config))
+    raise TypeError(f"config must be a CollectConfig, a dict or a TOML path, got {config!r}")
+
+
+def _resolve_actions(actions: str | Sequence[str]) -> tuple[str, ...]:
+    """ "orbit", "orbit,grasp" or the tuple of names collect uses."""
+    text = actions if isinstance(actions, str) else ",".join(str(a) for a in actions)
+    return parse_actions(text)
+
+
+class ARCubeEnv(gymnasium.Env):
+    """The ARcube world as a `gymnasium.Env` (module docstring: the whole contract)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(
+        self,
+        config: CollectConfig | Mapping | str | os.PathLike | None = None,
+        *,
+        actions: str | Sequence[str] = "orbit,grasp",
+        max_steps: int = 500,
+        intrinsic_reward: bool = True,
+        images: bool = False,
+        wrenches: bool = False,
+        invalid_action: str = "noop",
+        selection: str = "agent",
+        render_mode: str | None = None,
+    ) -> None:
+        self.config = _resolve_config(config)
+        self.actions = _resolve_actions(actions)
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise ValueError(f"max_steps must be a whole number >= 1, got {max_steps!r}")
+        if invalid_action not in INVALID_ACTION_MODES:
+            raise ValueError(
+                f"invalid_action must be one of {', '.join(INVALID_ACTION_MODES)}, "
+                f"got {invalid_action!r}"
+            )
+        if selection not in SELECTIONS:
+            raise ValueError(f"selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.max_steps = max_steps
+        self.intrinsic_reward = bool(intrinsic_reward)
+        self.images = bool(images)
+        self.wrenches = bool(wrenches)
+        self.invalid_action = invalid_action
+        self.selection = selection  # the experiences row's `selection` label for this agent
+        self.render_mode = render_mode
+        self.action_types = self.actions + ((RELEASE,) if "GRASP" in self.actions else ())
+
+        world = self.config.world
+        self._grasp_low = np.array(world.grasp_low, dtype=np.float64)
+        self._grasp_high = np.array(world.grasp_high, dtype=np.float64)
+        self.action_space = spaces.Dict(
+            {
+                "type": spaces.Discrete(len(self.action_types)),
+                "theta": spaces.Box(-math.pi, math.pi, shape=(1,), dtype=np.float64),
+                "rho": spaces.Box(self._grasp_low, self._grasp_high, dtype=np.float64),
+            }
+        )
+        observation = {"tags": spaces.MultiBinary(N_TAGS), "grasp": spaces.Discrete(2)}
+        cam = world.camera
+        if self.images:
+            observation["rgb"] = spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8)
+            observation["depth"] = spaces.Box(0, 65535, (cam.height, cam.width), np.uint16)
+        if self.wrenches:
+            limit = np.array([FORCE_LIMIT] * 3 + [TORQUE_LIMIT] * 3)
+            limit = np.tile(limit, (2, 1))
+            observation["wrench"] = spaces.Box(-limit, limit, dtype=np.float64)
+        self.observation_space = spaces.Dict(observation)
+
+        # Unseeded resets draw trial seeds from this stream (seed 0's until a seed is given).
+        self._np_random = make_rng(0, Stream.EPISODES)
+        self._np_random_seed = 0
+        self._worker: Executor | None = None  # set by a logging wrapper: frames get their PNGs
+        self._world: World | None = None
+        self._learner: Learner | None = None
+        self._rollout: Rollout | None = None
+        self._vocabulary: dict[str, int] = {}
+        self._steps = 0
+        self._ended = False
+        self.trial_seed: int | None = None
+        self.last_rows: StepRows | None = None  # the raw-table rows of the latest reset or step
+
+    # ------------------------------------------------------------------ for a logging wrapper
+    def enable_frame_encoding(self, worker: Executor) -> None:
+        """Encode each frame's PNGs on `worker` from the next reset on (the logger needs them;
+        an environment nobody logs skips the encoding)."""
+        self._worker = worker
+
+    def next_trial_seed(self, seed: int | None = None) -> int:
+        """The trial seed `reset(seed=seed)` would use, without drawing it."""
+        if seed is not None:
+            return int(seed)
+        return int(copy.deepcopy(self._np_random).integers(_SEED_LIMIT))
+
+    def make_action(self, name: str, rho: Sequence[float] | np.ndarray = ()) -> dict[str, Any]:
+        """The action dict for action type `name` with its parameters (theta for ORBIT, the
+        grasp offset for GRASP, none for RELEASE); the unused parameter gets a neutral value."""
+        if name not in self.action_types:
+            known = ", ".join(self.action_types)
+            raise ValueError(f"unknown action {name!r}; this env has {known}")
+        values = np.array(rho, dtype=np.float64).reshape(-1)
+        theta, grasp = np.zeros(1), (self._grasp_low + self._grasp_high) / 2
+        if name == "ORBIT":
+            theta = values
+        elif name == "GRASP":
+            grasp = values
+        return {"type": self.action_types.index(name), "theta": theta, "rho": grasp}
+
+    @property
+    def world(self) -> World | None:
+        return self._world
+
+    @property
+    def learner(self) -> Learner | None:
+        return self._learner
+
+    @property
+    def steps_done(self) -> int:
+        """Actions executed in this episode (no-ops not counted)."""
+        return self._steps
+
+    # ------------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        options = dict(options or {})
+        run_id = options.pop("run_id", None)
+        if options:
+            raise ValueError(f"reset: unknown option {sorted(options)[0]!r}; known: run_id")
+        if seed is not None:
+            self._np_random = make_rng(seed, Stream.EPISODES)  # also checks the seed
+            self._np_random_seed = int(seed)
+            trial = int(seed)
+        else:
+            trial = int(self._np_random.integers(_SEED_LIMIT))
+        cfg = self.config
+        if self._world is None:
+            self._world = World(cfg.world, seed=trial)
+        else:
+            self._world.reset(trial)  # equal to a fresh World(seed=trial), renderer included
+        self._learner = Learner(
+            # The learner's model gives the reward; its policy is never asked (the agent acts).
+            learner_config(cfg, "random"),
+            reward=cfg.reward,
+            actions=self.actions,
+            seed=trial,
+        )
+        perception = Perception(perception_config(cfg.world))
+        self.trial_seed = trial
+        run_id = str(run_id) if run_id is not None else f"env-seed{trial}"
+        self._rollout = Rollout(run_id, self._world, perception, self._learner, self._worker)
+        self._vocabulary = {}
+        self._steps = 0
+        self._ended = False
+        self.last_rows = self._rollout.begin()
+        return self._observation(), self._info(None, None)
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        if self._rollout is None:
+            raise ResetNeeded("ARcube: call reset() before step()")
+        if self._ended:
+            raise ResetNeeded(
+                f"ARcube: the episode ended (truncated after {self._steps} actions); "
+                "call reset() before stepping again"
+            )
+        kind, rho = self._parse(action)
+        available = self._available()
+        if kind not in available:
+            state = "grasping" if self._world.grasping else "not grasping"
+            reason = f"{kind} is not available while {state}; available: {', '.join(available)}"
+            if self.invalid_action == "raise":
+                raise InvalidAction(f"ARcube: {reason}")
+            self.last_rows = None
+            return self._observation(), 0.0, False, False, self._info(None, reason)
+        rows = self._rollout.act(self._steps, Selection(kind, rho, self.selection))
+        self.last_rows = rows
+        self._steps += 1
+        self._ended = self._steps >= self.max_steps
+        row = rows.experiences[-1]
+        reward = float(row["reward"]) if self.intrinsic_reward else 0.0
+        return self._observation(), reward, False, self._ended, self._info(row, None)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        if self._rollout is None or self._rollout.observation is None:
+            raise ResetNeeded("ARcube: call reset() before render()")
+        return self._rollout.observation.rgb.copy()
+
+    def close(self) -> None:
+        if self._world is not None:
+            self._world.close()
+        self._world = None
+        self._rollout = None
+
+    # ---------------------------------------------------------------------------- helpers
+    def _available(self) -> tuple[str, ...]:
+        # The learner's rule (docs/learner.md): RELEASE alone while grasping, never otherwise.
+        return (RELEASE,) if self._world.grasping else self.actions
+
+    def _parse(self, action: Any) -> tuple[str, np.ndarray]:
+        """Check `action` against the action space; the chosen type and its rho."""
+        if not isinstance(action, Mapping):
+            raise InvalidAction(
+                f"ARcube: an action is a dict with keys type, theta, rho; got {action!r}"
+            )
+        keys = set(action)
+        if keys != {"type", "theta", "rho"}:
+            odd = sorted(keys ^ {"type", "theta", "rho"})
+            raise InvalidAction(
+                f"ARcube: action keys must be type, theta, rho; {odd[0]!r} is "
+                f"{'unknown' if odd[0] in keys else 'missing'}"
+            )
+        kind = action["type"]
+        n = len(self.action_types)
+        if (
+            isinstance(kind, bool | np.bool_)
+            or not isinstance(kind, int | np.integer)
+            or not 0 <= kind < n
+        ):
+            names = ", ".join(f"{i} {name}" for i, name in enumerate(self.action_types))
+            raise InvalidAction(f"ARcube: action['type'] = {kind!r} is not one of {names}")
+        theta = self._vector(action, "theta", 1, np.array([-math.pi]), np.array([math.pi]))
+        rho = self._vector(action, "rho", 3, self._grasp_low, self._grasp_high)
+        name = self.action_types[int(kind)]
+        if name == "ORBIT":
+            # Box bounds are closed; ORBIT's angle is half-open: pi is the angle -pi.
+            return name, np.array([-math.pi if theta[0] == math.pi else theta[0]])
+        if name == "GRASP":
+            return name, rho
+        return name, np.empty(0)
+
+    @staticmethod
+    def _vector(
+        action: Mapping, key: str, size: int, low: np.ndarray, high: np.ndarray
+    ) -> np.ndarray:
+        try:
+            value = np.array(action[key], dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise InvalidAction(
+                f"ARcube: action[{key!r}] must be {size} numbers, got {action[key]!r}"
+            ) from None
+        if value.shape != (size,) or not np.all(np.isfinite(value)):
+            raise InvalidAction(
+                f"ARcube: action[{key!r}] must be {size} finite numbers, got {value.tolist()}"
+            )
+        outside = np.flatnonzero((value < low) | (value > high))
+        if outside.size:
+            i = int(outside[0])
+            raise InvalidAction(
+                f"ARcube: action[{key!r}][{i}] = {float(value[i])!r} is outside "
+                f"[{float(low[i])!r}, {float(high[i])!r}]"
+            )
+        return value
+
+    def _observation(self) -> dict[str, Any]:
+        aspect = self._rollout.aspect
+        tags = np.zeros(N_TAGS, dtype=np.int8)
+        tags[[int(i) for i in _TAG_TOKEN.findall(aspect)]] = 1
+        obs: dict[str, Any] = {"tags": tags, "grasp": np.int64(self._world.grasping)}
+        observation = self._rollout.observation
+        if self.images:
+            obs["rgb"] = observation.rgb.copy()
+            obs["depth"] = self._rollout.frame.depth_mm.copy()
+        if self.wrenches:
+            wrench = np.array([np.concatenate([w.force, w.torque]) for w in observation.wrenches])
+            space = self.observation_space["wrench"]
+            obs["wrench"] = np.clip(wrench, space.low, space.high)
+        return obs
+
+    def _info(self, row: dict | None, invalid: str | None) -> dict[str, Any]:
+        aspect = self._rollout.aspect
+        index = self._vocabulary.setdefault(aspect, len(self._vocabulary))
+        available = self._available()
+        mask = np.array([name in available for name in self.action_types], dtype=np.int8)
+        return {
+            "aspect": aspect,
+            "aspect_index": index,  # into this episode's vocabulary, order of first appearance
+            "grasping": bool(self._world.grasping),
+            "steps_done": self._steps,
+            "trial_seed": self.trial_seed,
+            "action_mask": {"type": mask, "theta": None, "rho": None},
+            "experience": copy.deepcopy(row),  # the experiences row, None for a reset or no-op
+            "invalid_action": invalid,
+            "values_converged": self._learner.converged(),  # Algorithm 1's stop test
+        }

@@ -1,0 +1,127 @@
+"""Experience logging for any agent: a Gymnasium wrapper that writes `collect`'s run folders.
+
+    env = ExperienceLogger(gymnasium.make("atg-lab/ARcube-v0"), "data/runs/my-agent-seed{seed}")
+
+Every episode becomes one run folder -- the same manifest, Parquet parts, world checkpoints and
+Rerun recordings `python -m collect` writes, committed every `commit_every` actions by the
+collector's own `SegmentLog` (crash-safe: a killed agent leaves only whole, committed segments).
+So `learn replay`, `analyze sql`, the error trace and the viewer work on any agent's run.
+
+- `out` is the run folder; `{seed}` (the trial seed) and `{episode}` (0, 1, ...) are filled in
+  per episode. Its last component is the run id. An existing non-empty folder is refused with
+  `collect.logbook.RunError` at reset (before the world moves) unless `force=True`.
+- only executed actions are logged: a flagged no-op (an unavailable action) and an action
+  outside the space (an error) leave the run folder untouched.
+- a run is `complete` when its episode is truncated (the env's `max_steps`); a reset or close
+  before that commits what was done and marks it `interrupted`. Agent runs cannot `--resume`
+  (the agent is not ours to replay); start a new episode instead.
+- at the end of each run the DuckDB views next to the runs folder are refreshed, as collect does.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+
+from collect.collector import RunRequest, SegmentLog, open_run
+from collect.env import ARCubeEnv
+from collect.logbook import RunDir
+from collect.settings import learner_config
+
+
+class ExperienceLogger(gymnasium.Wrapper):
+    """Logs every episode of an `ARCubeEnv` (possibly wrapped) as a collect run folder."""
+
+    def __init__(
+        self,
+        env: gymnasium.Env,
+        out: str | Path = "data/runs/agent-seed{seed}",
+        *,
+        policy: str | None = None,
+        recording: bool = True,
+        force: bool = False,
+        refresh_database: bool = True,
+    ) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        if not isinstance(base, ARCubeEnv):
+            raise TypeError(f"ExperienceLogger logs an ARCubeEnv, got {type(base).__name__}")
+        self._base: ARCubeEnv = base
+        self.out = str(out)
+        # The manifest's `policy`: the env's selection label unless named ("random", "agent").
+        self.policy = policy or base.selection
+        self.recording = recording
+        self.force = force
+        self.refresh_database = refresh_database
+        self.episode = -1
+        self.run_dir: Path | None = None  # the folder of the current (or last) episode
+        # One worker thread, FIFO, as in collect: PNG encodings, then commits in order.
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gym-log-io")
+        base.enable_frame_encoding(self._worker)
+        self._log: SegmentLog | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._finish()
+        base = self._base
+        trial = base.next_trial_seed(seed)
+        out = Path(self.out.format(seed=trial, episode=self.episode + 1))
+        request = RunRequest(
+            out=out,
+            steps=base.max_steps,
+            seed=trial,
+            policy=self.policy,
+            actions=base.actions,
+            config=base.config,
+            recording=self.recording,
+            force=self.force,
+            progress=False,
+        )
+        run = RunDir(out)
+        # The env's effective learner config (its model gives the rewards), whatever the label.
+        manifest, _ = open_run(request, run, learner_config(base.config, "random"))
+        self.episode += 1
+        self.run_dir = out
+        obs, info = self.env.reset(seed=seed, options={**(options or {}), "run_id": out.name})
+        cfg = base.config
+        self._log = SegmentLog(
+            run, manifest, base.world, base.learner, self._worker, cfg.commit_every, self.recording
+        )
+        self._log.add(base.last_rows)
+        manifest.status = "running"
+        run.write_manifest(manifest)
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        base = self._base
+        before = base.steps_done
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if self._log is not None and base.steps_done == before + 1:
+            self._log.add(base.last_rows)
+        if terminated or truncated:
+            self._finish(complete=True)
+        return obs, reward, terminated, truncated, info
+
+    def close(self) -> None:
+        try:
+            self._finish()
+        finally:
+            self._worker.shutdown(wait=True)
+            super().close()
+
+    def _finish(self, complete: bool = False) -> None:
+        """Commit what is buffered and close the current run's manifest."""
+        log, self._log = self._log, None
+        if log is None:
+            return
+        log.flush()
+        log.manifest.status = "complete" if complete else "interrupted"
+        log.run.write_manifest(log.manifest)
+        if self.refresh_database:
+            from collect.__main__ import _refresh_database
+
+            _refresh_database(log.run.path)
