@@ -181,6 +181,7 @@ class ARCubeEnv(gymnasium.Env):
     def next_trial_seed(self, seed: int | None = None) -> int:
         """The trial seed `reset(seed=seed)` would use, without drawing it."""
         if seed is not None:
+            make_rng(seed, Stream.EPISODES)  # refuses a bad seed before a logger creates a folder
             return int(seed)
         return int(copy.deepcopy(self._np_random).integers(_SEED_LIMIT))
 

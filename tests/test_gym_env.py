@@ -229,7 +229,10 @@ def test_bad_actions_have_the_documented_behaviour_and_leave_the_run_alone(
         env.step(base.make_action("ORBIT", [0.5]))
     assert _digest(out) == finished
     assert len(read_table(out, "experiences")) == 4
-    # A second episode into the same folder is refused before the world moves.
+    # A bad seed, and a second episode into the same folder, are refused before anything moves.
+    with pytest.raises(ValueError, match="seed must be a non-negative int"):
+        env.reset(seed=-1)
+    assert not (tmp_path / "runs" / "agent-seed-1").exists()
     with pytest.raises(RunError, match="run exists"):
         env.reset(seed=3)
     assert _digest(out) == finished
@@ -244,3 +247,62 @@ def test_reset_without_seed_draws_trial_seeds_deterministically(small_config) ->
     again = [env.reset()[1]["trial_seed"] for _ in range(2)]
     assert first == again and len(set(first)) == 2 and 7 not in first
     env.close()
+
+
+def test_example_agents_log_runs_the_error_trace_reads(tmp_path, small_config) -> None:
+    """docs/examples/gym_agents.py: both agents, a few steps each, logged and traced."""
+    import importlib.util
+
+    from analyze.error_trace import trace_run
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "examples" / "gym_agents.py"
+    spec = importlib.util.spec_from_file_location("gym_agents", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    for name, agent in example.AGENTS.items():
+        env = gymnasium.make(ENV_ID, config=small_config, max_steps=6)
+        logged = ExperienceLogger(env, tmp_path / "runs" / f"{name}-seed{{seed}}", policy=name)
+        agent(logged, 4)
+        info, trace = trace_run(logged.run_dir)
+        assert (info.policy, info.status, trace.n) == (name, "complete", 6)
+        assert trace.reproduces_log
+
+
+@pytest.mark.slow
+def test_killed_agent_leaves_only_whole_committed_segments(tmp_path, small_config) -> None:
+    """SIGKILL mid-run: the committed segments read back whole, as for a killed collect run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from collect.logbook import RunDir
+
+    out = tmp_path / "runs" / "agent-seed2"
+    code = (
+        "import gymnasium, collect\n"
+        "from collect.logging_wrapper import ExperienceLogger\n"
+        f"env = gymnasium.make({ENV_ID!r}, config={str(small_config)!r}, max_steps=10000)\n"
+        f"env = ExperienceLogger(env, {str(out)!r}, refresh_database=False)\n"
+        "env.reset(seed=2)\n"
+        "while True:\n"
+        "    env.step(env.unwrapped.make_action('ORBIT', [1.0]))\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ))
+    run = RunDir(out)
+    deadline = time.monotonic() + 240
+    try:
+        while time.monotonic() < deadline:
+            if run.manifest_path.exists() and run.read_manifest().steps_committed >= 6:
+                break
+            assert proc.poll() is None, "the agent died on its own"
+            time.sleep(0.2)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    manifest = run.read_manifest()
+    assert manifest.status == "running" and manifest.steps_committed >= 6
+    tables = run.verify(manifest)  # every committed part reads back whole
+    assert tables["experiences"].num_rows == manifest.steps_committed
+    assert tables["experiences"].column("step").to_pylist() == list(range(manifest.steps_committed))
