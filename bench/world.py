@@ -1,9 +1,11 @@
 """World speed: physics per ORBIT, render per RGB and depth frame, whole ORBIT actions, and
 the same ORBIT as a Gymnasium `env.step` (world + online perception + the ATG's reward).
 
-Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on. The
-environment steps interleave with the bare world's actions (same thetas, same minute), so
-`env_step_ratio` (env_step / orbit_action) compares the two under the same load.
+Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on.
+`env_step` is measured side by side: a second sequence alternates one bare world action
+(`orbit` + `observe`, what `orbit_action` times) with one `env.step` of the same theta, and
+`env_step_ratio` is the median over those pairs of env_step / orbit_action, so both sides see
+the same load; `env_step_cpu_ratio` is the same in process CPU time.
 """
 
 from __future__ import annotations
@@ -25,9 +27,6 @@ def main() -> None:
     centre = world.observe().object_pos  # the estimate; the benchmark only times the world
     physics, rgb_ms, whole = [], [], []
     renderer = world._get_renderer()
-    env = ARCubeEnv(actions="orbit")  # default world and camera; nobody logs, so no PNGs
-    env.reset(seed=0)
-    env_ms = []
     for _ in range(N_ACTIONS):
         theta = float(rng.uniform(-math.pi, math.pi))
         t0 = time.perf_counter()
@@ -41,11 +40,6 @@ def main() -> None:
         t3 = time.perf_counter()
         renderer.render()
         rgb_ms.append(time.perf_counter() - t3)
-        action = env.make_action("ORBIT", [theta])
-        t4 = time.perf_counter()
-        env.step(action)
-        env_ms.append(time.perf_counter() - t4)
-    env.close()
     renderer.enable_depth_rendering()
     depth_ms = []
     for _ in range(20):
@@ -53,6 +47,7 @@ def main() -> None:
         renderer.render()
         depth_ms.append(time.perf_counter() - t0)
     renderer.disable_depth_rendering()
+    env_ms, ratios, cpu_ratios = _env_pairs(world, centre, rng)
     world.close()
     ms = 1000.0
     print(f"orbit_physics: {statistics.median(physics) * ms:.1f} ms")
@@ -61,7 +56,30 @@ def main() -> None:
     print(f"orbit_action: {statistics.median(whole) * ms:.1f} ms")
     print(f"orbit_actions_per_s: {1.0 / statistics.mean(whole):.1f} 1/s")
     print(f"env_step: {statistics.median(env_ms) * ms:.1f} ms")
-    print(f"env_step_ratio: {statistics.median(env_ms) / statistics.median(whole):.3f} x")
+    print(f"env_step_ratio: {statistics.median(ratios):.3f} x (paired, median)")
+    print(f"env_step_cpu_ratio: {statistics.median(cpu_ratios):.3f} x (paired, process CPU time)")
+
+
+def _env_pairs(world: World, centre, rng) -> tuple[list[float], list[float], list[float]]:
+    """Alternate a bare world ORBIT + observe with an env.step of the same theta."""
+    env = ARCubeEnv(actions="orbit")  # default world and camera; nobody logs, so no PNGs
+    env.reset(seed=0)
+    env_s, ratios, cpu_ratios = [], [], []
+    clock, cpu = time.perf_counter, time.process_time
+    for _ in range(N_ACTIONS):
+        theta = float(rng.uniform(-math.pi, math.pi))
+        action = env.make_action("ORBIT", [theta])
+        t0, c0 = clock(), cpu()
+        world.orbit(theta, centre)
+        world.observe()
+        t1, c1 = clock(), cpu()
+        env.step(action)
+        t2, c2 = clock(), cpu()
+        env_s.append(t2 - t1)
+        ratios.append((t2 - t1) / (t1 - t0))
+        cpu_ratios.append((c2 - c1) / (c1 - c0))
+    env.close()
+    return env_s, ratios, cpu_ratios
 
 
 if __name__ == "__main__":
