@@ -56,6 +56,7 @@ from gymnasium.error import InvalidAction, ResetNeeded
 from atglab.config_io import from_dict
 from atglab.schemas import SELECTIONS
 from atglab.seeding import Stream, make_rng
+from collect.checks import check_config
 from collect.rollout import Rollout, StepRows
 from collect.scene import TAG_FACES
 from collect.settings import (
@@ -117,6 +118,7 @@ class ARCubeEnv(gymnasium.Env):
         render_mode: str | None = None,
     ) -> None:
         self.config = _resolve_config(config)
+        check_config(self.config)  # the ranges collect checks, before a world is built
         self.actions = _resolve_actions(actions)
         if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
             raise ValueError(f"max_steps must be a whole number >= 1, got {max_steps!r}")

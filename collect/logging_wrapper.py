@@ -15,12 +15,16 @@ So `learn replay`, `analyze sql`, the error trace and the viewer work on any age
 - a run is `complete` when its episode is truncated (the env's `max_steps`); a reset or close
   before that commits what was done and marks it `interrupted`. Agent runs cannot `--resume`
   (the agent is not ours to replay); start a new episode instead.
-- at the end of each run the DuckDB views next to the runs folder are refreshed, as collect does.
+- the run folder's writer lock (`RunDir.lock`, as collect takes it) is held from the reset that
+  opens a run until the run is closed, so a second writer is refused with RunError.
+- at the end of each run the DuckDB views are refreshed as collect refreshes them
+  (data/atg.duckdb for runs in data/runs, else only a database already beside the runs folder).
 """
 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +66,7 @@ class ExperienceLogger(gymnasium.Wrapper):
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gym-log-io")
         base.enable_frame_encoding(self._worker)
         self._log: SegmentLog | None = None
+        self._lock: ExitStack | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -82,11 +87,18 @@ class ExperienceLogger(gymnasium.Wrapper):
             progress=False,
         )
         run = RunDir(out)
-        # The env's effective learner config (its model gives the rewards), whatever the label.
-        manifest, _ = open_run(request, run, learner_config(base.config, "random"))
+        lock = ExitStack()  # the run folder's writer lock, held until the episode's run closes
+        lock.enter_context(run.lock(create=True))
+        try:
+            # The env's effective learner config (its model gives the rewards), whatever the label.
+            manifest, _ = open_run(request, run, learner_config(base.config, "random"))
+            obs, info = self.env.reset(seed=seed, options={**(options or {}), "run_id": out.name})
+        except BaseException:
+            lock.close()
+            raise
+        self._lock = lock
         self.episode += 1
         self.run_dir = out
-        obs, info = self.env.reset(seed=seed, options={**(options or {}), "run_id": out.name})
         cfg = base.config
         self._log = SegmentLog(
             run, manifest, base.world, base.learner, self._worker, cfg.commit_every, self.recording
@@ -114,13 +126,17 @@ class ExperienceLogger(gymnasium.Wrapper):
             super().close()
 
     def _finish(self, complete: bool = False) -> None:
-        """Commit what is buffered and close the current run's manifest."""
+        """Commit what is buffered, close the current run's manifest and release its lock."""
         log, self._log = self._log, None
+        lock, self._lock = self._lock, None
         if log is None:
             return
-        log.flush()
-        log.manifest.status = "complete" if complete else "interrupted"
-        log.run.write_manifest(log.manifest)
+        try:
+            log.flush()
+            log.manifest.status = "complete" if complete else "interrupted"
+            log.run.write_manifest(log.manifest)
+        finally:
+            lock.close()
         if self.refresh_database:
             from collect.__main__ import _refresh_database
 

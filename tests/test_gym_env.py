@@ -148,9 +148,10 @@ def test_logged_random_agent_equals_collect_random(tmp_path, small_config) -> No
         assert all(x.equals(y) for (_, x), (_, y) in zip(mine, other, strict=True)), rrd
     # ... and our tools read it: replay reproduces the logged rewards, DuckDB sees the run.
     replay_run(theirs, "diffvar", check=True)
-    from analyze.sql import query
+    from analyze.sql import query, refresh_views
 
     db = tmp_path / "gym" / "atg.duckdb"
+    refresh_views(db, tmp_path / "gym" / "runs")
     rows = query("SELECT run_id, count(*) AS n FROM experiences GROUP BY ALL ORDER BY 1", db)
     assert rows.to_pylist() == [{"run_id": name, "n": STEPS}, {"run_id": cut.name, "n": 2}]
 
@@ -237,6 +238,19 @@ def test_bad_actions_have_the_documented_behaviour_and_leave_the_run_alone(
         env.reset(seed=3)
     assert _digest(out) == finished
     env.close()
+
+
+def test_a_second_writer_of_the_same_run_is_refused(tmp_path, small_config) -> None:
+    out = tmp_path / "runs" / "agent-seed{seed}"
+    first = ExperienceLogger(gymnasium.make(ENV_ID, config=small_config), out)
+    second = ExperienceLogger(gymnasium.make(ENV_ID, config=small_config), out, force=True)
+    first.reset(seed=3)
+    before = _digest(tmp_path / "runs" / "agent-seed3")
+    with pytest.raises(RunError, match="another collector is writing"):
+        second.reset(seed=3)
+    assert _digest(tmp_path / "runs" / "agent-seed3") == before
+    first.close()
+    second.close()
 
 
 def test_reset_without_seed_draws_trial_seeds_deterministically(small_config) -> None:
