@@ -21,7 +21,8 @@ tables (docs/gym.md). The contract, in Gymnasium's terms:
   flagged no-op by default: nothing runs, nothing is logged, reward 0, the step budget is not
   used, and `info["invalid_action"]` says why. `invalid_action="raise"` raises InvalidAction
   instead. `info["action_mask"]` is the mask `action_space.sample(mask=...)` takes.
-- observation: `tags` (MultiBinary(6): the tag ids in the current aspect), `grasp` (Discrete(2):
+- observation: `tags` (MultiBinary(6) for the catalogue's objects: the tag ids in the current
+  aspect), `grasp` (Discrete(2):
   holding a grasp, so only RELEASE is available); with `images=True` also `rgb` (H, W, 3 uint8)
   and `depth` (H, W uint16 millimetres, as stored), with `wrenches=True` `wrench` ((2, 6): left,
   right force N and torque N m, tared, world frame). The aspect string itself, and its index in
@@ -54,11 +55,11 @@ from gymnasium import spaces
 from gymnasium.error import InvalidAction, ResetNeeded
 
 from atglab.config_io import from_dict
+from atglab.objects import get_object
 from atglab.schemas import SELECTIONS
 from atglab.seeding import Stream, make_rng
 from collect.checks import check_config
 from collect.rollout import Rollout, StepRows
-from collect.scene import TAG_FACES
 from collect.settings import (
     CollectConfig,
     learner_config,
@@ -74,7 +75,6 @@ ENV_ID = "atg-lab/ARcube-v0"
 RELEASE = "RELEASE"
 # The visual tokens of an aspect string (docs/data.md): `ARtag:0 ARtag:4 | grasp`.
 _TAG_TOKEN = re.compile(r"\bARtag:(\d+)\b")
-N_TAGS = len(TAG_FACES)
 INVALID_ACTION_MODES = ("noop", "raise")
 # Bounds of the wrench observation: far beyond anything the hands meet (a squeeze holds ~15 N),
 # finite so that the space can be sampled; readings are clipped to them.
@@ -150,7 +150,10 @@ class ARCubeEnv(gymnasium.Env):
                 "rho": spaces.Box(self._grasp_low, self._grasp_high, dtype=np.float64),
             }
         )
-        observation = {"tags": spaces.MultiBinary(N_TAGS), "grasp": spaces.Discrete(2)}
+        # One bit per tag id of the configured object (ids 0..5 on every catalogue object).
+        spec = get_object(world.object, world.catalogue or None)
+        self.n_tags = max(spec.tag_normals(), default=-1) + 1
+        observation = {"tags": spaces.MultiBinary(self.n_tags), "grasp": spaces.Discrete(2)}
         cam = world.camera
         if self.images:
             observation["rgb"] = spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8)
@@ -350,7 +353,7 @@ class ARCubeEnv(gymnasium.Env):
 
     def _observation(self) -> dict[str, Any]:
         aspect = self._rollout.aspect
-        tags = np.zeros(N_TAGS, dtype=np.int8)
+        tags = np.zeros(self.n_tags, dtype=np.int8)
         tags[[int(i) for i in _TAG_TOKEN.findall(aspect)]] = 1
         obs: dict[str, Any] = {"tags": tags, "grasp": np.int64(self._world.grasping)}
         observation = self._rollout.observation
