@@ -16,6 +16,7 @@ from analyze import (
     identify,
     identify_report,
     objects_report,
+    offline_world,
     rules,
     sql,
     sweep,
@@ -27,6 +28,7 @@ from analyze import (
 _COMMANDS = (
     sql,
     ground_truth,
+    offline_world,
     rules,
     table,
     figures,

@@ -16,13 +16,15 @@ run) is an error, never silently extended. Immediate rewards exist only for exec
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from analyze.forward_model import Queries
+from analyze.forward_model import score as forward_score
 from analyze.model_error import model_error
 from atglab.config_io import ConfigError, from_dict
 from atglab.parts import TableError, read_table
@@ -98,6 +100,11 @@ class RunTrace:
     final_q: Mapping[EdgeKey, float]
     snapshots: Mapping[int, Mapping[EdgeKey, float]] = field(default_factory=dict)
     reproduces_log: bool = True  # the replayed reward/value equal the logged columns
+    # Forward-model scores (analyze.forward_model), e.g. "orbit_ll", "orbit_kl": one entry per
+    # action, NaN between the actions they were computed after (every `forward_every`, and last).
+    forward: Mapping[str, np.ndarray] = field(default_factory=dict)
+    # Ground-truth edges of every action type discovered after action i (None: not asked).
+    all_truth_found: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.reward)
@@ -105,6 +112,8 @@ class RunTrace:
             raise ValueError("RunTrace needs at least one action")
         series = [self.value, self.edges, self.orbit_edges, self.mean_q, self.converged]
         series += [s for s in (self.error, self.truth_found) if s is not None]
+        series += list(self.forward.values())
+        series += [self.all_truth_found] if self.all_truth_found is not None else []
         if any(len(s) != n for s in series):
             raise ValueError("RunTrace series must all have one entry per action")
 
@@ -159,13 +168,25 @@ class RunTrace:
         return self.snapshots[actions]
 
     def _series(self, name: str) -> np.ndarray:
+        if name in self.forward:
+            return self.forward[name]
         series = getattr(self, name, None) if name in _SERIES else None
         if series is None:
             raise TraceError(f"run {self.run_id}: no series {name!r} (traced without truth?)")
         return series
 
 
-_SERIES = ("reward", "value", "edges", "orbit_edges", "mean_q", "converged", "error", "truth_found")
+_SERIES = (
+    "reward",
+    "value",
+    "edges",
+    "orbit_edges",
+    "mean_q",
+    "converged",
+    "error",
+    "truth_found",
+    "all_truth_found",
+)
 
 
 def error_trace(
@@ -174,13 +195,22 @@ def error_trace(
     config: LearnerConfig,
     truth: Mapping[tuple[str, str], float] | None = None,
     snapshot_at: Iterable[int] = (),
+    forward: Sequence[Queries] = (),
+    forward_every: int = 10,
+    truth_edges: Iterable[EdgeKey] | None = None,
 ) -> RunTrace:
     """Replay `log` one experience at a time and record the per-action series.
 
     `truth` maps each true ORBIT edge (s, s') to its mean theta; without it the error series are
     None. `snapshot_at` lists action counts at which to copy every edge's f (for heatmaps).
+    `forward` are held-out queries (analyze.forward_model); each gets a log-likelihood and a KL
+    series ("orbit_ll", "orbit_kl", ...), scored after every `forward_every` actions and the last.
+    `truth_edges` (every true (s, a, s'), all action types) adds the `all_truth_found` series.
     """
     n = log.n
+    true_edges = set(truth_edges) if truth_edges is not None else None
+    all_found = np.empty(n, dtype=np.int64) if true_edges is not None else None
+    n_all = 0
     wanted = {int(k) for k in snapshot_at}
     model = Model(config, reward)
     rewards, values, mean_q = np.empty(n), np.empty(n), np.empty(n)
@@ -189,12 +219,20 @@ def error_trace(
     error = np.empty(n) if truth is not None else None
     found = np.empty(n, dtype=np.int64) if truth is not None else None
     snapshots: dict[int, dict[EdgeKey, float]] = {}
+    scores = {
+        f"{q.action.lower()}_{kind}": np.full(n, np.nan) for q in forward for kind in ("ll", "kl")
+    }
     n_orbit = 0
     for i in range(n):
         known = len(model.q.f)
         out = model.update(log.aspect_before[i], log.action[i], log.rho(i), log.aspect_after[i], i)
         f = model.q.f
-        n_orbit += len(f) > known and log.action[i] == "ORBIT"  # this action added an edge
+        new_edge = len(f) > known  # this action added an edge
+        n_orbit += new_edge and log.action[i] == "ORBIT"
+        if all_found is not None:
+            key = (log.aspect_before[i], log.action[i], log.aspect_after[i])
+            n_all += new_edge and key in true_edges
+            all_found[i] = n_all
         rewards[i], values[i] = out.reward, out.value
         edges[i], orbit_edges[i] = len(f), n_orbit
         mean_q[i] = sum(f.values()) / len(f)
@@ -205,6 +243,11 @@ def error_trace(
             found[i] = sum(key in means for key in truth)
         if i + 1 in wanted:
             snapshots[i + 1] = dict(f)
+        if forward and ((i + 1) % forward_every == 0 or i == n - 1):
+            for q in forward:
+                got = forward_score(model.atg, q, config.prior_width)
+                scores[f"{q.action.lower()}_ll"][i] = got.log_likelihood
+                scores[f"{q.action.lower()}_kl"][i] = got.kl
     logged = (np.array(log.reward, dtype=float), np.array(log.value, dtype=float))
     return RunTrace(
         run_id=log.run_id,
@@ -222,6 +265,8 @@ def error_trace(
         reproduces_log=bool(
             np.array_equal(logged[0], rewards) and np.array_equal(logged[1], values)
         ),
+        forward=scores,
+        all_truth_found=all_found,
     )
 
 
@@ -229,6 +274,8 @@ def trace_run(
     run_dir: Path,
     truth: Mapping[tuple[str, str], float] | None = None,
     snapshot_at: Iterable[int] = (),
+    forward: Sequence[Queries] = (),
+    truth_edges: Iterable[EdgeKey] | None = None,
 ) -> tuple[RunInfo, RunTrace]:
     """Read RUN_DIR's manifest and experiences and trace it with the run's reward and config."""
     info = read_run_info(run_dir)
@@ -236,4 +283,6 @@ def trace_run(
         log = validate(read_table(run_dir, "experiences"))
     except (TableError, ReplayError) as exc:
         raise TraceError(" ".join(str(exc).split())) from exc
-    return info, error_trace(log, info.reward, info.learner, truth, snapshot_at)
+    return info, error_trace(
+        log, info.reward, info.learner, truth, snapshot_at, forward, truth_edges=truth_edges
+    )

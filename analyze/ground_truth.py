@@ -115,13 +115,14 @@ def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
 class _Observer:
     """A noise-free world plus the collector's perception: actions in, aspects out."""
 
-    def __init__(self, seed: int, obj: str = DEFAULT_OBJECT) -> None:
+    def __init__(self, seed: int, obj: str = DEFAULT_OBJECT, config=None) -> None:
         from collect.config import NoiseConfig, WorldConfig
         from collect.settings import perception_config
         from collect.world import World
         from transform import Perception, frame_from_observation
 
-        config = WorldConfig(noise=NoiseConfig(enabled=False), object=obj)
+        # Noise off unless a config says otherwise (the offline world's agreement uses a trial's).
+        config = config or WorldConfig(noise=NoiseConfig(enabled=False), object=obj)
         self.world = World(config, seed=seed)
         self._perception_config = perception_config(config)
         self._perception_cls = Perception
@@ -206,8 +207,13 @@ def grasp_truth(
     starts_per_aspect: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-) -> tuple[list[dict], set[str]]:
-    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE)."""
+) -> tuple[list[dict], set[str], list[dict]]:
+    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE).
+
+    Returns the edge rows, the grasp aspects and the raw outcome of every executed grasp (start
+    angle, rho, outcome and release outcome: the offline world, analyze.offline_world, replays
+    these).
+    """
     from collect.config import WorldConfig
 
     box = WorldConfig()
@@ -220,6 +226,7 @@ def grasp_truth(
     observer.world.orbit(0.0, observer.centre)
     stats: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
     grasp_aspects: set[str] = set()
+    outcomes: list[dict] = []
     starts = []
     for aspect, (width, centre) in regions(amap).items():
         offsets = (
@@ -233,6 +240,7 @@ def grasp_truth(
     for _, phi in starts:
         observer.world.orbit(wrap_scalar(phi - observer.phi()), observer.centre)
         observer.restart()
+        start_phi = observer.phi()  # where the orbit actually ended, not where it aimed
         start_state = observer.world.get_state()
         for rho in rhos:
             observer.world.set_state(start_state)
@@ -241,10 +249,21 @@ def grasp_truth(
             observer.world.grasp(rho, observer.centre)
             s2 = observer.look()
             stats[(s, "GRASP", s2)].append(rho)
+            released = ""
             if observer.world.grasping:
                 grasp_aspects.add(s2)
                 observer.world.release(observer.centre)
-                stats[(s2, "RELEASE", observer.look())].append(np.empty(0))
+                released = observer.look()
+                stats[(s2, "RELEASE", released)].append(np.empty(0))
+            outcomes.append(
+                {
+                    "phi_deg": round(math.degrees(start_phi), 6),
+                    "aspect_from": s,
+                    "rho": [float(v) for v in rho],
+                    "aspect_to": s2,
+                    "aspect_released": released,
+                }
+            )
             bar.update(1)
     bar.close()
     observer.world.close()
@@ -267,7 +286,7 @@ def grasp_truth(
                 "sigma": np.asarray(cov).reshape(-1).tolist(),
             }
         )
-    return rows, grasp_aspects
+    return rows, grasp_aspects, outcomes
 
 
 # ------------------------------------------------------------------------------ files
@@ -397,10 +416,15 @@ def build(
     if validate:
         info["orbit_validation_samples"] = validate
         info["orbit_validation_agreement"] = validate_orbits(amap, seed, validate, progress, obj)
-    grasp_rows, grasp_aspects = [], set()
+    grasp_rows, grasp_aspects, outcomes = [], set(), []
     if "GRASP" in actions:
-        grasp_rows, grasp_aspects = grasp_truth(amap, seed, grasp_grid, grasp_starts, progress, obj)
+        grasp_rows, grasp_aspects, outcomes = grasp_truth(
+            amap, seed, grasp_grid, grasp_starts, progress, obj
+        )
     write_truth(out, amap, orbit_rows, grasp_rows, grasp_aspects, actions, info)
+    if outcomes:
+        lines = [json.dumps(row, sort_keys=True) for row in outcomes]
+        write_bytes_atomic(out / "grasp_grid.jsonl", ("\n".join(lines) + "\n").encode())
     plot_regions(amap, out / "aspect_regions.png")
     return json.loads((out / "summary.json").read_text())
 

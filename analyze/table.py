@@ -25,7 +25,7 @@ import math
 import sys
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
@@ -36,6 +36,7 @@ from analyze import trials as trials_mod
 from analyze.error_trace import RunInfo, RunTrace, TraceError, read_run_info, trace_run
 from atglab.errors import cli_main
 from atglab.parts import write_bytes_atomic
+from atglab.seeding import Stream, make_rng
 from collect.settings import DEFAULT_STEPS
 
 PROPOSED, BASELINE = "imsl", "random"
@@ -65,6 +66,16 @@ class PolicyErrors:
     orbit_edges: np.ndarray
     truth_found: np.ndarray
     stop_steps: tuple[int | None, ...]  # Algorithm 1's stop, None if the run used its budget
+    # Forward-model scores at the checkpoints (analyze.forward_model), e.g. "orbit_ll":
+    # (trials, checkpoints) each; empty when traced without held-out queries.
+    forward: dict[str, np.ndarray] = field(default_factory=dict)
+    # Model error after every action 1..budget (trials, budget), for the sample-efficiency ratio.
+    curves: np.ndarray | None = None
+    # At Algorithm 1's stop (or the run's last action): error, truth edges found (all action
+    # types), per trial.
+    stop_error: tuple[float, ...] = ()
+    stop_truth_found: tuple[int, ...] = ()  # -1: traced without the full truth edge set
+    all_truth_found: np.ndarray | None = None  # (trials, checkpoints), every action type
 
     def __post_init__(self) -> None:
         shape = (len(self.run_ids), self.error.shape[1] if self.error.ndim == 2 else -1)
@@ -163,7 +174,23 @@ def policy_errors(
 ) -> PolicyErrors:
     if not traces:
         raise TableError(f"no {policy} runs")
+    names = sorted(set.intersection(*(set(t.forward) for t in traces)))
+    last = checkpoints[-1]
     return PolicyErrors(
+        forward={
+            name: np.array([t.at(name, checkpoints) for t in traces], dtype=float) for name in names
+        },
+        curves=np.array([t.curve("error", last) for t in traces], dtype=float),
+        stop_error=tuple(float(t.error[-1]) for t in traces),
+        stop_truth_found=tuple(
+            int(t.all_truth_found[-1]) if t.all_truth_found is not None else -1 for t in traces
+        ),
+        all_truth_found=np.array(
+            [t.at("all_truth_found", checkpoints) for t in traces]
+            if all(t.all_truth_found is not None for t in traces)
+            else np.zeros((0, len(checkpoints))),
+            dtype=float,
+        ),
         policy=policy,
         run_ids=tuple(t.run_id for t in traces),
         error=np.array([t.at("error", checkpoints) for t in traces], dtype=float),
@@ -263,9 +290,10 @@ def to_csv(table: TableI) -> str:
             "random_std",
             "imsl_trials",
             "random_trials",
+            *(f"{p}_{name}" for name in _forward_names(table) for p in (PROPOSED, BASELINE)),
         ]
     )
-    for row in table.rows:
+    for j, row in enumerate(table.rows):
         writer.writerow(
             [
                 row.actions,
@@ -276,9 +304,19 @@ def to_csv(table: TableI) -> str:
                 _num(row.baseline_std),
                 len(table.proposed.run_ids),
                 len(table.baseline.run_ids),
+                *(
+                    _num(float(np.mean(p.forward[name][:, j])))
+                    for name in _forward_names(table)
+                    for p in (table.proposed, table.baseline)
+                ),
             ]
         )
     return out.getvalue()
+
+
+def _forward_names(table: TableI) -> list[str]:
+    """Forward-model series both policies have (mean log-likelihood and KL per action type)."""
+    return sorted(set(table.proposed.forward) & set(table.baseline.forward))
 
 
 def runs_csv(table: TableI) -> str:
@@ -328,7 +366,7 @@ def metrics(table: TableI) -> dict:
             "stopped_early": len(stops),
         }
 
-    return {
+    blocks = {
         "action_set": trials_mod.action_set_name(table.action_set),
         "actions": final.actions,
         "truth_orbit_edges": table.truth_edges,
@@ -341,6 +379,78 @@ def metrics(table: TableI) -> dict:
             "imsl_actions_to_match": match,  # null: imsl never got there within the budget
             "speedup": _json_num(final.actions / match) if match else None,
         },
+    }
+    blocks["sample_efficiency"].update(sample_efficiency(table))
+    blocks["forward_model"] = forward_metrics(table)
+    blocks["stop"] = stop_metrics(table.proposed)
+    return blocks
+
+
+BOOTSTRAP = 2000  # resamples of the paired trials
+
+
+def first_match(curve: np.ndarray, target: float) -> int | None:
+    """Actions after which the mean error curve first falls to `target` (None: never)."""
+    hits = np.flatnonzero(curve <= target)
+    return int(hits[0]) + 1 if hits.size else None
+
+
+def efficiency_ratio(proposed: np.ndarray, baseline: np.ndarray) -> float:
+    """budget / the actions imsl's mean error needs to reach random's mean error at the budget
+    (per action, not per checkpoint); 0 when imsl never gets there within the budget."""
+    budget = baseline.shape[1]
+    k = first_match(proposed.mean(axis=0), float(baseline[:, -1].mean()))
+    return budget / k if k else 0.0
+
+
+def sample_efficiency(table: TableI, seed: int = 0) -> dict:
+    """The per-action sample-efficiency ratio and its bootstrap 95% interval.
+
+    Trials are resampled with replacement, the same indices for both policies when they have
+    the same number of trials (trial k of each faced the same world: a paired design),
+    `BOOTSTRAP` times, with the analysis' own seeded stream.
+    """
+    a, b = table.proposed.curves, table.baseline.curves
+    if a is None or b is None or a.shape[1] != b.shape[1]:
+        return {}
+    rng = make_rng(seed, Stream.BOOTSTRAP)
+    paired = len(a) == len(b)
+    ratios = np.empty(BOOTSTRAP)
+    for i in range(BOOTSTRAP):
+        ia = rng.integers(len(a), size=len(a))
+        ib = ia if paired else rng.integers(len(b), size=len(b))
+        ratios[i] = efficiency_ratio(a[ia], b[ib])
+    k = first_match(a.mean(axis=0), float(b[:, -1].mean()))
+    low, high = np.percentile(ratios, [2.5, 97.5])
+    return {
+        "imsl_actions_to_match_per_action": k,
+        "ratio": _json_num(efficiency_ratio(a, b)),
+        "ratio_ci95": [_json_num(low), _json_num(high)],
+        "bootstrap": {"resamples": BOOTSTRAP, "paired": paired, "seed": seed},
+    }
+
+
+def forward_metrics(table: TableI) -> dict:
+    """Held-out log-likelihood and KL per policy at each checkpoint (mean over trials)."""
+    out: dict = {}
+    for p in (table.proposed, table.baseline):
+        for name, values in p.forward.items():
+            out.setdefault(name, {})[p.policy] = {
+                str(k): _json_num(float(np.mean(values[:, j])))
+                for j, k in enumerate(table.checkpoints)
+            }
+    return out
+
+
+def stop_metrics(p: PolicyErrors) -> dict:
+    """Algorithm 1's stop: how many runs stopped, when, and the model they stopped with."""
+    stops = [s for s in p.stop_steps if s is not None]
+    return {
+        "stopped": len(stops),
+        "trials": len(p.run_ids),
+        "stop_steps": list(p.stop_steps),
+        "error_at_stop": [_json_num(e) for e in p.stop_error],
+        "truth_edges_found_at_stop": list(p.stop_truth_found),
     }
 
 
@@ -372,6 +482,13 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         type=trials_mod.parse_action_set,
         default=None,
         help="action set of the runs: orbit (default) or orbit,grasp",
+    )
+    parser.add_argument(
+        "--imsl-steps",
+        type=trials_mod.positive_int,
+        default=None,
+        help="budget of the imsl runs (default: --steps); a larger one lets Algorithm 1 stop "
+        "them on its own, the table still reads --steps actions",
     )
     parser.add_argument(
         "--run-dirs",
@@ -415,6 +532,22 @@ def read_truth_checked(path: Path, actions: Sequence[str]) -> TruthLike:
     return truth
 
 
+def forward_queries(path: Path, actions: Sequence[str]) -> list:
+    """Held-out ground-truth queries for the forward-model measure; none if the ground truth
+    folder lacks the aspect map (older builds)."""
+    from analyze.forward_model import grasp_queries, orbit_queries
+    from analyze.ground_truth import TruthError
+    from analyze.offline_world import load
+
+    try:
+        data = load(path)
+    except TruthError:
+        return []
+    queries = [orbit_queries(data)]
+    grasp = grasp_queries(data) if "GRASP" in actions else None
+    return queries + ([grasp] if grasp is not None else [])
+
+
 def explicit_runs(run_dirs: Sequence[Path]) -> list[RunInfo]:
     infos = []
     for run_dir in run_dirs:
@@ -429,14 +562,24 @@ def explicit_runs(run_dirs: Sequence[Path]) -> list[RunInfo]:
 
 
 def trace_by_policy(
-    infos: Sequence[RunInfo], truth: TruthLike | None, snapshot_at: Sequence[int] = ()
+    infos: Sequence[RunInfo],
+    truth: TruthLike | None,
+    snapshot_at: Sequence[int] = (),
+    forward: Sequence = (),
 ) -> dict[str, list[RunTrace]]:
-    """Trace every run (in the given order), grouped by policy."""
+    """Trace every run (in the given order), grouped by policy; `forward` are held-out queries
+    (analyze.forward_model) to score the learned forward model on."""
     grouped: dict[str, list[RunTrace]] = {}
     orbit = truth.orbit if truth is not None else None
+    edges = getattr(truth, "edges", None)
+    truth_edges = (
+        {(r["aspect_from"], r["action"], r["aspect_to"]) for r in edges.to_pylist()}
+        if edges is not None
+        else None
+    )
     for info in infos:
         try:
-            _, trace = trace_run(info.path, orbit, snapshot_at)
+            _, trace = trace_run(info.path, orbit, snapshot_at, forward, truth_edges)
         except TraceError as exc:
             raise TableError(str(exc)) from exc
         if not trace.reproduces_log:
@@ -471,11 +614,18 @@ def _table_command(args: argparse.Namespace) -> int:
             steps = args.steps or DEFAULT_STEPS
         truth = read_truth_checked(args.truth, actions)  # before any (long) collection
         if not args.run_dirs:
-            runs = trials_mod.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, steps)
+            imsl_steps = getattr(args, "imsl_steps", None) or steps
+            if imsl_steps < steps:
+                raise TableError(f"--imsl-steps {imsl_steps} is below --steps {steps}")
+            budgets = {PROPOSED: imsl_steps, BASELINE: steps}
+            runs = trials_mod.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, budgets)
             infos = [read_run_info(r.run_dir) for r in runs]
             check_action_sets(infos)  # reused folders could hold anything
         checkpoints = checkpoints_for(steps, args.every)
-        table = build_table(trace_by_policy(infos, truth), checkpoints, actions, len(truth.orbit))
+        forward = forward_queries(args.truth, actions)
+        table = build_table(
+            trace_by_policy(infos, truth, forward=forward), checkpoints, actions, len(truth.orbit)
+        )
         written = write_outputs(table, args.out)
     except (TableError, trials_mod.TrialError, TraceError) as exc:
         print(f"analyze table: error: {' '.join(str(exc).split())}", file=sys.stderr)

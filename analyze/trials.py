@@ -34,7 +34,7 @@ import json
 import multiprocessing
 import os
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -261,13 +261,17 @@ def run_name(prefix: str, policy: str, actions: Sequence[str], trial: int) -> st
 def plan_trials(
     policies: Sequence[str],
     trials: int,
-    steps: int,
+    steps: int | Mapping[str, int],
     actions: tuple[str, ...],
     root_seed: int,
     runs_root: Path,
     prefix: str = "trial",
 ) -> list[TrialSpec]:
-    """Every (trial, policy) run, trial-major; trial k's seed is the k-th child of the root."""
+    """Every (trial, policy) run, trial-major; trial k's seed is the k-th child of the root.
+
+    `steps` is one budget for all, or one per policy (imsl may get a larger budget than the table
+    reads, so that Algorithm 1 can stop it on its own).
+    """
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     seeds = spawn_seeds(root_seed, trials)
@@ -277,7 +281,7 @@ def plan_trials(
             actions,
             k,
             seeds[k],
-            steps,
+            steps[policy] if isinstance(steps, Mapping) else steps,
             Path(runs_root) / run_name(prefix, policy, actions, k),
         )
         for k in range(trials)
@@ -410,7 +414,7 @@ def collect_trial(spec: TrialSpec, config: CollectConfig, mode: str) -> Path:
 def run_trials(
     policies: Sequence[str],
     trials: int,
-    steps: int,
+    steps: int | Mapping[str, int],
     actions: tuple[str, ...],
     root_seed: int,
     runs_root: Path,
@@ -509,7 +513,10 @@ def add_trial_options(
 
 
 def trial_runs_from_args(
-    args: argparse.Namespace, policies: Sequence[str], actions: tuple[str, ...], steps: int
+    args: argparse.Namespace,
+    policies: Sequence[str],
+    actions: tuple[str, ...],
+    steps: int | Mapping[str, int],
 ) -> list[TrialRun]:
     """`run_trials` as the shared flags ask; TrialError for bad input or a clash."""
     try:

@@ -28,6 +28,8 @@ class Stream(enum.IntEnum):
     IDENTIFY = 9  # object identification: episode plan, random policy and monitor actions
     EPISODES = 10  # the Gymnasium environment: trial seeds of resets without a seed
     AGENT = 11  # the example Gymnasium agents' draws (docs/examples/gym_agents.py)
+    OFFLINE = 12  # the offline world built from ground truth (start angle, slip)
+    BOOTSTRAP = 13  # analysis: resampling trials for confidence intervals
 
 
 def _check_seed(seed: int) -> int:

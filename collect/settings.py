@@ -20,7 +20,7 @@ class CollectConfig:
     """The `--config FILE` (TOML) contents: tables [world.*], [learner], and top-level keys."""
 
     commit_every: int = 25  # actions per committed segment (Parquet parts + recording)
-    reward: str = "diffvar"
+    reward: str = "meanvar"  # the measured best for consumption (docs/learner.md)
     world: WorldConfig = field(default_factory=WorldConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
 

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from learn._actions import DEFAULT_GRASP_BOX
 
 POLICIES = ("imsl", "random")
-RULES = ("greedy", "mixed", "value", "coverage")
+RULES = ("greedy", "mixed", "value", "coverage", "plan")
+COVERAGE_SEQUENCES = ("lhs", "sobol")
 
 
 @dataclass(frozen=True)
@@ -23,20 +24,32 @@ class LearnerConfig:
     policy: "imsl" (the paper's) or "random". rule: how imsl chooses refine vs coverage:
     "greedy" refines when the best edge out of s has f > tau; "mixed" also needs a coin with
     P = p_refine; "value" refines with probability min(1, f / value_scale); "coverage" never
-    refines (the default, best measured). lhs_batch: points per
-    Latin hypercube batch per (aspect, action type). grasp_box: GRASP's (low, high) per x, y, z.
+    refines; "plan" (the default, best measured) never refines either, but lets the forward
+    model and the values choose which coverage point to spend next (docs/learner.md).
+    lookahead: for "plan", the weight of the value waiting at the predicted next aspect.
+    lhs_batch: points per coverage batch per (aspect, action type). coverage: "lhs" (a fresh
+    Latin hypercube per batch) or "sobol" (one scrambled Sobol sequence per (aspect, type),
+    stratified at every scale; lhs_batch must then be a power of 2). stop_visits: Algorithm 1
+    stops only once every visual aspect was also acted from this often (0: values alone), so a
+    graph whose few known edges are consumed cannot stop before its aspects are covered.
+    grasp_tries: for "plan", GRASPs at an aspect where none has held yet before its values alone
+    decide. grasp_box: GRASP's (low, high) per x, y, z.
     """
 
-    alpha: float = 0.5
-    gamma: float = 0.5
+    alpha: float = 1.0
+    gamma: float = 0.0
     epsilon: float = 0.01
     prior_width: float = 0.1
     policy: str = "imsl"
-    rule: str = "coverage"  # the best measured on the simulator (docs/learner.md)
+    rule: str = "plan"  # the best measured (docs/learner.md)
     tau: float = 0.05
     p_refine: float = 0.2
     value_scale: float = 2.0
+    lookahead: float = 1.0
     lhs_batch: int = 16
+    coverage: str = "sobol"
+    stop_visits: int = 16
+    grasp_tries: int = 24
     grasp_box: tuple[tuple[float, float], ...] = DEFAULT_GRASP_BOX
 
     def __post_init__(self) -> None:
@@ -51,6 +64,23 @@ class LearnerConfig:
             (0.0 <= self.p_refine <= 1.0, "p_refine must be in [0, 1]"),
             (self.value_scale > 0.0, "value_scale must be > 0"),
             (isinstance(self.lhs_batch, int) and self.lhs_batch >= 1, "lhs_batch must be >= 1"),
+            (self.lookahead >= 0.0, "lookahead must be >= 0"),
+            (
+                self.coverage in COVERAGE_SEQUENCES,
+                f"coverage must be one of {', '.join(COVERAGE_SEQUENCES)}",
+            ),
+            (
+                self.coverage != "sobol" or not (self.lhs_batch & (self.lhs_batch - 1)),
+                "lhs_batch must be a power of 2 with coverage = sobol",
+            ),
+            (
+                isinstance(self.stop_visits, int) and self.stop_visits >= 0,
+                "stop_visits must be an int >= 0",
+            ),
+            (
+                isinstance(self.grasp_tries, int) and self.grasp_tries >= 0,
+                "grasp_tries must be an int >= 0",
+            ),
             (len(self.grasp_box) == 3, "grasp_box needs (low, high) for x, y, z"),
         ]
         for ok, message in checks:

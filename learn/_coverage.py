@@ -2,9 +2,15 @@
 
 The paper introduces an LHS space per aspect node so that exploration covers each action's domain
 (Action Selection). A batch of `batch` points is drawn with scipy's LatinHypercube, handed out in
-order and redrawn when spent. Each (aspect, action type) has its own stream, keyed by a stable hash
-of the aspect string (not discovery order), so two policies at the same aspect see the same
-coverage sequence and adding an aspect never shifts another's samples.
+order and redrawn when spent. With `sequence="sobol"` the points come from one scrambled Sobol
+sequence per (aspect, type) instead, drawn `batch` (a power of 2) at a time: every aligned batch
+is a Latin hypercube as well (one point per stratum per dimension), and so is every aligned
+block of 2^k batches, so the design stays stratified at every scale as the visits add up rather
+than restarting at each batch (measured on the offline world: docs/learner.md).
+
+Each (aspect, action type) has its own stream, keyed by a stable hash of the aspect string (not
+discovery order), so two policies at the same aspect see the same coverage sequence and adding an
+aspect never shifts another's samples.
 """
 
 from __future__ import annotations
@@ -26,18 +32,28 @@ def _aspect_words(aspect: str) -> tuple[int, int]:
 class _Hypercube:
     __slots__ = ("engine", "space", "batch", "points", "next")
 
-    def __init__(self, engine: qmc.LatinHypercube, space: ActionSpace, batch: int) -> None:
+    def __init__(self, engine: qmc.QMCEngine, space: ActionSpace, batch: int) -> None:
         self.engine, self.space, self.batch = engine, space, batch
         self.points = np.empty((0, space.dim))
         self.next = 0
 
 
+SEQUENCES = ("lhs", "sobol")
+
+
 class Coverage:
-    def __init__(self, seed: int, spaces: dict[str, ActionSpace], batch: int) -> None:
+    def __init__(
+        self, seed: int, spaces: dict[str, ActionSpace], batch: int, sequence: str = "lhs"
+    ) -> None:
+        if sequence not in SEQUENCES:
+            raise ValueError(f"coverage sequence must be one of {', '.join(SEQUENCES)}")
+        if sequence == "sobol" and batch & (batch - 1):
+            raise ValueError(f"a Sobol coverage batch must be a power of 2, got {batch}")
         self._seed = seed
         self._spaces = spaces
         self._type_index = {name: i for i, name in enumerate(sorted(spaces))}
         self._batch = batch
+        self._sequence = sequence
         self._cubes: dict[tuple[str, str], _Hypercube] = {}
 
     def _cube(self, aspect: str, action: str) -> _Hypercube:
@@ -47,19 +63,43 @@ class Coverage:
                 self._seed, Stream.COVERAGE, self._type_index[action], *_aspect_words(aspect)
             )
             space = self._spaces[action]
-            cube = _Hypercube(qmc.LatinHypercube(d=space.dim, rng=rng), space, self._batch)
+            engine = (
+                qmc.Sobol(d=space.dim, scramble=True, rng=rng)
+                if self._sequence == "sobol"
+                else qmc.LatinHypercube(d=space.dim, rng=rng)
+            )
+            cube = _Hypercube(engine, space, self._batch)
             self._cubes[(aspect, action)] = cube
         return cube
 
     def next(self, aspect: str, action: str) -> np.ndarray:
         """The next coverage rho for `action` at `aspect` (empty for a parameterless action)."""
-        space = self._spaces[action]
-        if space.dim == 0:
+        if self._spaces[action].dim == 0:
             return np.empty(0)
+        return self.take(aspect, action, 0)
+
+    def remaining(self, aspect: str, action: str) -> np.ndarray:
+        """The points of the current batch of (aspect, action) not yet handed out, in order
+        (a fresh batch is drawn when the last one is spent); (k, dim), k >= 1."""
+        space = self._spaces[action]
         cube = self._cube(aspect, action)
         if cube.next == len(cube.points):
-            cube.points = space.from_unit(cube.engine.random(cube.batch))
+            # project guards the half-open end against rounding
+            cube.points = space.project(space.from_unit(cube.engine.random(cube.batch)))
             cube.next = 0
-        rho = cube.points[cube.next]
+        return cube.points[cube.next :]
+
+    def take(self, aspect: str, action: str, index: int) -> np.ndarray:
+        """Hand out the `index`-th remaining point of the batch (0: the next in order).
+
+        The chosen point swaps places with the next one, so a batch is still handed out whole,
+        every stratum once, whatever order a rule picks: the samples stay stratified.
+        """
+        points = self.remaining(aspect, action)
+        if not 0 <= index < len(points):
+            raise IndexError(f"coverage: no remaining point {index} at {aspect!r}/{action}")
+        cube = self._cubes[(aspect, action)]
+        i, j = cube.next, cube.next + index
+        cube.points[[i, j]] = cube.points[[j, i]]
         cube.next += 1
-        return space.project(rho)  # guards the half-open end against rounding
+        return cube.points[i].copy()

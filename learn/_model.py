@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learn._actions import action_spaces
+from learn._actions import action_spaces, is_grasping
 from learn._atg import ATG
 from learn._config import LearnerConfig
 from learn._rewards import get_reward
@@ -33,6 +33,8 @@ class Model:
         self.spaces = action_spaces(config.grasp_box)
         self.atg = ATG(self.spaces, config.prior_width)
         self.q = QTable(self.atg, config.alpha, config.gamma, config.epsilon)
+        # Visual aspects acted from fewer than stop_visits times: the stop test waits for them.
+        self._short: set[str] = set()
 
     def update(self, s: str, action: str, rho: np.ndarray, s2: str, step: int) -> Update:
         """Learn from <s, action, rho, s'>: store rho on its edge, reward, back up f(s, a, s')."""
@@ -40,9 +42,16 @@ class Model:
         if space is None:
             raise ValueError(f"unknown action {action!r}; known: {', '.join(self.spaces)}")
         rho = space.canonical(np.array(rho, dtype=float).reshape(-1))  # own copy
+        quota = self.config.stop_visits
+        if quota:
+            self._short.update(a for a in (s, s2) if a not in self.atg.nodes and not is_grasping(a))
         obs = self.atg.observe(s, action, rho, s2, step)
+        if self.atg.nodes[s].visits >= quota:
+            self._short.discard(s)
         reward = self._reward(obs)
         return Update(reward, self.q.update(obs.edge.key, reward))
 
     def converged(self) -> bool:
-        return self.q.converged()
+        """Algorithm 1's stop: every f(s, a, s') < epsilon, and every visual aspect acted from
+        at least `stop_visits` times."""
+        return self.q.converged() and not self._short

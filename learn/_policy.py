@@ -14,10 +14,33 @@ with P = p_refine says so; "value" refines with probability min(1, f* / value_sc
 pull fades as its value is consumed; "coverage" never refines (the default: on the simulator,
 refinement only took samples away from coverage, docs/learner.md). With no known edge out of s,
 every rule covers.
+
+"plan" (the default) never refines: every rho is a coverage point, so the samples of each
+(aspect, type) stay stratified, but the forward model and the values choose *which* of the
+remaining points of the current batch to spend next, and on which action type (a chosen point
+swaps places with the next, so every batch is still spent whole). For each candidate rho the
+forward model (learn._forward) gives the probability of each known outcome s' and of an unknown
+one (a pseudo-count of 1 spread uniformly over the box, so the unknown mass is high where no edge
+has samples yet). Then
+- a point scores sum_s' p(s') (f(s, a, s') + lookahead * V(s')) + p(unknown) * 1, V(s') the
+  highest value out of s' (1 for an aspect never acted from; 0 for s' = s, which goes nowhere):
+  the value of the edge it is predicted to sample and of the aspect it travels to;
+- while s has fewer ORBIT edges than there are known visual aspects (some s -> s' must still be
+  missing), ORBIT's point is instead the one with the most unknown mass: the unexplored strata;
+- at an aspect where no GRASP has held yet, GRASP scores the top (1 + lookahead) until
+  `grasp_tries` GRASPs were made there, at most GRASP_STREAK in a row (a failed GRASP leaves the
+  robot where it was, and whether a grasp holds depends on the pose as well as on rho, so the
+  tries are spread over visits); its point is the one the GRASPs from the other aspects say is
+  likeliest to hold (success edges against failures, count x density): the rare grasps from a
+  two-face view are found by borrowing where grasps held elsewhere instead of by luck;
+- the best-scoring type wins (first on ties) with its point; a type never tried at s scores the
+  top, so each type is tried once at every aspect first.
+Selections are labelled `coverage`; the rule draws nothing from the policy's Generator.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,10 +48,14 @@ import numpy as np
 
 from atglab.schemas import SELECTIONS
 from learn import _config
-from learn._actions import ActionSpace
+from learn._actions import ActionSpace, is_grasping
 from learn._config import LearnerConfig
 from learn._coverage import Coverage
+from learn._forward import log_density, out_edges
 from learn._model import Model
+
+UNKNOWN_COUNT = 1.0  # pseudo-count of the unknown outcome, spread uniformly over the box
+GRASP_STREAK = 2  # GRASPs in a row from one pose before a grasp without success moves on
 
 
 @dataclass(frozen=True)
@@ -65,7 +92,11 @@ def _coverage(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
 
 
 # Keyed by the names LearnerConfig validates against, so the two lists cannot drift apart.
-RULES: dict[str, Rule] = dict(zip(_config.RULES, (_greedy, _mixed, _value, _coverage), strict=True))
+# "plan" is not a refine/cover test but its own selection (ImslPolicy._plan); as a rule it never
+# refines.
+RULES: dict[str, Rule] = dict(
+    zip(_config.RULES, (_greedy, _mixed, _value, _coverage, _coverage), strict=True)
+)
 
 
 def _draw(space: ActionSpace, mu: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):
@@ -84,9 +115,15 @@ class ImslPolicy:
         self._model = model
         self._rng = rng
         self._rule = RULES[config.rule]
-        self._coverage = Coverage(seed, model.spaces, config.lhs_batch)
+        self._coverage = Coverage(seed, model.spaces, config.lhs_batch, config.coverage)
+        # "plan": GRASPs selected in a row at the current aspect (a failed GRASP leaves the robot
+        # where it was, so these all start from the same pose). Moves only inside select.
+        self._last_aspect: str | None = None
+        self._streak = 0
 
     def select(self, aspect: str, available: tuple[str, ...]) -> Selection:
+        if self._config.rule == "plan":
+            return self._plan(aspect, available)
         atg = self._model.atg
         edges = [e for e in atg.out.get(aspect, ()) if e.key[1] in available]
         best, f = self._model.q.best(edges)
@@ -96,6 +133,76 @@ class ImslPolicy:
             return Selection(action, rho, "refine")
         action = available[int(self._rng.integers(len(available)))]
         return Selection(action, self._coverage.next(aspect, action), "coverage")
+
+    def _plan(self, aspect: str, available: tuple[str, ...]) -> Selection:
+        if aspect != self._last_aspect:
+            self._last_aspect, self._streak = aspect, 0
+        best: tuple[float, str, int] | None = None
+        for action in available:
+            if self._model.spaces[action].dim == 0:  # RELEASE: nothing to choose
+                return Selection(action, np.empty(0), "coverage")
+            index, score = self._best_point(aspect, action)
+            if best is None or score > best[0]:
+                best = (score, action, index)
+        _, action, index = best
+        self._streak = self._streak + 1 if action == "GRASP" else 0
+        return Selection(action, self._coverage.take(aspect, action, index), "coverage")
+
+    def _best_point(self, aspect: str, action: str) -> tuple[int, float]:
+        """The index of the best remaining coverage point of (aspect, action) and its score."""
+        model, atg = self._model, self._model.atg
+        edges = out_edges(atg, aspect, action)
+        candidates = self._coverage.remaining(aspect, action)
+        top = 1.0 + self._config.lookahead  # no point can score more
+        if not edges:
+            return 0, top  # never tried here: every outcome is unknown
+        space = model.spaces[action]
+        prior = space.prior_cov(self._config.prior_width)
+        logs = [math.log(e.n) + log_density(e, candidates, space, prior) for e in edges]
+        logs.append(np.full(len(candidates), math.log(UNKNOWN_COUNT / float(np.prod(space.width)))))
+        weights = np.array(logs)
+        weights = np.exp(weights - weights.max(axis=0))
+        weights /= weights.sum(axis=0)  # (edges + 1, candidates): p(s' | s, a, rho) and unknown
+        if action == "GRASP" and not any(is_grasping(e.target) for e in edges):
+            tries = sum(e.n for e in edges)
+            # No valid grasp here yet: keep trying, a few from each pose the robot comes to.
+            if tries < self._config.grasp_tries and self._streak < GRASP_STREAK:
+                return self._likeliest_grasp(aspect, candidates, space, prior), top
+        f, look = model.q.f, self._config.lookahead
+        # A self-loop travels nowhere: only another aspect adds the value waiting there.
+        values = [
+            f.get((aspect, action, e.target), 0.0)
+            + (look * self._v(e.target) if e.target != aspect else 0.0)
+            for e in edges
+        ]
+        scores = np.array([*values, 1.0]) @ weights
+        visual = sum(1 for a in atg.nodes if not is_grasping(a))
+        if action == "ORBIT" and len(edges) < visual:
+            i = int(np.argmax(weights[-1]))  # discovering: the least explored stratum
+        else:
+            i = int(np.argmax(scores))
+        return i, float(scores[i])
+
+    def _likeliest_grasp(self, aspect, candidates, space, prior) -> int:
+        """The candidate most likely to hold, judged by the GRASPs from every other aspect:
+        success edges (into a grasp aspect) against failures, each by count x density."""
+        atg = self._model.atg
+        succeed = np.zeros(len(candidates))
+        total = np.full(len(candidates), UNKNOWN_COUNT / float(np.prod(space.width)))
+        for other in atg.nodes:
+            if other == aspect or is_grasping(other):
+                continue
+            for e in out_edges(atg, other, "GRASP"):
+                w = e.n * np.exp(log_density(e, candidates, space, prior))
+                total += w
+                if is_grasping(e.target):
+                    succeed += w
+        return int(np.argmax(succeed / total))
+
+    def _v(self, aspect: str) -> float:
+        """The highest value out of `aspect` (1 if never acted from: all still to learn)."""
+        _, value = self._model.q.best(self._model.atg.out.get(aspect, ()))
+        return value if self._model.atg.out.get(aspect) else 1.0
 
 
 class RandomPolicy:

@@ -12,6 +12,13 @@ bounded by 1.0). They differ on a known edge:
   |dH| = 0.5 |log det S_k - log det S_{k-1}|, squashed by 1 - exp(-|dH|). S = Sigma + 1e-3 Sigma_0
   (Sigma_0 the action's prior width) so that rank-deficient covariances (2 GRASP points in 3-D)
   keep a finite entropy.
+- `meanvar`: the change in the variance of the edge's *mean*, |‖Sigma_k‖_2 / k -
+  ‖Sigma_{k-1}‖_2 / (k - 1)| / max(‖Sigma_0‖_2, ‖Sigma_k‖_2), relative to the prior width
+  Sigma_0 or, for an edge wider than that (a failed GRASP spans the box), to its own spread: so
+  unit-free. Capped at 1.0. The paper's differential variance rewards a better estimate of an
+  edge's *spread*; this one rewards a better estimate of its *mean*, which is what the model
+  error scores, and it is consumed (below epsilon = 0.01) after ~6 samples of an ORBIT edge
+  instead of ~20, ~11 of a wide one (docs/learner.md). RELEASE edges (no parameters) get 1 / n.
 
 Sigma is in the action's native units (radians^2 for ORBIT, m^2 for GRASP), as in the paper; so
 `diffvar` gives GRASP edges far smaller rewards than ORBIT edges, while `novelty` and `infogain`
@@ -69,8 +76,26 @@ def infogain(obs: Observed) -> float:
     return 1.0 - math.exp(-d_entropy)
 
 
+def meanvar(obs: Observed) -> float:
+    n = obs.edge.n
+    if obs.new_edge or obs.new_node or n < 2:
+        return 1.0
+    prior = _spectral_norm(obs.prior)
+    if prior == 0.0:  # no parameters: nothing to estimate but the count
+        return 1.0 / n
+    after = _spectral_norm(obs.sigma_after)
+    before = _spectral_norm(obs.sigma_before)
+    scale = max(prior, after)  # an edge wider than the prior is judged on its own spread
+    return min(1.0, abs(after / n - before / (n - 1)) / scale)
+
+
 # Append only: a reward's position here is its part index in replay output (docs/learner.md).
-REWARDS: dict[str, RewardFn] = {"diffvar": diffvar, "novelty": novelty, "infogain": infogain}
+REWARDS: dict[str, RewardFn] = {
+    "diffvar": diffvar,
+    "novelty": novelty,
+    "infogain": infogain,
+    "meanvar": meanvar,
+}
 
 
 def get_reward(name: str) -> RewardFn:

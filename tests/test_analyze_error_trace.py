@@ -19,7 +19,9 @@ from atglab.schemas import EXPERIENCES
 from learn import LearnerConfig, replay, validate
 
 TRUTH = {("A", "B"): 1.0, ("B", "C"): 2.0, ("C", "A"): -3.0, ("A", "A"): 0.0}
-CONFIG = LearnerConfig()
+# The hand-made logs below were written for the paper's backup (alpha = gamma = 0.5) and a stop on
+# values alone.
+CONFIG = LearnerConfig(alpha=0.5, gamma=0.5, stop_visits=0)
 
 
 def make_table(

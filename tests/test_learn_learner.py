@@ -22,8 +22,9 @@ def _trace(learner, steps, seed=0):
 
 
 def test_release_is_the_only_action_while_grasping():
+    # rule "coverage" draws the type at random; "plan" picks it deterministically (tested below).
     for policy in ("imsl", "random"):
-        learner = Learner(LearnerConfig(policy=policy), actions=BOTH, seed=1)
+        learner = Learner(LearnerConfig(policy=policy, rule="coverage"), actions=BOTH, seed=1)
         for aspect, flag in (("ARtag:0 | grasp", False), ("ARtag:0", True)):
             sel = learner.select(aspect, grasping=flag)
             assert sel.action == "RELEASE" and sel.rho.shape == (0,)
@@ -72,9 +73,17 @@ def test_same_seed_same_selections_other_seed_other_selections():
     assert a.column("rho").to_pylist() != c.column("rho").to_pylist()
 
 
-@pytest.mark.parametrize("policy", ["imsl", "random"])
-def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(policy):
-    config = LearnerConfig(policy=policy, rule="value")
+@pytest.mark.parametrize(
+    ("policy", "rule", "coverage"),
+    [
+        ("imsl", "value", "lhs"),
+        ("imsl", "plan", "sobol"),
+        ("imsl", "plan", "lhs"),
+        ("random", "value", "lhs"),
+    ],
+)
+def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(policy, rule, coverage):
+    config = LearnerConfig(policy=policy, rule=rule, coverage=coverage)
     whole = _trace(Learner(config, actions=BOTH, seed=5), 240).to_pylist()
     resumed = Learner(config, actions=BOTH, seed=5)
     resumed.resume(_trace(Learner(config, actions=BOTH, seed=5), 120))
@@ -89,6 +98,29 @@ def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(policy)
             row["aspect_before"], sel.action, sel.rho, row["aspect_after"], row["step"]
         )
         assert (out.reward, out.value) == (row["reward"], row["value"])
+
+
+def test_plan_rule_is_deterministic_tries_each_type_and_spends_whole_batches():
+    config = LearnerConfig()  # the default: rule "plan", Sobol coverage
+    a = _trace(Learner(config, actions=BOTH, seed=21), 200)
+    b = _trace(Learner(config, actions=BOTH, seed=21), 200)
+    assert a.equals(b)
+    assert set(a.column("selection").to_pylist()) == {"coverage"}
+    rows = a.to_pylist()
+    assert {"ORBIT", "GRASP", "RELEASE"} <= {r["action"] for r in rows}
+    # Reordering must not change *which* points are used: at every aspect, each completed
+    # batch of 16 ORBIT thetas has one point in each of the 16 strata.
+    by_aspect: dict[str, list[float]] = {}
+    for r in rows:
+        if r["action"] == "ORBIT":
+            by_aspect.setdefault(r["aspect_before"], []).append(r["rho"][0])
+    checked = 0
+    for thetas in by_aspect.values():
+        for k in range(0, len(thetas) - 15, 16):
+            strata = np.floor((np.array(thetas[k : k + 16]) + math.pi) / (2 * math.pi) * 16)
+            assert sorted(strata.astype(int)) == list(range(16))
+            checked += 1
+    assert checked >= 2
 
 
 def test_resume_rejects_a_log_from_another_seed():
@@ -106,6 +138,10 @@ def test_config_validates_and_round_trips():
         {"rule": "best"},
         {"policy": "ucb"},
         {"lhs_batch": 0},
+        {"lhs_batch": 12},  # Sobol coverage needs a power of 2
+        {"coverage": "halton"},
+        {"stop_visits": -1},
+        {"lookahead": -0.5},
         {"grasp_box": ((0, 1), (0, 1))},
         {"grasp_box": ((1, 0),) * 3},
     ):

@@ -3,6 +3,7 @@ reward is consumed) in the slow set."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -77,7 +78,8 @@ def test_finds_every_documented_aspect(run: Path) -> None:
 @pytest.mark.slow
 def test_value_of_every_revisited_edge_falls(run: Path) -> None:
     log = read_table(run, "experiences").to_pylist()
-    model = Model(load_config(run), "diffvar")
+    reward = json.loads((run / "manifest.json").read_text())["reward"]
+    model = Model(load_config(run), reward)
     first: dict[tuple, float] = {}
     for r in log:
         update = model.update(

@@ -18,7 +18,7 @@ def test_update_rule_by_hand():
 
 
 def test_converged_matches_brute_force_oracle():
-    model = Model(LearnerConfig(epsilon=0.05), "diffvar")
+    model = Model(LearnerConfig(epsilon=0.05, stop_visits=0), "diffvar")
     rng = make_rng(5)
     aspects = ["a", "b", "c"]
     assert not model.converged()  # no edges yet: nothing learned, nothing to stop on
@@ -27,6 +27,27 @@ def test_converged_matches_brute_force_oracle():
         model.update(str(s), "ORBIT", [rng.normal(0.3, 0.05)], str(s2), step)
         assert model.converged() == all(f < 0.05 for f in model.q.f.values())
     assert model.converged()
+
+
+def test_stop_waits_for_every_visual_aspect_to_be_covered():
+    # Every f is below epsilon after one consumed edge, but "b" was never acted from: the stop
+    # waits until it has been, stop_visits times (a graph of a few consumed edges cannot stop).
+    model = Model(LearnerConfig(epsilon=0.05, stop_visits=3, alpha=1.0, gamma=0.0), "novelty")
+    model.update("a", "ORBIT", [0.1], "b", 0)
+    model.q.f[("a", "ORBIT", "b")] = 0.0  # as if consumed
+    model.q._hot = 0
+    assert model.q.converged() and not model.converged()
+    for step in range(1, 4):
+        model.update("b", "ORBIT", [0.1], "b", step)
+        model.q.f = {k: 0.0 for k in model.q.f}
+        model.q._hot = 0
+        assert model.converged() == (step >= 3 and model.atg.nodes["a"].visits >= 3)
+    for step in range(4, 6):
+        model.update("a", "ORBIT", [0.1], "a", step)
+    model.q.f = {k: 0.0 for k in model.q.f}
+    model.q._hot = 0
+    assert model.converged()  # a: 3 visits, b: 3 visits
+    assert not Model(LearnerConfig(stop_visits=1), "novelty").converged()
 
 
 def test_imsl_learner_converges_on_the_stationary_stand_in():

@@ -1,0 +1,286 @@
+"""The offline world: the measured ground truth replayed as an environment, for fast rule design.
+
+The ground-truth build (analyze.ground_truth) measures, through the collector's own perception,
+the aspect seen from every viewing angle phi about the cube (`aspect_map.csv`) and the outcome of
+every executed GRASP of its grid from start poses in each aspect region (`grasp_grid.jsonl`). This
+module turns those measurements into an `env(aspect, action, rho) -> aspect`, the interface of the
+geometric stand-in (learn.standin), so that a selection rule runs on 100 seeds in seconds:
+
+- the state is phi (in the map's frame) and, while a grasp holds, the grasp aspect;
+- a trial starts at a seeded uniform phi (the simulator's cube yaw is uniform);
+- ORBIT(theta) moves phi by theta plus the simulator's odometry slip, N(0, max(slip_min,
+  slip_per_rad |theta|)) from collect.config.NoiseConfig, and the aspect is the map's at phi;
+- GRASP(rho) answers with the measured outcome of the grid grasp nearest to (phi, rho): among the
+  grid's start poses of the current aspect the one nearest in phi, then the rho nearest in the
+  box-normalised metric; a valid grasp holds until RELEASE, which answers with the measured
+  release outcome of that same grasp.
+
+Nothing here is used by the product; every claim in the README comes from the simulator. How well
+it predicts the simulator is measured by `python -m analyze offline-agreement`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from analyze.ground_truth import TruthError
+from atglab.seeding import Stream, make_rng
+
+GRASP_TAG = "| grasp"
+
+
+@dataclass(frozen=True)
+class GraspRecord:
+    """One executed grid grasp: where from, with what rho, and what perception said after."""
+
+    phi: float  # rad, start viewing angle in the map frame
+    aspect_from: str
+    rho: tuple[float, float, float]
+    aspect_to: str
+    aspect_released: str  # "" when the grasp did not hold
+
+
+@dataclass(frozen=True)
+class WorldData:
+    phi: np.ndarray  # (N,) evenly spaced viewing angles of the aspect map, rad
+    aspects: tuple[str, ...]  # (N,) the aspect seen from each
+    grasps: tuple[GraspRecord, ...]
+    grasp_low: tuple[float, float, float] = (-0.10, -0.05, -0.08)
+    grasp_high: tuple[float, float, float] = (0.10, 0.05, 0.20)
+
+    def __post_init__(self) -> None:
+        if len(self.phi) == 0 or len(self.phi) != len(self.aspects):
+            raise ValueError("WorldData needs one aspect per map angle, and at least one")
+
+    @property
+    def step(self) -> float:
+        return 2.0 * math.pi / len(self.phi)
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def load(truth_dir: Path) -> WorldData:
+    """The offline world's data from a ground-truth folder; TruthError naming the missing file."""
+    truth_dir = Path(truth_dir)
+    map_path, grid_path = truth_dir / "aspect_map.csv", truth_dir / "grasp_grid.jsonl"
+    try:
+        lines = map_path.read_text().splitlines()[1:]
+    except OSError as exc:
+        raise TruthError(f"{map_path}: no aspect map ({exc.strerror})") from exc
+    rows = [line.split(",", 1) for line in lines if line]
+    phi = np.radians([float(p) for p, _ in rows])
+    aspects = tuple(a for _, a in rows)
+    grasps: list[GraspRecord] = []
+    if grid_path.exists():
+        for line in grid_path.read_text().splitlines():
+            r = json.loads(line)
+            grasps.append(
+                GraspRecord(
+                    math.radians(r["phi_deg"]),
+                    r["aspect_from"],
+                    tuple(r["rho"]),
+                    r["aspect_to"],
+                    r["aspect_released"],
+                )
+            )
+    return WorldData(phi, aspects, tuple(grasps))
+
+
+class OfflineWorld:
+    """A stateful env: `reset()` gives the first aspect, `env(aspect, action, rho)` the next."""
+
+    def __init__(
+        self,
+        data: WorldData,
+        seed: int,
+        slip_per_rad: float = 0.02,
+        slip_min: float = 0.01,
+        noise: bool = True,
+    ) -> None:
+        self.data = data
+        self._rng = make_rng(seed, Stream.OFFLINE)
+        self.slip_per_rad, self.slip_min, self.noise = slip_per_rad, slip_min, noise
+        self.phi = 0.0
+        self.held: GraspRecord | None = None
+        self._width = np.asarray(data.grasp_high) - np.asarray(data.grasp_low)
+        by_aspect: dict[str, list[GraspRecord]] = {}
+        for g in data.grasps:
+            by_aspect.setdefault(g.aspect_from, []).append(g)
+        self._grasps = {a: (gs, np.array([g.phi for g in gs])) for a, gs in by_aspect.items()}
+
+    def aspect_at(self, phi: float) -> str:
+        """The map's aspect at viewing angle phi (nearest map angle)."""
+        index = int(round(_wrap(phi - float(self.data.phi[0])) / self.data.step))
+        return self.data.aspects[index % len(self.data.aspects)]
+
+    def observe(self) -> str:
+        if self.held is not None:
+            return self.held.aspect_to
+        return self.aspect_at(self.phi)
+
+    def reset(self) -> str:
+        self.phi = float(self._rng.uniform(-math.pi, math.pi))
+        self.held = None
+        return self.observe()
+
+    def orbit_outcome(self, phi: float, theta: float) -> tuple[float, str]:
+        """Where ORBIT(theta) from phi ends (with slip if noisy) and the aspect seen there."""
+        slip = 0.0
+        if self.noise:
+            slip = float(self._rng.normal(0.0, max(self.slip_min, self.slip_per_rad * abs(theta))))
+        end = _wrap(phi + theta + slip)
+        return end, self.aspect_at(end)
+
+    def grasp_record(self, aspect: str, phi: float, rho: np.ndarray) -> GraspRecord | None:
+        """The measured grid grasp nearest to (phi, rho) among those started from `aspect`."""
+        found = self._grasps.get(aspect)
+        if found is None:
+            return None
+        records, phis = found
+        gap = np.abs(np.angle(np.exp(1j * (phis - phi))))
+        near = np.flatnonzero(gap <= gap.min() + 1e-9)  # the grid's start pose nearest in phi
+        pts = np.array([records[i].rho for i in near])
+        dist = np.linalg.norm((pts - np.asarray(rho)) / self._width, axis=1)
+        return records[int(near[int(np.argmin(dist))])]
+
+    def __call__(self, aspect: str, action: str, rho: np.ndarray) -> str:
+        rho = np.asarray(rho, dtype=float).reshape(-1)
+        if action == "ORBIT":
+            if self.held is not None:
+                raise ValueError("offline world: ORBIT while grasping")
+            self.phi, seen = self.orbit_outcome(self.phi, float(rho[0]))
+            return seen
+        if action == "GRASP":
+            if self.held is not None:
+                raise ValueError("offline world: GRASP while grasping")
+            record = self.grasp_record(self.observe(), self.phi, rho)
+            if record is not None and record.aspect_released:
+                self.held = record
+                return record.aspect_to
+            return self.observe() if record is None else record.aspect_to
+        if action == "RELEASE":
+            if self.held is None:
+                raise ValueError("offline world: RELEASE without a grasp")
+            released, self.held = self.held.aspect_released, None
+            return released
+        raise ValueError(f"offline world: unknown action {action!r}")
+
+
+def make_factory(data: WorldData, **kwargs):
+    """`make_env(seed) -> (first aspect, env)` for learn.compare-style studies."""
+
+    def make_env(seed: int) -> tuple[str, OfflineWorld]:
+        env = OfflineWorld(data, seed, **kwargs)
+        return env.reset(), env
+
+    return make_env
+
+
+# ---------------------------------------------------------------- agreement with the simulator
+@dataclass(frozen=True)
+class Agreement:
+    orbits: int
+    orbit_agree: float  # the simulator's aspect == the map's at the commanded phi + theta
+    orbit_agree_actual: float  # ... == the map's at the phi the base actually reached
+    grasps: int
+    grasp_agree: float  # the simulator's GRASP outcome == the nearest grid grasp's
+    release_agree: float  # after a valid grasp in both: the RELEASE outcomes agree
+
+
+def agreement(
+    truth_dir: Path, seed: int, orbits: int, grasps: int, progress: bool = False
+) -> Agreement:
+    """Execute seeded ORBITs and GRASPs on the simulator, noise on (as in a trial), and count how
+    often the offline world predicts the aspect perception reports.
+
+    The simulator world uses the ground truth's own seed, so the cube stands where the aspect map
+    was measured and viewing angles mean the same in both. ORBIT: uniform theta from wherever the
+    last action left the robot. GRASP: from a uniform start angle (reached by an ORBIT), a uniform
+    rho in the box, released again if it held.
+    """
+    from tqdm import tqdm
+
+    from analyze.ground_truth import _Observer
+    from collect.config import WorldConfig
+
+    data = load(truth_dir)
+    offline = OfflineWorld(data, seed, noise=False)
+    observer = _Observer(seed, config=WorldConfig())  # noise on: the trials' world
+    rng = make_rng(seed, Stream.OFFLINE, 1)
+    world = observer.world
+    world.orbit(0.0, observer.centre)
+    observer.look()
+    hit = hit_actual = 0
+    for _ in tqdm(range(orbits), desc="orbits", disable=not progress):
+        theta = float(rng.uniform(-math.pi, math.pi))
+        phi = observer.phi()
+        world.orbit(theta, observer.centre)
+        seen = observer.look()
+        hit += seen == offline.aspect_at(phi + theta)
+        hit_actual += seen == offline.aspect_at(observer.phi())
+    low, high = np.asarray(data.grasp_low), np.asarray(data.grasp_high)
+    g_hit = r_hit = r_total = 0
+    for _ in tqdm(range(grasps), desc="grasps", disable=not progress):
+        target = float(rng.uniform(-math.pi, math.pi))
+        world.orbit(_wrap(target - observer.phi()), observer.centre)
+        s = observer.look()
+        phi = observer.phi()
+        rho = low + rng.random(3) * (high - low)
+        world.grasp(rho, observer.centre)
+        s2 = observer.look()
+        record = offline.grasp_record(s, phi, rho)
+        predicted = record.aspect_to if record is not None else s
+        g_hit += s2 == predicted
+        if world.grasping:
+            world.release(observer.centre)
+            released = observer.look()
+            if record is not None and record.aspect_released:
+                r_total += 1
+                r_hit += released == record.aspect_released
+    world.close()
+    return Agreement(
+        orbits,
+        hit / orbits if orbits else math.nan,
+        hit_actual / orbits if orbits else math.nan,
+        grasps,
+        g_hit / grasps if grasps else math.nan,
+        r_hit / r_total if r_total else math.nan,
+    )
+
+
+def add_command(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "offline-agreement",
+        help="how often the offline world predicts the simulator",
+        description="Execute seeded ORBITs and GRASPs on the simulator and compare with the "
+        "offline world built from the ground truth.",
+    )
+    parser.add_argument("--truth", type=Path, default=Path("data/ground_truth"))
+    parser.add_argument("--seed", type=int, default=0, help="the ground truth's world seed")
+    parser.add_argument("--orbits", type=int, default=100)
+    parser.add_argument("--grasps", type=int, default=50)
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(run=_run_agreement)
+
+
+def _run_agreement(args) -> int:
+    import dataclasses
+    import sys
+
+    if args.seed < 0 or args.orbits < 0 or args.grasps < 0:
+        print("error: --seed, --orbits and --grasps must be >= 0", file=sys.stderr)
+        return 2
+    try:
+        result = agreement(args.truth, args.seed, args.orbits, args.grasps, not args.quiet)
+    except TruthError as exc:
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    print(json.dumps(dataclasses.asdict(result), indent=2))
+    return 0
