@@ -464,7 +464,39 @@ def write_outputs(table: TableI, out_dir: Path) -> list[Path]:
     }
     for name, text in files.items():
         write_bytes_atomic(out_dir / name, text.encode())
-    return [out_dir / name for name in files]
+    written = [out_dir / name for name in files]
+    if _forward_names(table):
+        written.append(forward_figure(table, out_dir / "forward_model.png"))
+    return written
+
+
+def forward_figure(table: TableI, path: Path) -> Path:
+    """Held-out log-likelihood and KL of the learned forward model vs actions, mean +/- std."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = _forward_names(table)
+    kinds = [n for n in names if n.endswith("_ll")] + [n for n in names if n.endswith("_kl")]
+    fig, axes = plt.subplots(1, len(kinds), figsize=(4.2 * len(kinds), 3.6), layout="constrained")
+    axes = np.atleast_1d(axes)
+    x = np.array(table.checkpoints)
+    for ax, name in zip(axes, kinds, strict=True):
+        for p, colour in ((table.proposed, "tab:blue"), (table.baseline, "tab:orange")):
+            y = p.forward[name]
+            mean, std = y.mean(axis=0), y.std(axis=0, ddof=1) if len(y) > 1 else 0 * y[0]
+            ax.plot(x, mean, color=colour, label=f"{LABELS[p.policy]} ({len(y)})")
+            ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2)
+        action, kind = name.split("_")
+        what = "held-out log-likelihood (nats)" if kind == "ll" else "KL(truth || model) (nats)"
+        ax.set_title(f"{action.upper()}: {what}", fontsize=9)
+        ax.set_xlabel("actions")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 # ------------------------------------------------------------------------ the CLI

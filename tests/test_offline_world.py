@@ -1,0 +1,58 @@
+"""The offline world: it replays the ground truth's measurements, and it predicts the simulator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from analyze.__main__ import main
+from analyze.offline_world import GraspRecord, OfflineWorld, WorldData, agreement, load
+
+
+def _world() -> WorldData:
+    phi = np.arange(36) * 2 * math.pi / 36 - math.pi
+    aspects = tuple("A" if p < 0 else "B" for p in phi)
+    grasps = (
+        GraspRecord(-math.pi / 2, "A", (0.0, 0.0, 0.0), "A | grasp", "A"),
+        GraspRecord(-math.pi / 2, "A", (0.1, 0.05, 0.2), "A", ""),
+    )
+    return WorldData(phi, aspects, grasps)
+
+
+def test_orbit_follows_the_map_and_grasps_the_nearest_grid_point():
+    env = OfflineWorld(_world(), seed=0, noise=False)
+    env.phi = -math.pi / 2
+    assert env(env.observe(), "ORBIT", np.array([0.0])) == "A"
+    assert env("A", "ORBIT", np.array([math.pi])) == "B"  # half a turn: the other half
+    env.phi = -math.pi / 2
+    assert env("A", "GRASP", np.array([0.09, 0.04, 0.15])) == "A"  # nearest: the failed one
+    assert env("A", "GRASP", np.array([0.01, 0.0, 0.02])) == "A | grasp"
+    assert env.observe() == "A | grasp"
+    with pytest.raises(ValueError, match="ORBIT while grasping"):
+        env("A | grasp", "ORBIT", np.array([0.1]))
+    assert env("A | grasp", "RELEASE", np.empty(0)) == "A"
+
+
+def test_seeded_and_noisy_like_the_simulator():
+    a, b = OfflineWorld(_world(), seed=4), OfflineWorld(_world(), seed=4)
+    assert a.reset() == b.reset() and a.phi == b.phi
+    outs = [(a("A", "ORBIT", np.array([1.0])), a.phi) for _ in range(5)]
+    assert outs == [(b("A", "ORBIT", np.array([1.0])), b.phi) for _ in range(5)]
+    assert OfflineWorld(_world(), seed=5).reset() is not None
+    # Slip: the std grows with |theta| (collect.config.NoiseConfig), so phi lands off phi+theta.
+    assert abs(((outs[1][1] - outs[0][1]) - 1.0 + math.pi) % (2 * math.pi) - math.pi) > 0
+
+
+@pytest.mark.slow
+def test_agrees_with_the_simulator_on_a_reduced_grid(tmp_path):
+    out = tmp_path / "truth"
+    args = ["ground-truth", "--out", str(out), "--step-deg", "6", "--validate", "0"]
+    args += ["--grasp-grid", "2,2,2", "--grasp-starts", "1", "--quiet"]
+    assert main(args) == 0
+    data = load(out)
+    assert len(data.aspects) == 60 and len(data.grasps) == 8 * 8
+    got = agreement(out, seed=0, orbits=20, grasps=6)
+    assert got.orbit_agree >= 0.9  # the full build: 0.98 of 100 (docs/learner.md)
+    assert got.grasp_agree >= 0.5  # a 2x2x2 grid is coarse; the full 3x3x3 build: 0.90 of 40
