@@ -29,15 +29,10 @@ OLD = dict(rule="coverage", coverage="lhs", alpha=0.5, gamma=0.5, stop_visits=0)
 VARIANTS: dict[str, tuple[LearnerConfig, str]] = {
     "random": (LearnerConfig(policy="random"), "meanvar"),
     "coverage-lhs (old default)": (LearnerConfig(**OLD), "diffvar"),
-    "coverage-lhs + meanvar, alpha 1, gamma 0": (
-        LearnerConfig(rule="coverage", coverage="lhs"),
-        "meanvar",
-    ),
     "coverage-sobol": (LearnerConfig(rule="coverage"), "meanvar"),
     "plan-lhs": (LearnerConfig(coverage="lhs"), "meanvar"),
     "plan, lookahead 0": (LearnerConfig(lookahead=0.0), "meanvar"),
     "plan, gamma 0.5 alpha 0.5": (LearnerConfig(alpha=0.5, gamma=0.5), "meanvar"),
-    "plan + diffvar": (LearnerConfig(), "diffvar"),
     "plan (default)": (LearnerConfig(), "meanvar"),
 }
 CHECKPOINTS = (100, 300, 500)
