@@ -196,7 +196,7 @@ def error_trace(
     truth: Mapping[tuple[str, str], float] | None = None,
     snapshot_at: Iterable[int] = (),
     forward: Sequence[Queries] = (),
-    forward_every: int = 10,
+    forward_every: int = 50,
     truth_edges: Iterable[EdgeKey] | None = None,
 ) -> RunTrace:
     """Replay `log` one experience at a time and record the per-action series.
@@ -245,7 +245,7 @@ def error_trace(
             snapshots[i + 1] = dict(f)
         if forward and ((i + 1) % forward_every == 0 or i == n - 1):
             for q in forward:
-                got = forward_score(model.atg, q, config.prior_width)
+                got = forward_score(model.atg, q)
                 scores[f"{q.action.lower()}_ll"][i] = got.log_likelihood
                 scores[f"{q.action.lower()}_kl"][i] = got.kl
     logged = (np.array(log.reward, dtype=float), np.array(log.value, dtype=float))

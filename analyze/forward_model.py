@@ -26,10 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from analyze.offline_world import WorldData
-from learn import predict
-from learn._actions import ActionSpace, action_spaces
 from learn._atg import ATG
-from learn._forward import out_edges
+from learn.forward import DEFAULT_FLOOR, ModelEdge, predict
 
 DEFAULT_THETAS = 180  # 2-degree theta grid
 
@@ -99,17 +97,17 @@ class Score:
     kl: float  # mean KL(truth || model), nats
 
 
-def score(
-    atg: ATG,
-    queries: Queries,
-    prior_width: float,
-    floor: float = 0.01,
-    spaces: dict[str, ActionSpace] | None = None,
-) -> Score:
+def model_edges(atg: ATG, s: str, action: str) -> list[ModelEdge]:
+    """The learned out-edges of s under `action` as learn.forward's records."""
+    return [
+        ModelEdge(s, action, e.key[2], e.n, tuple(map(float, e.mu)), tuple(e.sigma.ravel()))
+        for e in atg.out.get(s, ())
+        if e.key[1] == action
+    ]
+
+
+def score(atg: ATG, queries: Queries, floor: float = DEFAULT_FLOOR) -> Score:
     """Held-out log-likelihood and KL of `atg` on `queries`."""
-    spaces = spaces or atg.spaces or action_spaces()
-    space = spaces[queries.action]
-    prior = space.prior_cov(prior_width)
     # Outcomes the model knows but the truth does not still take their share of the mass.
     extra = sorted(
         {e.key[2] for e in atg.edges.values() if e.key[1] == queries.action} - set(queries.outcomes)
@@ -117,9 +115,9 @@ def score(
     outcomes = (*queries.outcomes, *extra)
     ll = kl = 0.0
     for s, (rho, p_true, weight) in queries.by_aspect.items():
-        p = predict(out_edges(atg, s, queries.action), rho, space, prior, outcomes, floor)
-        p = p[:, : len(queries.outcomes)]
-        log_p = np.log(p)
+        edges = model_edges(atg, s, queries.action)
+        p = np.array([predict(edges, r, outcomes, floor) for r in rho])
+        log_p = np.log(p[:, : len(queries.outcomes)])
         ll += float(weight @ (p_true * log_p).sum(axis=1))
         with np.errstate(divide="ignore", invalid="ignore"):
             terms = np.where(p_true > 0, p_true * (np.log(p_true) - log_p), 0.0)

@@ -4,13 +4,11 @@ Public API (everything else is private to the package):
     LearnerConfig, Learner, Selection, Update -- the online learner the collector drives;
     Model -- the ATG + values + reward that replay rebuilds without a policy;
     REWARDS, get_reward -- reward functions by name;
-    OutEdge, out_edges, predict -- the ATG as a forward model p(s' | s, a, rho);
     validate, replay, replay_run, ReplayError, ReplayMismatch -- offline replay of a log.
 See docs/learner.md.
 """
 
 from learn._config import POLICIES, LearnerConfig
-from learn._forward import OutEdge, out_edges, predict
 from learn._learner import Learner
 from learn._model import Model, Update
 from learn._policy import Selection
@@ -24,14 +22,11 @@ __all__ = [
     "Learner",
     "LearnerConfig",
     "Model",
-    "OutEdge",
     "ReplayError",
     "ReplayMismatch",
     "Selection",
     "Update",
     "get_reward",
-    "out_edges",
-    "predict",
     "replay",
     "replay_run",
     "validate",

@@ -1,4 +1,10 @@
-"""The ATG as a forward model: p(s' | s, a, rho) from the learned edges (design §3).
+"""Vectorised edge densities for the `plan` rule: p(s' | s, a, rho) for many candidate rhos.
+
+The project's forward model -- the one object identification and the held-out score use -- is
+`learn.forward` (scalar per rho, an execution-noise floor on every edge width). This private
+twin evaluates a whole batch of coverage candidates at once for action selection, with the
+edge width shrunk towards the prior width instead; it is a selection heuristic, not the model
+that is scored.
 
 An edge (s, a, s') seen n times with rhos fitted by N(mu, Sigma) says how likely rho is to lead
 from s to s' under a. The prediction weighs every out-edge of s under a by its count times its
@@ -14,8 +20,6 @@ density uses the wrapped difference theta - mu. Sigma is shrunk towards the acti
 (a rank-1 sample covariance in 3-D) still give a usable density. RELEASE has no parameters, so its
 prediction is the edges' relative counts.
 
-Pure functions of plain edge records, so that other modules (an identification module built on
-learned ATGs, the evaluation in analyze.forward_model) reuse them.
 """
 
 from __future__ import annotations
@@ -96,7 +100,7 @@ def predict(
     return (1.0 - floor) * q + floor / n_out
 
 
-def predict_atg(
+def _predict_atg(
     atg: ATG,
     s: str,
     action: str,

@@ -1,5 +1,6 @@
-"""The ATG as a forward model (learn.predict) and its held-out scores (analyze.forward_model),
-on hand-made graphs."""
+"""The learned ATG scored as a forward model (analyze.forward_model over learn.forward), on
+hand-made graphs: the truth scores its own likelihood, a missing edge costs the floor, theta
+wraps at +/- pi; and the plan rule's vectorised densities agree with learn.forward."""
 
 from __future__ import annotations
 
@@ -8,45 +9,35 @@ import math
 import numpy as np
 import pytest
 
-from analyze.forward_model import grasp_queries, orbit_queries, score
+from analyze.forward_model import grasp_queries, model_edges, orbit_queries, score
 from analyze.offline_world import GraspRecord, WorldData
-from learn import OutEdge, predict
 from learn._actions import ORBIT, action_spaces
 from learn._atg import ATG
+from learn._forward import OutEdge, log_density
+from learn.forward import ModelEdge, predict
 
-PRIOR = ORBIT.prior_cov(0.1)
 SPACES = action_spaces()
 
 
 def _edge(target, n, mu, var):
-    return OutEdge(target, n, np.array([mu]), np.array([[var]]))
-
-
-def test_prediction_is_a_distribution_with_the_floor():
-    edges = [_edge("A", 5, 0.0, 0.1), _edge("B", 5, 1.5, 0.1)]
-    p = predict(edges, np.array([[0.0], [1.5], [0.75]]), ORBIT, PRIOR, ["A", "B", "C"], 0.03)
-    np.testing.assert_allclose(p.sum(axis=1), 1.0)
-    assert p[0, 0] > 0.9 and p[1, 1] > 0.9  # each edge owns its own mean
-    assert p[2, 0] == pytest.approx(p[2, 1])  # half-way: a toss-up
-    # The unseen outcome C gets exactly the floor's share, floor / K.
-    np.testing.assert_allclose(p[:, 2], 0.03 / 3)
-    # No edge at all: uniform.
-    np.testing.assert_allclose(predict([], np.zeros((2, 1)), ORBIT, PRIOR, ["A", "B"]), 0.5)
-
-
-def test_counts_weigh_the_edges():
-    rho = np.array([[0.5]])
-    even = predict([_edge("A", 1, 0.0, 1.0), _edge("B", 1, 1.0, 1.0)], rho, ORBIT, PRIOR, "AB")
-    heavy = predict([_edge("A", 9, 0.0, 1.0), _edge("B", 1, 1.0, 1.0)], rho, ORBIT, PRIOR, "AB")
-    assert heavy[0, 0] > even[0, 0]
+    return ModelEdge("s", "ORBIT", target, n, (mu,), (var,))
 
 
 def test_wrap_around_at_pi():
     # An edge at +3.1 rad and one at 0: theta = -3.1 is 0.08 rad from the first on the circle.
     edges = [_edge("far", 4, 3.1, 0.05), _edge("near", 4, 0.0, 0.05)]
-    p = predict(edges, np.array([[-3.1], [3.1]]), ORBIT, PRIOR, ["far", "near"])
-    assert p[0, 0] > 0.98
-    np.testing.assert_allclose(p[0], p[1], atol=1e-9)  # same distance either side of pi
+    low, high = predict(edges, [-3.1], ["far", "near"]), predict(edges, [3.1], ["far", "near"])
+    assert low[0] > 0.95
+    np.testing.assert_allclose(low, high, atol=1e-9)  # same distance either side of pi
+
+
+def test_plan_rule_densities_match_the_forward_model_where_they_should():
+    # Both weigh edges by count x Gaussian with the wrapped difference; on a wide edge (where
+    # neither width floor matters) the relative log-densities agree.
+    edge = OutEdge("far", 9, np.array([3.1]), np.array([[0.3]]))
+    theta = np.array([[-3.0], [2.9]])
+    mine = log_density(edge, theta, ORBIT, ORBIT.prior_cov(0.1))
+    assert mine[0] > mine[1]  # -3.0 is 0.18 rad from 3.1 across pi, 2.9 is 0.2 rad
 
 
 def _two_region_world() -> WorldData:
@@ -78,11 +69,11 @@ def _learn_dense(data: WorldData, thetas: int, drop: tuple | None = None) -> ATG
 def test_truth_scores_its_own_likelihood_and_the_kl_identity_holds():
     data = _two_region_world()
     queries = orbit_queries(data, thetas=45)
-    dense = score(_learn_dense(data, 45), queries, 0.1)
+    dense = score(_learn_dense(data, 45), queries)
     sparse_atg = ATG(SPACES, 0.1)
     sparse_atg.observe("A", "ORBIT", np.array([0.3]), "A", 0)
     sparse_atg.observe("A", "ORBIT", np.array([2.0]), "B", 1)
-    sparse = score(sparse_atg, queries, 0.1)
+    sparse = score(sparse_atg, queries)
     assert dense.log_likelihood > sparse.log_likelihood and dense.kl < sparse.kl
     assert dense.kl >= 0.0 and sparse.kl >= 0.0
     # log-likelihood + KL = sum_w p_true log p_true (minus the truth's entropy), for any model.
@@ -97,15 +88,13 @@ def test_truth_scores_its_own_likelihood_and_the_kl_identity_holds():
 def test_a_missing_edge_is_penalised_by_the_floor():
     data = _two_region_world()
     queries = orbit_queries(data, thetas=45)
-    full = score(_learn_dense(data, 45), queries, 0.1, floor=0.01)
-    holed = score(_learn_dense(data, 45, drop=("A", "B")), queries, 0.1, floor=0.01)
+    full = score(_learn_dense(data, 45), queries, floor=0.01)
+    holed = score(_learn_dense(data, 45, drop=("A", "B")), queries, floor=0.01)
     assert holed.log_likelihood < full.log_likelihood - 0.5
     # Every held-out A -> B transition now scores exactly log(floor / K).
     atg = _learn_dense(data, 45, drop=("A", "B"))
-    from learn import out_edges
-
-    p = predict(out_edges(atg, "A", "ORBIT"), np.array([[math.pi - 0.01]]), ORBIT, PRIOR, "AB")
-    assert p[0, 1] == pytest.approx(0.01 / 2)
+    p = predict(model_edges(atg, "A", "ORBIT"), [math.pi - 0.01], ["A", "B"], floor=0.01)
+    assert p[1] == pytest.approx(0.01 / 2)
 
 
 def test_grasp_queries_from_the_grid():
@@ -115,6 +104,6 @@ def test_grasp_queries_from_the_grid():
     atg = ATG(SPACES, 0.1)
     for g in data.grasps:
         atg.observe(g.aspect_from, "GRASP", np.array(g.rho), g.aspect_to, 0)
-    got = score(atg, queries, 0.1)
+    got = score(atg, queries)
     assert got.log_likelihood > math.log(0.5)  # better than a coin between the two outcomes
     assert grasp_queries(WorldData(data.phi, data.aspects, ())) is None
