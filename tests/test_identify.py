@@ -12,6 +12,7 @@ import pytest
 from analyze.belief import Library
 from analyze.identify import IdentifyConfig, candidates, episode_plan, run_episode
 from atglab.parts import read_table, write_part
+from learn import LearnerConfig
 from learn.__main__ import main as learn_main
 from learn.forward import ModelEdge
 from learn.library import MODEL_EDGES, LibraryError, build_library, load_library
@@ -73,7 +74,7 @@ def test_library_round_trip_with_provenance(tmp_path) -> None:
         "box",
         "ARbox",
         "diffvar",
-        "coverage",
+        LearnerConfig().rule,  # no learner config in the manifest: the default rule
         3,
         3,
     )
