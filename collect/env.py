@@ -27,7 +27,7 @@ tables (docs/gym.md). The contract, in Gymnasium's terms:
   and `depth` (H, W uint16 millimetres, as stored), with `wrenches=True` `wrench` ((2, 6): left,
   right force N and torque N m, tared, world frame). The aspect string itself, and its index in
   the episode's vocabulary (order of first appearance), are in `info`.
-- reward: the intrinsic reward (config `reward`: diffvar, novelty or infogain) of the step's
+- reward: the intrinsic reward (config `reward`: an entry of `learn.REWARDS`) of the step's
   experience on the episode's own growing ATG -- the number `collect` logs -- or 0.0 with
   `intrinsic_reward=False`. `terminated` is always False (the world never ends); `truncated`
   becomes True after `max_steps` executed actions, and stepping on raises `ResetNeeded`.

@@ -147,7 +147,7 @@ def test_logged_random_agent_equals_collect_random(tmp_path, small_config) -> No
         assert [p for p, _ in mine] == [p for p, _ in other]
         assert all(x.equals(y) for (_, x), (_, y) in zip(mine, other, strict=True)), rrd
     # ... and our tools read it: replay reproduces the logged rewards, DuckDB sees the run.
-    replay_run(theirs, "diffvar", check=True)
+    replay_run(theirs, load_config(small_config).reward, check=True)  # the run's own reward
     from analyze.sql import query, refresh_views
 
     db = tmp_path / "gym" / "atg.duckdb"

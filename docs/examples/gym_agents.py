@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--actions", default="orbit", help="orbit or orbit,grasp")
-    parser.add_argument("--reward", default="novelty", help="diffvar, novelty or infogain")
+    parser.add_argument("--reward", default="novelty", help="an entry of learn.REWARDS")
     parser.add_argument("--runs", type=Path, default=Path("data/runs"))
     parser.add_argument("--truth", type=Path, default=Path("data/ground_truth"))
     parser.add_argument("--no-recording", dest="recording", action="store_false")
