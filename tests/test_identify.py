@@ -146,3 +146,23 @@ def test_a_real_episode_tells_the_cube_from_its_mirror_image() -> None:
         assert row["decided"] and row["correct"], row
         assert 0 <= row["actions"] <= 6
         assert result.trace[-1]["belief"][lib.objects.index(hidden)] >= 0.95
+
+
+def test_confusion_and_accuracy_curve_from_episodes() -> None:
+    from analyze.identify_report import accuracy_curve, confusion
+
+    episodes = [
+        {"episode": 0, "object": "A", "decision": "A", "actions": 2},
+        {"episode": 1, "object": "B", "decision": "A", "actions": 1},
+    ]
+    trace = [
+        {"episode": 0, "t": 0, "phase": "start", "map_object": "B"},
+        {"episode": 0, "t": 1, "phase": "identify", "map_object": "B"},
+        {"episode": 0, "t": 2, "phase": "identify", "map_object": "A"},
+        {"episode": 0, "t": 3, "phase": "monitor", "map_object": "B"},  # after the decision
+        {"episode": 1, "t": 0, "phase": "start", "map_object": "B"},
+        {"episode": 1, "t": 1, "phase": "identify", "map_object": "A"},
+    ]
+    assert confusion(episodes, ["A", "B"]).tolist() == [[1, 0], [1, 0]]
+    # k = 0: episode 1 right (B); k = 1: neither; k >= 2: episode 0 right (its decision holds).
+    assert accuracy_curve(episodes, trace, 3).tolist() == [0.5, 0.0, 0.5, 0.5]
