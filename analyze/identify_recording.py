@@ -40,7 +40,12 @@ def write_episode_recording(out: Path, result, objects: Sequence[str]) -> Path:
     episode = result.episode["episode"]
     path = Path(out) / "recordings" / f"episode-{episode:05d}.rrd"
     path.parent.mkdir(parents=True, exist_ok=True)
-    stream = rr.RecordingStream(APPLICATION_ID, recording_id=f"identify-episode-{episode}")
+    # Our own stream; no wall-clock log_time (data stay deterministic), no log_tick.
+    stream = rr.RecordingStream(
+        APPLICATION_ID, recording_id=f"identify-episode-{episode}", send_properties=False
+    )
+    stream.set_log_time_enabled(False)
+    stream.set_log_tick_enabled(False)
     tmp = path.with_name(f".{path.name}.tmp")
     stream.save(tmp, default_blueprint=_blueprint())
     legend = "\n".join(f"{i}: {name}" for i, name in enumerate(objects))

@@ -166,3 +166,28 @@ def test_confusion_and_accuracy_curve_from_episodes() -> None:
     assert confusion(episodes, ["A", "B"]).tolist() == [[1, 0], [1, 0]]
     # k = 0: episode 1 right (B); k = 1: neither; k >= 2: episode 0 right (its decision holds).
     assert accuracy_curve(episodes, trace, 3).tolist() == [0.5, 0.0, 0.5, 0.5]
+
+
+def test_episode_recording_has_camera_belief_bars_and_actions(tmp_path) -> None:
+    import numpy as np
+    import rerun as rr
+
+    from analyze.identify import EpisodeResult
+    from analyze.identify_recording import write_episode_recording
+
+    rgb = np.zeros((24, 32, 3), dtype=np.uint8)
+    trace = [
+        {"t": 0, "phase": "start", "action": None, "rho": [], "aspect_before": None,
+         "surprise": None},
+        {"t": 1, "phase": "identify", "action": "ORBIT", "rho": [0.5], "aspect_before": "a",
+         "surprise": 0.1},
+    ]  # fmt: skip
+    episode = {"episode": 3, "object": "A", "swap_to": None}
+    result = EpisodeResult(episode, trace, [(0, rgb, "a", [0.5, 0.5]), (1, rgb, "b", [0.9, 0.1])])
+    path = write_episode_recording(tmp_path, result, ["A", "B"])
+    assert path.name == "episode-00003.rrd"
+    chunks = list(rr.chunk.RrdReader(path).stream())
+    entities = {c.entity_path.lstrip("/") for c in chunks}
+    assert {"camera", "belief", "log/objects", "log/actions"} <= entities
+    assert all(set(c.timeline_names) == {"t"} for c in chunks if not c.is_static)
+    assert not [p for p in path.parent.iterdir() if p.name.startswith(".")]
