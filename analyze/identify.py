@@ -376,19 +376,19 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
     """DuckDB views over every identification folder under `root` (next to the run views)."""
     import glob
 
-    from analyze.sql import add_views
-    from atglab.views import sql_literal
+    from atglab.views import add_views, sql_literal
 
+    root = Path(root).resolve()
     views = {}
     for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
-        # Absolute, so the views work from any folder; analyze sql may read under `root`.
-        pattern = f"{Path(root).resolve().as_posix()}/*/{table}/*.parquet"
+        pattern = f"{root.as_posix()}/*/{table}/*.parquet"
         if glob.glob(pattern):
             views[view] = (
                 f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "
                 "filename = true)"
             )
-    add_views(Path(db_path), Path(root), views)
+    if views:
+        add_views(Path(db_path), root, views)
 
 
 def add_command(subparsers) -> None:

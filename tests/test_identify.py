@@ -191,3 +191,29 @@ def test_episode_recording_has_camera_belief_bars_and_actions(tmp_path) -> None:
     assert {"camera", "belief", "log/objects", "log/actions"} <= entities
     assert all(set(c.timeline_names) == {"t"} for c in chunks if not c.is_static)
     assert not [p for p in path.parent.iterdir() if p.name.startswith(".")]
+
+
+def test_outputs_are_parquet_with_duckdb_views(tmp_path) -> None:
+    from analyze.identify import EpisodeResult, refresh_identify_views, summarise, write_outputs
+    from analyze.sql import query
+
+    episode = {
+        "episode": 0, "policy": "infogain", "seed": 5, "object": "A", "decision": "A",
+        "decided": True, "correct": True, "actions": 1, "final_belief": [0.97, 0.03],
+        "objects": ["A", "B"], "swap_to": None, "flagged": False, "flag_delay": None,
+        "monitor_actions": 0, "wall_s_per_action": 0.5,
+    }  # fmt: skip
+    row = {
+        "episode": 0, "t": 1, "phase": "identify", "action": "ORBIT", "rho": [0.5],
+        "aspect_before": "a", "aspect_after": "b", "gain": 0.6, "surprise": 0.1,
+        "belief": [0.97, 0.03], "true_object": "A", "map_object": "A",
+    }  # fmt: skip
+    results = [EpisodeResult(episode, [row], [])]
+    summary = summarise(results, IdentifyConfig())
+    assert summary["accuracy"] == 1.0 and summary["median_actions"] == 1.0
+    write_outputs(tmp_path / "identify" / "infogain", results, summary)
+    db = tmp_path / "atg.duckdb"
+    refresh_identify_views(db, tmp_path / "identify")
+    got = query("SELECT object, decision, actions FROM identify_episodes", db).to_pylist()
+    assert got == [{"object": "A", "decision": "A", "actions": 1}]
+    assert query("SELECT count(*) AS n FROM identify_trace", db).to_pylist() == [{"n": 1}]
