@@ -301,3 +301,83 @@ def _legend(image: Image.Image, draw: ImageDraw.ImageDraw, y: int, font) -> None
         draw.text((u - _text_width(label, 12) // 2, y + h + 4), label, fill=_TEXT, font=font)
     draw.rectangle([(x + w + 16, y), (x + w + 26, y + h)], fill=_MISSING)
     draw.text((x + w + 32, y - 3), "no edge yet", fill=_TEXT, font=font)
+
+
+# --- the weighted drawing ----------------------------------------------------------------------
+# Rerun's GraphEdges carry no width or colour, so the same graph is also drawn as 2-D arrows:
+# width grows with the edge's count, colour is its value on the Fig. 2 scale.
+
+NODE_RADIUS = 16.0  # view units, where arrows start and stop
+LOOP_RADIUS = 14.0
+PARALLEL_GAP = 9.0  # sideways spacing of edges between the same two aspects
+
+
+@dataclass(frozen=True)
+class EdgeDrawing:
+    """Arrows (origins, vectors) and self-loops (closed polylines), a width and colour each."""
+
+    origins: np.ndarray  # (k, 2)
+    vectors: np.ndarray  # (k, 2)
+    arrow_radii: np.ndarray  # (k,)
+    arrow_colors: np.ndarray  # (k, 3) uint8
+    loops: list[np.ndarray]  # each (m, 2)
+    loop_radii: np.ndarray
+    loop_colors: np.ndarray
+
+
+def edge_width(n: int) -> float:
+    return 0.8 + 1.2 * math.log2(max(n, 1))
+
+
+def edge_drawing(snapshot: AtgSnapshot) -> EdgeDrawing:
+    pos = {k: np.asarray(v) for k, v in layout(snapshot.nodes).items()}
+    by_pair: dict[frozenset, list[AtgEdge]] = {}
+    loops = []
+    for e in snapshot.edges:
+        if e.aspect_from == e.aspect_to:
+            loops.append(e)
+        else:
+            by_pair.setdefault(frozenset((e.aspect_from, e.aspect_to)), []).append(e)
+    origins, vectors, radii, values = [], [], [], []
+    for edges in by_pair.values():
+        # Edges between two aspects (either way, any action) side by side, centred on the chord.
+        edges = sorted(edges, key=lambda e: (e.aspect_from, e.action))
+        for k, e in enumerate(edges):
+            a, b = pos[e.aspect_from], pos[e.aspect_to]
+            lo, hi = sorted((e.aspect_from, e.aspect_to))
+            d = (pos[hi] - pos[lo]) / max(np.linalg.norm(pos[hi] - pos[lo]), 1e-9)
+            normal = np.array([-d[1], d[0]])
+            shift = (k - (len(edges) - 1) / 2) * PARALLEL_GAP * normal
+            u = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+            start, end = a + NODE_RADIUS * u + shift, b - NODE_RADIUS * u + shift
+            origins.append(start)
+            vectors.append(end - start)
+            radii.append(edge_width(e.n))
+            values.append(e.value)
+    loop_lines, loop_radii, loop_values = [], [], []
+    for k, e in enumerate(loops):
+        p = pos[e.aspect_from]
+        out = p / np.linalg.norm(p) if np.linalg.norm(p) > 1e-9 else np.array([0.0, -1.0])
+        if not _parse(e.aspect_from).grasp:
+            # Beside the node along the circle: outwards sits the node's grasp aspect.
+            out = np.array([out[1], -out[0]])
+        same = [x for x in loops[:k] if x.aspect_from == e.aspect_from]  # several actions
+        centre = p + out * (NODE_RADIUS + LOOP_RADIUS * (1 + 1.6 * len(same)))
+        t = np.linspace(0, 2 * math.pi, 25)
+        r = LOOP_RADIUS * (1 + 0.6 * len(same))
+        loop_lines.append(centre + r * np.column_stack([np.cos(t), np.sin(t)]))
+        loop_radii.append(edge_width(e.n))
+        loop_values.append(e.value)
+
+    def colours(v: list[float]) -> np.ndarray:
+        return _colour(np.asarray(v, dtype=float).reshape(1, -1))[0] if v else np.zeros((0, 3))
+
+    return EdgeDrawing(
+        np.asarray(origins).reshape(-1, 2),
+        np.asarray(vectors).reshape(-1, 2),
+        np.asarray(radii),
+        colours(values),
+        loop_lines,
+        np.asarray(loop_radii),
+        colours(loop_values),
+    )

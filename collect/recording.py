@@ -25,6 +25,8 @@ Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds
     log/transition            TextDocument: the latest transition
     log/aspect                TextDocument: the current aspect's out-edges (n, mean, value)
     atg                       GraphNodes (laid out around the cube) + GraphEdges, every step
+    atg_drawn/{nodes,edges,loops}   the same graph as Points2D, Arrows2D and LineStrips2D:
+                              width from the count, colour from the value (GraphEdges have neither)
     values/q                  EncodedImage: f(s, a, s') as in the paper's Fig. 2, every step
 """
 
@@ -66,6 +68,7 @@ ACTION_LOG = "log/actions"
 TRANSITION = "log/transition"
 ASPECT = "log/aspect"
 ATG = "atg"
+ATG_DRAWN = "atg_drawn"
 Q_VALUES = "values/q"
 
 # Drawing sizes. The recording cannot import collect.scene (it would pull in mujoco), so the
@@ -432,13 +435,45 @@ def _log_atg(stream: rr.RecordingStream, atg: AtgSnapshot, sim_time: float) -> N
             [(e.aspect_from, e.aspect_to) for e in atg.edges], graph_type=rr.GraphType.Directed
         ),
     )
+    _log_atg_drawn(stream, atg, positions, colors)
     stream.log(ASPECT, rr.TextDocument(_atg_view.edge_table(atg), media_type=rr.MediaType.MARKDOWN))
     stream.log(
         Q_VALUES, rr.EncodedImage(contents=_atg_view.q_matrix_png(atg), media_type="image/png")
     )
 
 
+def _log_atg_drawn(
+    stream: rr.RecordingStream, atg: AtgSnapshot, positions: dict, colors: list
+) -> None:
+    drawing = _atg_view.edge_drawing(atg)
+    stream.log(
+        f"{ATG_DRAWN}/edges",
+        rr.Arrows2D(
+            origins=drawing.origins,
+            vectors=drawing.vectors,
+            radii=drawing.arrow_radii,
+            colors=drawing.arrow_colors,
+        ),
+    )
+    stream.log(
+        f"{ATG_DRAWN}/loops",
+        rr.LineStrips2D(drawing.loops, radii=drawing.loop_radii, colors=drawing.loop_colors),
+    )
+    stream.log(
+        f"{ATG_DRAWN}/nodes",
+        rr.Points2D(
+            [positions[n] for n in atg.nodes],
+            radii=_atg_view.NODE_RADIUS * 0.6,
+            colors=colors,
+            labels=[_atg_view.short_label(n) for n in atg.nodes],
+            show_labels=True,
+            draw_order=50.0,  # over the arrows
+        ),
+    )
+
+
 TABS = ("scene", "ATG", "wrenches")
+ATG_TABS = ("graph", "weighted: width = n, colour = f")
 # The wrench plots show the actions around the time cursor, so that one grasp is a readable
 # spike among 40 rather than among hundreds; the selection panel widens it to the whole run.
 _WRENCH_WINDOW = [
@@ -482,9 +517,9 @@ def default_blueprint() -> rrb.Blueprint:
         row_shares=[1, 3],
     )
     scene = rrb.Horizontal(camera, world, text, column_shares=[1.0, 1.5, 1.3], name=TABS[0])
-    atg = rrb.Horizontal(
+    graph = rrb.Tabs(
         rrb.GraphView(
-            name="ATG: aspects where the robot stands around the cube (top view)",
+            name=ATG_TABS[0],
             origin=ATG,
             # Positions are pinned; no forces, so nothing drifts.
             force_link=rrb.archetypes.ForceLink(enabled=False),
@@ -493,6 +528,12 @@ def default_blueprint() -> rrb.Blueprint:
             force_collision_radius=rrb.archetypes.ForceCollisionRadius(enabled=False),
             force_center=rrb.archetypes.ForceCenter(enabled=False),
         ),
+        rrb.Spatial2DView(name=ATG_TABS[1], origin=ATG_DRAWN),
+        active_tab=0,
+        name="ATG: aspects where the robot stands around the cube (top view)",
+    )
+    atg = rrb.Horizontal(
+        graph,
         rrb.Vertical(
             rrb.Spatial2DView(name="values f(s, a, s') (paper Fig. 2)", origin=Q_VALUES),
             rrb.TextDocumentView(name="current aspect: out-edges", origin=ASPECT),
@@ -554,11 +595,15 @@ def _action_log() -> rrb.TextLogView:
 
 
 def capture_views(
-    url: str, files: Sequence[Path], shots: Sequence[tuple[str, Path]], step: int, timeout: float
+    url: str,
+    files: Sequence[Path],
+    shots: Sequence[tuple[str | tuple[str, ...], Path]],
+    step: int,
+    timeout: float,
 ) -> None:
-    """Drive a running viewer at `url`: open `files`, then for each (tab, path) in `shots` make
-    that tab of the run's own blueprint the active one, put the time cursor at `step` and save
-    what the viewer shows as PNG (collect/screenshots.py)."""
+    """Drive a running viewer at `url`: open `files`, then for each (tabs, path) in `shots` bring
+    those tabs of the run's own blueprint to the front (a name, or outer and inner names), put the
+    time cursor at `step` and save what the viewer shows as PNG (collect/screenshots.py)."""
     import time
 
     from rerun.experimental import ViewerClient
@@ -576,13 +621,16 @@ def capture_views(
     client.open([str(f) for f in files])
     client.set_time("step", sequence=step, play_state="paused")
     blueprint = client.get_blueprint().blueprint
-    containers = {
-        k: v["ContainerBlueprint"] for k, v in blueprint.items() if "ContainerBlueprint" in v
+    parts = {
+        k.lstrip("/"): next(iter(v.values())) for k, v in blueprint.items() if "/" in k.strip("/")
     }
-    tabs = next(c for c in containers.values() if c.get("container_kind") == "Tabs")
-    by_name = {c.get("display_name"): k.lstrip("/") for k, c in containers.items()}
-    for tab, path in shots:
-        tabs["active_tab"] = by_name[tab]
+    named = {p.get("display_name"): ref for ref, p in parts.items()}
+    tabs = [p for p in parts.values() if p.get("container_kind") == "Tabs"]
+    for names, path in shots:
+        # Each name is a tab (container or view) to bring to the front, outer tabs first.
+        for name in (names,) if isinstance(names, str) else names:
+            holder = next(t for t in tabs if named[name] in t.get("contents", []))
+            holder["active_tab"] = named[name]
         client.set_blueprint(blueprint, of="recording")
         # Chunks load on demand and a software renderer is slow: wait for two equal pictures.
         previous, picture, settle_by = None, None, time.monotonic() + timeout
@@ -596,7 +644,7 @@ def capture_views(
                 break
             previous = picture
         if picture is None:
-            raise TimeoutError(f"the viewer painted no {tab!r} tab within {timeout:.0f} s")
+            raise TimeoutError(f"the viewer painted no {names!r} tab within {timeout:.0f} s")
         Path(path).write_bytes(picture)
 
 

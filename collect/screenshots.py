@@ -3,8 +3,8 @@
 Runs a short trial (or takes `--run DIR`), opens it in the native Rerun viewer on a virtual X
 screen and saves what each tab of the run's default blueprint shows, with the time cursor on
 `--step` (default: the last), to `--out` (docs/img by default): `rerun-scene.png`,
-`rerun-atg.png`, `rerun-wrenches.png`. The viewer is driven through the SDK's viewer client
-(collect.recording.capture_views).
+`rerun-atg.png` (and `rerun-atg-weighted.png`, the ATG pane's second tab), `rerun-wrenches.png`.
+The viewer is driven through the SDK's viewer client (collect.recording.capture_views).
 
 Needs Xvfb (a 24-bit screen with the Composite extension), xdotool (to park the pointer) and a
 Vulkan driver; here that is Mesa's lavapipe (`apt-get install xvfb xdotool
@@ -122,7 +122,7 @@ def _free_port() -> int:
 
 def render(run: Path, out: Path, size: str, step: int | None, timeout: float) -> list[Path]:
     from collect.logbook import RunDir
-    from collect.recording import TABS, capture_views
+    from collect.recording import ATG_TABS, TABS, capture_views
 
     files = sorted(run.glob("recording-*.rrd"))
     if not files:
@@ -132,6 +132,7 @@ def render(run: Path, out: Path, size: str, step: int | None, timeout: float) ->
     width, height = (int(v) for v in size.split("x"))
     out.mkdir(parents=True, exist_ok=True)
     shots = [(tab, out / f"rerun-{tab.lower()}.png") for tab in TABS]
+    shots.append(((TABS[1], ATG_TABS[1]), out / "rerun-atg-weighted.png"))
     port = _free_port()
     with _virtual_screen(width, height) as display:
         env = {**os.environ, "DISPLAY": display}

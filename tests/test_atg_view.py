@@ -11,7 +11,9 @@ from PIL import Image
 from collect._atg_view import (
     AtgEdge,
     AtgSnapshot,
+    edge_drawing,
     edge_table,
+    edge_width,
     layout,
     node_order,
     q_matrix,
@@ -84,3 +86,18 @@ def test_value_matrix_is_fig2s_layout_and_renders() -> None:
     assert np.count_nonzero(~np.isnan(values)) == 4
     image = Image.open(io.BytesIO(q_matrix_png(_snapshot())))
     assert image.format == "PNG" and image.width > 100 and image.height > 100
+
+
+def test_weighted_drawing_has_an_arrow_per_edge_and_a_loop_per_self_edge() -> None:
+    snap = _snapshot()
+    a = snap.nodes[0]
+    loop = AtgEdge(a, "GRASP", a, 4, (0.0, 0.0, 0.0), 0.05)
+    snap = AtgSnapshot(snap.step, snap.nodes, snap.edges + (loop,), snap.visits, snap.current)
+    drawing = edge_drawing(snap)
+    assert len(drawing.origins) == len(drawing.vectors) == 4 and len(drawing.loops) == 1
+    # a -> b and b -> a run side by side, not on top of each other
+    starts = {tuple(np.round(o, 3)) for o in drawing.origins}
+    assert len(starts) == 4
+    assert drawing.arrow_radii[0] > drawing.arrow_radii.min()  # n = 3 is wider than n = 1
+    assert drawing.loop_radii[0] == edge_width(4) > edge_width(1)
+    assert not np.array_equal(drawing.arrow_colors[0], drawing.arrow_colors[-1])  # f 0.4 vs 0.005
