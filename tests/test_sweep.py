@@ -200,3 +200,5 @@ def test_a_worker_killed_mid_sweep_loses_nothing(name, request, tiny, inline_swe
 def test_the_shipped_example_is_the_40_run_sweep(tmp_path) -> None:
     sweep = load_sweep(Path(__file__).resolve().parents[1] / "sweeps/rules.toml", tmp_path)
     assert len(sweep.runs) == 40 and {r.coords.budget for r in sweep.runs} == {300}
+    small = load_sweep(Path(__file__).resolve().parents[1] / "sweeps/small.toml", tmp_path)
+    assert len(small.runs) == 12 and small.every == 25
