@@ -4,7 +4,7 @@ The ground-truth build (analyze.ground_truth) measures, through the collector's 
 the aspect seen from every viewing angle phi about the cube (`aspect_map.csv`) and the outcome of
 every executed GRASP of its grid from start poses in each aspect region (`grasp_grid.jsonl`). This
 module turns those measurements into an `env(aspect, action, rho) -> aspect`, the interface of the
-geometric stand-in (learn.standin), so that a selection rule runs on 100 seeds in seconds:
+geometric stand-in (lab.standin), so that a selection rule runs on 100 seeds in seconds:
 
 - the state is phi (in the map's frame) and, while a grasp holds, the grasp aspect;
 - a trial starts at a seeded uniform phi (the simulator's cube yaw is uniform);
@@ -174,7 +174,7 @@ class OfflineWorld:
 
 
 def make_factory(data: WorldData, **kwargs):
-    """`make_env(seed) -> (first aspect, env)` for learn.compare-style studies."""
+    """`make_env(seed) -> (first aspect, env)` for lab.compare-style studies."""
 
     def make_env(seed: int) -> tuple[str, OfflineWorld]:
         env = OfflineWorld(data, seed, **kwargs)

@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 
 from atglab.parts import write_part
+from lab.compare import rollout
+from lab.standin import make_standin
 from learn import Learner, LearnerConfig, replay_run
-from learn.compare import rollout
-from learn.standin import make_standin
 
 
 def _replay_seconds(steps: int, policy: str, repeats: int) -> float:

@@ -1,5 +1,5 @@
 """`python -m learn replay RUN_DIR --reward NAME`, `python -m learn library RUN_DIR... --out DIR`
-and `python -m learn compare` (stand-in study).
+(the rule studies are development aids: `python -m lab`).
 
 Exit codes: 0 done; 2 bad input (one line on stderr, nothing written); 1 with --check when the
 replay does not reproduce the logged reward/value (nothing written).
@@ -16,16 +16,6 @@ from atglab.errors import AtgError, cli_main, one_line
 from learn._replay import ReplayMismatch
 from learn._rewards import REWARDS
 from learn._run import load_config, replay_run
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -50,16 +40,8 @@ def _main(argv: Sequence[str] | None) -> int:
     lp.add_argument(
         "--budget", type=int, default=None, help="replay only the first N actions (default: all)"
     )
-    cp = sub.add_parser("compare", help="selection rules vs random on the geometric stand-in")
-    cp.add_argument("--steps", type=_positive, nargs="+", default=[100, 300])
-    cp.add_argument("--seeds", type=_positive, default=5)
-    cp.add_argument("--reward", default="diffvar", choices=list(REWARDS))
     args = parser.parse_args(argv)
 
-    if args.command == "compare":
-        from learn.compare import main as compare_main  # the stand-in is a dev aid; load on demand
-
-        return compare_main(args.steps, args.seeds, args.reward)
     if args.command == "library":
         from learn.library import LibraryError, build_library
 

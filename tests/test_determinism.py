@@ -13,7 +13,7 @@ import pytest
 from atglab.seeding import check_seed_determinism
 from collect.config import WorldConfig
 from collect.world import World
-from learn.standin import StandIn
+from lab.standin import StandIn
 
 THETAS = (0.7, -1.9, 2.4, 0.3)
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from analyze.offline_world import OfflineWorld, WorldData
+from lab.standin import ASPECTS, aspect_index
 from learn import Learner, LearnerConfig
-from learn.standin import ASPECTS, aspect_index
 
 BOUND = 1000  # actions; the default learner stops after 570-740 here (6 seeds)
 PHI = np.arange(180) * 2 * math.pi / 180 - math.pi

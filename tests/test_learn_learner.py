@@ -9,9 +9,9 @@ import pytest
 
 from atglab.config_io import from_dict, to_dict
 from atglab.schemas import EXPERIENCES
+from lab.compare import rollout
+from lab.standin import make_standin
 from learn import Learner, LearnerConfig
-from learn.compare import rollout
-from learn.standin import make_standin
 
 BOTH = ("ORBIT", "GRASP")
 

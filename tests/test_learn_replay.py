@@ -14,10 +14,10 @@ import pytest
 from atglab.config_io import to_dict
 from atglab.parts import read_table, write_part
 from atglab.schemas import EXPERIENCES
+from lab.compare import rollout
+from lab.standin import make_standin
 from learn import Learner, LearnerConfig, replay_run
 from learn.__main__ import main
-from learn.compare import rollout
-from learn.standin import make_standin
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -3,10 +3,12 @@
 import math
 
 import numpy as np
+import pytest
 
+from lab.compare import Result, compare, format_table
+from lab.standin import ASPECTS, StandIn, aspect_index, ground_truth, make_standin
+from lab.variants import RULE_VARIANTS, Variant, pick
 from learn import Learner, LearnerConfig
-from learn.compare import Result, compare, format_table
-from learn.standin import ASPECTS, StandIn, aspect_index, ground_truth, make_standin
 
 
 def test_eight_aspects_and_64_edges_at_multiples_of_a_quarter_turn():
@@ -43,7 +45,7 @@ def test_env_is_seeded_and_grasps():
 
 
 def test_compare_runs_every_variant_and_formats_a_table():
-    variants = {"imsl": LearnerConfig(), "random": LearnerConfig(policy="random")}
+    variants = {"imsl": Variant(LearnerConfig()), "random": Variant(LearnerConfig(policy="random"))}
     results = compare(make_standin, ground_truth(180), (20, 40), range(2), variants)
     assert {(r.variant, r.steps) for r in results} == {(v, s) for v in variants for s in (20, 40)}
     assert all(isinstance(r, Result) and 0 <= r.error <= math.pi for r in results)
@@ -60,3 +62,9 @@ def test_learner_discovers_most_of_the_stand_in_in_300_actions():
         learner.update(aspect, sel.action, sel.rho, after, step)
         aspect = after
     assert len(learner.model.atg.orbit_means()) >= 60
+
+
+def test_every_study_draws_its_variants_from_the_one_registry():
+    assert list(pick(RULE_VARIANTS)) == list(RULE_VARIANTS)
+    with pytest.raises(ValueError, match="unknown variant 'nope'"):
+        pick(["random", "nope"])

@@ -4,8 +4,8 @@ convergence on a stationary world."""
 import pytest
 
 from atglab.seeding import make_rng
+from lab.standin import make_standin
 from learn import Learner, LearnerConfig, Model
-from learn.standin import make_standin
 
 
 def test_update_rule_by_hand():

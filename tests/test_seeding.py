@@ -10,8 +10,8 @@ import pytest
 from atglab.seeding import Stream, check_streams_independent, first_word, make_rng
 from collect.config import WorldConfig
 from collect.world import World
+from lab.standin import StandIn
 from learn import Learner, LearnerConfig
-from learn.standin import StandIn
 
 SEED = 5
 

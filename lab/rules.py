@@ -1,6 +1,6 @@
 """Compare imsl selection rules against random on real runs (docs/learner.md).
 
-    python -m analyze rules [--seeds 3] [--steps 300] [--checkpoints 100,300] [--workers 2]
+    python -m lab rules [--seeds 3] [--steps 300] [--checkpoints 100,300] [--workers 2]
 
 Each variant is a learner config; every variant runs the same seeds (paired), ORBIT only, in the
 real world through the collector (through analyze.trials' executor), and is scored by model error
@@ -10,24 +10,24 @@ against the ground truth. Complete runs already in --runs are reused.
 from __future__ import annotations
 
 import dataclasses
+import re
 import sys
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from analyze.error_trace import TraceError, trace_run
 from analyze.ground_truth import DEFAULT_DIR, TruthError, read_truth
+from analyze.table import welch_p
 from analyze.trials import TrialError, TrialSpec, collect_trial, decide, executor_for
+from lab.variants import RULE_VARIANTS, pick
 
-# name -> (policy, learner overrides)
-VARIANTS: dict[str, tuple[str, dict]] = {
-    "imsl-greedy": ("imsl", {"rule": "greedy"}),
-    "imsl-mixed": ("imsl", {"rule": "mixed"}),
-    "imsl-value": ("imsl", {"rule": "value"}),
-    "imsl-coverage": ("imsl", {"rule": "coverage"}),
-    "random": ("random", {}),
-}
+VARIANTS = pick(RULE_VARIANTS)
+
+
+def _slug(name: str) -> str:
+    # Variant names are table labels ("plan (default)"); folder names keep to [a-z0-9.-].
+    return re.sub(r"[^a-z0-9.]+", "-", name.lower()).strip("-")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,10 +42,9 @@ def _run(task: Task) -> Path:
     """Collect (or reuse, or resume) one variant's run, by the same rules as Table I's trials."""
     from collect.settings import CollectConfig
 
-    policy, overrides = VARIANTS[task.variant]
-    config = CollectConfig()
-    config = dataclasses.replace(config, learner=dataclasses.replace(config.learner, **overrides))
-    spec = TrialSpec(policy, ("ORBIT",), task.seed, task.seed, task.steps, task.out)
+    variant = VARIANTS[task.variant]
+    config = dataclasses.replace(CollectConfig(), learner=variant.config, reward=variant.reward)
+    spec = TrialSpec(variant.config.policy, ("ORBIT",), task.seed, task.seed, task.steps, task.out)
     mode = decide(spec, config)
     if mode != "reuse":
         collect_trial(spec, config, mode)
@@ -74,7 +73,7 @@ def _main(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     tasks = [
-        Task(v, seed, args.steps, args.runs / f"rules-{v}-seed{seed}")
+        Task(v, seed, args.steps, args.runs / f"rules-{_slug(v)}-seed{seed}")
         for v in VARIANTS
         for seed in range(1, args.seeds + 1)
     ]
@@ -102,8 +101,7 @@ def _main(args) -> int:
         e = np.array(errors[v])
         cells = []
         for j in range(len(checkpoints)):
-            welch = stats.ttest_ind(e[:, j], base[:, j], equal_var=False)
-            p = "-" if v == "random" else f"{welch.pvalue:.3g}"
+            p = "-" if v == "random" else f"{welch_p(e[:, j], base[:, j]):.3g}"
             cells += [f"{e[:, j].mean():.3f} +/- {e[:, j].std(ddof=1):.3f}", p]
         lines.append(f"| {v} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"

@@ -3,34 +3,27 @@
 `compare(make_env, truth, ...)` runs every variant (a LearnerConfig) for every seed from the same
 first aspect and records the model error (analyze.model_error) at each checkpoint. `make_env(seed)`
 returns (first aspect, env) with `env(aspect, action, rho) -> aspect`; today that is the geometric
-stand-in (learn.standin), later the simulator. `python -m learn compare` prints the stand-in table.
+stand-in (lab.standin) or the offline world. `python -m lab compare` prints the stand-in table.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pyarrow as pa
-from scipy.stats import ttest_ind
 
 from analyze.model_error import model_error
+from analyze.table import welch_p
 from atglab.schemas import EXPERIENCES
-from learn._config import LearnerConfig
-from learn._learner import Learner
+from lab.variants import RULE_VARIANTS, Variant, pick
+from learn import REWARDS, Learner
 
 Env = Callable[[str, str, np.ndarray], str]
 EnvFactory = Callable[[int], tuple[str, Env]]
-
-VARIANTS: dict[str, LearnerConfig] = {
-    "imsl-greedy": LearnerConfig(rule="greedy"),
-    "imsl-mixed": LearnerConfig(rule="mixed"),
-    "imsl-value": LearnerConfig(rule="value"),
-    "imsl-coverage": LearnerConfig(rule="coverage"),  # never refines
-    "random": LearnerConfig(policy="random"),
-}
 
 
 def rollout(
@@ -76,15 +69,19 @@ def compare(
     truth: Mapping[tuple[str, str], float],
     checkpoints: Sequence[int] = (100, 300),
     seeds: Sequence[int] = range(5),
-    variants: Mapping[str, LearnerConfig] = VARIANTS,
-    reward: str = "diffvar",
+    variants: Mapping[str, Variant] | None = None,
+    reward: str | None = None,
 ) -> list[Result]:
-    """Model error of each variant at each checkpoint (number of actions) for each seed."""
+    """Model error of each variant at each checkpoint (number of actions) for each seed; each
+    variant learns with its own reward unless `reward` names one for all."""
+    variants = pick(RULE_VARIANTS) if variants is None else variants
     results = []
-    for name, config in variants.items():
+    for name, variant in variants.items():
         for seed in seeds:
             aspect, env = make_env(seed)
-            learner = Learner(config, reward=reward, actions=("ORBIT",), seed=seed)
+            learner = Learner(
+                variant.config, reward=reward or variant.reward, actions=("ORBIT",), seed=seed
+            )
             done = 0
             for stop in sorted(checkpoints):
                 table = rollout(learner, env, aspect, stop - done)
@@ -117,17 +114,39 @@ def format_table(results: Sequence[Result], baseline: str = "random") -> str:
             if v == baseline or len(e) < 2:
                 cells.append("-")
             else:
-                cells.append(
-                    f"{ttest_ind(e, pick(baseline, c, 'error'), equal_var=False).pvalue:.2g}"
-                )
+                cells.append(f"{welch_p(np.array(e), np.array(pick(baseline, c, 'error'))):.2g}")
         lines.append(f"| {v} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def main(checkpoints: Sequence[int] = (100, 300), n_seeds: int = 5, reward: str = "diffvar") -> int:
-    from learn.standin import ground_truth, make_standin  # dev aid, only for this study
+def add_command(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "compare", help="selection rules vs random on the geometric stand-in"
+    )
+    parser.add_argument("--steps", type=_positive, nargs="+", default=[100, 300])
+    parser.add_argument("--seeds", type=_positive, default=5)
+    parser.add_argument(
+        "--reward", default=None, choices=list(REWARDS), help="one reward for all variants"
+    )
+    parser.set_defaults(run=lambda args: main(args.steps, args.seeds, args.reward))
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def main(
+    checkpoints: Sequence[int] = (100, 300), n_seeds: int = 5, reward: str | None = None
+) -> int:
+    from lab.standin import ground_truth, make_standin
 
     results = compare(make_standin, ground_truth(), checkpoints, range(n_seeds), reward=reward)
-    print(f"geometric stand-in, ORBIT only, reward {reward}, {n_seeds} seeds")
+    print(f"geometric stand-in, ORBIT only, reward {reward or 'per variant'}, {n_seeds} seeds")
     print(format_table(results))
     return 0

@@ -1,6 +1,6 @@
 """Selection rules on the offline world: the fast research loop (docs/learner.md).
 
-    python -m analyze offline [--seeds 100] [--truth data/ground_truth] [--out FILE.md]
+    python -m lab offline [--seeds 100] [--truth data/ground_truth] [--out FILE.md]
 
 Every variant (a learner config and reward) runs on the same seeds of the offline world
 (analyze.offline_world), ORBIT only with a budget of 1000 actions or until Algorithm 1 stops, and
@@ -22,19 +22,10 @@ import numpy as np
 from analyze.ground_truth import TruthError, read_truth
 from analyze.model_error import model_error
 from analyze.offline_world import OfflineWorld, load
-from learn import Learner, LearnerConfig
+from lab.variants import OFFLINE_VARIANTS, pick
+from learn import Learner
 
-OLD = dict(rule="coverage", coverage="lhs", alpha=0.5, gamma=0.5, stop_visits=0)
-# name -> (config, reward); the first is the baseline the others are compared with.
-VARIANTS: dict[str, tuple[LearnerConfig, str]] = {
-    "random": (LearnerConfig(policy="random"), "meanvar"),
-    "coverage-lhs (old default)": (LearnerConfig(**OLD), "diffvar"),
-    "coverage-sobol": (LearnerConfig(rule="coverage"), "meanvar"),
-    "plan-lhs": (LearnerConfig(coverage="lhs"), "meanvar"),
-    "plan, lookahead 0": (LearnerConfig(lookahead=0.0), "meanvar"),
-    "plan, gamma 0.5 alpha 0.5": (LearnerConfig(alpha=0.5, gamma=0.5), "meanvar"),
-    "plan (default)": (LearnerConfig(), "meanvar"),
-}
+VARIANTS = pick(OFFLINE_VARIANTS)  # the first is the baseline the others are compared with
 CHECKPOINTS = (100, 300, 500)
 STOP_BUDGET = 1000
 GRASP_BUDGET = 400
@@ -91,7 +82,7 @@ def study(truth_dir: Path, seeds: int, variants=VARIANTS, grasp: bool = True) ->
     grasp = grasp and "GRASP" in truth.actions and bool(data.grasps)
     results = {
         name: [run_orbit(data, truth, cfg, reward, s) for s in range(seeds)]
-        for name, (cfg, reward) in variants.items()
+        for name, (cfg, reward) in ((n, (v.config, v.reward)) for n, v in variants.items())
     }
     base = next(iter(results))
     target = float(np.mean([o.curve[-1] for o in results[base]]))
@@ -115,7 +106,7 @@ def study(truth_dir: Path, seeds: int, variants=VARIANTS, grasp: bool = True) ->
             f"{np.mean([o.stop_error for o in outs if o.stop is not None]):.3f}" if stops else "-"
         )
         if grasp:
-            cfg, reward = variants[name]
+            cfg, reward = variants[name].config, variants[name].reward
             got = sum(run_grasp(data, truth_edges, cfg, reward, s) for s in range(seeds))
             cells.append(f"{got}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")

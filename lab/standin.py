@@ -71,7 +71,7 @@ class StandIn:
 
 
 def make_standin(seed: int) -> tuple[str, StandIn]:
-    """(first aspect, env) for `seed`: the env factory `learn.compare.compare` expects."""
+    """(first aspect, env) for `seed`: the env factory `lab.compare.compare` expects."""
     env = StandIn(seed)
     return env.reset(), env
 

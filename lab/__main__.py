@@ -1,0 +1,21 @@
+"""`python -m lab COMMAND ...`: the development studies (see lab/__init__.py)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from lab import compare, offline_study, rules
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m lab", description=__doc__.split("\n")[0])
+    subparsers = parser.add_subparsers(metavar="COMMAND", required=True)
+    for module in (compare, offline_study, rules):
+        module.add_command(subparsers)
+    args = parser.parse_args(argv)
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

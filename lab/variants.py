@@ -1,0 +1,53 @@
+"""The one registry of learner variants the studies compare (docs/learner.md says what each scored).
+
+A variant is a learner config and the reward it learns with. Each study runs a default subset of
+names, and takes others by name; the first name of a subset is the baseline of its p-values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from learn import LearnerConfig
+
+
+@dataclass(frozen=True)
+class Variant:
+    config: LearnerConfig
+    reward: str = "meanvar"
+
+
+# The default before the wave-2 learner: coverage over LHS, gamma 0.5, no visit-based stop.
+_OLD = dict(rule="coverage", coverage="lhs", alpha=0.5, gamma=0.5, stop_visits=0)
+
+VARIANTS: dict[str, Variant] = {
+    "random": Variant(LearnerConfig(policy="random")),
+    "greedy": Variant(LearnerConfig(rule="greedy")),
+    "mixed": Variant(LearnerConfig(rule="mixed")),
+    "value": Variant(LearnerConfig(rule="value")),
+    "coverage-lhs (old default)": Variant(LearnerConfig(**_OLD), "diffvar"),
+    "coverage-sobol": Variant(LearnerConfig(rule="coverage")),
+    "plan-lhs": Variant(LearnerConfig(coverage="lhs")),
+    "plan, lookahead 0": Variant(LearnerConfig(lookahead=0.0)),
+    "plan, gamma 0.5 alpha 0.5": Variant(LearnerConfig(alpha=0.5, gamma=0.5)),
+    "plan (default)": Variant(LearnerConfig()),
+}
+
+RULE_VARIANTS = ("random", "greedy", "mixed", "value", "coverage-sobol", "plan (default)")
+OFFLINE_VARIANTS = (
+    "random",
+    "coverage-lhs (old default)",
+    "coverage-sobol",
+    "plan-lhs",
+    "plan, lookahead 0",
+    "plan, gamma 0.5 alpha 0.5",
+    "plan (default)",
+)
+
+
+def pick(names: tuple[str, ...] | list[str]) -> dict[str, Variant]:
+    """The named variants, in order; ValueError naming an unknown one."""
+    unknown = [n for n in names if n not in VARIANTS]
+    if unknown:
+        raise ValueError(f"unknown variant {unknown[0]!r}; known: {', '.join(VARIANTS)}")
+    return {n: VARIANTS[n] for n in names}

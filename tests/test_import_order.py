@@ -1,0 +1,49 @@
+"""The stages import one way: atglab <- transform <- learn <- collect <- analyze <- lab.
+
+A module may import its own package and any package below it, never one above: the simulator and
+the online loop never depend on the evaluation, and perception never on the learner. Imports inside
+functions count too, so a lazy import cannot hide a cycle. `lab` holds the development studies
+(nothing imports it); `bench` and the tests may import anything.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ORDER = ("atglab", "transform", "learn", "collect", "analyze", "lab")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name.split(".")[0]) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.lineno, node.module.split(".")[0]))
+    return found
+
+
+def _violations(package: str) -> list[str]:
+    rank = ORDER.index(package)
+    bad = []
+    for path in sorted((ROOT / package).rglob("*.py")):
+        for line, top in _imports(path):
+            if top in ORDER and ORDER.index(top) > rank:
+                bad.append(f"{path.relative_to(ROOT)}:{line} imports {top}")
+    return bad
+
+
+@pytest.mark.parametrize("package", ORDER)
+def test_no_import_against_the_order(package: str) -> None:
+    assert _violations(package) == []
+
+
+def test_the_checker_sees_a_violation(tmp_path: Path) -> None:
+    module = tmp_path / "probe.py"
+    module.write_text("def f():\n    from analyze.sql import refresh_views\n")
+    assert (2, "analyze") in _imports(module)
