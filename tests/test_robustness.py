@@ -25,6 +25,7 @@ import pytest
 from atglab.parts import committed_parts, list_parts, read_table
 from collect.__main__ import main
 from collect.logbook import RunDir, RunError
+from lab.__main__ import main as lab_main
 from learn.__main__ import main as learn_main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -403,7 +404,7 @@ def test_absurd_step_budget_is_refused(tmp_path, capsys) -> None:
     assert not (tmp_path / "r").exists()
 
 
-def test_learn_compare_negative_steps_is_refused(capsys) -> None:
+def test_lab_compare_negative_steps_is_refused(capsys) -> None:
     with pytest.raises(SystemExit) as exit_:
-        learn_main(["compare", "--steps", "-5"])
+        lab_main(["compare", "--steps", "-5"])
     assert exit_.value.code == 2 and "--steps" in capsys.readouterr().err
