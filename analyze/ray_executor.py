@@ -86,14 +86,20 @@ class RayExecutor:
             num_cpus=self.cpus_per_task, max_retries=self.max_retries, retry_exceptions=False
         )(_run)
         refs = [remote.remote(fn, task) for task in tasks]
+        finished = False
         try:
             for ref in refs:
                 node, result = self._get(ray, ref)
                 self.placement[node] += 1
                 yield result
+            finished = True
         finally:
-            for ref in refs:  # after a failure (or an early stop), drop the tasks still queued
-                ray.cancel(ref, force=False)
+            if not finished:  # a failure or an early stop: drop the tasks not done yet
+                _, pending = ray.wait(refs, num_returns=len(refs), timeout=0)
+                for ref in pending:
+                    # Only unfinished ones: cancelling a task that finished after a retry
+                    # crashes the Ray 2.61 driver ("Tried to complete task that was not pending").
+                    ray.cancel(ref, force=False)
             if started:
                 ray.shutdown()
 

@@ -267,12 +267,12 @@ def read_results(sweep: Sweep) -> pa.Table:
 
 def create_view(db: Path, sweeps_root: Path) -> None:
     """`sweep_results` in the DuckDB database: every sweep's parts, by absolute path, so the view
-    works from any folder; `analyze sql` may then read under `sweeps_root` (sql.add_views)."""
-    from analyze.sql import _literal, add_views
+    works from any folder; `analyze sql` may then read under `sweeps_root` (atglab.views)."""
+    from atglab.views import add_views, sql_literal
 
     pattern = f"{Path(sweeps_root).resolve().as_posix()}/*/results/part-*.parquet"
     view = (
-        f"SELECT * FROM read_parquet({_literal(pattern)}, union_by_name = true, "
+        f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "
         "hive_partitioning = false)"
     )
     add_views(Path(db), Path(sweeps_root), {"sweep_results": view})

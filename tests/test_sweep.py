@@ -202,3 +202,20 @@ def test_the_shipped_example_is_the_40_run_sweep(tmp_path) -> None:
     assert len(sweep.runs) == 40 and {r.coords.budget for r in sweep.runs} == {300}
     small = load_sweep(Path(__file__).resolve().parents[1] / "sweeps/small.toml", tmp_path)
     assert len(small.runs) == 12 and small.every == 25
+
+
+def test_the_view_reads_every_sweeps_parts_in_analyze_sql(tmp_path, capsys) -> None:
+    import pyarrow as pa
+
+    from analyze.sweep import create_view, write_part
+
+    row = {f.name: [0 if pa.types.is_integer(f.type) else None] for f in RESULTS_SCHEMA}
+    row |= {"sweep": ["a"], "error": [1.5], "converged": [False]}
+    for sweep in ("a", "b"):
+        part = tmp_path / "sweeps" / sweep / "results" / "part-r.parquet"
+        write_part(part, pa.table(row | {"sweep": [sweep]}, schema=RESULTS_SCHEMA), "key")
+    db = tmp_path / "atg.duckdb"
+    create_view(db, tmp_path / "sweeps")
+    sql = "SELECT string_agg(sweep, ',' ORDER BY sweep) AS s FROM sweep_results"
+    assert main(["sql", sql, "--db", str(db), "--runs", str(tmp_path / "runs")]) == 0
+    assert "a,b" in capsys.readouterr().out
