@@ -1,9 +1,9 @@
 """PNG codecs for the `frames` table: 8-bit RGB and 16-bit depth in millimetres.
 
-The collector stores exactly the bytes these encoders return and perception consumes exactly the
-arrays the decoders return, so a frame perceived online and the same frame decoded from the table
-offline are identical arrays (PNG is lossless). Depth is quantised to whole millimetres *before*
-anything perceives it, for the same reason: online perception takes `depth_to_mm(depth)`.
+The collector stores the noise-free render through these encoders (PNG is lossless, so decoding
+gives back the exact arrays) and perception sees atglab.sensor_noise applied to those arrays, online
+and offline alike (atglab.frames). Depth is quantised to whole millimetres *before* the noise and
+anything perceiving it, for the same reason.
 """
 
 from __future__ import annotations
@@ -16,10 +16,12 @@ import numpy as np
 
 DEPTH_INVALID_MM = 0  # a depth pixel with no reading (non-finite, zero or negative depth)
 DEPTH_MAX_MM = 65535  # farther readings saturate here
-# zlib level 1: the fastest setting; higher levels shrink a noisy RGB frame by ~15% for ~30% more
-# encode time, which the collector pays every step. The SUB filter alone (instead of libpng's
-# adaptive choice) encodes a noisy frame ~30% faster at the same size (measured on our frames).
-_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
+# Tuned on clean 640x480 renders (docs/data.md, "Frame storage"): zlib level 6 with one fixed
+# filter is ~28% smaller than level 1 for RGB and ~45% for depth; the encoding runs on the
+# collector's worker thread while the next action simulates. RGB compresses best with SUB (a
+# render is flat along rows), depth with UP (a surface changes slowly from row to row).
+_RGB_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 6, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
+_DEPTH_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 6, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
 
 
 def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
@@ -47,7 +49,7 @@ def encode_rgb_png(rgb: np.ndarray) -> bytes:
     array = np.asarray(rgb)
     if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
         raise ValueError(f"rgb must be (H, W, 3) uint8, got {array.shape} {array.dtype}")
-    return _encode(array[:, :, ::-1])  # OpenCV writes BGR
+    return _encode(array[:, :, ::-1], _RGB_PNG)  # OpenCV writes BGR
 
 
 def encode_depth_png(depth_mm: np.ndarray) -> bytes:
@@ -55,7 +57,7 @@ def encode_depth_png(depth_mm: np.ndarray) -> bytes:
     array = np.asarray(depth_mm)
     if array.dtype != np.uint16 or array.ndim != 2:
         raise ValueError(f"depth_mm must be (H, W) uint16, got {array.shape} {array.dtype}")
-    return _encode(array)
+    return _encode(array, _DEPTH_PNG)
 
 
 def decode_rgb_png(data: bytes, width: int | None = None, height: int | None = None) -> np.ndarray:
@@ -80,8 +82,8 @@ def decode_depth_png(
     return image
 
 
-def _encode(array: np.ndarray) -> bytes:
-    ok, buffer = cv2.imencode(".png", np.ascontiguousarray(array), _PNG_PARAMS)
+def _encode(array: np.ndarray, params: list[int]) -> bytes:
+    ok, buffer = cv2.imencode(".png", np.ascontiguousarray(array), params)
     if not ok:
         raise ValueError("PNG encoding failed")
     return buffer.tobytes()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"  # 2: frames store the clean render and its noise key
 
 _f64 = pa.float64()
 _vec = pa.list_(pa.float64())
@@ -38,7 +38,7 @@ FRAMES = pa.schema(
         ("run_id", pa.string()),
         ("step", pa.int64()),
         ("sim_time", _f64),
-        ("rgb_png", pa.binary()),
+        ("rgb_png", pa.binary()),  # the noise-free render; atglab.frames adds the noise
         ("depth_png", pa.binary()),
         ("width", pa.int32()),
         ("height", pa.int32()),
@@ -48,6 +48,12 @@ FRAMES = pa.schema(
         ("cy", _f64),
         ("cam_pos", _vec),
         ("cam_quat", _vec),
+        # The key and levels of the frame's sensor noise (atglab.sensor_noise.ImageNoise).
+        ("noise_seed", pa.int64()),
+        ("noise_index", pa.int64()),
+        ("pixel_noise", _f64),
+        ("depth_noise_a", _f64),
+        ("depth_noise_b", _f64),
     ]
 )
 

@@ -19,7 +19,7 @@ class Stream(enum.IntEnum):
 
     PLACEMENT = 1  # the world: where the object is put at reset
     EXECUTION = 2  # the world: base slip and heading error of each action
-    SENSOR = 3  # the world: pixel, depth and wrench noise
+    SENSOR = 3  # the world: wrench noise
     POLICY = 4  # the learner: action type and random parameters
     COVERAGE = 5  # the learner: one Latin hypercube per (aspect, action type)
     STANDIN = 6  # the analytic stand-in world used to design rules
@@ -30,6 +30,7 @@ class Stream(enum.IntEnum):
     AGENT = 11  # the example Gymnasium agents' draws (docs/examples/gym_agents.py)
     OFFLINE = 12  # the offline world built from ground truth (start angle, slip)
     BOOTSTRAP = 13  # analysis: resampling trials for confidence intervals
+    IMAGE_NOISE = 14  # the head camera's pixel and depth noise, one sub-stream per (frame, camera)
 
 
 def _check_seed(seed: int) -> int:

@@ -9,6 +9,9 @@ is the collector process's max RSS.
 (as a kill during the last commit leaves it): the resume verifies every part and replays every
 stored frame through perception, so this is where a resume that held the whole run would show;
 `resume_peak_ratio` divides it by the run's own peak (the target is at most 1.1).
+
+Storage: `run_mib`, the whole run folder (tables, checkpoints, recordings, manifest), and
+`bytes_per_action_NAME` for each table folder and for the recordings.
 """
 
 from __future__ import annotations
@@ -31,6 +34,16 @@ from collect.world import World
 
 def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def storage_lines(run_dir: Path, steps: int) -> list[str]:
+    """The run's size on disk, and its bytes per action for each table and for the recordings."""
+    lines = [f"run_mib: {_size(run_dir) / 2**20:.1f} MiB"]
+    for folder in sorted(p for p in run_dir.iterdir() if p.is_dir()):
+        lines.append(f"bytes_per_action_{folder.name}: {_size(folder) / steps:.0f} B")
+    recordings = sum(p.stat().st_size for p in run_dir.glob("recording-*.rrd"))
+    lines.append(f"bytes_per_action_recordings: {recordings / steps:.0f} B")
+    return lines
 
 
 def simulate_only(run_dir: Path, seed: int) -> float:
@@ -95,7 +108,7 @@ def main() -> None:
         wall, peak = _measured(command)
         resume_wall, resume_rss = resume_peak(command, out)
         # Memory first: the simulate-only replay below takes as long as the run again.
-        print(f"peak_rss: {peak:.0f} MiB")
+        print(f"peak_rss_mib: {peak:.0f} MiB")
         print(f"resume_{args.steps}: {resume_wall:.1f} s")
         print(f"resume_peak_rss: {resume_rss:.0f} MiB")
         print(f"resume_peak_ratio: {resume_rss / peak:.2f}", flush=True)
@@ -110,11 +123,8 @@ def main() -> None:
         print(f"collect_startup: {startup:.1f} s")
         print(f"simulate_only_{args.steps}: {sim:.1f} s")
         print(f"overhead_ratio: {(wall - startup) / sim:.2f}")
-        print(f"run_size: {_size(out) / 2**20:.0f} MiB")
-        print(
-            f"run_size_parquet: {sum(_size(p) for p in out.iterdir() if p.is_dir()) / 2**20:.0f}"
-            f" MiB"
-        )
+        for line in storage_lines(out, steps):
+            print(line)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 - `perception_frame`: median wall time of `Perception.observe` (tag detection, plane fits,
   filtering, aspect) on rendered 640x480 frames with sensor noise on.
 - `transform_fps`: offline throughput of `derive_tables` (read Parquet, decode both PNGs,
-  perceive, build tables) over a run of `--steps` steps made by repeating the rendered frames.
+  add the seeded sensor noise, perceive, build tables) over a run of `--steps` steps made by
+  repeating the rendered frames.
 - `--accuracy` also prints the measurements behind docs/perception.md: the detector against
   OpenCV's default parameters, and the tag centre from the depth plane fit against one depth
   pixel and against solvePnP, all against simulator truth.
@@ -24,10 +25,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from atglab.angles import wrap_scalar
-from atglab.images import encode_depth_png, encode_rgb_png
 from atglab.parts import write_part
 from collect.config import WorldConfig
 from collect.observation import Observation
+from collect.rollout import frame_row
 from collect.scene import TAG_FACES
 from collect.world import World
 from transform import (
@@ -40,19 +41,21 @@ from transform import (
 from transform._tags import TagDetector  # white-box: the detector alone, for its timing
 
 
-def rendered_frames(views: int, seed: int = 0) -> list[SensorFrame]:
-    """`views` real frames, orbiting the cube in equal steps (noise on)."""
+def rendered_frames(views: int, seed: int = 0) -> tuple[list[SensorFrame], list[dict]]:
+    """`views` real frames, orbiting the cube in equal steps (noise on), and their frames rows."""
     world = World(WorldConfig(), seed=seed)
     perception = Perception()
-    frames = []
+    frames, rows = [], []
     for step in range(-1, views - 1):
         if step >= 0:
             world.orbit(2 * math.pi / views, perception.centre)
-        frame = frame_from_observation(world.observe(), step)
+        obs = world.observe()
+        frame = frame_from_observation(obs, step)
         perception.observe(frame)
         frames.append(frame)
+        rows.append(frame_row("bench", step, obs))
     world.close()
-    return frames
+    return frames, rows
 
 
 def time_perception(frames: list[SensorFrame], repeats: int) -> list[float]:
@@ -66,27 +69,13 @@ def time_perception(frames: list[SensorFrame], repeats: int) -> list[float]:
     return times
 
 
-def write_run(run_dir: Path, frames: list[SensorFrame], steps: int) -> None:
-    """A `steps`-step raw run (frames + observed wrenches) cycling through `frames`."""
-    encoded = [(encode_rgb_png(f.rgb), encode_depth_png(f.depth_mm)) for f in frames]
-    frame_rows: dict[str, list] = {
-        k: []
-        for k in (
-            "run_id",
-            "step",
-            "sim_time",
-            "rgb_png",
-            "depth_png",
-            "width",
-            "height",
-            "fx",
-            "fy",
-            "cx",
-            "cy",
-            "cam_pos",
-            "cam_quat",
-        )
-    }
+def write_run(run_dir: Path, frames: list[SensorFrame], rows: list[dict], steps: int) -> None:
+    """A `steps`-step raw run (frames + observed wrenches) cycling through the rendered views.
+
+    Each frames row keeps its view's stored render and noise key, so offline perception sees the
+    same noisy image as the view's online frame, at the repeated row's own step.
+    """
+    frame_rows: dict[str, list] = {k: [] for k in rows[0]}
     wrench_rows: dict[str, list] = {
         k: []
         for k in (
@@ -108,22 +97,7 @@ def write_run(run_dir: Path, frames: list[SensorFrame], steps: int) -> None:
     }
     for i in range(steps):
         f = frames[i % len(frames)]
-        rgb, depth = encoded[i % len(frames)]
-        values = {
-            "run_id": "bench",
-            "step": i - 1,
-            "sim_time": 0.5 * i,
-            "rgb_png": rgb,
-            "depth_png": depth,
-            "width": f.width,
-            "height": f.height,
-            "fx": f.fx,
-            "fy": f.fy,
-            "cx": f.cx,
-            "cy": f.cy,
-            "cam_pos": f.cam_pos.tolist(),
-            "cam_quat": f.cam_quat.tolist(),
-        }
+        values = {**rows[i % len(frames)], "step": i - 1, "sim_time": 0.5 * i}
         for key, value in values.items():
             frame_rows[key].append(value)
         for hand, reading in (("left", f.left), ("right", f.right)):
@@ -320,7 +294,7 @@ def main(argv: list[str] | None = None) -> None:
         help="also measure detection and 3-D accuracy against truth",
     )
     args = parser.parse_args(argv)
-    frames = rendered_frames(args.views)
+    frames, rows = rendered_frames(args.views)
     time_perception(frames, 1)  # warm-up: first calls allocate
     times = time_perception(frames, args.repeats)
     print(
@@ -330,7 +304,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "bench-run"
-        write_run(run_dir, frames, args.steps)
+        write_run(run_dir, frames, rows, args.steps)
         start = time.perf_counter()
         tables = derive_tables(run_dir)
         elapsed = time.perf_counter() - start

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from atglab.sensor_noise import ImageNoise
+
 
 @dataclass(frozen=True)
 class CameraIntrinsics:
@@ -40,8 +42,8 @@ class Wrench:
 @dataclass(frozen=True)
 class Observation:
     sim_time: float
-    rgb: np.ndarray  # (H, W, 3) uint8
-    depth: np.ndarray  # (H, W) float32, metres along the optical axis
+    rgb: np.ndarray  # (H, W, 3) uint8, with sensor noise
+    depth: np.ndarray  # (H, W) float32, metres along the optical axis, noisy, whole millimetres
     intrinsics: CameraIntrinsics
     cam_pos: np.ndarray  # (3,) world
     cam_quat: np.ndarray  # (4,) w x y z, camera frame -> world
@@ -51,3 +53,7 @@ class Observation:
     object_pos: np.ndarray  # (3,) truth, for logging and evaluation only
     object_quat: np.ndarray  # (4,) truth, for logging and evaluation only
     grasping: bool  # the robot is holding a grasp (only RELEASE is available)
+    # The noise-free render and the noise that made `rgb` and `depth` from it: what is stored.
+    rgb_clean: np.ndarray  # (H, W, 3) uint8
+    depth_clean_mm: np.ndarray  # (H, W) uint16 mm (atglab.images.depth_to_mm of the render)
+    noise: ImageNoise

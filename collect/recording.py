@@ -12,8 +12,8 @@ Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds
     world                     right-handed, z up (static)
     world/camera              Transform3D: head camera pose, camera -> world
     world/camera/image        Pinhole (OpenGL axes: RUB), so the 3-D view draws the frustum
-    world/camera/image/rgb    EncodedImage (the stored PNG, never decoded)
-    world/camera/image/depth  EncodedDepthImage (16-bit PNG, millimetres)
+    world/camera/image/rgb    EncodedImage: JPEG of the stored noise-free render (a view only)
+    world/camera/image/depth  EncodedDepthImage: the stored noise-free 16-bit PNG, millimetres
     world/camera/image/tags   LineStrips2D: detected tag outlines
     world/robot/base          Boxes3D + world/robot/heading Arrows3D
     world/robot/hands         Points3D (left, right)
@@ -38,6 +38,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -78,6 +79,7 @@ BASE_SIZE = (0.40, 0.40, 0.16)  # m, bounding box of the chassis cylinder (radiu
 HEADING_LENGTH = 0.35  # m
 FORCE_SCALE = 0.01  # m per N for the wrist force arrows
 IMAGE_PLANE_DISTANCE = 0.15  # m, depth of the drawn frustum
+JPEG_QUALITY = 85  # the recording's camera image; tags and edges stay crisp at this quality
 HANDS_ORDER = ("left", "right")
 WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"), "N·m"))
 _AXIS_COLORS = [[230, 70, 70], [80, 200, 80], [80, 140, 255]]  # x, y, z alike in every plot
@@ -254,9 +256,20 @@ def _log_camera(stream: rr.RecordingStream, row: dict) -> None:
             image_plane_distance=IMAGE_PLANE_DISTANCE,
         ),
     )
-    # The PNG bytes go in as they are: decoding would make a 500-step recording huge.
-    stream.log(RGB, rr.EncodedImage(contents=row["rgb_png"], media_type="image/png"))
+    # Encoded images only (raw pixels would make a 500-step recording huge); the RGB as a JPEG,
+    # about 0.7x the bytes of the lossless PNG, which is all a viewer needs (docs/data.md).
+    stream.log(RGB, rr.EncodedImage(contents=_jpeg(row["rgb_png"]), media_type="image/jpeg"))
     stream.log(DEPTH, rr.EncodedDepthImage(row["depth_png"], media_type="image/png", meter=1000.0))
+
+
+def _jpeg(png: bytes) -> bytes:
+    bgr = cv2.imdecode(np.frombuffer(png, dtype=np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ValueError("frames rgb_png is not decodable")
+    ok, buffer = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise ValueError("JPEG encoding failed")
+    return buffer.tobytes()
 
 
 def _outlines(tags: Sequence[TagOutline]) -> rr.LineStrips2D:

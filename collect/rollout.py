@@ -8,6 +8,7 @@ environment (collect/env.py) calls `act` with the agent's own choice: one code p
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 
@@ -60,6 +61,43 @@ def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bo
         "py": float(w.position[1]),
         "pz": float(w.position[2]),
         "observed": observed,
+    }
+
+
+def _now(encode: Callable[[np.ndarray], bytes], image: np.ndarray) -> bytes:
+    return encode(image)
+
+
+def frame_row(
+    run_id: str,
+    step: int,
+    obs: Observation,
+    run: Callable[..., bytes | Future | None] = _now,
+) -> dict:
+    """The `frames` row of an observation: the clean render (PNG) and its noise key.
+
+    `run(encode, image)` does the encoding: inline by default, or an executor's `submit`.
+    """
+    k = obs.intrinsics
+    return {
+        "run_id": run_id,
+        "step": step,
+        "sim_time": obs.sim_time,
+        "rgb_png": run(encode_rgb_png, obs.rgb_clean),
+        "depth_png": run(encode_depth_png, obs.depth_clean_mm),
+        "width": k.width,
+        "height": k.height,
+        "fx": k.fx,
+        "fy": k.fy,
+        "cx": k.cx,
+        "cy": k.cy,
+        "cam_pos": obs.cam_pos.tolist(),
+        "cam_quat": obs.cam_quat.tolist(),
+        "noise_seed": obs.noise.seed,
+        "noise_index": obs.noise.index,
+        "pixel_noise": obs.noise.pixel_noise,
+        "depth_noise_a": obs.noise.depth_noise_a,
+        "depth_noise_b": obs.noise.depth_noise_b,
     }
 
 
@@ -129,7 +167,7 @@ class Rollout:
         if percept.centre is not None:
             self.centre = np.asarray(percept.centre, float)
 
-    def _encode(self, encode, image: np.ndarray) -> Future | None:
+    def _encode(self, encode: Callable[[np.ndarray], bytes], image: np.ndarray) -> Future | None:
         return None if self._worker is None else self._worker.submit(encode, image)
 
     def _execute(self, action: str, rho: np.ndarray) -> ActionResult:
@@ -140,30 +178,14 @@ class Rollout:
         return self.world.release(self.centre)
 
     def _observe(self, step: int, obs: Observation, rows: StepRows) -> StepRows:
-        frame = frame_from_observation(obs, step)  # exactly what the frames row stores
+        # What perception sees: the noisy image the frames row gives back (atglab.frames).
+        frame = frame_from_observation(obs, step)
         self.observation, self.frame = obs, frame
         percept = self.perception.observe(frame)
         self.absorb(percept)
-        k = obs.intrinsics
-        rows.frames.append(
-            {
-                "run_id": self.run_id,
-                "step": step,
-                "sim_time": obs.sim_time,
-                # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
-                # StepRows.resolve() swaps the futures for the bytes before anything is written.
-                "rgb_png": self._encode(encode_rgb_png, frame.rgb),
-                "depth_png": self._encode(encode_depth_png, frame.depth_mm),
-                "width": k.width,
-                "height": k.height,
-                "fx": k.fx,
-                "fy": k.fy,
-                "cx": k.cx,
-                "cy": k.cy,
-                "cam_pos": obs.cam_pos.tolist(),
-                "cam_quat": obs.cam_quat.tolist(),
-            }
-        )
+        # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
+        # StepRows.resolve() swaps the futures for the bytes before anything is written.
+        rows.frames.append(frame_row(self.run_id, step, obs, self._encode))
         for w in obs.wrenches:
             rows.wrenches.append(_wrench_row(self.run_id, step, obs.sim_time, w, True))
         rows.poses.append(

@@ -14,8 +14,10 @@ import mujoco
 import numpy as np
 
 from atglab.angles import wrap_scalar
+from atglab.images import depth_to_mm
 from atglab.objects import get_object
 from atglab.seeding import Stream, make_rng
+from atglab.sensor_noise import ImageNoise, apply_image_noise
 from collect.config import WorldConfig
 from collect.controllers import (
     clip_norm,
@@ -59,6 +61,7 @@ class _Internal:
     grasping: bool = False
     pregrasp_base: np.ndarray = field(default_factory=lambda: np.zeros(3))
     tare: np.ndarray = field(default_factory=lambda: np.zeros((2, 6)))
+    frames: int = 0  # head-camera frames observed since reset: the next frame's noise index
 
 
 class World:
@@ -138,6 +141,7 @@ class World:
             "grasping": self._internal.grasping,
             "pregrasp_base": self._internal.pregrasp_base.copy(),
             "tare": self._internal.tare.copy(),
+            "frames": self._internal.frames,
             "pending_wrenches": None
             if self._pending_wrenches is None
             else [
@@ -156,6 +160,7 @@ class World:
             grasping=bool(state["grasping"]),
             pregrasp_base=np.array(state["pregrasp_base"], float),
             tare=np.array(state["tare"], float),
+            frames=int(state["frames"]),
         )
         # The software renderer's output depends (in the last bits) on the frame it drew before;
         # drawing the restored scene once, without noise, makes the next frame match an
@@ -313,15 +318,20 @@ class World:
         # recompute them so an observation, and the next action's first control tick, are a
         # function of the state alone -- as after set_state() on --resume.
         mujoco.mj_forward(self.model, self.data)
-        rgb, depth = self._render_rgbd()
-        if noise.enabled:
-            # One luminance draw per pixel (not per channel): a third of the cost, same effect.
-            rng = self._sensor_rng
-            shape = rgb.shape[:2]
-            grain = rng.standard_normal(shape, dtype=np.float32) * np.float32(noise.pixel_noise)
-            rgb = np.clip(np.rint(rgb + grain[:, :, None]), 0, 255).astype(np.uint8)
-            std = noise.depth_noise_a + noise.depth_noise_b * depth * depth
-            depth = depth + rng.standard_normal(shape, dtype=np.float32) * std
+        rgb_clean, depth = self._render_rgbd()
+        depth_clean_mm = depth_to_mm(depth)
+        # The noise is a pure function of (seed, frame index, camera) and the clean render, so
+        # the collector stores only the clean render and offline perception redraws the noise.
+        on = noise.enabled
+        image_noise = ImageNoise(
+            seed=self.seed,
+            index=self._internal.frames,
+            pixel_noise=noise.pixel_noise if on else 0.0,
+            depth_noise_a=noise.depth_noise_a if on else 0.0,
+            depth_noise_b=noise.depth_noise_b if on else 0.0,
+        )
+        self._internal.frames += 1
+        rgb, depth_mm = apply_image_noise(rgb_clean, depth_clean_mm, image_noise)
         fy = (cam_cfg.height / 2) / math.tan(math.radians(cam_cfg.fovy_deg) / 2)
         intrinsics = CameraIntrinsics(
             cam_cfg.width, cam_cfg.height, fy, fy, (cam_cfg.width - 1) / 2, (cam_cfg.height - 1) / 2
@@ -334,7 +344,8 @@ class World:
         return Observation(
             sim_time=self.sim_time,
             rgb=rgb,
-            depth=depth,
+            # Whole millimetres in float32: depth_to_mm(depth) gives depth_mm back exactly.
+            depth=depth_mm.astype(np.float32) * np.float32(0.001),
             intrinsics=intrinsics,
             cam_pos=self.data.cam_xpos[self._camera].copy(),
             cam_quat=cam_quat,
@@ -344,6 +355,9 @@ class World:
             object_pos=self.data.qpos[adr : adr + 3].copy(),
             object_quat=self.data.qpos[adr + 3 : adr + 7].copy(),
             grasping=self.grasping,
+            rgb_clean=rgb_clean,
+            depth_clean_mm=depth_clean_mm,
+            noise=image_noise,
         )
 
     def _render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from atglab.images import depth_to_mm, encode_depth_png, encode_rgb_png
 from atglab.parts import file_metadata, write_part
 from collect.observation import Observation
+from collect.rollout import frame_row
 from collect.scene import TAG_FACES
 from collect.world import World
 from transform import Percept, Perception, frame_from_observation
@@ -98,8 +98,7 @@ def record_run(
 
     def sense(step: int, samples: Sequence = ()) -> Observation:
         obs = world.observe()
-        depth_mm = depth_to_mm(obs.depth)
-        frames.append(_frame_row(run_id, step, obs, depth_mm))
+        frames.append(frame_row(run_id, step, obs))
         for sample in samples:
             wrenches.extend(_wrench_rows(run_id, step, sample.sim_time, sample.wrenches, False))
         wrenches.extend(_wrench_rows(run_id, step, obs.sim_time, obs.wrenches, True))
@@ -123,25 +122,6 @@ def record_run(
     _write(run_dir, "frames", frames, parts)
     _write(run_dir, "wrenches", wrenches, parts)
     return RecordedRun(Path(run_dir), run_id, tuple(percepts), tuple(observations))
-
-
-def _frame_row(run_id: str, step: int, obs: Observation, depth_mm: np.ndarray) -> dict:
-    k = obs.intrinsics
-    return {
-        "run_id": run_id,
-        "step": step,
-        "sim_time": obs.sim_time,
-        "rgb_png": encode_rgb_png(obs.rgb),
-        "depth_png": encode_depth_png(depth_mm),
-        "width": k.width,
-        "height": k.height,
-        "fx": k.fx,
-        "fy": k.fy,
-        "cx": k.cx,
-        "cy": k.cy,
-        "cam_pos": [float(x) for x in obs.cam_pos],
-        "cam_quat": [float(x) for x in obs.cam_quat],
-    }
 
 
 def _wrench_rows(

@@ -44,6 +44,11 @@ def _frames(steps: list[int]) -> pa.Table:
             "cy": [H / 2] * n,
             "cam_pos": [[0.0, 0.0, 1.2]] * n,
             "cam_quat": [[1.0, 0.0, 0.0, 0.0]] * n,
+            "noise_seed": [0] * n,
+            "noise_index": [s + 1 for s in steps],
+            "pixel_noise": [2.0] * n,
+            "depth_noise_a": [0.001] * n,
+            "depth_noise_b": [0.0025] * n,
         },
         schema=TABLES["frames"],
     )
@@ -167,13 +172,22 @@ def test_segment_holds_every_view_on_both_timelines(tmp_path: Path) -> None:
     assert rr.get_global_data_recording() is None  # never the global stream
 
 
-def test_images_stay_encoded_png(tmp_path: Path) -> None:
+def test_images_stay_encoded_rgb_as_jpeg_depth_as_the_stored_png(tmp_path: Path) -> None:
     path = tmp_path / "recording-00000.rrd"
+    frames = _frames([0, 1])
     _write(path, [0, 1])
-    columns = {c.entity_path.lstrip("/"): c.to_record_batch().schema.names for c in _chunks(path)}
-    assert any("EncodedImage:blob" in n for n in columns[recording.RGB])
-    assert any("EncodedDepthImage:blob" in n for n in columns[recording.DEPTH])
-    assert not any(n.startswith("Image:") for n in columns[recording.RGB])
+    batches = {c.entity_path.lstrip("/"): c.to_record_batch() for c in _chunks(path)}
+    rgb, depth = batches[recording.RGB], batches[recording.DEPTH]
+    assert not any(n.startswith("Image:") for n in rgb.schema.names)
+    assert rgb.column("EncodedImage:media_type").to_pylist()[0] == ["image/jpeg"]
+    jpeg = bytes(rgb.column("EncodedImage:blob").to_pylist()[0][0])
+    shown = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    stored = cv2.imdecode(np.frombuffer(frames.column("rgb_png")[0].as_py(), np.uint8), 1)
+    assert shown.shape == stored.shape
+    assert float(np.mean(np.abs(shown.astype(int) - stored))) < 3.0  # a view of the same image
+    assert depth.column("EncodedDepthImage:media_type").to_pylist()[0] == ["image/png"]
+    png = bytes(depth.column("EncodedDepthImage:blob").to_pylist()[0][0])
+    assert png == frames.column("depth_png")[0].as_py()  # the stored bytes, as they are
 
 
 def _wrench_rows(path: Path, entity: str) -> list[dict]:

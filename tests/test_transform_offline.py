@@ -16,6 +16,7 @@ import pytest
 from _transform_fixtures import head_on_theta, record_run
 
 from atglab.config_io import to_dict
+from atglab.frames import clean_images, perceived_images
 from atglab.images import encode_depth_png
 from atglab.parts import list_parts, read_table, write_part
 from collect.config import WorldConfig
@@ -24,6 +25,7 @@ from transform import (
     GraspThresholds,
     PerceptionConfig,
     derive_tables,
+    frame_from_observation,
     percept_tables,
     run_perception_config,
 )
@@ -62,6 +64,26 @@ def test_the_recorded_run_covers_what_perception_must_handle(run):
     wrenches = read_table(run.run_dir, "wrenches")
     assert not all(wrenches.column("observed").to_pylist())  # samples during actions too
     assert len(list_parts(run.run_dir, "frames")) == 2
+
+
+def test_a_frames_query_gives_back_the_image_perception_used(run):
+    """SQL over the frames parts + atglab.frames.perceived_images: the online input, bit for bit."""
+    import duckdb
+
+    rows = (
+        duckdb.sql(f"SELECT * FROM read_parquet('{run.run_dir}/frames/*.parquet') ORDER BY step")
+        .to_arrow_table()
+        .to_pylist()
+    )
+    assert [r["step"] for r in rows] == list(range(-1, 6))
+    for row, obs in zip(rows, run.observations, strict=True):
+        online = frame_from_observation(obs, row["step"])  # what perception observed
+        rgb, depth_mm = perceived_images(row)
+        assert np.array_equal(rgb, online.rgb) and np.array_equal(depth_mm, online.depth_mm)
+        clean_rgb, clean_depth = clean_images(row)  # the stored render is the noise-free one
+        assert np.array_equal(clean_rgb, obs.rgb_clean)
+        assert np.array_equal(clean_depth, obs.depth_clean_mm)
+        assert not np.array_equal(clean_rgb, rgb) and not np.array_equal(clean_depth, depth_mm)
 
 
 def test_offline_derivation_equals_online_perception(run, tmp_path, capsys):

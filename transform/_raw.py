@@ -15,7 +15,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from atglab.errors import AtgError
-from atglab.images import decode_depth_png, decode_rgb_png
+from atglab.frames import perceived_images
 from atglab.parts import TableError, read_table
 from transform._records import HandReading, SensorFrame
 
@@ -45,8 +45,9 @@ class RawRun:
             if width is None or height is None:
                 raise DeriveError(f"frames step {step}: width or height is missing")
             try:
-                rgb = decode_rgb_png(columns["rgb_png"][i].as_py(), width, height)
-                depth = decode_depth_png(columns["depth_png"][i].as_py(), width, height)
+                # The stored clean render plus its seeded noise: what perception saw online.
+                row = {name: column[i].as_py() for name, column in columns.items()}
+                rgb, depth = perceived_images(row)
             except ValueError as exc:
                 raise DeriveError(f"frames step {step}: {exc}") from exc
             left, right = self.hands[step]

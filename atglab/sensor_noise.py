@@ -1,0 +1,79 @@
+"""The camera's sensor noise: a pure function of (seed, frame index, camera) and the clean image.
+
+The collector stores the noise-free render (losslessly) and the key of its noise; perception, online
+and offline, sees `apply_image_noise(clean, key)`. Both sides call this one function on the same
+stored arrays, so they see the same noisy image bit for bit, and the frames table stays small
+(noise is incompressible: a noisy frame is ~8x the bytes of its clean render).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from atglab.images import DEPTH_INVALID_MM, DEPTH_MAX_MM
+from atglab.seeding import Stream, make_rng
+
+HEAD_CAMERA = 0  # the camera index in the noise key (the head camera is the only one perceived)
+
+
+@dataclass(frozen=True)
+class ImageNoise:
+    """Which noise a frame got: its key and the noise levels (all zero: no noise)."""
+
+    seed: int  # the run's seed
+    index: int  # the world's count of perceived frames since reset (step + 1 in a run)
+    pixel_noise: float  # std of the per-pixel luminance grain, in 8-bit levels
+    depth_noise_a: float  # m, depth std = a + b * z^2
+    depth_noise_b: float  # 1/m
+    camera: int = HEAD_CAMERA
+
+    def __post_init__(self) -> None:
+        for name in ("seed", "index", "camera"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+                raise ValueError(f"image noise {name} must be an int >= 0, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        for name in ("pixel_noise", "depth_noise_a", "depth_noise_b"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"image noise {name} must be finite and >= 0, got {value!r}")
+            object.__setattr__(self, name, value)
+
+
+def apply_image_noise(
+    rgb: np.ndarray, depth_mm: np.ndarray, noise: ImageNoise
+) -> tuple[np.ndarray, np.ndarray]:
+    """The noisy (RGB uint8, depth uint16 mm) a camera reports for the clean render.
+
+    RGB: one luminance draw per pixel (not per channel), added and rounded. Depth: a draw per
+    pixel scaled by a + b z^2, added in metres to the clean millimetre depth and re-quantised to
+    whole millimetres; pixels without a reading stay without one.
+    """
+    rgb, depth_mm = np.asarray(rgb), np.asarray(depth_mm)
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+    if depth_mm.dtype != np.uint16 or depth_mm.shape != rgb.shape[:2]:
+        raise ValueError(f"depth_mm must be uint16 {rgb.shape[:2]}, got {depth_mm.shape}")
+    rng = make_rng(noise.seed, Stream.IMAGE_NOISE, noise.index, noise.camera)
+    shape = depth_mm.shape
+    # Both draws always happen, in this order, so the depth noise never depends on the RGB level.
+    grain = rng.standard_normal(shape, dtype=np.float32)
+    ripple = rng.standard_normal(shape, dtype=np.float32)
+    if noise.pixel_noise > 0:
+        grain *= np.float32(noise.pixel_noise)
+        noisy = rgb.astype(np.float32)
+        noisy += grain[:, :, None]
+        rgb = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+    else:
+        rgb = rgb.copy()
+    if noise.depth_noise_a > 0 or noise.depth_noise_b > 0:
+        z = depth_mm.astype(np.float32) * np.float32(0.001)
+        std = np.float32(noise.depth_noise_a) + np.float32(noise.depth_noise_b) * z * z
+        mm = np.rint((z + ripple * std) * np.float32(1000.0))
+        valid = depth_mm != DEPTH_INVALID_MM
+        depth_mm = np.where(valid, np.clip(mm, 1, DEPTH_MAX_MM), DEPTH_INVALID_MM).astype(np.uint16)
+    else:
+        depth_mm = depth_mm.copy()
+    return rgb, depth_mm
