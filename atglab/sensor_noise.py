@@ -47,9 +47,9 @@ def apply_image_noise(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The noisy (RGB uint8, depth uint16 mm) a camera reports for the clean render.
 
-    RGB: one luminance draw per pixel (not per channel), added and rounded. Depth: a draw per
-    pixel scaled by a + b z^2, added in metres to the clean millimetre depth and re-quantised to
-    whole millimetres; pixels without a reading stay without one.
+    RGB: one luminance draw per pixel (not per channel), rounded, added, clipped to 0..255.
+    Depth: a draw per pixel scaled by a + b z^2, added to the clean millimetre depth and rounded
+    to whole millimetres (at least 1); pixels without a reading stay without one.
     """
     rgb, depth_mm = np.asarray(rgb), np.asarray(depth_mm)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
@@ -62,18 +62,27 @@ def apply_image_noise(
     grain = rng.standard_normal(shape, dtype=np.float32)
     ripple = rng.standard_normal(shape, dtype=np.float32)
     if noise.pixel_noise > 0:
+        # Rounded once per pixel and added as an integer: the same as rounding each channel's
+        # sum (the clean value is whole), at a fraction of the float work.
         grain *= np.float32(noise.pixel_noise)
-        noisy = rgb.astype(np.float32)
-        noisy += grain[:, :, None]
-        rgb = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        step = np.rint(grain, out=grain).astype(np.int16)
+        noisy = rgb.astype(np.int16)
+        noisy += step[:, :, None]
+        rgb = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
     else:
         rgb = rgb.copy()
     if noise.depth_noise_a > 0 or noise.depth_noise_b > 0:
-        z = depth_mm.astype(np.float32) * np.float32(0.001)
-        std = np.float32(noise.depth_noise_a) + np.float32(noise.depth_noise_b) * z * z
-        mm = np.rint((z + ripple * std) * np.float32(1000.0))
-        valid = depth_mm != DEPTH_INVALID_MM
-        depth_mm = np.where(valid, np.clip(mm, 1, DEPTH_MAX_MM), DEPTH_INVALID_MM).astype(np.uint16)
+        # In millimetres: std(z) = a + b z^2 with z = d / 1000 is 1000 a + (b / 1000) d^2.
+        d = depth_mm.astype(np.float32)
+        std = d * d
+        std *= np.float32(noise.depth_noise_b / 1000.0)
+        std += np.float32(noise.depth_noise_a * 1000.0)
+        std *= ripple
+        d += std
+        np.rint(d, out=d)
+        np.clip(d, 1, DEPTH_MAX_MM, out=d)
+        d[depth_mm == DEPTH_INVALID_MM] = DEPTH_INVALID_MM  # no reading stays no reading
+        depth_mm = d.astype(np.uint16)
     else:
         depth_mm = depth_mm.copy()
     return rgb, depth_mm

@@ -72,6 +72,9 @@ class CameraConfig:
 @dataclass(frozen=True)
 class ControlConfig:
     timestep: float = 0.005  # s
+    # Physics steps per control update (100 Hz): the actuators servo in between. The squeeze's
+    # force control still runs every step.
+    control_period: int = 2
     orbit_radius: float = 1.0  # m
     orbit_gain: float = 8.0  # kappa for ORBIT, 1/s
     base_max_speed: float = 4.0  # m/s
@@ -97,6 +100,14 @@ class ControlConfig:
     squeeze_cos_min: float = 0.8
     grasp_timeout: float = 3.0  # s of simulated time per phase
     settle_time: float = 0.1  # s the world runs after an action before it is observed
+
+    def __post_init__(self) -> None:
+        if isinstance(self.control_period, bool) or not (
+            isinstance(self.control_period, int) and self.control_period >= 1
+        ):
+            raise ValueError(
+                f"control.control_period must be an int >= 1, got {self.control_period!r}"
+            )
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,37 @@ from atglab.angles import wrap_scalar
 
 
 def control_basis_step(jacobian: np.ndarray, dphi: np.ndarray, kappa: float) -> np.ndarray:
-    """du = kappa * pinv(J) @ dphi, the control-basis update (paper, Control Actions)."""
+    """du = kappa * pinv(J) @ dphi, the control-basis update (paper, Control Actions).
+
+    Every Jacobian here is 3x3 and, away from a singularity, pinv(J) = inv(J): Cramer's rule on
+    plain floats gives the same update (to rounding) at a small fraction of the cost of pinv's
+    SVD, which ran at every physics step and was the control loop's largest cost. A (nearly)
+    singular J, or any other shape, goes through pinv.
+    """
+    if jacobian.shape == (3, 3):
+        du = _solve3(jacobian.tolist(), dphi.tolist())
+        if du is not None:
+            return np.array(du) * kappa
     return kappa * np.linalg.pinv(jacobian) @ dphi
 
 
+def _solve3(a: list[list[float]], b: list[float]) -> tuple[float, float, float] | None:
+    """x with a x = b for a 3x3 `a`, or None when `a` is too close to singular."""
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a
+    m0, m1, m2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0  # cofactors, row 0
+    det = a0 * m0 + a1 * m1 + a2 * m2
+    scale = max(abs(v) for row in a for v in row)
+    if not abs(det) > 1e-12 * scale**3:  # also catches NaN
+        return None
+    y0, y1, y2 = b
+    x0 = y0 * m0 + y1 * (a2 * c1 - a1 * c2) + y2 * (a1 * b2 - a2 * b1)
+    x1 = y0 * m1 + y1 * (a0 * c2 - a2 * c0) + y2 * (a2 * b0 - a0 * b2)
+    x2 = y0 * m2 + y1 * (a1 * c0 - a0 * c1) + y2 * (a0 * b1 - a1 * b0)
+    return x0 / det, x1 / det, x2 / det
+
+
 def clip_norm(vector: np.ndarray, limit: float) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
+    norm = math.hypot(*vector.tolist())  # a 2- or 3-vector: cheaper than np.linalg.norm
     return vector if norm <= limit else vector * (limit / norm)
 
 
@@ -50,13 +75,17 @@ def orbit_potential(
     return dphi, jacobian
 
 
+_IDENTITY = np.eye(3)
+_IDENTITY.flags.writeable = False
+
+
 def pose_potential(base: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Base to a goal pose (x, y, yaw): phi = u - u*, J = I."""
     dphi = np.array([goal[0] - base[0], goal[1] - base[1], wrap_scalar(goal[2] - base[2])])
-    return dphi, np.eye(3)
+    return dphi, _IDENTITY
 
 
 def gaze_pitch(camera_height: float, camera_xy: np.ndarray, target: np.ndarray) -> float:
     """Head pitch (positive down) that points the optical axis at `target`."""
-    horizontal = float(np.hypot(target[0] - camera_xy[0], target[1] - camera_xy[1]))
+    horizontal = math.hypot(target[0] - camera_xy[0], target[1] - camera_xy[1])
     return math.atan2(camera_height - target[2], max(horizontal, 1e-6))

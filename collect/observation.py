@@ -53,6 +53,7 @@ class Observation:
     object_pos: np.ndarray  # (3,) truth, for logging and evaluation only
     object_quat: np.ndarray  # (4,) truth, for logging and evaluation only
     grasping: bool  # the robot is holding a grasp (only RELEASE is available)
+    depth_mm: np.ndarray  # (H, W) uint16: `depth` in whole millimetres, what perception reads
     # The noise-free render and the noise that made `rgb` and `depth` from it: what is stored.
     rgb_clean: np.ndarray  # (H, W, 3) uint8
     depth_clean_mm: np.ndarray  # (H, W) uint16 mm (atglab.images.depth_to_mm of the render)

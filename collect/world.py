@@ -14,7 +14,6 @@ import mujoco
 import numpy as np
 
 from atglab.angles import wrap_scalar
-from atglab.images import depth_to_mm
 from atglab.objects import get_object
 from atglab.seeding import Stream, make_rng
 from atglab.sensor_noise import ImageNoise, apply_image_noise
@@ -27,6 +26,7 @@ from collect.controllers import (
     pose_potential,
 )
 from collect.observation import CameraIntrinsics, Observation, Wrench
+from collect.rgbd import render_rgbd_mm
 from collect.scene import ARM_HOME, ARM_JOINTS, HAND_RADIUS, HANDS, HEAD_OFFSET_X, build_model
 from transform.tactile import TactilePercept, tactile_percept
 
@@ -229,7 +229,7 @@ class World:
             du = control_basis_step(jac, dphi, ctl.orbit_gain)
             self._command_base(du)
             self._aim_head(centre)
-            speed = float(np.linalg.norm(self.data.qvel[self._base_qpos[:2]]))
+            speed = math.hypot(*self.data.qvel[self._base_qpos[:2]].tolist())
             return (
                 abs(dphi[0]) < ctl.orbit_tol_pos
                 and abs(dphi[1]) * radius < ctl.orbit_tol_pos
@@ -318,8 +318,7 @@ class World:
         # recompute them so an observation, and the next action's first control tick, are a
         # function of the state alone -- as after set_state() on --resume.
         mujoco.mj_forward(self.model, self.data)
-        rgb_clean, depth = self._render_rgbd()
-        depth_clean_mm = depth_to_mm(depth)
+        rgb_clean, depth_clean_mm = self._render_rgbd()
         # The noise is a pure function of (seed, frame index, camera) and the clean render, so
         # the collector stores only the clean render and offline perception redraws the noise.
         on = noise.enabled
@@ -355,6 +354,7 @@ class World:
             object_pos=self.data.qpos[adr : adr + 3].copy(),
             object_quat=self.data.qpos[adr + 3 : adr + 7].copy(),
             grasping=self.grasping,
+            depth_mm=depth_mm,
             rgb_clean=rgb_clean,
             depth_clean_mm=depth_clean_mm,
             noise=image_noise,
@@ -363,11 +363,7 @@ class World:
     def _render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
         renderer = self._get_renderer()
         renderer.update_scene(self.data, self._camera)
-        rgb = renderer.render()
-        renderer.enable_depth_rendering()
-        depth = renderer.render().astype(np.float32)
-        renderer.disable_depth_rendering()
-        return rgb, depth
+        return render_rgbd_mm(renderer)  # one pass for both (collect/rgbd.py)
 
     def render(
         self, camera: str = "head", width: int | None = None, height: int | None = None
@@ -440,36 +436,45 @@ class World:
                 f"{', '.join(self.available_actions())}"
             )
 
-    def _run(self, step, timeout: float) -> bool:
-        """Call `step` (which sets controls) and advance the physics until it reports done."""
+    def _run(self, step, timeout: float, period: int | None = None) -> bool:
+        """Call `step` (which sets controls) and advance the physics until it reports done.
+
+        `step` runs every `period` physics steps (the control period, default from the config):
+        the servos and velocity actuators hold its command in between, and the Python control
+        code, not mj_step, was most of an action's simulation time.
+        """
+        period = self.config.control.control_period if period is None else period
         end = self.data.time + timeout
         while self.data.time < end:
             if step():
                 return True
-            mujoco.mj_step(self.model, self.data)
+            mujoco.mj_step(self.model, self.data, period)
         return False
 
     def _settle(self, duration: float, look: np.ndarray | None = None) -> None:
         self._stop_base()
         end = self.data.time + duration
+        period = self.config.control.control_period
         while self.data.time < end:
             if look is not None:
                 self._aim_head(look)
-            mujoco.mj_step(self.model, self.data)
+            mujoco.mj_step(self.model, self.data, period)
 
     def _command_base(self, du: np.ndarray) -> None:
         ctl = self.config.control
-        velocity = np.empty(3)
-        velocity[:2] = clip_norm(du[:2], ctl.base_max_speed)
-        velocity[2] = float(np.clip(du[2], -ctl.base_max_turn, ctl.base_max_turn))
-        self.data.ctrl[self._base_act] = velocity
+        vx, vy, turn = du.tolist()  # plain floats: this runs at every physics step
+        speed = math.hypot(vx, vy)
+        if speed > ctl.base_max_speed:
+            vx, vy = vx * (ctl.base_max_speed / speed), vy * (ctl.base_max_speed / speed)
+        turn = min(max(turn, -ctl.base_max_turn), ctl.base_max_turn)
+        self.data.ctrl[self._base_act] = (vx, vy, turn)
 
     def _stop_base(self) -> None:
         self.data.ctrl[self._base_act] = 0.0
 
     def _aim_head(self, target: np.ndarray) -> None:
-        base = self.base_pose()
-        cam_xy = base[:2] + HEAD_OFFSET_X * np.array([math.cos(base[2]), math.sin(base[2])])
+        x, y, yaw = self.data.qpos[self._base_qpos].tolist()
+        cam_xy = (x + HEAD_OFFSET_X * math.cos(yaw), y + HEAD_OFFSET_X * math.sin(yaw))
         pitch = gaze_pitch(self.config.camera.height_m, cam_xy, target)
         self.data.ctrl[self._head_act] = pitch
 
@@ -480,9 +485,9 @@ class World:
             dphi, jac = pose_potential(self.base_pose(), goal)
             self._command_base(control_basis_step(jac, dphi, ctl.base_gain))
             self._aim_head(look)
-            speed = float(np.linalg.norm(self.data.qvel[self._base_qpos[:2]]))
+            speed = math.hypot(*self.data.qvel[self._base_qpos[:2]].tolist())
             return bool(
-                np.linalg.norm(dphi[:2]) < ctl.base_tol and abs(dphi[2]) < 0.01 and speed < 0.05
+                math.hypot(dphi[0], dphi[1]) < ctl.base_tol and abs(dphi[2]) < 0.01 and speed < 0.05
             )
 
         done = self._run(step, ctl.grasp_timeout)
@@ -505,13 +510,13 @@ class World:
         ctl = self.config.control
         worst = 0.0
         for hand in HANDS:
-            err = targets[hand] - self.hand_position(hand)
-            worst = max(worst, float(np.linalg.norm(err)))
+            err = targets[hand] - self.data.site_xpos[self._site[hand]]
+            worst = max(worst, math.hypot(*err.tolist()))
             mujoco.mj_jacSite(self.model, self.data, self._jac, None, self._site[hand])
             jac = self._jac[:, self._arm_dof[hand]]
             dq = control_basis_step(jac, clip_norm(err, 0.05), ctl.arm_gain)
             q = self.data.qpos[self._arm_qpos[hand]]
-            self.data.ctrl[self._arm_act[hand]] = q + np.clip(dq, -0.1, 0.1)
+            self.data.ctrl[self._arm_act[hand]] = q + [min(max(d, -0.1), 0.1) for d in dq.tolist()]
         return worst
 
     def _reach(self, targets: dict[str, np.ndarray], look: np.ndarray) -> bool:
@@ -608,7 +613,8 @@ class World:
             held["ticks"] = held["ticks"] + 1 if (in_band and still) else 0
             return held["ticks"] >= 10
 
-        return self._run(step, ctl.grasp_timeout) and not held["missed"]
+        # Every physics step: the force law integrates the offsets with dt per tick.
+        return self._run(step, ctl.grasp_timeout, period=1) and not held["missed"]
 
     def _retreat(
         self, centre: np.ndarray, lateral: np.ndarray, open_offset: float, look: np.ndarray

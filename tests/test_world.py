@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from atglab.angles import wrap_scalar
+from atglab.images import depth_to_mm
 from collect.config import NoiseConfig, WorldConfig
 from collect.scene import TAG_DICTIONARY, TAG_FACES
 from collect.world import ActionError, World
@@ -239,6 +240,36 @@ def test_observation_has_camera_and_wrist_sensing(world: World) -> None:
     assert 0.5 < float(np.median(obs.depth[230:250, 310:330])) < 1.5
     assert len(obs.wrenches) == 2 and {w.hand for w in obs.wrenches} == {"left", "right"}
     assert all(np.linalg.norm(w.force) < 1.0 for w in obs.wrenches)  # tared, no contact
+
+
+def test_one_pass_rgbd_matches_the_renderers_two_passes(world: World) -> None:
+    """collect/rgbd.py reads colour and depth from one pass; mujoco.Renderer needs two."""
+    from collect.rgbd import render_rgbd, render_rgbd_mm
+
+    world.reset(2)
+    renderer = world._get_renderer()
+    renderer.update_scene(world.data, "head")
+    rgb, depth = render_rgbd(renderer)
+    renderer.update_scene(world.data, "head")
+    rgb_two = renderer.render()
+    renderer.enable_depth_rendering()
+    depth_two = renderer.render()
+    renderer.disable_depth_rendering()
+    assert rgb.shape == rgb_two.shape and depth.shape == depth_two.shape == rgb.shape[:2]
+    # The software renderer's last bits depend on the frame drawn before (docs/collector.md).
+    assert int(np.max(np.abs(rgb.astype(int) - rgb_two))) <= 1
+    # The colour pass's depth buffer sits within millimetres of the depth pass's (which draws
+    # flat segment colours), apart from a few anti-aliased silhouette pixels.
+    error = np.abs(depth.astype(np.float64) - depth_two)
+    assert float(np.median(error)) < 0.002 and float(np.mean(error > 0.01)) < 0.002
+    # The millimetre depth the world stores: depth_to_mm of the metres, to float32 rounding.
+    renderer.update_scene(world.data, "head")
+    rgb_mm, depth_mm = render_rgbd_mm(renderer)
+    assert np.array_equal(rgb_mm, rgb)
+    off = np.abs(depth_mm.astype(int) - depth_to_mm(depth))
+    assert int(off.max()) <= 1 and float(np.mean(off > 0)) < 1e-3
+    obs = world.observe()
+    assert np.array_equal(obs.depth_mm, depth_to_mm(obs.depth))  # mm in float, exactly
 
 
 def test_world_is_a_context_manager_and_sized_renders_close_their_renderer() -> None:

@@ -8,7 +8,6 @@ from typing import Any
 
 import numpy as np
 
-from atglab.images import depth_to_mm
 from transform._tags import DetectorConfig
 from transform.tactile import GraspThresholds, TactilePercept
 
@@ -40,8 +39,9 @@ class HandReading:
 class SensorFrame:
     """Everything perception reads at one step, exactly as the `frames`/`wrenches` rows store it.
 
-    `depth_mm` is the uint16 millimetre image that goes into the PNG (atglab.images.depth_to_mm),
-    never the float depth, so online and offline perception see identical inputs.
+    `depth_mm` is the noisy uint16 millimetre image (never the float depth), and `rgb` the noisy
+    image: the frames row stores the clean render and the noise key, and atglab.frames gives these
+    exact arrays back, so online and offline perception see identical inputs.
     """
 
     step: int
@@ -175,7 +175,8 @@ class Percept:
 def frame_from_observation(observation: Any, step: int) -> SensorFrame:
     """The SensorFrame for a `collect.observation.Observation`: what the collector stores.
 
-    The depth is quantised with `depth_to_mm` here, exactly as it is before PNG encoding.
+    The depth perception reads is the observation's noisy millimetre image (`depth_mm`, the
+    same as `depth_to_mm(depth)`), exactly what atglab.frames gives back from the stored row.
     """
     k = observation.intrinsics
     if tuple(observation.rgb.shape[:2]) != (k.height, k.width):
@@ -188,7 +189,7 @@ def frame_from_observation(observation: Any, step: int) -> SensorFrame:
         step=step,
         sim_time=float(observation.sim_time),
         rgb=observation.rgb,
-        depth_mm=depth_to_mm(observation.depth),
+        depth_mm=observation.depth_mm,
         fx=k.fx,
         fy=k.fy,
         cx=k.cx,
