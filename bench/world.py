@@ -1,5 +1,5 @@
-"""World speed: physics per ORBIT, render per RGB and depth frame, whole ORBIT actions, and
-the same ORBIT as a Gymnasium `env.step` (world + online perception + the ATG's reward).
+"""World speed: physics per ORBIT, render per RGB, depth and one-pass RGB-D frame, whole ORBIT
+actions, and the same ORBIT as a Gymnasium `env.step` (world + online perception + the ATG's reward).
 
 Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on.
 `env_step` is measured side by side: a second sequence alternates one bare world action
@@ -16,6 +16,7 @@ import time
 
 from atglab.seeding import Stream, make_rng
 from collect.env import ARCubeEnv
+from collect.rgbd import render_rgbd_mm
 from collect.world import World
 
 N_ACTIONS = 60
@@ -48,11 +49,18 @@ def main() -> None:
         depth_ms.append(time.perf_counter() - t0)
     renderer.disable_depth_rendering()
     env_ms, ratios, cpu_ratios = _env_pairs(world, centre, rng)
+    rgbd_ms = []  # what observe() does: both from one pass (collect/rgbd.py)
+    for _ in range(20):
+        renderer.update_scene(world.data, "head")
+        t0 = time.perf_counter()
+        render_rgbd_mm(renderer)
+        rgbd_ms.append(time.perf_counter() - t0)
     world.close()
     ms = 1000.0
     print(f"orbit_physics: {statistics.median(physics) * ms:.1f} ms")
     print(f"render_rgb_640x480: {statistics.median(rgb_ms) * ms:.1f} ms")
     print(f"render_depth_640x480: {statistics.median(depth_ms) * ms:.1f} ms")
+    print(f"render_rgbd_one_pass_640x480: {statistics.median(rgbd_ms) * ms:.1f} ms")
     print(f"orbit_action: {statistics.median(whole) * ms:.1f} ms")
     print(f"orbit_actions_per_s: {1.0 / statistics.mean(whole):.1f} 1/s")
     print(f"env_step: {statistics.median(env_ms) * ms:.1f} ms")

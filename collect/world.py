@@ -31,6 +31,7 @@ from collect.scene import ARM_HOME, ARM_JOINTS, HAND_RADIUS, HANDS, HEAD_OFFSET_
 from transform.tactile import TactilePercept, tactile_percept
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+_SKYBOX = int(mujoco.mjtRndFlag.mjRND_SKYBOX)
 
 
 class ActionError(ValueError):
@@ -363,7 +364,16 @@ class World:
     def _render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
         renderer = self._get_renderer()
         renderer.update_scene(self.data, self._camera)
-        return render_rgbd_mm(renderer)  # one pass for both (collect/rgbd.py)
+        # The head camera never sees the sky (at the orbit radius the horizon is ~13 degrees above
+        # the image's top edge, closer in it is higher still), yet the software renderer spent a
+        # third of each frame drawing the skybox behind the floor. Off for this camera only.
+        flags = renderer.scene.flags
+        sky = flags[_SKYBOX]
+        flags[_SKYBOX] = 0
+        try:
+            return render_rgbd_mm(renderer)  # one pass for both (collect/rgbd.py)
+        finally:
+            flags[_SKYBOX] = sky
 
     def render(
         self, camera: str = "head", width: int | None = None, height: int | None = None

@@ -268,6 +268,17 @@ def test_one_pass_rgbd_matches_the_renderers_two_passes(world: World) -> None:
     assert np.array_equal(rgb_mm, rgb)
     off = np.abs(depth_mm.astype(int) - depth_to_mm(depth))
     assert int(off.max()) <= 1 and float(np.mean(off > 0)) < 1e-3
+    # The head camera skips the skybox, which it never sees: the same image, to the last bit's
+    # wobble, in the start view and after orbits.
+    for theta in (0.0, 1.2, -2.4):
+        if theta:
+            world.orbit(theta, world.observe().object_pos)
+        renderer.update_scene(world.data, "head")
+        with_sky = render_rgbd_mm(renderer)
+        without = world._render_rgbd()
+        assert int(np.max(np.abs(without[0].astype(int) - with_sky[0]))) <= 1
+        assert int(np.max(np.abs(without[1].astype(int) - with_sky[1]))) <= 1
+    assert renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX]  # left on for other cameras
     obs = world.observe()
     assert np.array_equal(obs.depth_mm, depth_to_mm(obs.depth))  # mm in float, exactly
 
