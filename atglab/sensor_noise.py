@@ -42,25 +42,40 @@ class ImageNoise:
             object.__setattr__(self, name, value)
 
 
+def draw_image_noise(noise: ImageNoise, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's two standard-normal fields (RGB grain, depth ripple), float32 of `shape`.
+
+    They depend on the key alone, not on the image, so the world draws the next frame's on a
+    worker thread while the action simulates (numpy fills arrays without the GIL).
+    """
+    rng = make_rng(noise.seed, Stream.IMAGE_NOISE, noise.index, noise.camera)
+    # Both draws always happen, in this order, so the depth noise never depends on the RGB level.
+    grain = rng.standard_normal(shape, dtype=np.float32)
+    ripple = rng.standard_normal(shape, dtype=np.float32)
+    return grain, ripple
+
+
 def apply_image_noise(
-    rgb: np.ndarray, depth_mm: np.ndarray, noise: ImageNoise
+    rgb: np.ndarray,
+    depth_mm: np.ndarray,
+    noise: ImageNoise,
+    draws: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The noisy (RGB uint8, depth uint16 mm) a camera reports for the clean render.
 
     RGB: one luminance draw per pixel (not per channel), rounded, added, clipped to 0..255.
     Depth: a draw per pixel scaled by a + b z^2, added to the clean millimetre depth and rounded
-    to whole millimetres (at least 1); pixels without a reading stay without one.
+    to whole millimetres (at least 1); pixels without a reading stay without one. `draws` are
+    `draw_image_noise(noise, shape)` when already made (they are consumed), else drawn here.
     """
     rgb, depth_mm = np.asarray(rgb), np.asarray(depth_mm)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
     if depth_mm.dtype != np.uint16 or depth_mm.shape != rgb.shape[:2]:
         raise ValueError(f"depth_mm must be uint16 {rgb.shape[:2]}, got {depth_mm.shape}")
-    rng = make_rng(noise.seed, Stream.IMAGE_NOISE, noise.index, noise.camera)
-    shape = depth_mm.shape
-    # Both draws always happen, in this order, so the depth noise never depends on the RGB level.
-    grain = rng.standard_normal(shape, dtype=np.float32)
-    ripple = rng.standard_normal(shape, dtype=np.float32)
+    grain, ripple = draws if draws is not None else draw_image_noise(noise, depth_mm.shape)
+    if grain.shape != depth_mm.shape or ripple.shape != depth_mm.shape:
+        raise ValueError(f"noise draws are {grain.shape}, the image {depth_mm.shape}")
     if noise.pixel_noise > 0:
         # Rounded once per pixel and added as an integer: the same as rounding each channel's
         # sum (the clean value is whole), at a fraction of the float work.

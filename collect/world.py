@@ -8,7 +8,8 @@ logging and evaluation.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -16,7 +17,7 @@ import numpy as np
 from atglab.angles import wrap_scalar
 from atglab.objects import get_object
 from atglab.seeding import Stream, make_rng
-from atglab.sensor_noise import ImageNoise, apply_image_noise
+from atglab.sensor_noise import ImageNoise, apply_image_noise, draw_image_noise
 from collect.config import WorldConfig
 from collect.controllers import (
     clip_norm,
@@ -75,6 +76,9 @@ class World:
         self.model = build_model(self.config, self.object)
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
+        # The next frame's sensor-noise draws, made on a worker thread (atglab.sensor_noise).
+        self._noise_pool: ThreadPoolExecutor | None = None
+        self._next_draws: tuple[ImageNoise, Future] | None = None
         m = self.model
         self._base_qpos = np.array(
             [m.jnt_qposadr[m.joint(n).id] for n in ("base_x", "base_y", "base_yaw")]
@@ -331,7 +335,11 @@ class World:
             depth_noise_b=noise.depth_noise_b if on else 0.0,
         )
         self._internal.frames += 1
-        rgb, depth_mm = apply_image_noise(rgb_clean, depth_clean_mm, image_noise)
+        rgb, depth_mm = apply_image_noise(
+            rgb_clean, depth_clean_mm, image_noise, self._prefetched(image_noise)
+        )
+        if on:  # the next frame's draws, made while the next action simulates
+            self._prefetch(replace(image_noise, index=image_noise.index + 1), depth_mm.shape)
         fy = (cam_cfg.height / 2) / math.tan(math.radians(cam_cfg.fovy_deg) / 2)
         intrinsics = CameraIntrinsics(
             cam_cfg.width, cam_cfg.height, fy, fy, (cam_cfg.width - 1) / 2, (cam_cfg.height - 1) / 2
@@ -390,10 +398,24 @@ class World:
             renderer.update_scene(self.data, camera)
             return renderer.render()
 
+    def _prefetch(self, noise: ImageNoise, shape: tuple[int, int]) -> None:
+        if self._noise_pool is None:
+            self._noise_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-noise")
+        self._next_draws = (noise, self._noise_pool.submit(draw_image_noise, noise, shape))
+
+    def _prefetched(self, noise: ImageNoise) -> tuple[np.ndarray, np.ndarray] | None:
+        """The draws made ahead for exactly this key (a reset or set_state changes the key)."""
+        ahead, self._next_draws = self._next_draws, None
+        return ahead[1].result() if ahead is not None and ahead[0] == noise else None
+
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._noise_pool is not None:
+            self._noise_pool.shutdown(wait=True)
+            self._noise_pool = None
+        self._next_draws = None
 
     def __enter__(self) -> World:
         return self
