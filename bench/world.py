@@ -1,5 +1,6 @@
 """World speed: physics per ORBIT, render per RGB, depth and one-pass RGB-D frame, whole ORBIT
-actions, and the same ORBIT as a Gymnasium `env.step` (world + online perception + the ATG's reward).
+actions, and the same ORBIT as a Gymnasium `env.step` (world + online perception + the ATG's
+reward).
 
 Run as `python -m bench.world`. Median over a seeded sequence of random ORBITs, noise on.
 `env_step` is measured side by side: a second sequence alternates one bare world action

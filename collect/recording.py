@@ -79,7 +79,9 @@ BASE_SIZE = (0.40, 0.40, 0.16)  # m, bounding box of the chassis cylinder (radiu
 HEADING_LENGTH = 0.35  # m
 FORCE_SCALE = 0.01  # m per N for the wrist force arrows
 IMAGE_PLANE_DISTANCE = 0.15  # m, depth of the drawn frustum
-JPEG_QUALITY = 75  # the recording's camera image: 28 KiB a frame (85: 36 KiB), tags stay legible
+# The recording's camera image: quality 50 with optimised Huffman tables is 19 KiB a frame (75:
+# 28 KiB, lossless PNG: 53 KiB); a view only, the tags and their outlines stay clear.
+JPEG_QUALITY = 50
 HANDS_ORDER = ("left", "right")
 WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"), "N·m"))
 _AXIS_COLORS = [[230, 70, 70], [80, 200, 80], [80, 140, 255]]  # x, y, z alike in every plot
@@ -257,7 +259,7 @@ def _log_camera(stream: rr.RecordingStream, row: dict) -> None:
         ),
     )
     # Encoded images only (raw pixels would make a 500-step recording huge); the RGB as a JPEG,
-    # about 0.7x the bytes of the lossless PNG, which is all a viewer needs (docs/data.md).
+    # about 0.35x the bytes of the lossless PNG, which is all a viewer needs (docs/data.md).
     stream.log(RGB, rr.EncodedImage(contents=_jpeg(row["rgb_png"]), media_type="image/jpeg"))
     stream.log(DEPTH, rr.EncodedDepthImage(row["depth_png"], media_type="image/png", meter=1000.0))
 
@@ -266,7 +268,8 @@ def _jpeg(png: bytes) -> bytes:
     bgr = cv2.imdecode(np.frombuffer(png, dtype=np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:
         raise ValueError("frames rgb_png is not decodable")
-    ok, buffer = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY, cv2.IMWRITE_JPEG_OPTIMIZE, 1]
+    ok, buffer = cv2.imencode(".jpg", bgr, params)
     if not ok:
         raise ValueError("JPEG encoding failed")
     return buffer.tobytes()
