@@ -20,6 +20,7 @@ import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -410,12 +411,15 @@ def build(
         }
         for (s, s2), (mu, n, std) in orbit_truth(amap).items()
     ]
-    info = {"seed": seed, "step_deg": step_deg}
+    info: dict[str, Any] = {"seed": seed, "step_deg": step_deg}
     if obj != DEFAULT_OBJECT:  # the ARcube's summary stays as it was before the catalogue
         info["object"] = obj
     if validate:
         info["orbit_validation_samples"] = validate
         info["orbit_validation_agreement"] = validate_orbits(amap, seed, validate, progress, obj)
+    grasp_rows: list[dict]
+    grasp_aspects: set[str]
+    outcomes: list[dict]
     grasp_rows, grasp_aspects, outcomes = [], set(), []
     if "GRASP" in actions:
         grasp_rows, grasp_aspects, outcomes = grasp_truth(

@@ -87,7 +87,9 @@ def _readable_folders(con: duckdb.DuckDBPyConnection) -> list[str]:
     """The runs folder the views were built from, and the folders of add_views."""
     if not has_macro(con, RUNS_ROOT_MACRO):
         return view_folders(con)
-    return [con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()[0], *view_folders(con)]
+    row = con.execute(f"SELECT {RUNS_ROOT_MACRO}()").fetchone()
+    assert row is not None  # a SELECT without FROM returns one row
+    return [row[0], *view_folders(con)]
 
 
 def _sandbox(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:

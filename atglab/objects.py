@@ -122,7 +122,7 @@ def parse_catalogue(text: str, where: str) -> dict[str, ObjectSpec]:
     return {name: parse_entry(name, entry, where) for name, entry in data.items()}
 
 
-def load_catalogue(path: Path | None = None) -> dict[str, ObjectSpec]:
+def load_catalogue(path: str | Path | None = None) -> dict[str, ObjectSpec]:
     """Every object of the catalogue file (default: the one shipped in the package)."""
     path = Path(path) if path is not None else CATALOGUE
     try:
@@ -141,7 +141,7 @@ def object_names(path: Path | None = None) -> tuple[str, ...]:
     return tuple(_default_catalogue() if path is None else load_catalogue(path))
 
 
-def get_object(name: str, path: Path | None = None) -> ObjectSpec:
+def get_object(name: str, path: str | Path | None = None) -> ObjectSpec:
     """The catalogue entry called `name`; an unknown name lists the known ones."""
     catalogue = _default_catalogue() if path is None else load_catalogue(path)
     if name not in catalogue:

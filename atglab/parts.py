@@ -140,7 +140,7 @@ def committed_parts(run_dir: Path, table: str) -> list[Path]:
     segments = committed_segments(run_dir)
     if segments is None:
         return parts
-    return [p for p in parts if part_index(p) < segments]
+    return [p for p in parts if (i := part_index(p)) is not None and i < segments]
 
 
 def check_schema(path: Path, got: pa.Schema, table: str, schema: pa.Schema) -> None:

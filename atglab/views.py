@@ -193,11 +193,11 @@ def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:
 
 
 def view_folders(con: duckdb.DuckDBPyConnection) -> list[str]:
-    return (
-        list(con.execute(f"SELECT {FOLDERS_MACRO}()").fetchone()[0])
-        if has_macro(con, FOLDERS_MACRO)
-        else []
-    )
+    if not has_macro(con, FOLDERS_MACRO):
+        return []
+    row = con.execute(f"SELECT {FOLDERS_MACRO}()").fetchone()
+    assert row is not None  # a SELECT without FROM returns one row
+    return list(row[0])
 
 
 def _set_folders(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
@@ -206,10 +206,11 @@ def _set_folders(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
 
 
 def has_macro(con: duckdb.DuckDBPyConnection, name: str) -> bool:
-    found = con.execute(
+    row = con.execute(
         "SELECT count(*) FROM duckdb_functions() WHERE function_name = ?", [name]
-    ).fetchone()[0]
-    return bool(found)
+    ).fetchone()
+    assert row is not None  # count(*) returns one row
+    return bool(row[0])
 
 
 def _kept_from(db_path: Path, warn: Callable[[str], None]) -> tuple[dict[str, str], list[str]]:

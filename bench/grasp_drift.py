@@ -13,8 +13,8 @@ import sys
 
 import numpy as np
 
+from atglab.angles import wrap_scalar
 from atglab.seeding import Stream, make_rng
-from collect.controllers import wrap_angle
 from collect.world import World
 
 N_GRASPS = 40
@@ -41,17 +41,17 @@ def main(n: int = N_GRASPS) -> None:
             world.release(world.object_position())
         p1, y1 = _pose(world)
         moved.append(1000.0 * float(np.linalg.norm(p1 - p0)))
-        turned.append(abs(math.degrees(wrap_angle(y1 - y0))))
+        turned.append(abs(math.degrees(wrap_scalar(y1 - y0))))
     world.close()
-    moved, turned, held = np.array(moved), np.array(turned), np.array(held)
-    print(f"grasps: {n} ({int(held.sum())} held)")
-    print(f"grasp_drift_mean: {moved.mean():.1f} mm")
-    print(f"grasp_drift_max: {moved.max():.1f} mm")
-    print(f"grasp_yaw_mean: {turned.mean():.2f} deg")
-    print(f"grasp_yaw_max: {turned.max():.2f} deg")
-    if held.any():
-        print(f"held_grasp_drift_max: {moved[held].max():.1f} mm")
-        print(f"held_grasp_yaw_max: {turned[held].max():.2f} deg")
+    mm, deg, hold = np.array(moved), np.array(turned), np.array(held)
+    print(f"grasps: {n} ({int(hold.sum())} held)")
+    print(f"grasp_drift_mean: {mm.mean():.1f} mm")
+    print(f"grasp_drift_max: {mm.max():.1f} mm")
+    print(f"grasp_yaw_mean: {deg.mean():.2f} deg")
+    print(f"grasp_yaw_max: {deg.max():.2f} deg")
+    if hold.any():
+        print(f"held_grasp_drift_max: {mm[hold].max():.1f} mm")
+        print(f"held_grasp_yaw_max: {deg[hold].max():.2f} deg")
 
 
 if __name__ == "__main__":

@@ -48,7 +48,9 @@ def rendered_frames(views: int, seed: int = 0) -> tuple[list[SensorFrame], list[
     frames, rows = [], []
     for step in range(-1, views - 1):
         if step >= 0:
-            world.orbit(2 * math.pi / views, perception.centre)
+            centre = perception.centre
+            assert centre is not None  # the first frame sees the cube
+            world.orbit(2 * math.pi / views, centre)
         obs = world.observe()
         frame = frame_from_observation(obs, step)
         perception.observe(frame)
@@ -167,7 +169,7 @@ def accuracy_report() -> None:
 
 def _detector_report(views: list[Observation]) -> None:
     dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
-    detectors = {
+    detectors: dict[str, cv2.aruco.ArucoDetector | TagDetector] = {
         "opencv defaults": cv2.aruco.ArucoDetector(dictionary, cv2.aruco.DetectorParameters()),
         "atg-lab DetectorConfig": TagDetector(DetectorConfig()),
     }
@@ -200,7 +202,7 @@ def _detector_report(views: list[Observation]) -> None:
 
 
 def _position_report(views: list[Observation]) -> None:
-    errors: dict[str, list[float]] = {
+    errors: dict[str, list[float | np.floating]] = {
         k: []
         for k in (
             "depth pixel",

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from atglab.errors import cli_main, one_line
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     return cli_main("collect", _main, argv)
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.resume and args.force:

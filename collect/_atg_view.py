@@ -208,7 +208,7 @@ _MISSING = (62, 62, 62)  # no such edge (yet)
 
 
 @cache
-def _font(size: int) -> ImageFont.ImageFont:
+def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     return ImageFont.load_default(size=size)
 
 

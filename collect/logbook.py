@@ -205,7 +205,9 @@ class RunDir:
         experiences = []
         for name in RAW_TABLES:
             committed = [
-                p for p in list_parts(self.path, name) if part_index(p) < manifest.segments
+                p
+                for p in list_parts(self.path, name)
+                if (i := part_index(p)) is not None and i < manifest.segments
             ]
             if [part_index(p) for p in committed] != list(range(manifest.segments)):
                 raise RunError(

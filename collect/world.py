@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -175,9 +176,12 @@ class World:
         self._pending_wrenches = (
             None
             if pending is None
-            else tuple(
-                Wrench(hand, np.array(f), np.array(t), np.array(p))
-                for hand, (f, t, p) in zip(HANDS, pending, strict=True)
+            else cast(
+                tuple[Wrench, Wrench],  # one per hand: zip(..., strict=True) checked the length
+                tuple(
+                    Wrench(hand, np.array(f), np.array(t), np.array(p))
+                    for hand, (f, t, p) in zip(HANDS, pending, strict=True)
+                ),
             )
         )
 
@@ -529,7 +533,7 @@ class World:
     def _hand_targets(
         self, centre: np.ndarray, lateral: np.ndarray, offset: float | tuple[float, float]
     ) -> dict[str, np.ndarray]:
-        left, right = (offset, offset) if np.isscalar(offset) else offset
+        left, right = (offset, offset) if np.isscalar(offset) else cast(tuple[float, float], offset)
         return {"left": centre + left * lateral, "right": centre - right * lateral}
 
     def _above(self, targets: dict[str, np.ndarray], centre: np.ndarray) -> dict[str, np.ndarray]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 from atglab.angles import wrap
 from atglab.seeding import Stream, make_rng
@@ -28,7 +29,7 @@ ASPECTS = tuple(f"ARtag:{k}" for k in range(4)) + tuple(
 )
 
 
-def aspect_index(phi: np.ndarray) -> np.ndarray:
+def aspect_index(phi: npt.ArrayLike) -> np.ndarray:
     """Index into ASPECTS of the view from angle(s) phi (noise-free)."""
     phi = np.asarray(phi, dtype=float)
     face = np.mod(np.round(phi / _QUARTER), 4).astype(int)

@@ -7,6 +7,7 @@ names, and takes others by name; the first name of a subset is the baseline of i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from learn import LearnerConfig
 
@@ -18,7 +19,7 @@ class Variant:
 
 
 # The default before the wave-2 learner: coverage over LHS, gamma 0.5, no visit-based stop.
-_OLD = dict(rule="coverage", coverage="lhs", alpha=0.5, gamma=0.5, stop_visits=0)
+_OLD: dict[str, Any] = dict(rule="coverage", coverage="lhs", alpha=0.5, gamma=0.5, stop_visits=0)
 
 VARIANTS: dict[str, Variant] = {
     "random": Variant(LearnerConfig(policy="random")),

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,9 @@ class Model:
         # Visual aspects acted from fewer than stop_visits times: the stop test waits for them.
         self._short: set[str] = set()
 
-    def update(self, s: str, action: str, rho: np.ndarray, s2: str, step: int) -> Update:
+    def update(
+        self, s: str, action: str, rho: np.ndarray | Sequence[float], s2: str, step: int
+    ) -> Update:
         """Learn from <s, action, rho, s'>: store rho on its edge, reward, back up f(s, a, s')."""
         space = self.spaces.get(action)
         if space is None:

@@ -144,6 +144,7 @@ class ImslPolicy:
             index, score = self._best_point(aspect, action)
             if best is None or score > best[0]:
                 best = (score, action, index)
+        assert best is not None  # `available` is never empty
         _, action, index = best
         self._streak = self._streak + 1 if action == "GRASP" else 0
         return Selection(action, self._coverage.take(aspect, action, index), "coverage")
@@ -219,4 +220,6 @@ class RandomPolicy:
         return Selection(action, rho, "random")
 
 
-POLICIES = dict(zip(_config.POLICIES, (ImslPolicy, RandomPolicy), strict=True))
+POLICIES: dict[str, type[ImslPolicy] | type[RandomPolicy]] = dict(
+    zip(_config.POLICIES, (ImslPolicy, RandomPolicy), strict=True)
+)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from atglab.errors import cli_main
@@ -18,7 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     return cli_main("transform", _main, argv)
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: Sequence[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="python -m transform", description=__doc__)
     parser.add_argument("run_dir", type=Path, help="data/runs/RUN_ID")
     parser.add_argument(

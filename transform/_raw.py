@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 
 from atglab.errors import AtgError
@@ -130,8 +131,8 @@ def _observed_hands(wrenches: pa.Table) -> dict[int, tuple[HandReading, HandRead
         if hand in readings.setdefault(step, {}):
             raise DeriveError(f"wrenches step {step} ({hand}): two observed readings")
         readings[step][hand] = HandReading(
-            force=[data["fx"][i], data["fy"][i], data["fz"][i]],
-            position=[data["px"][i], data["py"][i], data["pz"][i]],
+            force=np.asarray([data["fx"][i], data["fy"][i], data["fz"][i]]),
+            position=np.asarray([data["px"][i], data["py"][i], data["pz"][i]]),
         )
     out = {}
     for step, by_hand in readings.items():
