@@ -230,6 +230,7 @@ def error_trace(
         new_edge = len(f) > known  # this action added an edge
         n_orbit += new_edge and log.action[i] == "ORBIT"
         if all_found is not None:
+            assert true_edges is not None  # all_found exists exactly when it does
             key = (log.aspect_before[i], log.action[i], log.aspect_after[i])
             n_all += new_edge and key in true_edges
             all_found[i] = n_all
@@ -238,6 +239,7 @@ def error_trace(
         mean_q[i] = sum(f.values()) / len(f)
         converged[i] = model.converged()
         if truth is not None:
+            assert error is not None and found is not None  # made when truth is given
             means = model.atg.orbit_means()
             error[i] = model_error(means, truth)
             found[i] = sum(key in means for key in truth)

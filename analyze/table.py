@@ -27,7 +27,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from scipy.stats import ttest_ind
@@ -48,8 +48,11 @@ DEFAULT_OUT = Path("data/results")
 class TruthLike(Protocol):
     """What the table needs of ground truth (analyze.ground_truth.Truth has it)."""
 
-    orbit: Mapping[tuple[str, str], float]
-    actions: tuple[str, ...]
+    # Read-only members, so the frozen Truth dataclass (and its dict) fit.
+    @property
+    def orbit(self) -> Mapping[tuple[str, str], float]: ...
+    @property
+    def actions(self) -> tuple[str, ...]: ...
 
 
 class TableError(ValueError):
@@ -181,7 +184,8 @@ def policy_errors(
             name: np.array([t.at(name, checkpoints) for t in traces], dtype=float) for name in names
         },
         curves=np.array([t.curve("error", last) for t in traces], dtype=float),
-        stop_error=tuple(float(t.error[-1]) for t in traces),
+        # Traces scored against truth (the curves above need it too): the error series exists.
+        stop_error=tuple(float(cast(np.ndarray, t.error)[-1]) for t in traces),
         stop_truth_found=tuple(
             int(t.all_truth_found[-1]) if t.all_truth_found is not None else -1 for t in traces
         ),
@@ -366,7 +370,7 @@ def metrics(table: TableI) -> dict:
             "stopped_early": len(stops),
         }
 
-    blocks = {
+    blocks: dict[str, Any] = {
         "action_set": trials_mod.action_set_name(table.action_set),
         "actions": final.actions,
         "truth_orbit_edges": table.truth_edges,
@@ -649,8 +653,8 @@ def _table_command(args: argparse.Namespace) -> int:
             imsl_steps = getattr(args, "imsl_steps", None) or steps
             if imsl_steps < steps:
                 raise TableError(f"--imsl-steps {imsl_steps} is below --steps {steps}")
-            budgets = {PROPOSED: imsl_steps, BASELINE: steps}
-            runs = trials_mod.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, budgets)
+            per_policy = {PROPOSED: imsl_steps, BASELINE: steps}
+            runs = trials_mod.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, per_policy)
             infos = [read_run_info(r.run_dir) for r in runs]
             check_action_sets(infos)  # reused folders could hold anything
         checkpoints = checkpoints_for(steps, args.every)

@@ -33,8 +33,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4)
     args = parser.parse_args()
     py = sys.executable
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         startup = min(
             _timed([py, "-c", "import collect.collector"]),
             _timed([py, "-c", "import analyze.identify, collect.world, transform"]),

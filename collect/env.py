@@ -47,7 +47,7 @@ import re
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium
 import numpy as np
@@ -103,6 +103,8 @@ class ARCubeEnv(gymnasium.Env):
     """The ARcube world as a `gymnasium.Env` (module docstring: the whole contract)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+    # Set in __init__ and by every seeded reset, never None here (gymnasium.Env allows None).
+    _np_random: np.random.Generator
 
     def __init__(
         self,
@@ -263,6 +265,7 @@ class ARCubeEnv(gymnasium.Env):
             )
         kind, rho = self._parse(action)
         available = self._available()
+        assert self._world is not None  # reset() made it before the rollout
         if kind not in available:
             state = "grasping" if self._world.grasping else "not grasping"
             reason = f"{kind} is not available while {state}; available: {', '.join(available)}"
@@ -294,6 +297,7 @@ class ARCubeEnv(gymnasium.Env):
     # ---------------------------------------------------------------------------- helpers
     def _available(self) -> tuple[str, ...]:
         # The learner's rule (docs/learner.md): RELEASE alone while grasping, never otherwise.
+        assert self._world is not None  # only called after reset()
         return (RELEASE,) if self._world.grasping else self.actions
 
     def _parse(self, action: Any) -> tuple[str, np.ndarray]:
@@ -352,21 +356,28 @@ class ARCubeEnv(gymnasium.Env):
         return value
 
     def _observation(self) -> dict[str, Any]:
+        # Only called after reset(): the world, the rollout and its first observation exist.
+        assert self._rollout is not None and self._world is not None
         aspect = self._rollout.aspect
         tags = np.zeros(self.n_tags, dtype=np.int8)
         tags[[int(i) for i in _TAG_TOKEN.findall(aspect)]] = 1
         obs: dict[str, Any] = {"tags": tags, "grasp": np.int64(self._world.grasping)}
         observation = self._rollout.observation
         if self.images:
+            assert observation is not None and self._rollout.frame is not None
             obs["rgb"] = observation.rgb.copy()
             obs["depth"] = self._rollout.frame.depth_mm.copy()
         if self.wrenches:
+            assert observation is not None
             wrench = np.array([np.concatenate([w.force, w.torque]) for w in observation.wrenches])
-            space = self.observation_space["wrench"]
+            # Built in __init__ as a Dict holding a Box.
+            space = cast(spaces.Box, cast(spaces.Dict, self.observation_space)["wrench"])
             obs["wrench"] = np.clip(wrench, space.low, space.high)
         return obs
 
     def _info(self, row: dict | None, invalid: str | None) -> dict[str, Any]:
+        # Only called after reset(): the world, the learner and the rollout exist.
+        assert self._rollout is not None and self._world is not None and self._learner is not None
         aspect = self._rollout.aspect
         index = self._vocabulary.setdefault(aspect, len(self._vocabulary))
         available = self._available()

@@ -26,7 +26,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium
 
@@ -100,6 +100,8 @@ class ExperienceLogger(gymnasium.Wrapper):
         self.episode += 1
         self.run_dir = out
         cfg = base.config
+        # reset() made the world, the learner and the first rows.
+        assert base.world is not None and base.learner is not None and base.last_rows is not None
         self._log = SegmentLog(
             run, manifest, base.world, base.learner, self._worker, cfg.commit_every, self.recording
         )
@@ -108,11 +110,12 @@ class ExperienceLogger(gymnasium.Wrapper):
         run.write_manifest(manifest)
         return obs, info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         base = self._base
         before = base.steps_done
         obs, reward, terminated, truncated, info = self.env.step(action)
         if self._log is not None and base.steps_done == before + 1:
+            assert base.last_rows is not None  # an executed step sets its rows
             self._log.add(base.last_rows)
         if terminated or truncated:
             self._finish(complete=True)
@@ -131,6 +134,7 @@ class ExperienceLogger(gymnasium.Wrapper):
         lock, self._lock = self._lock, None
         if log is None:
             return
+        assert lock is not None  # taken together with the log
         try:
             log.flush()
             log.manifest.status = "complete" if complete else "interrupted"

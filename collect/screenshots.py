@@ -131,7 +131,9 @@ def render(run: Path, out: Path, size: str, step: int | None, timeout: float) ->
         step = RunDir(run).read_manifest().steps_committed - 1
     width, height = (int(v) for v in size.split("x"))
     out.mkdir(parents=True, exist_ok=True)
-    shots = [(tab, out / f"rerun-{tab.lower()}.png") for tab in TABS]
+    shots: list[tuple[str | tuple[str, ...], Path]] = [
+        (tab, out / f"rerun-{tab.lower()}.png") for tab in TABS
+    ]
     shots.append(((TABS[1], ATG_TABS[1]), out / "rerun-atg-weighted.png"))
     port = _free_port()
     with _virtual_screen(width, height) as display:

@@ -82,7 +82,7 @@ def _main(args) -> int:
     except TrialError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    errors = {v: [] for v in VARIANTS}
+    errors: dict[str, list[np.ndarray]] = {v: [] for v in VARIANTS}
     try:
         scored = [
             (task, trace_run(run, truth.orbit)[1]) for task, run in zip(tasks, runs, strict=True)
