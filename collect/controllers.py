@@ -7,6 +7,7 @@ applies du as a velocity (base) or a position increment (arms) and runs the phys
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -85,7 +86,9 @@ def pose_potential(base: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.n
     return dphi, _IDENTITY
 
 
-def gaze_pitch(camera_height: float, camera_xy: np.ndarray, target: np.ndarray) -> float:
+def gaze_pitch(
+    camera_height: float, camera_xy: np.ndarray | Sequence[float], target: np.ndarray
+) -> float:
     """Head pitch (positive down) that points the optical axis at `target`."""
     horizontal = math.hypot(target[0] - camera_xy[0], target[1] - camera_xy[1])
     return math.atan2(camera_height - target[2], max(horizontal, 1e-6))
