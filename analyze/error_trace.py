@@ -15,7 +15,6 @@ run) is an error, never silently extended. Immediate rewards exist only for exec
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,7 @@ from analyze.forward_model import Queries
 from analyze.forward_model import score as forward_score
 from analyze.model_error import model_error
 from atglab.config_io import ConfigError, from_dict
+from atglab.manifest import ManifestError, manifest_path, read_manifest
 from atglab.parts import TableError, read_table
 from learn import LearnerConfig, Model, ReplayError, validate
 
@@ -59,28 +59,29 @@ class RunInfo:
 
 
 def read_run_info(run_dir: Path) -> RunInfo:
-    """Parse RUN_DIR/manifest.json; TraceError (one line) if it is missing or unusable."""
-    path = Path(run_dir) / "manifest.json"
+    """RUN_DIR/manifest.json via atglab.manifest; TraceError (one line) if missing or unusable."""
     try:
-        data = json.loads(path.read_text())
-        learner = from_dict(LearnerConfig, data.get("extra", {}).get("learner", {}))
-        return RunInfo(
-            path=Path(run_dir),
-            run_id=str(data["run_id"]),
-            seed=int(data["seed"]),
-            policy=str(data["policy"]),
-            actions=tuple(data["actions"]),
-            steps=int(data["steps"]),
-            status=str(data["status"]),
-            steps_committed=int(data.get("steps_committed", 0)),
-            reward=str(data["reward"]),
-            config=data.get("config", {}),
-            learner=learner,
-        )
-    except FileNotFoundError:
-        raise TraceError(f"{path}: no manifest (not a run directory)") from None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, ConfigError) as exc:
-        raise TraceError(f"{path}: unusable manifest ({type(exc).__name__}: {exc})") from exc
+        manifest = read_manifest(run_dir)
+    except ManifestError as exc:
+        raise TraceError(str(exc)) from exc
+    try:
+        learner = from_dict(LearnerConfig, manifest.extra.get("learner", {}), "extra.learner")
+    except (ConfigError, TypeError, AttributeError) as exc:
+        where = manifest_path(run_dir)
+        raise TraceError(f"{where}: field 'extra.learner' is unusable ({exc})") from exc
+    return RunInfo(
+        path=Path(run_dir),
+        run_id=manifest.run_id,
+        seed=manifest.seed,
+        policy=manifest.policy,
+        actions=tuple(manifest.actions),
+        steps=manifest.steps,
+        status=manifest.status,
+        steps_committed=manifest.steps_committed,
+        reward=manifest.reward,
+        config=manifest.config,
+        learner=learner,
+    )
 
 
 @dataclass(frozen=True, eq=False)

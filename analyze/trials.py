@@ -46,6 +46,7 @@ from tqdm import tqdm
 from analyze.error_trace import RunInfo, TraceError, read_run_info
 from analyze.lifeline import die_with
 from atglab.config_io import ConfigError, to_dict
+from atglab.manifest import manifest_path
 from atglab.seeding import spawn_seeds
 from atglab.version import code_version
 from collect.settings import (
@@ -319,7 +320,7 @@ def _mismatch(info: RunInfo, spec: TrialSpec, config: CollectConfig) -> str | No
 def decide(spec: TrialSpec, config: CollectConfig, force: bool = False) -> str:
     """'reuse', 'resume', 'collect' or 'overwrite' for `spec`'s folder; TrialError if it clashes."""
     folder = spec.run_dir
-    if not (folder / "manifest.json").exists():
+    if not manifest_path(folder).exists():
         if folder.exists() and any(folder.iterdir()):
             if force:
                 return "overwrite"

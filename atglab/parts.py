@@ -22,6 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from atglab.errors import AtgError
+from atglab.manifest import MANIFEST
 from atglab.schemas import SCHEMA_VERSION, TABLES
 
 
@@ -29,7 +30,6 @@ class TableError(AtgError, ValueError):
     """A table on disk is missing, corrupt or does not match its schema."""
 
 
-MANIFEST = "manifest.json"
 # The tables the collector commits segment by segment; part NNNNN is segment NNNNN.
 RAW_TABLES = ("experiences", "frames", "wrenches", "poses")
 _PART = re.compile(r"^part-(\d{5})\.parquet$")

@@ -32,7 +32,8 @@ from pathlib import Path
 import duckdb
 
 from atglab.errors import one_line
-from atglab.parts import MANIFEST, RAW_TABLES, TableError, check_part, committed_parts, part_index
+from atglab.manifest import MANIFEST
+from atglab.parts import RAW_TABLES, TableError, check_part, committed_parts, part_index
 from atglab.schemas import TABLES
 
 DEFAULT_DB = Path("data/atg.duckdb")

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from atglab.errors import cli_main, one_line
+from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
 from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
 from learn import POLICIES
@@ -163,7 +164,7 @@ def _main(argv: Sequence[str] | None) -> int:
     manifest = outcome.manifest
     _refresh_database(out)
     if outcome.interrupted:
-        if not (out / "manifest.json").exists():
+        if not (out / MANIFEST).exists():
             print("collect: interrupted before the first action; nothing written", file=sys.stderr)
         else:
             print(

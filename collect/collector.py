@@ -14,12 +14,13 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.config_io import differences, to_dict
+from atglab.manifest import Manifest
 from atglab.objects import get_object
 from atglab.parts import part_path, read_part
 from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
 from collect.checks import check_config
-from collect.logbook import RAW_TABLES, Manifest, RunDir, RunError, state_to_json
+from collect.logbook import RAW_TABLES, RunDir, RunError, state_to_json
 from collect.recording import AtgEdge, AtgSnapshot, write_segment
 from collect.rollout import Rollout, StepRows
 from collect.settings import CollectConfig, learner_config, perception_config

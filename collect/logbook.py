@@ -13,15 +13,12 @@ killed collector never leaves a stale lock, and a second writer is refused with 
 
 from __future__ import annotations
 
-import dataclasses
 import fcntl
 import json
 import os
 import re
-import typing
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +26,8 @@ import numpy as np
 import pyarrow as pa
 
 from atglab.errors import AtgError
+from atglab.manifest import MANIFEST, Manifest, read_manifest, write_manifest
 from atglab.parts import (
-    MANIFEST,
     RAW_TABLES,
     TableError,
     list_parts,
@@ -48,87 +45,6 @@ _INDEXED = re.compile(r"^(?:part|recording|state)-(\d{5})\.")
 
 class RunError(AtgError, ValueError):
     """The run folder cannot be used as asked (exists, mismatched, corrupt)."""
-
-
-@dataclass
-class Manifest:
-    run_id: str
-    seed: int
-    policy: str
-    reward: str
-    actions: list[str]
-    steps: int
-    commit_every: int
-    recording: bool
-    config: dict[str, Any]
-    code_version: str
-    schema_version: str
-    mujoco_version: str
-    status: str = "running"  # running | complete | interrupted
-    steps_committed: int = 0
-    segments: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def to_json(self) -> str:
-        return json.dumps(self.__dict__, indent=2, sort_keys=True) + "\n"
-
-    @classmethod
-    def from_json(cls, text: str, path: Path) -> Manifest:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise RunError(f"{path}: not a valid manifest ({exc})") from exc
-        if not isinstance(data, dict):
-            raise RunError(f"{path}: not a valid manifest (expected a JSON object)")
-        hints = typing.get_type_hints(cls)
-        for f in dataclasses.fields(cls):
-            if (
-                f.name not in data
-                and f.default is dataclasses.MISSING
-                and (f.default_factory is dataclasses.MISSING)
-            ):
-                raise RunError(f"{path}: field '{f.name}' is missing")
-            if f.name in data and not _fits(data[f.name], hints[f.name]):
-                raise RunError(f"{path}: field '{f.name}' has the wrong type: {data[f.name]!r}")
-        unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
-        if unknown:
-            raise RunError(f"{path}: unknown field '{unknown[0]}'")
-        manifest = cls(**data)
-        if min(manifest.steps_committed, manifest.segments, manifest.seed) < 0:
-            raise RunError(f"{path}: negative seed, segments or steps_committed")
-        return manifest
-
-    def identity(self) -> dict[str, Any]:
-        """What must match for --resume to continue this run."""
-        return {
-            "seed": self.seed,
-            "policy": self.policy,
-            "reward": self.reward,
-            "actions": self.actions,
-            "steps": self.steps,
-            "commit_every": self.commit_every,
-            "recording": self.recording,
-            "config": self.config,
-            "code_version": self.code_version,
-            "schema_version": self.schema_version,
-            "mujoco_version": self.mujoco_version,
-        }
-
-
-def _fits(value: Any, hint: Any) -> bool:
-    """A manifest value against its field's type (JSON: int, str, bool, list[str], dict)."""
-    if hint is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if hint is bool:
-        return isinstance(value, bool)
-    if hint is str:
-        return isinstance(value, str)
-    origin = typing.get_origin(hint)
-    if origin is list:
-        return isinstance(value, list) and all(isinstance(v, str) for v in value)
-    if origin is dict:
-        return isinstance(value, dict)
-    return True
 
 
 class RunDir:
@@ -166,11 +82,10 @@ class RunDir:
     def read_manifest(self) -> Manifest:
         if not self.manifest_path.exists():
             raise RunError(f"{self.manifest_path}: no manifest, nothing to resume")
-        return Manifest.from_json(self.manifest_path.read_text(), self.manifest_path)
+        return read_manifest(self.path)
 
     def write_manifest(self, manifest: Manifest) -> None:
-        self.path.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(self.manifest_path, manifest.to_json().encode())
+        write_manifest(self.path, manifest)
 
     def checkpoint_path(self, segment: int) -> Path:
         return self.path / "checkpoints" / f"state-{segment:05d}.json"

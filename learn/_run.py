@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 from atglab.config_io import from_dict, to_dict
+from atglab.manifest import manifest_path, read_manifest
 from atglab.parts import file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.version import code_version
 from learn._config import LearnerConfig
@@ -25,18 +26,24 @@ def load_config(run_dir: Path, config_path: Path | None = None) -> LearnerConfig
     """The learner config of a run: the JSON file `config_path` if given, else the effective
     config the collector stored in manifest.json under `extra.learner`, else the defaults.
     Raises ReplayError if the JSON is unusable."""
-    source = Path(config_path) if config_path else Path(run_dir) / "manifest.json"
-    if config_path is None and not source.exists():
-        return LearnerConfig()
+    if config_path is None:
+        if not manifest_path(run_dir).exists():
+            return LearnerConfig()
+        # ManifestError (one line naming the field) if the manifest itself is unusable.
+        source, data = manifest_path(run_dir), read_manifest(run_dir).extra.get("learner", {})
+        where = "field 'extra.learner' is unusable"
+    else:
+        source, where = Path(config_path), "unusable learner config"
+        try:
+            data = json.loads(source.read_text())
+        except (OSError, ValueError) as exc:
+            raise ReplayError(f"{source}: {where} ({exc})") from exc
     try:
-        data = json.loads(source.read_text())
-        if config_path is None:
-            data = data.get("extra", {}).get("learner", {})
         if not isinstance(data, dict):
             raise ValueError(f"expected an object, got {data!r}")
         return from_dict(LearnerConfig, data)
-    except (OSError, ValueError, AttributeError) as exc:  # config_io.ConfigError is a ValueError
-        raise ReplayError(f"{source}: unusable learner config ({exc})") from exc
+    except ValueError as exc:  # config_io.ConfigError is a ValueError
+        raise ReplayError(f"{source}: {where} ({exc})") from exc
 
 
 def replay_run(

@@ -22,6 +22,7 @@ import pyarrow as pa
 
 from atglab.config_io import to_dict
 from atglab.errors import AtgError
+from atglab.manifest import ManifestError, read_manifest
 from atglab.objects import DEFAULT_OBJECT
 from atglab.parts import TableError, file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.version import code_version
@@ -76,19 +77,14 @@ class ObjectModel:
         return tuple(e for e in self.edges if e.aspect_from == aspect and e.action == action)
 
 
-def _manifest(run_dir: Path) -> dict:
-    path = run_dir / "manifest.json"
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise LibraryError(f"{path}: not a readable run manifest ({exc})") from exc
-
-
 def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
     """Replay the first `budget` actions of RUN_DIR (all if None) into an ObjectModel."""
     run_dir = Path(run_dir)
-    manifest = _manifest(run_dir)
-    world = manifest.get("config", {}).get("world", {})
+    try:
+        manifest = read_manifest(run_dir)
+    except ManifestError as exc:
+        raise LibraryError(str(exc)) from exc
+    world = manifest.config.get("world", {})
     obj = world.get("object", DEFAULT_OBJECT)  # runs from before the catalogue: the ARcube
     try:
         config = load_config(run_dir)
@@ -102,7 +98,7 @@ def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
                 f"{run_dir}: --budget {budget} is outside the run's 1..{table.num_rows} actions"
             )
         table = table.slice(0, budget)
-    reward = manifest.get("reward", "diffvar")
+    reward = manifest.reward
     try:
         result = replay(validate(table), reward, config)
     except ReplayError as exc:
@@ -121,14 +117,14 @@ def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
     provenance = Provenance(
-        run_id=str(manifest.get("run_id", run_dir.name)),
+        run_id=manifest.run_id,
         object=str(obj),
-        policy=str(manifest.get("policy", config.policy)),
-        reward=str(reward),
+        policy=manifest.policy,
+        reward=reward,
         rule=config.rule,
-        seed=int(manifest.get("seed", 0)),
+        seed=manifest.seed,
         budget=table.num_rows,
-        run_code_version=str(manifest.get("code_version", "")),
+        run_code_version=manifest.code_version,
         code_version=code_version(),
     )
     return ObjectModel(provenance, aspects, edges)

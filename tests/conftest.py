@@ -43,3 +43,39 @@ def ray_local():
             os.environ.pop("PYTHONPATH", None)
         else:
             os.environ["PYTHONPATH"] = previous
+
+
+@pytest.fixture
+def run_manifest():
+    """`write(run_dir, **fields)`: a complete RUN_DIR/manifest.json in the collector's form,
+    through atglab.manifest, with `fields` changed. The defaults commit every part on disk of the
+    experiences table (`segments`), so a hand-made run reads like a collected one."""
+    from atglab.manifest import Manifest, write_manifest
+    from atglab.parts import list_parts
+    from atglab.schemas import SCHEMA_VERSION
+
+    def write(run_dir: Path, **fields) -> Path:
+        run_dir = Path(run_dir)
+        parts = len(list_parts(run_dir, "experiences"))
+        values = {
+            "run_id": run_dir.name,
+            "seed": 1,
+            "policy": "imsl",
+            "reward": "diffvar",
+            "actions": ["ORBIT"],
+            "steps": 1,
+            "commit_every": 6,
+            "recording": False,
+            "config": {},
+            "code_version": "0.1.0+test",
+            "schema_version": SCHEMA_VERSION,
+            "mujoco_version": "test",
+            "status": "complete",
+            "steps_committed": 0,
+            "segments": parts,
+            "extra": {},
+        }
+        write_manifest(run_dir, Manifest(**(values | fields)))
+        return run_dir
+
+    return write

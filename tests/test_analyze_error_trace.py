@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -162,7 +161,7 @@ def test_compare_summarises_each_reward_on_the_same_graph() -> None:
     assert summaries[1].reward_total > summaries[0].reward_total
 
 
-def write_run(folder: Path, rows, status: str = "complete", **manifest) -> Path:
+def write_run(run_manifest, folder: Path, rows, status: str = "complete", **manifest) -> Path:
     """A run folder as the collector leaves it, without simulating anything."""
     table = make_table(rows, run_id=folder.name)
     write_part(folder, "experiences", 0, table)
@@ -178,29 +177,27 @@ def write_run(folder: Path, rows, status: str = "complete", **manifest) -> Path:
         "config": {},
         "extra": {"learner": to_dict(CONFIG)},
     }
-    data.update(manifest)
-    (folder / "manifest.json").write_text(json.dumps(data))
-    return folder
+    return run_manifest(folder, **(data | manifest))
 
 
-def test_trace_run_reads_the_runs_reward_and_config(tmp_path: Path) -> None:
-    run = write_run(tmp_path / "run", WALK)
+def test_trace_run_reads_the_runs_reward_and_config(tmp_path: Path, run_manifest) -> None:
+    run = write_run(run_manifest, tmp_path / "run", WALK)
     info, trace = trace_run(run, TRUTH)
     assert info.policy == "imsl" and info.actions == ("ORBIT",) and info.learner == CONFIG
     assert trace.reproduces_log and trace.n == len(WALK)
     # Another learner config than the one logged gives other values: flagged, not hidden.
     other = to_dict(LearnerConfig(alpha=0.25))
-    write_run(tmp_path / "other", WALK, extra={"learner": other})
+    write_run(run_manifest, tmp_path / "other", WALK, extra={"learner": other})
     assert not trace_run(tmp_path / "other", TRUTH)[1].reproduces_log
 
 
-def test_unusable_runs_fail_with_one_line(tmp_path: Path) -> None:
+def test_unusable_runs_fail_with_one_line(tmp_path: Path, run_manifest) -> None:
     with pytest.raises(TraceError, match="no manifest"):
         read_run_info(tmp_path)
     (tmp_path / "manifest.json").write_text("{not json")
-    with pytest.raises(TraceError, match="unusable manifest"):
+    with pytest.raises(TraceError, match="not a valid manifest"):
         read_run_info(tmp_path)
-    run = write_run(tmp_path / "run", WALK)
+    run = write_run(run_manifest, tmp_path / "run", WALK)
     for part in (run / "experiences").glob("*.parquet"):
         part.unlink()
     with pytest.raises(TraceError, match="no parts") as err:

@@ -38,7 +38,7 @@ def test_trials_are_paired_and_seeded_from_one_root(tmp_path: Path) -> None:
     assert plan_trials(("imsl",), 3, 40, ("ORBIT",), 8, tmp_path)[2].seed != seeds[2]
 
 
-def write_manifest(spec, status: str = "complete", **changes) -> None:
+def write_manifest(run_manifest, spec, status: str = "complete", **changes) -> None:
     data = {
         "run_id": spec.run_dir.name,
         "seed": spec.seed,
@@ -50,23 +50,21 @@ def write_manifest(spec, status: str = "complete", **changes) -> None:
         "config": json.loads(json.dumps(to_dict(CONFIG))),
         "extra": {},
     }
-    data.update(changes)
-    spec.run_dir.mkdir(parents=True, exist_ok=True)
-    (spec.run_dir / "manifest.json").write_text(json.dumps(data))
+    run_manifest(spec.run_dir, **(data | changes))
 
 
-def test_decide_reuses_resumes_or_refuses(tmp_path: Path) -> None:
+def test_decide_reuses_resumes_or_refuses(tmp_path: Path, run_manifest) -> None:
     spec = plan_trials(("imsl",), 1, 40, ("ORBIT",), 0, tmp_path)[0]
     assert decide(spec, CONFIG) == "collect"
-    write_manifest(spec)
+    write_manifest(run_manifest, spec)
     assert decide(spec, CONFIG) == "reuse"
-    write_manifest(spec, status="interrupted")
+    write_manifest(run_manifest, spec, status="interrupted")
     assert decide(spec, CONFIG) == "resume"
-    write_manifest(spec, seed=spec.seed + 1)
+    write_manifest(run_manifest, spec, seed=spec.seed + 1)
     with pytest.raises(TrialError, match=f"seed {spec.seed + 1}, wanted {spec.seed}"):
         decide(spec, CONFIG)
     assert decide(spec, CONFIG, force=True) == "overwrite"
-    write_manifest(spec, config={"commit_every": 5})
+    write_manifest(run_manifest, spec, config={"commit_every": 5})
     with pytest.raises(TrialError, match="config"):
         decide(spec, CONFIG)
     (spec.run_dir / "manifest.json").unlink()
@@ -76,15 +74,15 @@ def test_decide_reuses_resumes_or_refuses(tmp_path: Path) -> None:
         decide(spec, CONFIG)  # a folder with something else in it is never overwritten silently
 
 
-def test_run_trials_checks_every_folder_before_running_any(tmp_path: Path) -> None:
+def test_run_trials_checks_every_folder_before_running_any(tmp_path: Path, run_manifest) -> None:
     specs = plan_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path)
     for spec in specs:
-        write_manifest(spec)
+        write_manifest(run_manifest, spec)
     runs = run_trials(
         ("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG, progress=False
     )
     assert [r.run_dir for r in runs] == [s.run_dir for s in specs] and all(r.reused for r in runs)
-    write_manifest(specs[-1], steps=41)
+    write_manifest(run_manifest, specs[-1], steps=41)
     with pytest.raises(TrialError, match="steps 41, wanted 40"):
         run_trials(
             ("imsl", "random"),

@@ -112,15 +112,15 @@ def test_a_worker_killed_mid_run_is_retried_and_gives_the_same_runs(
             assert mine[table].equals(theirs[table]), f"{spec.run_dir.name}: {table}"
 
 
-def test_a_rerun_task_resumes_the_run_its_dead_worker_started(tmp_path) -> None:
+def test_a_rerun_task_resumes_the_run_its_dead_worker_started(tmp_path, run_manifest) -> None:
     # The planner said "collect"; a worker died after writing the manifest. The retry must
     # resume that run, not refuse the folder that now exists (no simulation needed to decide).
     spec = _plan(tmp_path)[0]
-    _write_manifest(spec, status="running")
+    _write_manifest(run_manifest, spec, status="running")
     assert trials._redecide(TrialTask(spec, CONFIG, "collect")) == "resume"
-    _write_manifest(spec, status="complete")
+    _write_manifest(run_manifest, spec, status="complete")
     assert trials._redecide(TrialTask(spec, CONFIG, "collect")) == "reuse"
-    _write_manifest(spec, status="running", seed=spec.seed + 1)
+    _write_manifest(run_manifest, spec, status="running", seed=spec.seed + 1)
     with pytest.raises(TrialError, match="seed"):
         trials._redecide(TrialTask(spec, CONFIG, "collect"))  # someone else's run: refused
     assert trials._redecide(TrialTask(spec, CONFIG, "overwrite")) == "overwrite"
@@ -161,7 +161,7 @@ def test_object_store_run_roots_are_refused_with_one_line() -> None:
     assert trials.run_root("data/runs").is_absolute()
 
 
-def _write_manifest(spec, status: str, **changes) -> None:
+def _write_manifest(run_manifest, spec, status: str, **changes) -> None:
     data = {
         "run_id": spec.run_dir.name,
         "seed": spec.seed,
@@ -173,8 +173,7 @@ def _write_manifest(spec, status: str, **changes) -> None:
         "config": json.loads(json.dumps(to_dict(CONFIG))),
         "extra": {},
     } | changes
-    spec.run_dir.mkdir(parents=True, exist_ok=True)
-    (spec.run_dir / "manifest.json").write_text(json.dumps(data))
+    run_manifest(spec.run_dir, **data)
 
 
 def _args(**given):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -26,7 +25,7 @@ ROWS = [
 ]
 
 
-def _run(root: Path, name: str, obj: str | None) -> Path:
+def _run(run_manifest, root: Path, name: str, obj: str | None) -> Path:
     """A run folder with a hand-written experiences table and manifest (the collector's form)."""
     run = root / name
     rows = [
@@ -49,22 +48,12 @@ def _run(root: Path, name: str, obj: str | None) -> Path:
     ]
     write_part(run, "experiences", 0, pa.Table.from_pylist(rows))
     world = {} if obj is None else {"object": obj}
-    manifest = {
-        "run_id": name,
-        "seed": 3,
-        "policy": "imsl",
-        "reward": "diffvar",
-        "config": {"world": world},
-        "code_version": "0.1.0+test",
-        "extra": {},
-    }
-    (run / "manifest.json").write_text(json.dumps(manifest))
-    return run
+    return run_manifest(run, seed=3, config={"world": world}, code_version="0.1.0+test")
 
 
-def test_library_round_trip_with_provenance(tmp_path) -> None:
-    old = _run(tmp_path / "runs", "old", None)  # before the catalogue: the ARcube
-    box = _run(tmp_path / "runs", "box", "ARbox")
+def test_library_round_trip_with_provenance(tmp_path, run_manifest) -> None:
+    old = _run(run_manifest, tmp_path / "runs", "old", None)  # before the catalogue: the ARcube
+    box = _run(run_manifest, tmp_path / "runs", "box", "ARbox")
     out = tmp_path / "models"
     assert learn_main(["library", str(old), str(box), "--out", str(out), "--budget", "3"]) == 0
     models = load_library(out)
@@ -90,9 +79,9 @@ def test_library_round_trip_with_provenance(tmp_path) -> None:
     assert "b | grasp" in dict(full.aspects)
 
 
-def test_library_bad_input_exits_2_and_writes_nothing(tmp_path, capsys) -> None:
-    a = _run(tmp_path / "runs", "a", "ARbox")
-    b = _run(tmp_path / "runs", "b", "ARbox")
+def test_library_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, run_manifest) -> None:
+    a = _run(run_manifest, tmp_path / "runs", "a", "ARbox")
+    b = _run(run_manifest, tmp_path / "runs", "b", "ARbox")
     out = tmp_path / "models"
     assert learn_main(["library", str(a), str(b), "--out", str(out)]) == 2
     assert "two runs of object 'ARbox'" in capsys.readouterr().err

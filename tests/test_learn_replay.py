@@ -1,6 +1,5 @@
 """`learn replay`: determinism, reward side by side, reproduction of the log, bad input."""
 
-import json
 import math
 import subprocess
 import sys
@@ -140,13 +139,12 @@ def test_missing_table_and_unknown_reward_exit_2(tmp_path, capsys):
     assert exc.value.code == 2
 
 
-def test_config_comes_from_manifest_and_bad_config_exits_2(tmp_path, capsys):
+def test_config_comes_from_manifest_and_bad_config_exits_2(tmp_path, capsys, run_manifest):
     config = LearnerConfig(alpha=0.2, gamma=0.9)
     run_dir = _run_dir(tmp_path, _log(config=config))
-    manifest = {"run_id": "run", "extra": {"learner": to_dict(config)}}
-    (run_dir / "manifest.json").write_text(json.dumps(manifest))
+    run_manifest(run_dir, extra={"learner": to_dict(config)})
     assert main(["replay", str(run_dir), "--reward", "diffvar", "--check"]) == 0
-    (run_dir / "manifest.json").write_text(json.dumps({"extra": {"learner": {"alpha": 7}}}))
+    run_manifest(run_dir, extra={"learner": {"alpha": 7}})
     (run_dir / "atg").rename(tmp_path / "old-atg")
     assert main(["replay", str(run_dir), "--reward", "infogain"]) == 2
     assert "alpha" in capsys.readouterr().err

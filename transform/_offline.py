@@ -7,13 +7,13 @@ anything is written, so bad input leaves no partial output.
 
 from __future__ import annotations
 
-import json
 from importlib import metadata
 from pathlib import Path
 
 import pyarrow as pa
 
 from atglab.config_io import ConfigError, from_dict
+from atglab.manifest import manifest_path, read_manifest
 from atglab.parts import file_metadata, list_parts, write_part
 from transform._perception import Perception
 from transform._raw import DeriveError, read_raw_run
@@ -21,7 +21,6 @@ from transform._records import PerceptionConfig
 from transform._tables import percept_tables
 
 DERIVED_TABLES = ("features", "aspects")
-MANIFEST = "manifest.json"  # written by the collector (collect/logbook.py)
 
 
 def derive_tables(run_dir: Path, config: PerceptionConfig | None = None) -> dict[str, pa.Table]:
@@ -38,15 +37,14 @@ def derive_tables(run_dir: Path, config: PerceptionConfig | None = None) -> dict
 
 def run_perception_config(run_dir: Path) -> PerceptionConfig:
     """The PerceptionConfig recorded in RUN_DIR/manifest.json, else the defaults."""
-    path = Path(run_dir) / MANIFEST
+    path = manifest_path(run_dir)
     if not path.exists():
         return PerceptionConfig()
+    recorded = read_manifest(run_dir).extra.get("perception")  # ManifestError: one line
     try:
-        manifest = json.loads(path.read_text())
-        recorded = manifest.get("extra", {}).get("perception")
         return PerceptionConfig() if recorded is None else from_dict(PerceptionConfig, recorded)
-    except (OSError, json.JSONDecodeError, AttributeError, ConfigError) as exc:
-        raise DeriveError(f"{MANIFEST}: cannot read the perception config ({exc})") from exc
+    except (AttributeError, TypeError, ConfigError) as exc:
+        raise DeriveError(f"{path}: field 'extra.perception' is unusable ({exc})") from exc
 
 
 def existing_outputs(out_dir: Path) -> list[str]:

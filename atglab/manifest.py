@@ -1,0 +1,132 @@
+"""A run's manifest.json: its one definition, reader and writer.
+
+The collector writes it (collect/logbook.py) as the run's commit point; transform, learn and
+analyze read it through `read_manifest`, which checks every field once, here, and raises one
+ManifestError naming the file and the field. The on-disk format is `json.dumps(fields,
+indent=2, sort_keys=True)` plus a newline, so existing runs read back unchanged.
+
+Not frozen on purpose: the collector's commit worker advances `segments` and `steps_committed`
+of the one manifest object the main thread later stamps with its `status`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from atglab.errors import AtgError
+
+MANIFEST = "manifest.json"  # the file name, relative to the run folder
+
+
+class ManifestError(AtgError, ValueError):
+    """A run's manifest.json is missing, not JSON, or has a missing or wrong-typed field."""
+
+
+@dataclass
+class Manifest:
+    run_id: str
+    seed: int
+    policy: str
+    reward: str
+    actions: list[str]
+    steps: int
+    commit_every: int
+    recording: bool
+    config: dict[str, Any]
+    code_version: str
+    schema_version: str
+    mujoco_version: str
+    status: str = "running"  # running | complete | interrupted
+    steps_committed: int = 0
+    segments: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(self.__dict__, indent=2, sort_keys=True) + "\n"
+
+    @classmethod
+    def from_json(cls, text: str, path: Path) -> Manifest:
+        """Parse and check the text of `path`; ManifestError naming the field if it is unusable."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ManifestError(f"{path}: not a valid manifest ({exc})") from exc
+        if not isinstance(data, dict):
+            raise ManifestError(f"{path}: not a valid manifest (expected a JSON object)")
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+            if f.name not in data and required:
+                raise ManifestError(f"{path}: field '{f.name}' is missing")
+            if f.name in data and not _fits(data[f.name], hints[f.name]):
+                raise ManifestError(
+                    f"{path}: field '{f.name}' has the wrong type: {data[f.name]!r}"
+                )
+        unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ManifestError(f"{path}: unknown field '{unknown[0]}'")
+        for name in ("seed", "steps_committed", "segments"):
+            if data.get(name, 0) < 0:
+                raise ManifestError(f"{path}: field '{name}' is negative: {data[name]!r}")
+        return cls(**data)
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for --resume to continue this run."""
+        return {
+            "seed": self.seed,
+            "policy": self.policy,
+            "reward": self.reward,
+            "actions": self.actions,
+            "steps": self.steps,
+            "commit_every": self.commit_every,
+            "recording": self.recording,
+            "config": self.config,
+            "code_version": self.code_version,
+            "schema_version": self.schema_version,
+            "mujoco_version": self.mujoco_version,
+        }
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """A manifest value against its field's type (JSON: int, str, bool, list[str], dict)."""
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    origin = typing.get_origin(hint)
+    if origin is list:
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
+    if origin is dict:
+        return isinstance(value, dict)
+    return True
+
+
+def manifest_path(run_dir: Path) -> Path:
+    return Path(run_dir) / MANIFEST
+
+
+def read_manifest(run_dir: Path) -> Manifest:
+    """RUN_DIR/manifest.json, checked field by field; ManifestError (one line) otherwise."""
+    path = manifest_path(run_dir)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ManifestError(f"{path}: no manifest (not a run folder)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ManifestError(f"{path}: not a readable manifest ({exc})") from exc
+    return Manifest.from_json(text, path)
+
+
+def write_manifest(run_dir: Path, manifest: Manifest) -> None:
+    """Write RUN_DIR/manifest.json atomically (temporary name, fsync, rename)."""
+    from atglab.parts import write_bytes_atomic  # parts imports MANIFEST from here
+
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(manifest_path(run_dir), manifest.to_json().encode())
