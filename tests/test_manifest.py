@@ -94,4 +94,5 @@ def test_a_reader_exits_2_with_one_line_naming_the_field(tmp_path, module, args,
     main = importlib.import_module(f"{module}.__main__").main
     assert main([a.format(run=run) for a in args]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and "field 'segments'" in lines[0] and MANIFEST in lines[0], lines
+    assert len(lines) == 1 and "field 'segments' has the wrong type" in lines[0], lines
+    assert str(run / MANIFEST) in lines[0]

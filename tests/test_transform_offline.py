@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 import subprocess
@@ -213,18 +212,14 @@ def test_derive_tables_is_deterministic(run):
         assert first[name].equals(second[name])
 
 
-def test_the_perception_config_comes_from_the_manifest(run, tmp_path, capsys):
+def test_the_perception_config_comes_from_the_manifest(run, tmp_path, capsys, run_manifest):
     run_dir = tmp_path / "run"
     shutil.copytree(run.run_dir, run_dir)
     assert run_perception_config(run_dir) == PerceptionConfig()  # no manifest: defaults
     recorded = PerceptionConfig(moved_distance=0.05, grasp=GraspThresholds(min_compression=4.0))
-    (run_dir / "manifest.json").write_text(
-        json.dumps({"run_id": "run", "extra": {"perception": to_dict(recorded)}})
-    )
+    run_manifest(run_dir, extra={"perception": to_dict(recorded)})
     assert run_perception_config(run_dir) == recorded
-    (run_dir / "manifest.json").write_text(
-        json.dumps({"extra": {"perception": {"sweep_slop": 2.0}}})
-    )
+    run_manifest(run_dir, extra={"perception": {"sweep_slop": 2.0}})
     code, _, err = _derive_cli([run_dir], capsys)
-    assert code == 2 and "manifest.json: cannot read the perception config" in err
+    assert code == 2 and "manifest.json: field 'extra.perception' is unusable" in err
     assert "sweep_slop" in err and err.count("\n") == 1

@@ -29,8 +29,9 @@ def derive_tables(run_dir: Path, config: PerceptionConfig | None = None) -> dict
     Without `config`, perception is configured as the collector ran it online: from the
     manifest's `extra.perception`, or with the defaults if the run has no such record.
     """
-    raw = read_raw_run(Path(run_dir))
+    # The manifest first: its checked reader names a bad field before the tables are read.
     perception = Perception(config or run_perception_config(Path(run_dir)))
+    raw = read_raw_run(Path(run_dir))
     percepts = [perception.observe(frame) for frame in raw.sensor_frames()]
     return percept_tables(percepts, raw.run_id)
 
