@@ -18,7 +18,7 @@ from atglab.images import encode_depth_png, encode_rgb_png
 from collect.observation import Observation, Wrench
 from collect.recording import TagOutline
 from collect.world import ActionResult, World
-from learn import Learner, Selection
+from learn import Learner, Selection, experience_row
 from transform import Percept, Perception, SensorFrame, frame_from_observation
 
 
@@ -143,21 +143,17 @@ class Rollout:
         self._observe(step, self.world.observe(), rows)
         update = self.learner.update(before, selection.action, selection.rho, self.aspect, step)
         rows.experiences.append(
-            {
-                "run_id": self.run_id,
-                "step": step,
-                "action": selection.action,
-                "rho": [float(v) for v in np.asarray(selection.rho, float).reshape(-1)],
-                "aspect_before": before,
-                "aspect_after": self.aspect,
-                "selection": selection.selection,
-                "reward": float(update.reward),
-                "value": float(update.value),
-                "sim_time_start": result.sim_time_start,
-                "sim_time_end": result.sim_time_end,
-                "converged": result.converged,
-                "centre": centre.tolist(),
-            }
+            experience_row(
+                self.run_id,
+                step,
+                selection,
+                before,
+                self.aspect,
+                update,
+                (result.sim_time_start, result.sim_time_end),
+                result.converged,  # the controller's, as in every log (learn/_experience.py)
+                centre.tolist(),
+            )
         )
         return rows
 

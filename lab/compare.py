@@ -20,7 +20,7 @@ from analyze.model_error import model_error
 from analyze.table import welch_p
 from atglab.schemas import EXPERIENCES
 from lab.variants import RULE_VARIANTS, Variant, pick
-from learn import REWARDS, Learner
+from learn import REWARDS, Learner, experience_row
 
 Env = Callable[[str, str, np.ndarray], str]
 EnvFactory = Callable[[int], tuple[str, Env]]
@@ -30,29 +30,18 @@ def rollout(
     learner: Learner, env: Env, aspect: str, steps: int, run_id: str = "standin"
 ) -> pa.Table:
     """Run `steps` select/act/update cycles and return them as an experiences table."""
-    rows: dict[str, list] = {name: [] for name in EXPERIENCES.names}
+    rows = []
     for step in range(steps):
         sel = learner.select(aspect)
         after = env(aspect, sel.action, sel.rho)
         out = learner.update(aspect, sel.action, sel.rho, after, step)
-        for name, value in (
-            ("run_id", run_id),
-            ("step", step),
-            ("action", sel.action),
-            ("rho", sel.rho.tolist()),
-            ("aspect_before", aspect),
-            ("aspect_after", after),
-            ("selection", sel.selection),
-            ("reward", out.reward),
-            ("value", out.value),
-            ("sim_time_start", float(step)),
-            ("sim_time_end", float(step + 1)),
-            ("converged", learner.converged()),
-            ("centre", None),  # no object-centre estimate in a stand-in
-        ):
-            rows[name].append(value)
+        # A stand-in's move always completes (its controller converges by construction); no
+        # object-centre estimate. Time is one simulated second per action.
+        rows.append(
+            experience_row(run_id, step, sel, aspect, after, out, (step, step + 1), True, None)
+        )
         aspect = after
-    return pa.Table.from_pydict(rows, schema=EXPERIENCES)
+    return pa.Table.from_pylist(rows, schema=EXPERIENCES)
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 Public API (everything else is private to the package):
     LearnerConfig, Learner, Selection, Update -- the online learner the collector drives;
+    experience_row -- the one builder of an `experiences` row (collector and stand-ins);
     Model -- the ATG + values + reward that replay rebuilds without a policy;
     REWARDS, get_reward -- reward functions by name;
     validate, replay, replay_run, ReplayError, ReplayMismatch -- offline replay of a log.
@@ -9,6 +10,7 @@ See docs/learner.md.
 """
 
 from learn._config import POLICIES, LearnerConfig
+from learn._experience import experience_row
 from learn._learner import Learner
 from learn._model import Model, Update
 from learn._policy import Selection
@@ -29,5 +31,6 @@ __all__ = [
     "get_reward",
     "replay",
     "replay_run",
+    "experience_row",
     "validate",
 ]
