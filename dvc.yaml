@@ -77,7 +77,7 @@ stages:
       trial: ${trials}
     cmd: >-
       python -m learn replay
-      data/runs/dvc-${item.policy}-${item.actions.name}-t${item.trial.t} --reward diffvar
+      data/runs/dvc-${item.policy}-${item.actions.name}-t${item.trial.t} --reward meanvar
     deps:
       - atglab
       - learn

@@ -54,5 +54,5 @@ def test_agrees_with_the_simulator_on_a_reduced_grid(tmp_path):
     data = load(out)
     assert len(data.aspects) == 60 and len(data.grasps) == 8 * 8
     got = agreement(out, seed=0, orbits=20, grasps=6)
-    assert got.orbit_agree >= 0.9  # the full build: 0.98 of 100 (docs/learner.md)
-    assert got.grasp_agree >= 0.5  # a 2x2x2 grid is coarse; the full 3x3x3 build: 0.90 of 40
+    assert got.orbit_agree >= 0.9  # the full build: 94 of 100 (99 at the reached angle)
+    assert got.grasp_agree >= 0.5  # a 2x2x2 grid is coarse; the full 3x3x3 build: 31 of 40
