@@ -19,6 +19,7 @@ from pathlib import Path
 import duckdb
 import pyarrow as pa
 
+from atglab.argtypes import non_negative_int
 from atglab.errors import AtgError, cli_main
 from atglab.views import (
     DEFAULT_DB,
@@ -138,23 +139,13 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--db", type=Path, default=DEFAULT_DB, help="database file")
     parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS, help="folder of run folders")
     parser.add_argument(
-        "--max-rows", type=_whole_number, default=50, help="rows to print at most (>= 0)"
+        "--max-rows", type=non_negative_int, default=50, help="rows to print at most (>= 0)"
     )
     parser.set_defaults(run=_run_command)
 
 
 def _run_command(args: argparse.Namespace) -> int:
     return cli_main("analyze sql", lambda _: _sql_command(args))
-
-
-def _whole_number(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {value}")
-    return value
 
 
 def _sql_command(args: argparse.Namespace) -> int:

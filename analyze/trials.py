@@ -45,6 +45,7 @@ from tqdm import tqdm
 
 from analyze.error_trace import RunInfo, TraceError, read_run_info
 from analyze.lifeline import die_with
+from atglab.argtypes import non_negative_int, positive_int
 from atglab.config_io import ConfigError, to_dict
 from atglab.manifest import manifest_path
 from atglab.seeding import spawn_seeds
@@ -545,27 +546,6 @@ def parse_action_set(text: str) -> tuple[str, ...]:
         return parse_actions(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def positive_int(text: str) -> int:
-    value = _integer(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    value = _integer(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
-
-
-def _integer(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
 
 
 # ------------------------------------------------------------------------ `seeds`

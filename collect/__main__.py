@@ -11,6 +11,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from atglab.argtypes import int_in
 from atglab.errors import cli_main, one_line
 from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
@@ -19,24 +20,6 @@ from learn import POLICIES
 
 MAX_STEPS = 10_000_000  # days of simulation: anything above is a typo, not a budget
 MAX_SEED = 2**63 - 1  # stored as int64
-
-
-def _int_at_least(minimum: int, maximum: int):
-    """An argparse type: a whole number in [minimum, maximum], with a message naming what was
-    wrong."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
-        if value > maximum:
-            raise argparse.ArgumentTypeError(f"must be at most {maximum}, got {value}")
-        return value
-
-    return parse
 
 
 def _actions(text: str) -> tuple[str, ...]:
@@ -54,13 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--steps",
-        type=_int_at_least(1, MAX_STEPS),
+        type=int_in(1, MAX_STEPS),
         default=DEFAULT_STEPS,
         help=f"number of actions to execute (default: {DEFAULT_STEPS})",
     )
     parser.add_argument(
         "--seed",
-        type=_int_at_least(0, MAX_SEED),
+        type=int_in(0, MAX_SEED),
         default=0,
         help="trial seed: cube placement, noise and policy draws (default: 0)",
     )

@@ -8,7 +8,6 @@ stand-in (lab.standin) or the offline world. `python -m lab compare` prints the 
 
 from __future__ import annotations
 
-import argparse
 import statistics
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -18,6 +17,7 @@ import pyarrow as pa
 
 from analyze.model_error import model_error
 from analyze.table import welch_p
+from atglab.argtypes import positive_int
 from atglab.schemas import EXPERIENCES
 from lab.variants import RULE_VARIANTS, Variant, pick
 from learn import REWARDS, Learner, experience_row
@@ -112,22 +112,12 @@ def add_command(subparsers) -> None:
     parser = subparsers.add_parser(
         "compare", help="selection rules vs random on the geometric stand-in"
     )
-    parser.add_argument("--steps", type=_positive, nargs="+", default=[100, 300])
-    parser.add_argument("--seeds", type=_positive, default=5)
+    parser.add_argument("--steps", type=positive_int, nargs="+", default=[100, 300])
+    parser.add_argument("--seeds", type=positive_int, default=5)
     parser.add_argument(
         "--reward", default=None, choices=list(REWARDS), help="one reward for all variants"
     )
     parser.set_defaults(run=lambda args: main(args.steps, args.seeds, args.reward))
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def main(
