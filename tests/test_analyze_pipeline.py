@@ -211,3 +211,16 @@ def test_compare_names_the_known_rewards(world, capsys) -> None:
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "'curiosity'" in err
     assert "known: diffvar, novelty, infogain" in err
+
+
+def test_table_out_naming_a_file_is_one_line_and_changes_nothing(world, capsys, tmp_path) -> None:
+    """Issue 11, item 5: `analyze table --out FILE` is one line and exit 2, the file untouched."""
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    flags = _flags(world)
+    flags[flags.index("--out") + 1] = str(a_file)
+    assert main(["table", *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("analyze table: error: ") and err.count("\n") == 1
+    assert str(a_file) in err and a_file.read_text() == "x"
+    assert not [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
