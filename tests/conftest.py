@@ -79,3 +79,29 @@ def run_manifest():
         return run_dir
 
     return write
+
+
+@pytest.fixture
+def spec_manifest(run_manifest):
+    """`write(spec, collect_config, status="complete", **fields)`: the manifest a collector would
+    leave for a planned trial (analyze.trials.TrialSpec) run with `collect_config`, with `fields`
+    (which may include the manifest's own `config`) changed."""
+    import json
+
+    from atglab.config_io import to_dict
+
+    def write(spec, collect_config, /, status: str = "complete", **fields) -> Path:
+        data = {
+            "run_id": spec.run_dir.name,
+            "seed": spec.seed,
+            "policy": spec.policy,
+            "actions": list(spec.actions),
+            "steps": spec.steps,
+            "status": status,
+            "reward": collect_config.reward,
+            "config": json.loads(json.dumps(to_dict(collect_config))),
+            "extra": {},
+        }
+        return run_manifest(spec.run_dir, **(data | fields))
+
+    return write

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -17,7 +16,6 @@ from analyze.trials import (
     run_trials,
     seeds_yaml,
 )
-from atglab.config_io import to_dict
 from atglab.seeding import spawn_seeds
 from collect.settings import CollectConfig
 
@@ -38,33 +36,18 @@ def test_trials_are_paired_and_seeded_from_one_root(tmp_path: Path) -> None:
     assert plan_trials(("imsl",), 3, 40, ("ORBIT",), 8, tmp_path)[2].seed != seeds[2]
 
 
-def write_manifest(run_manifest, spec, status: str = "complete", **changes) -> None:
-    data = {
-        "run_id": spec.run_dir.name,
-        "seed": spec.seed,
-        "policy": spec.policy,
-        "actions": list(spec.actions),
-        "steps": spec.steps,
-        "status": status,
-        "reward": "diffvar",
-        "config": json.loads(json.dumps(to_dict(CONFIG))),
-        "extra": {},
-    }
-    run_manifest(spec.run_dir, **(data | changes))
-
-
-def test_decide_reuses_resumes_or_refuses(tmp_path: Path, run_manifest) -> None:
+def test_decide_reuses_resumes_or_refuses(tmp_path: Path, spec_manifest) -> None:
     spec = plan_trials(("imsl",), 1, 40, ("ORBIT",), 0, tmp_path)[0]
     assert decide(spec, CONFIG) == "collect"
-    write_manifest(run_manifest, spec)
+    spec_manifest(spec, CONFIG)
     assert decide(spec, CONFIG) == "reuse"
-    write_manifest(run_manifest, spec, status="interrupted")
+    spec_manifest(spec, CONFIG, status="interrupted")
     assert decide(spec, CONFIG) == "resume"
-    write_manifest(run_manifest, spec, seed=spec.seed + 1)
+    spec_manifest(spec, CONFIG, seed=spec.seed + 1)
     with pytest.raises(TrialError, match=f"seed {spec.seed + 1}, wanted {spec.seed}"):
         decide(spec, CONFIG)
     assert decide(spec, CONFIG, force=True) == "overwrite"
-    write_manifest(run_manifest, spec, config={"commit_every": 5})
+    spec_manifest(spec, CONFIG, config={"commit_every": 5})
     with pytest.raises(TrialError, match="config"):
         decide(spec, CONFIG)
     (spec.run_dir / "manifest.json").unlink()
@@ -74,15 +57,15 @@ def test_decide_reuses_resumes_or_refuses(tmp_path: Path, run_manifest) -> None:
         decide(spec, CONFIG)  # a folder with something else in it is never overwritten silently
 
 
-def test_run_trials_checks_every_folder_before_running_any(tmp_path: Path, run_manifest) -> None:
+def test_run_trials_checks_every_folder_before_running_any(tmp_path: Path, spec_manifest) -> None:
     specs = plan_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path)
     for spec in specs:
-        write_manifest(run_manifest, spec)
+        spec_manifest(spec, CONFIG)
     runs = run_trials(
         ("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG, progress=False
     )
     assert [r.run_dir for r in runs] == [s.run_dir for s in specs] and all(r.reused for r in runs)
-    write_manifest(run_manifest, specs[-1], steps=41)
+    spec_manifest(specs[-1], CONFIG, steps=41)
     with pytest.raises(TrialError, match="steps 41, wanted 40"):
         run_trials(
             ("imsl", "random"),

@@ -7,7 +7,6 @@ retried, resume the run, and end byte-identical too. Ray tests skip when Ray is 
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -26,7 +25,6 @@ from analyze.trials import (
     run_trial_task,
     run_trials,
 )
-from atglab.config_io import to_dict
 from atglab.parts import list_parts, read_table
 from atglab.version import code_version
 from collect.settings import CollectConfig
@@ -112,15 +110,15 @@ def test_a_worker_killed_mid_run_is_retried_and_gives_the_same_runs(
             assert mine[table].equals(theirs[table]), f"{spec.run_dir.name}: {table}"
 
 
-def test_a_rerun_task_resumes_the_run_its_dead_worker_started(tmp_path, run_manifest) -> None:
+def test_a_rerun_task_resumes_the_run_its_dead_worker_started(tmp_path, spec_manifest) -> None:
     # The planner said "collect"; a worker died after writing the manifest. The retry must
     # resume that run, not refuse the folder that now exists (no simulation needed to decide).
     spec = _plan(tmp_path)[0]
-    _write_manifest(run_manifest, spec, status="running")
+    spec_manifest(spec, CONFIG, status="running")
     assert trials._redecide(TrialTask(spec, CONFIG, "collect")) == "resume"
-    _write_manifest(run_manifest, spec, status="complete")
+    spec_manifest(spec, CONFIG, status="complete")
     assert trials._redecide(TrialTask(spec, CONFIG, "collect")) == "reuse"
-    _write_manifest(run_manifest, spec, status="running", seed=spec.seed + 1)
+    spec_manifest(spec, CONFIG, status="running", seed=spec.seed + 1)
     with pytest.raises(TrialError, match="seed"):
         trials._redecide(TrialTask(spec, CONFIG, "collect"))  # someone else's run: refused
     assert trials._redecide(TrialTask(spec, CONFIG, "overwrite")) == "overwrite"
@@ -159,21 +157,6 @@ def test_object_store_run_roots_are_refused_with_one_line() -> None:
             trials.run_root(root)
         assert "\n" not in str(info.value) and root in str(info.value)
     assert trials.run_root("data/runs").is_absolute()
-
-
-def _write_manifest(run_manifest, spec, status: str, **changes) -> None:
-    data = {
-        "run_id": spec.run_dir.name,
-        "seed": spec.seed,
-        "policy": spec.policy,
-        "actions": list(spec.actions),
-        "steps": spec.steps,
-        "status": status,
-        "reward": CONFIG.reward,
-        "config": json.loads(json.dumps(to_dict(CONFIG))),
-        "extra": {},
-    } | changes
-    run_manifest(spec.run_dir, **data)
 
 
 def _args(**given):
