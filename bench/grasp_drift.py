@@ -21,7 +21,7 @@ N_GRASPS = 40
 
 
 def _pose(world: World) -> tuple[np.ndarray, float]:
-    adr = world._cube_qpos
+    adr = world.sim.ix.cube_qpos
     q = world.data.qpos[adr : adr + 7]
     return q[:2].copy(), 2.0 * math.atan2(q[6], q[3])  # yaw of a z-axis rotation quaternion
 

@@ -28,7 +28,7 @@ def main() -> None:
     rng = make_rng(0, Stream.BENCH)
     centre = world.observe().object_pos  # the estimate; the benchmark only times the world
     physics, rgb_ms, whole = [], [], []
-    renderer = world._get_renderer()
+    renderer = world.sim.get_renderer()
     for _ in range(N_ACTIONS):
         theta = float(rng.uniform(-math.pi, math.pi))
         t0 = time.perf_counter()

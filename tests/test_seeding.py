@@ -44,7 +44,7 @@ def test_stream_must_come_from_the_registry() -> None:
 def test_components_of_one_run_use_their_own_streams() -> None:
     """World, policy, coverage and stand-in, all given the same trial seed, never share a stream."""
     with World(WorldConfig(), seed=SEED) as world:
-        placement, execution, sensor = world._rngs()
+        placement, execution, sensor = world.sim.rngs()
         learner = Learner(LearnerConfig(policy="random"), actions=("ORBIT",), seed=SEED)
         coverage = make_rng(SEED, Stream.COVERAGE, 0, 0, 0)
         check_streams_independent(

@@ -86,17 +86,17 @@ def test_orbit_by_minus_pi_goes_clockwise(world: World) -> None:
     _, before, _ = _polar(world, centre)
     mid_angles = []
     start_time = world.sim_time
-    original = world._command_base
+    original = world.sim.command_base
 
     def spy(du: np.ndarray) -> None:
         mid_angles.append(_polar(world, centre)[1])
         original(du)
 
-    world._command_base = spy
+    world.sim.command_base = spy
     try:
         world.orbit(-math.pi, centre)
     finally:
-        world._command_base = original
+        world.sim.command_base = original
     assert world.sim_time > start_time
     # The first quarter of the way, the polar angle decreases from where it started.
     quarter = mid_angles[len(mid_angles) // 8]
@@ -247,7 +247,7 @@ def test_one_pass_rgbd_matches_the_renderers_two_passes(world: World) -> None:
     from collect.rgbd import render_rgbd, render_rgbd_mm
 
     world.reset(2)
-    renderer = world._get_renderer()
+    renderer = world.sim.get_renderer()
     renderer.update_scene(world.data, "head")
     rgb, depth = render_rgbd(renderer)
     renderer.update_scene(world.data, "head")
@@ -275,7 +275,7 @@ def test_one_pass_rgbd_matches_the_renderers_two_passes(world: World) -> None:
             world.orbit(theta, world.observe().object_pos)
         renderer.update_scene(world.data, "head")
         with_sky = render_rgbd_mm(renderer)
-        without = world._render_rgbd()
+        without = world.sim.render_rgbd()
         assert int(np.max(np.abs(without[0].astype(int) - with_sky[0]))) <= 1
         assert int(np.max(np.abs(without[1].astype(int) - with_sky[1]))) <= 1
     assert renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX]  # left on for other cameras
@@ -286,7 +286,7 @@ def test_one_pass_rgbd_matches_the_renderers_two_passes(world: World) -> None:
 def test_world_is_a_context_manager_and_sized_renders_close_their_renderer() -> None:
     with World(QUIET, seed=3) as w:
         w.observe()
-        assert w._renderer is not None
+        assert w.sim.has_renderer
         image = w.render("overview", width=64, height=48)
         assert image.shape == (48, 64, 3) and image.dtype == np.uint8
-    assert w._renderer is None
+    assert not w.sim.has_renderer
