@@ -63,9 +63,7 @@ def apply_image_noise(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The noisy (RGB uint8, depth uint16 mm) a camera reports for the clean render.
 
-    RGB: one luminance draw per pixel (not per channel), rounded, added, clipped to 0..255.
-    Depth: a draw per pixel scaled by a + b z^2, added to the clean millimetre depth and rounded
-    to whole millimetres (at least 1); pixels without a reading stay without one. `draws` are
+    `noisy_rgb` then `noisy_depth` (below) on the frame's draws: `draws` are
     `draw_image_noise(noise, shape)` when already made (they are consumed), else drawn here.
     """
     rgb, depth_mm = np.asarray(rgb), np.asarray(depth_mm)
@@ -76,28 +74,42 @@ def apply_image_noise(
     grain, ripple = draws if draws is not None else draw_image_noise(noise, depth_mm.shape)
     if grain.shape != depth_mm.shape or ripple.shape != depth_mm.shape:
         raise ValueError(f"noise draws are {grain.shape}, the image {depth_mm.shape}")
-    if noise.pixel_noise > 0:
-        # Rounded once per pixel and added as an integer: the same as rounding each channel's
-        # sum (the clean value is whole), at a fraction of the float work.
-        grain *= np.float32(noise.pixel_noise)
-        step = np.rint(grain, out=grain).astype(np.int16)
-        noisy = rgb.astype(np.int16)
-        noisy += step[:, :, None]
-        rgb = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
-    else:
-        rgb = rgb.copy()
-    if noise.depth_noise_a > 0 or noise.depth_noise_b > 0:
-        # In millimetres: std(z) = a + b z^2 with z = d / 1000 is 1000 a + (b / 1000) d^2.
-        d = depth_mm.astype(np.float32)
-        std = d * d
-        std *= np.float32(noise.depth_noise_b / 1000.0)
-        std += np.float32(noise.depth_noise_a * 1000.0)
-        std *= ripple
-        d += std
-        np.rint(d, out=d)
-        np.clip(d, 1, DEPTH_MAX_MM, out=d)
-        d[depth_mm == DEPTH_INVALID_MM] = DEPTH_INVALID_MM  # no reading stays no reading
-        depth_mm = d.astype(np.uint16)
-    else:
-        depth_mm = depth_mm.copy()
-    return rgb, depth_mm
+    return noisy_rgb(rgb, noise, grain), noisy_depth(depth_mm, noise, ripple)
+
+
+def noisy_rgb(rgb: np.ndarray, noise: ImageNoise, grain: np.ndarray) -> np.ndarray:
+    """RGB: one luminance draw per pixel (not per channel), rounded, added, clipped to 0..255.
+
+    `grain` is the frame's first draw (consumed). Split from the depth so that a caller can
+    start on the image while the depth is still being made (collect/world.py).
+    """
+    if noise.pixel_noise <= 0:
+        return rgb.copy()
+    # Rounded once per pixel and added as an integer: the same as rounding each channel's
+    # sum (the clean value is whole), at a fraction of the float work.
+    grain *= np.float32(noise.pixel_noise)
+    step = np.rint(grain, out=grain).astype(np.int16)
+    noisy = rgb.astype(np.int16)
+    noisy += step[:, :, None]
+    return np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
+
+
+def noisy_depth(depth_mm: np.ndarray, noise: ImageNoise, ripple: np.ndarray) -> np.ndarray:
+    """Depth: a draw per pixel scaled by a + b z^2, added to the clean millimetre depth and
+    rounded to whole millimetres (at least 1); pixels without a reading stay without one.
+
+    `ripple` is the frame's second draw (consumed).
+    """
+    if noise.depth_noise_a <= 0 and noise.depth_noise_b <= 0:
+        return depth_mm.copy()
+    # In millimetres: std(z) = a + b z^2 with z = d / 1000 is 1000 a + (b / 1000) d^2.
+    d = depth_mm.astype(np.float32)
+    std = d * d
+    std *= np.float32(noise.depth_noise_b / 1000.0)
+    std += np.float32(noise.depth_noise_a * 1000.0)
+    std *= ripple
+    d += std
+    np.rint(d, out=d)
+    np.clip(d, 1, DEPTH_MAX_MM, out=d)
+    d[depth_mm == DEPTH_INVALID_MM] = DEPTH_INVALID_MM  # no reading stays no reading
+    return d.astype(np.uint16)

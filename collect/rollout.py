@@ -8,8 +8,10 @@ environment (collect/env.py) calls `act` with the agent's own choice: one code p
 
 from __future__ import annotations
 
+import functools
+import time
 from collections.abc import Callable
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,7 +21,7 @@ from collect.observation import Observation, Wrench
 from collect.recording import TagOutline
 from collect.world import ActionResult, World
 from learn import Learner, Selection, experience_row
-from transform import Percept, Perception, SensorFrame, frame_from_observation
+from transform import Percept, Perception, SensorFrame, TagDetection, frame_from_observation
 
 
 @dataclass
@@ -62,6 +64,13 @@ def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bo
         "pz": float(w.position[2]),
         "observed": observed,
     }
+
+
+@functools.cache
+def _detection_pool() -> ThreadPoolExecutor:
+    """One thread for every rollout of the process: detection is short and never concurrent
+    with itself (a rollout waits for its frame's detections before the next action)."""
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="tag-detect")
 
 
 def _now(encode: Callable[[np.ndarray], bytes], image: np.ndarray) -> bytes:
@@ -126,7 +135,7 @@ class Rollout:
 
     def begin(self) -> StepRows:
         """Observe the starting view (step -1)."""
-        return self._observe(-1, self.world.observe(), StepRows())
+        return self._observe(-1, StepRows())
 
     def step(self, step: int) -> StepRows:
         """Select one action with the learner's policy, execute it, observe and learn from it."""
@@ -140,7 +149,7 @@ class Rollout:
         for sample in result.samples:
             for w in sample.wrenches:
                 rows.wrenches.append(_wrench_row(self.run_id, step, sample.sim_time, w, False))
-        self._observe(step, self.world.observe(), rows)
+        self._observe(step, rows)
         update = self.learner.update(before, selection.action, selection.rho, self.aspect, step)
         rows.experiences.append(
             experience_row(
@@ -173,11 +182,25 @@ class Rollout:
             return self.world.grasp(np.asarray(rho, float), self.centre)
         return self.world.release(self.centre)
 
-    def _observe(self, step: int, obs: Observation, rows: StepRows) -> StepRows:
+    def _look(self) -> tuple[Observation, tuple[TagDetection, ...]]:
+        """Observe, detecting the tags on a second thread while the world makes the depth image
+        and reads the wrists: the same detections `Perception.observe` would make, sooner."""
+        pending: list[Future] = []
+        obs = self.world.observe(
+            on_rgb=lambda rgb: pending.append(_detection_pool().submit(self.perception.detect, rgb))
+        )
+        if not pending:
+            return obs, self.perception.detect(obs.rgb)
+        while not pending[0].done():  # a blocking wait costs a thread wake-up (~0.5 ms in a VM)
+            time.sleep(0)
+        return obs, pending[0].result()
+
+    def _observe(self, step: int, rows: StepRows) -> StepRows:
+        obs, detections = self._look()
         # What perception sees: the noisy image the frames row gives back (atglab.frames).
         frame = frame_from_observation(obs, step)
         self.observation, self.frame = obs, frame
-        percept = self.perception.observe(frame)
+        percept = self.perception.observe(frame, detections)
         self.absorb(percept)
         # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
         # StepRows.resolve() swaps the futures for the bytes before anything is written.

@@ -19,7 +19,7 @@ import numpy as np
 
 from atglab.objects import get_object
 from atglab.seeding import Stream, make_rng
-from atglab.sensor_noise import ImageNoise, apply_image_noise, draw_image_noise
+from atglab.sensor_noise import ImageNoise, draw_image_noise, noisy_depth, noisy_rgb
 from collect.config import WorldConfig
 from collect.controllers import gaze_pitch
 from collect.observation import CameraIntrinsics, Observation, Wrench
@@ -100,6 +100,9 @@ class Sim:
         # The next frame's sensor-noise draws, made on a worker thread (atglab.sensor_noise).
         self._noise_pool: ThreadPoolExecutor | None = None
         self._next_draws: tuple[ImageNoise, Future] | None = None
+        # Their key, from the last observation; drawn once the next action starts (World calls
+        # prefetch_noise), so the draws do not compete with this observation's perception.
+        self._upcoming: tuple[ImageNoise, tuple[int, int]] | None = None
         self.ix = Indices.of(self.model)
         self.book = Bookkeeping()
         # The tared reading a successful GRASP judged, reported by the next observe().
@@ -206,8 +209,13 @@ class Sim:
         return self.data.site_xpos[self.ix.site[hand]].copy()
 
     # --------------------------------------------------------------------------- sensing
-    def observe(self) -> Observation:
-        """Render the head camera (RGB-D) and read both wrists, with sensor noise if enabled."""
+    def observe(self, on_rgb: Callable[[np.ndarray], object] | None = None) -> Observation:
+        """Render the head camera (RGB-D) and read both wrists, with sensor noise if enabled.
+
+        `on_rgb(rgb)`, if given, is called with the noisy RGB image (the observation's `rgb`)
+        as soon as it exists, before the depth noise is made: a caller can start perceiving it
+        on another thread meanwhile (collect/rollout.py). It must not modify the image.
+        """
         cam_cfg, noise = self.config.camera, self.config.noise
         # After mj_step the derived quantities (poses, sensors) lag the state by one step;
         # recompute them so an observation, and the next action's first control tick, are a
@@ -225,11 +233,15 @@ class Sim:
             depth_noise_b=noise.depth_noise_b if on else 0.0,
         )
         self.book.frames += 1
-        rgb, depth_mm = apply_image_noise(
-            rgb_clean, depth_clean_mm, image_noise, self._prefetched(image_noise)
-        )
+        # apply_image_noise, in two halves around on_rgb (both sides see the same images).
+        draws = self._prefetched(image_noise)
+        grain, ripple = draws or draw_image_noise(image_noise, depth_clean_mm.shape)
+        rgb = noisy_rgb(rgb_clean, image_noise, grain)
+        if on_rgb is not None:
+            on_rgb(rgb)
+        depth_mm = noisy_depth(depth_clean_mm, image_noise, ripple)
         if on:  # the next frame's draws, made while the next action simulates
-            self._prefetch(replace(image_noise, index=image_noise.index + 1), depth_mm.shape)
+            self._upcoming = (replace(image_noise, index=image_noise.index + 1), depth_mm.shape)
         fy = (cam_cfg.height / 2) / math.tan(math.radians(cam_cfg.fovy_deg) / 2)
         intrinsics = CameraIntrinsics(
             cam_cfg.width, cam_cfg.height, fy, fy, (cam_cfg.width - 1) / 2, (cam_cfg.height - 1) / 2
@@ -289,6 +301,12 @@ class Sim:
             renderer.update_scene(self.data, camera)
             return renderer.render()
 
+    def prefetch_noise(self) -> None:
+        """Start drawing the next frame's sensor noise on the worker thread (an action begins)."""
+        if self._upcoming is not None:
+            self._prefetch(*self._upcoming)
+            self._upcoming = None
+
     def _prefetch(self, noise: ImageNoise, shape: tuple[int, int]) -> None:
         if self._noise_pool is None:
             self._noise_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-noise")
@@ -306,7 +324,7 @@ class Sim:
         if self._noise_pool is not None:
             self._noise_pool.shutdown(wait=True)
             self._noise_pool = None
-        self._next_draws = None
+        self._next_draws = self._upcoming = None
 
     @property
     def has_renderer(self) -> bool:

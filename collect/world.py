@@ -12,6 +12,8 @@ each action's parameters and state, runs the controllers and reports the result.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from collect.actions import ActionError, ActionResult, WrenchSample, check_angle, check_vector
@@ -110,17 +112,21 @@ class World:
         return ActionResult("RELEASE", (), ok, start, self.sim_time)
 
     def _require(self, action: str) -> None:
+        """Refuse an unavailable action; else the action begins: the next frame's noise draws
+        start on their worker while it simulates."""
         if action not in self.available_actions():
             state = "grasping" if self.grasping else "not grasping"
             raise ActionError(
                 f"{action} is not available while {state}; available: "
                 f"{', '.join(self.available_actions())}"
             )
+        self.sim.prefetch_noise()
 
     # --------------------------------------------------------------------------- sensing
-    def observe(self) -> Observation:
-        """Render the head camera (RGB-D) and read both wrists, with sensor noise if enabled."""
-        return self.sim.observe()
+    def observe(self, on_rgb: Callable[[np.ndarray], object] | None = None) -> Observation:
+        """Render the head camera (RGB-D) and read both wrists, with sensor noise if enabled;
+        `on_rgb` gets the noisy RGB before the depth is made (`Sim.observe`)."""
+        return self.sim.observe(on_rgb)
 
     def render(
         self, camera: str = "head", width: int | None = None, height: int | None = None

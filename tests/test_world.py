@@ -290,3 +290,15 @@ def test_world_is_a_context_manager_and_sized_renders_close_their_renderer() -> 
         image = w.render("overview", width=64, height=48)
         assert image.shape == (48, 64, 3) and image.dtype == np.uint8
     assert not w.sim.has_renderer
+
+
+def test_on_rgb_gets_the_observations_image_before_the_depth_is_made() -> None:
+    """The hook the rollout starts tag detection from: called once, with the very image
+    perception sees, and the observation equal to one taken without the hook."""
+    seen: list[np.ndarray] = []
+    with World(seed=4) as hooked, World(seed=4) as plain:
+        obs = hooked.observe(on_rgb=seen.append)
+        reference = plain.observe()
+    assert len(seen) == 1 and seen[0] is obs.rgb
+    assert np.array_equal(obs.rgb, reference.rgb)
+    assert np.array_equal(obs.depth_mm, reference.depth_mm)

@@ -27,6 +27,7 @@ _EXPORTS = {
     "TagView": "transform._records",
     "frame_from_observation": "transform._records",
     "DetectorConfig": "transform._tags",
+    "TagDetection": "transform._tags",
     "EMPTY_VISUAL": "transform._aspect",
     "feature_columns": "transform._tables",
     "aspect_columns": "transform._tables",
@@ -55,6 +56,7 @@ __all__ = [
     "RawRun",
     "SensorFrame",
     "TactilePercept",
+    "TagDetection",
     "TagView",
     "aspect_columns",
     "derive_tables",
@@ -82,7 +84,7 @@ if TYPE_CHECKING:
         frame_from_observation,
     )
     from transform._tables import aspect_columns, feature_columns, percept_tables
-    from transform._tags import DetectorConfig
+    from transform._tags import DetectorConfig, TagDetection
     from transform.tactile import GraspThresholds, TactilePercept, tactile_percept
 
 

@@ -25,7 +25,7 @@ from transform._records import (
     SensorFrame,
     TagView,
 )
-from transform._tags import TagDetector
+from transform._tags import TagDetection, TagDetector
 from transform.tactile import tactile_percept
 
 
@@ -71,9 +71,19 @@ class Perception:
         """The latest object-centre estimate (world), None until a tag has been seen."""
         return None if self._centre is None else self._centre.copy()
 
-    def observe(self, frame: SensorFrame) -> Percept:
+    def detect(self, rgb: np.ndarray) -> tuple[TagDetection, ...]:
+        """The tags detected in an image: the first stage of `observe`, stateless, so a caller
+        may run it ahead on another thread (OpenCV releases the GIL) and pass the result in."""
+        return self._detector.detect(rgb)
+
+    def observe(
+        self, frame: SensorFrame, detections: tuple[TagDetection, ...] | None = None
+    ) -> Percept:
         """Detect and measure the tags, update the feature filters, the centre estimate and the
-        object frame, read the tactile percept, and return this step's aspect and features."""
+        object frame, read the tactile percept, and return this step's aspect and features.
+
+        `detections`, if given, must be `self.detect(frame.rgb)` (made ahead); else detected here.
+        """
         if self._last_step is not None and frame.step <= self._last_step:
             raise ValueError(
                 f"frames must come in increasing step order: step {frame.step} "
@@ -84,7 +94,9 @@ class Perception:
         camera = Camera.from_pose(
             frame.fx, frame.fy, frame.cx, frame.cy, frame.cam_pos, frame.cam_quat
         )
-        tags = self._measure(frame, camera)
+        if detections is None:
+            detections = self.detect(frame.rgb)
+        tags = self._measure(detections, frame, camera)
         keys = sweep_keys(
             np.array([t.position for t in tags]).reshape(-1, 3),
             camera.level_right(),
@@ -127,10 +139,12 @@ class Perception:
         )
 
     # ------------------------------------------------------------------------------ helpers
-    def _measure(self, frame: SensorFrame, camera: Camera) -> list[TagMeasurement]:
+    def _measure(
+        self, detections: tuple[TagDetection, ...], frame: SensorFrame, camera: Camera
+    ) -> list[TagMeasurement]:
         cfg = self.config
         tags = []
-        for detection in self._detector.detect(frame.rgb):
+        for detection in detections:
             tag = measure_tag(detection, frame.depth_mm, camera, self._sampling, cfg.depth_std)
             if tag is not None and abs(tag.side / cfg.tag_size - 1.0) <= cfg.tag_size_tolerance:
                 tags.append(tag)
