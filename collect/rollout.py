@@ -8,10 +8,8 @@ environment (collect/env.py) calls `act` with the agent's own choice: one code p
 
 from __future__ import annotations
 
-import functools
-import time
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,13 +62,6 @@ def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bo
         "pz": float(w.position[2]),
         "observed": observed,
     }
-
-
-@functools.cache
-def _detection_pool() -> ThreadPoolExecutor:
-    """One thread for every rollout of the process: detection is short and never concurrent
-    with itself (a rollout waits for its frame's detections before the next action)."""
-    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="tag-detect")
 
 
 def _now(encode: Callable[[np.ndarray], bytes], image: np.ndarray) -> bytes:
@@ -183,17 +174,11 @@ class Rollout:
         return self.world.release(self.centre)
 
     def _look(self) -> tuple[Observation, tuple[TagDetection, ...]]:
-        """Observe, detecting the tags on a second thread while the world makes the depth image
-        and reads the wrists: the same detections `Perception.observe` would make, sooner."""
-        pending: list[Future] = []
-        obs = self.world.observe(
-            on_rgb=lambda rgb: pending.append(_detection_pool().submit(self.perception.detect, rgb))
-        )
-        if not pending:
-            return obs, self.perception.detect(obs.rgb)
-        while not pending[0].done():  # a blocking wait costs a thread wake-up (~0.5 ms in a VM)
-            time.sleep(0)
-        return obs, pending[0].result()
+        """Observe, detecting the tags while the world makes the depth image on its worker
+        thread: the same detections `Perception.observe` would make, sooner."""
+        found: list[tuple[TagDetection, ...]] = []
+        obs = self.world.observe(on_rgb=lambda rgb: found.append(self.perception.detect(rgb)))
+        return obs, found[0] if found else self.perception.detect(obs.rgb)
 
     def _observe(self, step: int, rows: StepRows) -> StepRows:
         obs, detections = self._look()

@@ -9,6 +9,7 @@ actuators through it, and collect/world.py composes the three into ORBIT, GRASP 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -213,8 +214,8 @@ class Sim:
         """Render the head camera (RGB-D) and read both wrists, with sensor noise if enabled.
 
         `on_rgb(rgb)`, if given, is called with the noisy RGB image (the observation's `rgb`)
-        as soon as it exists, before the depth noise is made: a caller can start perceiving it
-        on another thread meanwhile (collect/rollout.py). It must not modify the image.
+        as soon as it exists, on this thread, while the depth noise is made on the worker: the
+        rollout detects the tags in it meanwhile (collect/rollout.py). It must not modify it.
         """
         cam_cfg, noise = self.config.camera, self.config.noise
         # After mj_step the derived quantities (poses, sensors) lag the state by one step;
@@ -237,9 +238,14 @@ class Sim:
         draws = self._prefetched(image_noise)
         grain, ripple = draws or draw_image_noise(image_noise, depth_clean_mm.shape)
         rgb = noisy_rgb(rgb_clean, image_noise, grain)
-        if on_rgb is not None:
+        if on_rgb is None:
+            depth_mm = noisy_depth(depth_clean_mm, image_noise, ripple)
+        else:  # the depth on the worker while the caller perceives the image on this thread
+            pending = self._pool().submit(noisy_depth, depth_clean_mm, image_noise, ripple)
             on_rgb(rgb)
-        depth_mm = noisy_depth(depth_clean_mm, image_noise, ripple)
+            while not pending.done():  # a blocking wait costs a thread wake-up (~0.5 ms in a VM)
+                time.sleep(0)
+            depth_mm = pending.result()
         if on:  # the next frame's draws, made while the next action simulates
             self._upcoming = (replace(image_noise, index=image_noise.index + 1), depth_mm.shape)
         fy = (cam_cfg.height / 2) / math.tan(math.radians(cam_cfg.fovy_deg) / 2)
@@ -307,10 +313,13 @@ class Sim:
             self._prefetch(*self._upcoming)
             self._upcoming = None
 
-    def _prefetch(self, noise: ImageNoise, shape: tuple[int, int]) -> None:
+    def _pool(self) -> ThreadPoolExecutor:
         if self._noise_pool is None:
             self._noise_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-noise")
-        self._next_draws = (noise, self._noise_pool.submit(draw_image_noise, noise, shape))
+        return self._noise_pool
+
+    def _prefetch(self, noise: ImageNoise, shape: tuple[int, int]) -> None:
+        self._next_draws = (noise, self._pool().submit(draw_image_noise, noise, shape))
 
     def _prefetched(self, noise: ImageNoise) -> tuple[np.ndarray, np.ndarray] | None:
         """The draws made ahead for exactly this key (a reset or set_state changes the key)."""
