@@ -19,9 +19,12 @@ is used, so the local process pool and everything else work without it.
 from __future__ import annotations
 
 import logging
+import os
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from typing import TypeVar
+
+from analyze.lifeline import reap_tree_with
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -117,6 +120,8 @@ class RayExecutor:
                 _system_config={"worker_niceness": 0},
                 **options,
             )
+            # Ray's agents outlive a SIGKILL of this process: a watchdog takes them down.
+            reap_tree_with(os.getpid())
         else:
             ray.init(address=self.address, **options)
 

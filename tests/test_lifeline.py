@@ -81,3 +81,50 @@ def test_pool_workers_die_when_the_command_is_killed(tmp_path: Path) -> None:
     finally:
         for pid in _session(driver.pid):
             os.kill(pid, signal.SIGKILL)
+
+
+RAY_DRIVER = """
+import os, sys, time
+
+def beat(path):
+    while True:
+        with open(path, "a") as fh:
+            fh.write(f"{os.getpid()}\\n")
+        time.sleep(0.05)
+
+if __name__ == "__main__":
+    from analyze.ray_executor import RayExecutor
+
+    list(RayExecutor(num_cpus=2).map(beat, [sys.argv[1], sys.argv[1]]))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_local_ray_and_its_agents_die_when_the_command_is_killed(tmp_path: Path) -> None:
+    """Issue 14: Ray's DashboardAgent and RuntimeEnvAgent outlived a SIGKILL of the command by
+    over a minute; the lifeline's watchdog takes the whole tree down."""
+    pytest.importorskip("ray", reason="Ray is the optional extra [cluster]")
+    script = tmp_path / "driver.py"
+    script.write_text(RAY_DRIVER)
+    beats = tmp_path / "beats.txt"
+    env = os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    driver = subprocess.Popen(
+        [sys.executable, str(script), str(beats)], env=env, start_new_session=True
+    )
+    try:
+
+        def both_beating() -> bool:
+            return beats.exists() and len(set(beats.read_text().split())) == 2
+
+        assert _wait(both_beating, 120), "the two Ray tasks never started"
+        before = _session(driver.pid)
+        assert len(before) >= 6  # command, GCS, raylet, agents, 2 workers, ...
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
+        gone = _wait(lambda: not _session(driver.pid), 15)
+        left = {pid: Path(f"/proc/{pid}/cmdline").read_bytes()[:60] for pid in _session(driver.pid)}
+        assert gone, f"processes outlived the killed command: {left}"
+    finally:
+        for pid in _session(driver.pid):
+            os.kill(pid, signal.SIGKILL)
