@@ -274,8 +274,11 @@ def q_matrix_png(snapshot: AtgSnapshot) -> bytes:
             width=2,
         )
     _legend(image, draw, y0 + grid_h + 10, small)
-    # OpenCV's PNG encoder is faster than Pillow's here; flat colours stay small at level 1.
-    ok, png = cv2.imencode(".png", np.asarray(image)[:, :, ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    # OpenCV's PNG encoder is faster than Pillow's here; flat colours stay small at level 1, and
+    # the SUB filter alone (not the adaptive choice per row) costs 1.6 ms here instead of 3.9 ms
+    # for 10% more bytes: this image is made every step, on the core the renderer shares.
+    params = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
+    ok, png = cv2.imencode(".png", np.asarray(image)[:, :, ::-1], params)
     if not ok:
         raise RuntimeError("PNG encoding of the value matrix failed")
     return png.tobytes()

@@ -8,7 +8,7 @@ from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, cast
 
 import pyarrow as pa
 from tqdm import tqdm
@@ -254,7 +254,16 @@ class SegmentLog:
                 def writer(path: Path) -> None:
                     # The layout travels once per run, in its first segment.
                     write_segment(
-                        path, manifest.run_id, tables, rows.tags, snapshots, blueprint=segment == 0
+                        path,
+                        manifest.run_id,
+                        tables,
+                        rows.tags,
+                        snapshots,
+                        blueprint=segment == 0,
+                        # resolve() above made them bytes; none (or too few): from the PNGs
+                        jpegs=cast(list[bytes], rows.jpegs)
+                        if len(rows.jpegs) == len(rows.frames)
+                        else None,
                     )
 
             run.commit(manifest, segment, tables, checkpoint, metadata, writer)
@@ -329,7 +338,7 @@ def _loop(
     worker: ThreadPoolExecutor,
 ) -> RunOutcome:
     config = request.config
-    rollout = Rollout(manifest.run_id, world, perception, learner, worker)
+    rollout = Rollout(manifest.run_id, world, perception, learner, worker, request.recording)
     log = SegmentLog(run, manifest, world, learner, worker, config.commit_every, request.recording)
     if committed is None or manifest.segments == 0:
         first = rollout.begin()

@@ -170,6 +170,7 @@ class ARCubeEnv(gymnasium.Env):
         self._np_random = make_rng(0, Stream.EPISODES)
         self._np_random_seed = 0
         self._worker: Executor | None = None  # set by a logging wrapper: frames get their PNGs
+        self._views = False  # and their recording JPEGs
         self._world: World | None = None
         self._learner: Learner | None = None
         self._rollout: Rollout | None = None
@@ -180,10 +181,11 @@ class ARCubeEnv(gymnasium.Env):
         self.last_rows: StepRows | None = None  # the raw-table rows of the latest reset or step
 
     # ------------------------------------------------------------------ for a logging wrapper
-    def enable_frame_encoding(self, worker: Executor) -> None:
-        """Encode each frame's PNGs on `worker` from the next reset on (the logger needs them;
-        an environment nobody logs skips the encoding)."""
+    def enable_frame_encoding(self, worker: Executor, views: bool = False) -> None:
+        """Encode each frame's PNGs (and with `views` its recording JPEG) on `worker` from the
+        next reset on (the logger needs them; an environment nobody logs skips the encoding)."""
         self._worker = worker
+        self._views = views
 
     def next_trial_seed(self, seed: int | None = None) -> int:
         """The trial seed `reset(seed=seed)` would use, without drawing it."""
@@ -248,7 +250,9 @@ class ARCubeEnv(gymnasium.Env):
         perception = Perception(perception_config(cfg.world))
         self.trial_seed = trial
         run_id = str(run_id) if run_id is not None else f"env-seed{trial}"
-        self._rollout = Rollout(run_id, self._world, perception, self._learner, self._worker)
+        self._rollout = Rollout(
+            run_id, self._world, perception, self._learner, self._worker, self._views
+        )
         self._vocabulary = {}
         self._steps = 0
         self._ended = False

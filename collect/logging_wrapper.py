@@ -64,7 +64,7 @@ class ExperienceLogger(gymnasium.Wrapper):
         self.run_dir: Path | None = None  # the folder of the current (or last) episode
         # One worker thread, FIFO, as in collect: PNG encodings, then commits in order.
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gym-log-io")
-        base.enable_frame_encoding(self._worker)
+        base.enable_frame_encoding(self._worker, views=recording)
         self._log: SegmentLog | None = None
         self._lock: ExitStack | None = None
 

@@ -49,7 +49,7 @@ from atglab.schemas import TABLES
 from collect import _atg_view
 from collect._atg_view import AtgEdge, AtgSnapshot
 
-__all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "capture_views", "write_segment"]
+__all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "capture_views", "view_jpeg", "write_segment"]
 
 APPLICATION_ID = "atg-lab"
 
@@ -122,11 +122,14 @@ def write_segment(
     tags: list[TagOutline] | None = None,
     atg: Sequence[AtgSnapshot] = (),
     blueprint: bool = True,
+    jpegs: Sequence[bytes] | None = None,
 ) -> None:
     """Write one segment's rows (experiences, frames, wrenches, poses; any may be absent) to `path`.
 
     `atg` holds the graph after each step of the segment (or fewer); `blueprint` is for the
-    run's first segment only, so that a run carries its layout once.
+    run's first segment only, so that a run carries its layout once. `jpegs`, one per frames
+    row, are `view_jpeg` of each frame's clean render when the caller has them; else they are
+    made from the stored PNGs (the same bytes).
 
     Written under a hidden temporary name in the same folder and renamed into place, so a killed
     writer never leaves a half `.rrd` under the final name.
@@ -139,7 +142,7 @@ def write_segment(
     stream = _open_stream(run_id)
     try:
         stream.save(tmp, default_blueprint=default_blueprint() if blueprint else None)
-        _log_all(stream, run_id, rows, tags or [], atg)
+        _log_all(stream, run_id, rows, tags or [], atg, jpegs)
         stream.flush()
     except BaseException:
         stream.disconnect()
@@ -168,11 +171,12 @@ def _log_all(
     rows: dict[str, pa.Table],
     tags: list[TagOutline],
     atg: Sequence[AtgSnapshot],
+    jpegs: Sequence[bytes] | None = None,
 ) -> None:
     stream.send_recording_name(run_id)
     _log_static(stream)
     if "frames" in rows:
-        _log_frames(stream, rows["frames"], tags)
+        _log_frames(stream, rows["frames"], tags, jpegs)
     if "poses" in rows:
         _log_poses(stream, rows["poses"])
     if "wrenches" in rows:
@@ -225,14 +229,21 @@ def _log_static(stream: rr.RecordingStream) -> None:
             )
 
 
-def _log_frames(stream: rr.RecordingStream, frames: pa.Table, tags: Sequence[TagOutline]) -> None:
+def _log_frames(
+    stream: rr.RecordingStream,
+    frames: pa.Table,
+    tags: Sequence[TagOutline],
+    jpegs: Sequence[bytes] | None = None,
+) -> None:
     by_step: dict[int, list[TagOutline]] = {}
     for tag in tags:
         by_step.setdefault(tag.step, []).append(tag)
     rows = frames.to_pylist()
+    if jpegs is not None and len(jpegs) != len(rows):
+        raise ValueError(f"{len(jpegs)} camera JPEGs for {len(rows)} frames rows")
     for i, row in enumerate(rows):
         _set_time(stream, row["step"], row["sim_time"])
-        _log_camera(stream, row)
+        _log_camera(stream, row, None if jpegs is None else jpegs[i])
         # Outlines go with the step's last frame (the observation after the action); an empty
         # batch clears the previous step's outlines instead of leaving them on screen.
         last_of_step = i + 1 == len(rows) or rows[i + 1]["step"] != row["step"]
@@ -240,7 +251,7 @@ def _log_frames(stream: rr.RecordingStream, frames: pa.Table, tags: Sequence[Tag
             stream.log(TAGS, _outlines(by_step.get(row["step"], [])))
 
 
-def _log_camera(stream: rr.RecordingStream, row: dict) -> None:
+def _log_camera(stream: rr.RecordingStream, row: dict, jpeg: bytes | None = None) -> None:
     w, x, y, z = row["cam_quat"]
     stream.log(
         CAMERA,
@@ -260,7 +271,8 @@ def _log_camera(stream: rr.RecordingStream, row: dict) -> None:
     )
     # Encoded images only (raw pixels would make a 500-step recording huge); the RGB as a JPEG,
     # about 0.35x the bytes of the lossless PNG, which is all a viewer needs (docs/data.md).
-    stream.log(RGB, rr.EncodedImage(contents=_jpeg(row["rgb_png"]), media_type="image/jpeg"))
+    jpeg = _jpeg(row["rgb_png"]) if jpeg is None else jpeg
+    stream.log(RGB, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
     stream.log(DEPTH, rr.EncodedDepthImage(row["depth_png"], media_type="image/png", meter=1000.0))
 
 
@@ -268,6 +280,17 @@ def _jpeg(png: bytes) -> bytes:
     bgr = cv2.imdecode(np.frombuffer(png, dtype=np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:
         raise ValueError("frames rgb_png is not decodable")
+    return _encode_jpeg(bgr)
+
+
+def view_jpeg(rgb: np.ndarray) -> bytes:
+    """The recording's camera JPEG of a clean render (RGB), the same bytes `write_segment` makes
+    from the frame's stored PNG: the collector encodes it from the array it already has, on its
+    encoding worker, and so saves decoding the PNG again (2 ms a frame)."""
+    return _encode_jpeg(np.ascontiguousarray(rgb[:, :, ::-1]))
+
+
+def _encode_jpeg(bgr: np.ndarray) -> bytes:
     params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY, cv2.IMWRITE_JPEG_OPTIMIZE, 1]
     ok, buffer = cv2.imencode(".jpg", bgr, params)
     if not ok:

@@ -16,7 +16,7 @@ import numpy as np
 
 from atglab.images import encode_depth_png, encode_rgb_png
 from collect.observation import Observation, Wrench
-from collect.recording import TagOutline
+from collect.recording import TagOutline, view_jpeg
 from collect.world import ActionResult, World
 from learn import Learner, Selection, experience_row
 from transform import Percept, Perception, SensorFrame, TagDetection, frame_from_observation
@@ -31,17 +31,21 @@ class StepRows:
     wrenches: list[dict] = field(default_factory=list)
     poses: list[dict] = field(default_factory=list)
     tags: list[TagOutline] = field(default_factory=list)  # for the recording's outlines
+    # The recording's camera JPEG of each frames row (collect.recording.view_jpeg), made from the
+    # array while it is at hand; empty when nobody encodes (an environment nobody logs).
+    jpegs: list[bytes | Future] = field(default_factory=list)
 
     def extend(self, other: StepRows) -> None:
-        for name in ("experiences", "frames", "wrenches", "poses", "tags"):
+        for name in ("experiences", "frames", "wrenches", "poses", "tags", "jpegs"):
             getattr(self, name).extend(getattr(other, name))
 
     def resolve(self) -> StepRows:
-        """Wait for the frames' PNG encodings and put the bytes in place."""
+        """Wait for the frames' PNG encodings (and the JPEGs) and put the bytes in place."""
         for row in self.frames:
             for key in ("rgb_png", "depth_png"):
                 if isinstance(row[key], Future):
                     row[key] = row[key].result()
+        self.jpegs = [j.result() if isinstance(j, Future) else j for j in self.jpegs]
         return self
 
 
@@ -109,6 +113,7 @@ class Rollout:
         perception: Perception,
         learner: Learner,
         worker: Executor | None,
+        views: bool = False,
     ) -> None:
         self.run_id = run_id
         self.world = world
@@ -116,6 +121,7 @@ class Rollout:
         self.learner = learner
         # Encodes PNGs off the simulation thread; None (an environment nobody logs) skips encoding.
         self._worker = worker
+        self._views = views  # also encode each frame's JPEG for the recording (StepRows.jpegs)
         self.aspect = ""
         # The latest observation and its perception input, for the environment's views.
         self.observation: Observation | None = None
@@ -190,6 +196,9 @@ class Rollout:
         # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
         # StepRows.resolve() swaps the futures for the bytes before anything is written.
         rows.frames.append(frame_row(self.run_id, step, obs, self._encode))
+        jpeg = self._encode(view_jpeg, obs.rgb_clean) if self._views else None
+        if jpeg is not None:
+            rows.jpegs.append(jpeg)
         for w in obs.wrenches:
             rows.wrenches.append(_wrench_row(self.run_id, step, obs.sim_time, w, True))
         rows.poses.append(

@@ -190,6 +190,23 @@ def test_images_stay_encoded_rgb_as_jpeg_depth_as_the_stored_png(tmp_path: Path)
     assert png == frames.column("depth_png")[0].as_py()  # the stored bytes, as they are
 
 
+def test_camera_jpeg_from_the_array_is_the_one_made_from_the_stored_png(tmp_path: Path) -> None:
+    """The collector hands write_segment the JPEGs it made from the clean arrays (no PNG decode);
+    they are the same bytes the recording makes from the stored PNGs, and they are what it logs."""
+    rgb = np.random.default_rng(3).integers(0, 256, (H, W, 3), dtype=np.uint8)
+    png = cv2.imencode(".png", rgb[:, :, ::-1])[1].tobytes()  # a frame's PNG (BGR order in cv2)
+    assert recording.view_jpeg(rgb) == recording._jpeg(png)
+    frames = _frames([0, 1])
+    marked = [b"\xff\xd8 step 0", b"\xff\xd8 step 1"]  # recognisable, never decoded here
+    path = tmp_path / "recording-00000.rrd"
+    write_segment(path, RUN, {"frames": frames}, jpegs=marked)
+    batch = next(c.to_record_batch() for c in _chunks(path) if c.entity_path == "/" + recording.RGB)
+    logged = [bytes(b[0]) for b in batch.column("EncodedImage:blob").to_pylist()]
+    assert logged == marked
+    with pytest.raises(ValueError, match="1 camera JPEGs for 2 frames rows"):
+        write_segment(tmp_path / "bad.rrd", RUN, {"frames": frames}, jpegs=marked[:1])
+
+
 def _wrench_rows(path: Path, entity: str) -> list[dict]:
     return [
         row
