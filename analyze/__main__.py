@@ -17,13 +17,13 @@ from analyze import (
     identify_report,
     objects_report,
     offline_world,
+    seeds,
     sql,
     sweep,
     table,
-    trials,
 )
 
-# Each module registers its own subcommand(s); trials registers `seeds`.
+# Each module registers its own subcommand.
 _COMMANDS = (
     sql,
     ground_truth,
@@ -32,7 +32,7 @@ _COMMANDS = (
     figures,
     sweep,
     compare,
-    trials,
+    seeds,
     identify,
     identify_report,
     objects_report,

@@ -26,21 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from analyze import trials as trials_mod
+from analyze import cli_options
 from analyze.error_trace import EdgeKey, RunTrace, TraceError, read_run_info
-from analyze.table import (
-    BASELINE,
-    LABELS,
-    PROPOSED,
-    TableError,
-    TruthLike,
-    add_evaluation_options,
-    checkpoints_for,
-    explicit_runs,
-    read_truth_checked,
-    trace_by_policy,
-)
-from collect.settings import DEFAULT_STEPS
+from analyze.run_selection import TruthLike, explicit_runs, read_truth_checked, trace_by_policy
+from analyze.table_stats import BASELINE, LABELS, PROPOSED, TableError, checkpoints_for
+from analyze.trial_plan import TrialError, action_set_name
+from collect.settings import ACTION_SETS, DEFAULT_STEPS
 
 FILES = {
     "fig2": "fig2_q_heatmaps.png",
@@ -48,8 +39,8 @@ FILES = {
     "fig4": "fig4_orbit_vs_grasp.png",
     "fig5": "fig5_model_error.png",
 }
-ORBIT = trials_mod.ACTION_SETS["orbit"]
-ORBIT_GRASP = trials_mod.ACTION_SETS["orbit,grasp"]
+ORBIT = ACTION_SETS["orbit"]
+ORBIT_GRASP = ACTION_SETS["orbit,grasp"]
 Q_RANGE = (0.01, 1.0)  # the paper's heatmap range
 REWARD_FLOOR = 1e-8
 COLOURS = {PROPOSED: "tab:blue", BASELINE: "tab:orange", "grasp": "tab:green"}
@@ -268,9 +259,7 @@ def make_figures(
     need = [(PROPOSED, ORBIT), (BASELINE, ORBIT), (PROPOSED, ORBIT_GRASP)]
     for key in need:
         if not traces.get(key):
-            raise TableError(
-                f"figures need {key[0]} runs with actions {trials_mod.action_set_name(key[1])}"
-            )
+            raise TableError(f"figures need {key[0]} runs with actions {action_set_name(key[1])}")
     imsl = traces[(PROPOSED, ORBIT)]
     if not 0 <= heatmap_trial < len(imsl):
         raise TableError(f"--heatmap-trial {heatmap_trial}: there are {len(imsl)} imsl trials")
@@ -300,11 +289,11 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         help="Figs. 2-4 and the model-error curve as PNG (runs or reuses trials)",
         description=__doc__.split("\n\n")[0],
     )
-    trials_mod.add_trial_options(parser)
-    add_evaluation_options(parser)
+    cli_options.add_trial_options(parser)
+    cli_options.add_evaluation_options(parser)
     parser.add_argument(
         "--heatmap-trial",
-        type=trials_mod.non_negative_int,
+        type=cli_options.non_negative_int,
         default=0,
         help="which imsl ORBIT trial Fig. 2 shows (default: 0)",
     )
@@ -328,8 +317,8 @@ def _run_command(args: argparse.Namespace) -> int:
             steps = args.steps or min(i.steps for i in infos)
         else:
             steps = args.steps or DEFAULT_STEPS
-            runs = trials_mod.trial_runs_from_args(args, (PROPOSED, BASELINE), ORBIT, steps)
-            runs += trials_mod.trial_runs_from_args(args, (PROPOSED,), ORBIT_GRASP, steps)
+            runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), ORBIT, steps)
+            runs += cli_options.trial_runs_from_args(args, (PROPOSED,), ORBIT_GRASP, steps)
             infos = [read_run_info(r.run_dir) for r in runs]
         checkpoints = checkpoints_for(steps, args.every)
         traces: dict[tuple[str, tuple[str, ...]], list[RunTrace]] = {}
@@ -340,7 +329,7 @@ def _run_command(args: argparse.Namespace) -> int:
             for policy, found in by_policy.items():
                 traces[(policy, actions)] = found
         written = make_figures(traces, steps, checkpoints, args.out, truth, args.heatmap_trial)
-    except (TableError, trials_mod.TrialError, TraceError) as exc:
+    except (TableError, TrialError, TraceError) as exc:
         print(f"analyze figures: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     print("wrote " + ", ".join(str(p) for p in written))

@@ -32,11 +32,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from analyze import cli_options
 from analyze import trials as trials_mod
 from analyze.error_trace import TraceError, trace_run
+from analyze.run_selection import read_truth_checked
 from analyze.sweep_report import write_report
 from analyze.sweep_spec import DEFAULT_SWEEPS, PlannedRun, SpecError, Sweep, load_sweep
-from analyze.table import TableError, checkpoints_for, read_truth_checked
+from analyze.table_stats import TableError, checkpoints_for
 from atglab.errors import AtgError, cli_main, one_line
 from atglab.parts import write_bytes_atomic
 from atglab.version import code_version
@@ -287,7 +289,7 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__.split("\n\n")[0],
     )
     parser.add_argument("spec", type=Path, metavar="SWEEP.toml", help="the sweep (docs/sweeps.md)")
-    trials_mod.add_executor_options(parser)
+    cli_options.add_executor_options(parser)
     parser.add_argument(
         "--sweeps",
         type=Path,
@@ -311,7 +313,7 @@ def _run_command(args: argparse.Namespace) -> int:
 def _sweep_command(args: argparse.Namespace) -> int:
     try:
         sweep = load_sweep(args.spec, args.sweeps)
-        executor = trials_mod.executor_from_args(args)
+        executor = cli_options.executor_from_args(args)
         table = run_sweep(sweep, executor, force=args.force, progress=not args.quiet, db=args.db)
     except (SpecError, trials_mod.TrialError, TraceError) as exc:
         raise AtgError(one_line(exc)) from exc

@@ -3,6 +3,6 @@
 `python -m lab COMMAND`: `compare` (rules on the geometric stand-in), `offline` (rules on the
 offline world built from the ground truth), `rules` (rules on real simulator runs). Every study
 draws its variants from one registry (`lab.variants.VARIANTS`) and its p-values from
-`analyze.table.welch_p`. This package sits above every stage: it may import any of them, and
+`analyze.table_stats.welch_p`. This package sits above every stage: it may import any of them, and
 nothing in the product imports it.
 """

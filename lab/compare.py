@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow as pa
 
 from analyze.model_error import model_error
-from analyze.table import welch_p
+from analyze.table_stats import welch_p
 from atglab.argtypes import positive_int
 from atglab.schemas import EXPERIENCES
 from lab.variants import RULE_VARIANTS, Variant, pick

@@ -18,7 +18,7 @@ import numpy as np
 
 from analyze.error_trace import TraceError, trace_run
 from analyze.ground_truth import DEFAULT_DIR, TruthError, read_truth
-from analyze.table import welch_p
+from analyze.table_stats import welch_p
 from analyze.trials import TrialError, TrialSpec, collect_trial, decide, executor_for
 from lab.variants import RULE_VARIANTS, pick
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from _faults import DieOnce
 
-from analyze import trials
+from analyze import cli_options, trials
 from analyze.trials import (
     InlineExecutor,
     LocalProcessPool,
@@ -146,9 +146,9 @@ def test_ray_missing_is_one_line_naming_the_extra(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails, as without the extra
     args = _args(executor="ray")
     with pytest.raises(TrialError, match=r'pip install -e "\.\[cluster\]"'):
-        trials.executor_from_args(args)
+        cli_options.executor_from_args(args)
     with pytest.raises(TrialError, match="--address .* needs --executor ray"):
-        trials.executor_from_args(_args(executor="local", address="auto"))
+        cli_options.executor_from_args(_args(executor="local", address="auto"))
 
 
 def test_object_store_run_roots_are_refused_with_one_line() -> None:
