@@ -1,13 +1,16 @@
 """`python -m analyze COMMAND ...`: a thin dispatcher over the analyze modules.
 
 Each command lives in its own module, which exposes `add_command(subparsers)`; that registers a
-subparser and sets `run` (a function of the parsed arguments returning the exit code).
+subparser and sets `run` (a function of the parsed arguments returning the exit code). `learn` and
+`lab` register theirs the same way. A command reports bad input by raising an AtgError (or an
+OSError): `cli_main` prints it as `analyze COMMAND: error: <one line>` and exits 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 
 from analyze import (
     compare,
@@ -22,6 +25,7 @@ from analyze import (
     sweep,
     table,
 )
+from atglab.errors import cli_main
 
 # Each module registers its own subcommand.
 _COMMANDS = (
@@ -39,15 +43,15 @@ _COMMANDS = (
 )
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m analyze", description="Evaluate and query atg-lab runs."
     )
-    subparsers = parser.add_subparsers(metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in _COMMANDS:
         module.add_command(subparsers)
     args = parser.parse_args(argv)
-    return args.run(args)
+    return cli_main(f"analyze {args.command}", lambda _: args.run(args))
 
 
 if __name__ == "__main__":

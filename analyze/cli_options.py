@@ -12,13 +12,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from analyze.executors import Executor, executor_for
-from analyze.trial_plan import DEFAULT_RUNS, TrialError, TrialRun, run_root
+from analyze.ground_truth import DEFAULT_DIR
+from analyze.trial_plan import TRIALS, TrialError, TrialRun, run_root
 from analyze.trials import run_trials
 from atglab.argtypes import non_negative_int, positive_int
 from atglab.config_io import ConfigError
+from atglab.views import DEFAULT_RUNS
 from collect.settings import DEFAULT_STEPS, load_config, parse_actions
 
-DEFAULT_TRUTH = Path("data/ground_truth")
+DEFAULT_TRUTH = DEFAULT_DIR  # analyze.ground_truth writes it there
 DEFAULT_OUT = Path("data/results")
 EXECUTORS = ("local", "ray")
 
@@ -71,12 +73,13 @@ def executor_from_args(args: argparse.Namespace) -> Executor:
     return RayExecutor(num_cpus=args.workers, cpus_per_task=args.cpus_per_task)
 
 
-def add_trial_options(
-    parser: argparse.ArgumentParser, trials: int = 5, steps: int = DEFAULT_STEPS
-) -> None:
+def add_trial_options(parser: argparse.ArgumentParser, steps: int = DEFAULT_STEPS) -> None:
     """The flags `table` and `figures` share: which trials, where, and how to run them."""
     parser.add_argument(
-        "--trials", type=positive_int, default=trials, help=f"trials per policy (default: {trials})"
+        "--trials",
+        type=positive_int,
+        default=TRIALS.trials,
+        help=f"trials per policy (default: {TRIALS.trials})",
     )
     # None, so that a command can tell "not given" (e.g. take the budget from --run-dirs).
     parser.add_argument(
@@ -88,8 +91,8 @@ def add_trial_options(
     parser.add_argument(
         "--root-seed",
         type=non_negative_int,
-        default=0,
-        help="root seed; trial k's seed is its k-th child (default: 0)",
+        default=TRIALS.root_seed,
+        help=f"root seed; trial k's seed is its k-th child (default: {TRIALS.root_seed})",
     )
     add_executor_options(parser)
     parser.add_argument(
@@ -99,8 +102,8 @@ def add_trial_options(
     )
     parser.add_argument(
         "--prefix",
-        default="trial",
-        help="run folder prefix: RUNS/PREFIX-POLICY-ACTIONS-tK (default: trial)",
+        default=TRIALS.prefix,
+        help=f"run folder prefix: RUNS/PREFIX-POLICY-ACTIONS-tK (default: {TRIALS.prefix})",
     )
     parser.add_argument(
         "--reuse-only",
@@ -168,6 +171,6 @@ def add_evaluation_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--every",
         type=positive_int,
-        default=50,
-        help="checkpoint spacing in actions (default: 50)",
+        default=TRIALS.every,
+        help=f"checkpoint spacing in actions (default: {TRIALS.every})",
     )

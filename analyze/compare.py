@@ -15,22 +15,21 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from analyze.error_trace import EdgeKey, TraceError, read_run_info
-from atglab.errors import cli_main
-from atglab.parts import TableError, read_table, write_bytes_atomic
-from learn import REWARDS, LearnerConfig, ReplayError, replay, validate
+from analyze.error_trace import EdgeKey, read_run_info
+from atglab.errors import AtgError
+from atglab.parts import read_table, write_bytes_atomic
+from learn import REWARDS, LearnerConfig, replay, validate
 
 DEFAULT_OUT = Path("data/results")
 
 
-class CompareError(ValueError):
+class CompareError(AtgError, ValueError):
     """Bad input for a comparison; the message is one line."""
 
 
@@ -70,7 +69,8 @@ def parse_rewards(text: str) -> tuple[str, ...]:
     names = tuple(dict.fromkeys(p.strip() for p in text.split(",") if p.strip()))
     unknown = [n for n in names if n not in REWARDS]
     if unknown or not names:
-        raise CompareError(f"unknown reward {unknown[0]!r}" if unknown else "no rewards given")
+        what = f"unknown reward {unknown[0]!r}" if unknown else "no rewards given"
+        raise CompareError(f"{what}; known: {', '.join(REWARDS)}")
     return names
 
 
@@ -185,22 +185,12 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    # An OSError (an --out that is a file, a full disk) is one line and exit 2 too.
-    return cli_main("analyze compare", lambda _: _compare_command(args))
-
-
-def _compare_command(args: argparse.Namespace) -> int:
-    try:
-        rewards = parse_rewards(args.rewards)
-        info = read_run_info(args.run_dir)
-        log = validate(read_table(args.run_dir, "experiences"))
-        summaries = compare_rewards(log, rewards, info.learner)
-    except CompareError as exc:
-        print(f"analyze compare: error: {exc}; known: {', '.join(REWARDS)}", file=sys.stderr)
-        return 2
-    except (TraceError, TableError, ReplayError) as exc:
-        print(f"analyze compare: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    # Bad input raises an AtgError (CompareError, TraceError, TableError, ReplayError): the
+    # dispatcher's cli_main makes it one line and exit 2.
+    rewards = parse_rewards(args.rewards)
+    info = read_run_info(args.run_dir)
+    log = validate(read_table(args.run_dir, "experiences"))
+    summaries = compare_rewards(log, rewards, info.learner)
     path = args.csv or DEFAULT_OUT / f"compare-{info.run_id}.csv"
     write_bytes_atomic(path, to_csv(summaries).encode())
     print(to_markdown(summaries, info.run_id, info.learner.epsilon))

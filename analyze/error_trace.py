@@ -26,6 +26,7 @@ from analyze.forward_model import Queries
 from analyze.forward_model import score as forward_score
 from analyze.model_error import model_error
 from atglab.config_io import ConfigError, from_dict
+from atglab.errors import AtgError
 from atglab.manifest import ManifestError, manifest_path, read_manifest
 from atglab.parts import TableError, read_table
 from learn import LearnerConfig, Model, ReplayError, validate
@@ -37,7 +38,7 @@ EdgeKey = tuple[str, str, str]  # (aspect_from, action, aspect_to)
 DEFAULT_CHECKPOINTS = tuple(range(50, 501, 50))  # the paper's Table I columns
 
 
-class TraceError(ValueError):
+class TraceError(AtgError, ValueError):
     """A run cannot be traced as asked (unreadable, or too short for a checkpoint)."""
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -30,7 +29,7 @@ from analyze import cli_options
 from analyze.error_trace import EdgeKey, RunTrace, TraceError, read_run_info
 from analyze.run_selection import TruthLike, explicit_runs, read_truth_checked, trace_by_policy
 from analyze.table_stats import BASELINE, LABELS, PROPOSED, TableError, checkpoints_for
-from analyze.trial_plan import TrialError, action_set_name
+from analyze.trial_plan import action_set_name
 from collect.settings import ACTION_SETS, DEFAULT_STEPS
 
 FILES = {
@@ -310,27 +309,24 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    try:
-        truth = read_truth_checked(args.truth, ORBIT)  # before any (long) collection
-        if args.run_dirs:
-            infos = explicit_runs(args.run_dirs)
-            steps = args.steps or min(i.steps for i in infos)
-        else:
-            steps = args.steps or DEFAULT_STEPS
-            runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), ORBIT, steps)
-            runs += cli_options.trial_runs_from_args(args, (PROPOSED,), ORBIT_GRASP, steps)
-            infos = [read_run_info(r.run_dir) for r in runs]
-        checkpoints = checkpoints_for(steps, args.every)
-        traces: dict[tuple[str, tuple[str, ...]], list[RunTrace]] = {}
-        for actions in (ORBIT, ORBIT_GRASP):
-            group = [i for i in infos if i.actions == actions]
-            # Model error is an ORBIT-table quantity; the ORBIT+GRASP runs are traced without it.
-            by_policy = trace_by_policy(group, truth if actions == ORBIT else None, checkpoints)
-            for policy, found in by_policy.items():
-                traces[(policy, actions)] = found
-        written = make_figures(traces, steps, checkpoints, args.out, truth, args.heatmap_trial)
-    except (TableError, TrialError, TraceError) as exc:
-        print(f"analyze figures: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    # Bad input raises an AtgError (TableError, TrialError, TraceError): one line and exit 2.
+    truth = read_truth_checked(args.truth, ORBIT)  # before any (long) collection
+    if args.run_dirs:
+        infos = explicit_runs(args.run_dirs)
+        steps = args.steps or min(i.steps for i in infos)
+    else:
+        steps = args.steps or DEFAULT_STEPS
+        runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), ORBIT, steps)
+        runs += cli_options.trial_runs_from_args(args, (PROPOSED,), ORBIT_GRASP, steps)
+        infos = [read_run_info(r.run_dir) for r in runs]
+    checkpoints = checkpoints_for(steps, args.every)
+    traces: dict[tuple[str, tuple[str, ...]], list[RunTrace]] = {}
+    for actions in (ORBIT, ORBIT_GRASP):
+        group = [i for i in infos if i.actions == actions]
+        # Model error is an ORBIT-table quantity; the ORBIT+GRASP runs are traced without it.
+        by_policy = trace_by_policy(group, truth if actions == ORBIT else None, checkpoints)
+        for policy, found in by_policy.items():
+            traces[(policy, actions)] = found
+    written = make_figures(traces, steps, checkpoints, args.out, truth, args.heatmap_trial)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,8 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.angles import circular_difference, circular_mean, wrap_scalar
-from atglab.objects import DEFAULT_OBJECT, CatalogueError, get_object
+from atglab.errors import AtgError, one_line
+from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 
@@ -59,7 +59,7 @@ def truth_dir(obj: str = DEFAULT_OBJECT, root: Path = DEFAULT_DIR) -> Path:
     return Path(root) if obj == DEFAULT_OBJECT else Path(root) / obj
 
 
-class TruthError(ValueError):
+class TruthError(AtgError, ValueError):
     """Ground truth is missing, incomplete, or was built for another action set."""
 
 
@@ -433,7 +433,20 @@ def build(
     return json.loads((out / "summary.json").read_text())
 
 
+@dataclass(frozen=True)
+class BuildDefaults:
+    """What `python -m analyze ground-truth` builds unless told otherwise."""
+
+    actions: str = "orbit,grasp"
+    seed: int = 0  # the world seed: the cube's placement
+    step_deg: float = 2.0  # angular step of the aspect map
+    validate: int = 100  # (start, theta) pairs executed for real to check the map
+    grasp_grid: str = "3,3,3"  # rho grid points per axis x,y,z
+    grasp_starts: int = 3  # start poses per aspect region for GRASP
+
+
 def add_command(subparsers) -> None:
+    d = BuildDefaults()
     parser = subparsers.add_parser(
         "ground-truth",
         help="build the empirical ground-truth ATG",
@@ -452,27 +465,32 @@ def add_command(subparsers) -> None:
         help=f"catalogue object to build the truth of (default: {DEFAULT_OBJECT})",
     )
     parser.add_argument(
-        "--actions", default="orbit,grasp", help="orbit or orbit,grasp (default: orbit,grasp)"
+        "--actions", default=d.actions, help=f"orbit or orbit,grasp (default: {d.actions})"
     )
-    parser.add_argument("--seed", type=int, default=0, help="world seed (cube placement)")
+    parser.add_argument("--seed", type=int, default=d.seed, help="world seed (cube placement)")
     parser.add_argument(
-        "--step-deg", type=float, default=2.0, help="angular step of the aspect map (default: 2)"
+        "--step-deg",
+        type=float,
+        default=d.step_deg,
+        help=f"angular step of the aspect map (default: {d.step_deg:g})",
     )
     parser.add_argument(
         "--validate",
         type=int,
-        default=100,
+        default=d.validate,
         help="(start, theta) pairs executed for real to check the map",
     )
     parser.add_argument(
-        "--grasp-grid", default="3,3,3", help="rho grid points per axis x,y,z (default: 3,3,3)"
+        "--grasp-grid",
+        default=d.grasp_grid,
+        help=f"rho grid points per axis x,y,z (default: {d.grasp_grid})",
     )
     parser.add_argument(
         "--grasp-starts",
         type=int,
-        default=3,
+        default=d.grasp_starts,
         help="start poses per aspect region for GRASP: its centre and +/- a third "
-        "of its width (default: 3)",
+        f"of its width (default: {d.grasp_starts})",
     )
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run)
@@ -488,10 +506,9 @@ def _run(args) -> int:
             raise ValueError(f"--grasp-grid needs three counts >= 1, got {args.grasp_grid!r}")
         if not 0.1 <= args.step_deg <= 30 or args.seed < 0 or args.validate < 0:
             raise ValueError("--step-deg must be in [0.1, 30], --seed and --validate >= 0")
-        get_object(args.object)
-    except (ValueError, CatalogueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except ValueError as exc:
+        raise AtgError(one_line(exc)) from None
+    get_object(args.object)  # a CatalogueError is an AtgError: one line, exit 2
     out = args.out or truth_dir(args.object)
     summary = build(
         out,

@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -44,9 +43,11 @@ from analyze.belief import (
     predict_belief,
     surprise,
 )
+from atglab.errors import AtgError, one_line
 from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 from atglab.version import code_version
+from atglab.views import DEFAULT_DB
 
 POLICIES = ("infogain", "random")
 DEFAULT_ROOT = Path("data/identify")
@@ -392,34 +393,45 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
 
 
 def add_command(subparsers) -> None:
+    from learn.library import DEFAULT_LIBRARY  # here: importing this module stays light
+
+    defaults = IdentifyConfig()
     parser = subparsers.add_parser(
         "identify",
         help="identify hidden objects with the learned ATGs (belief space, info gain)",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--models", type=Path, default=Path("data/models"))
+    parser.add_argument("--models", type=Path, default=DEFAULT_LIBRARY)
     parser.add_argument(
         "--objects", nargs="+", default=None, help="objects to identify among (default: all)"
     )
     parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--policy", choices=POLICIES, default="infogain")
+    parser.add_argument("--policy", choices=POLICIES, default=defaults.policy)
     parser.add_argument("--seed", type=int, default=0, help="root seed of the episode plan")
-    parser.add_argument("--budget", type=int, default=12, help="identification actions at most")
-    parser.add_argument("--threshold", type=float, default=0.95)
-    parser.add_argument("--actions", default="orbit,grasp", help="orbit or orbit,grasp")
-    parser.add_argument("--monitor", type=int, default=0, help="actions watched after deciding")
+    parser.add_argument(
+        "--budget", type=int, default=defaults.budget, help="identification actions at most"
+    )
+    parser.add_argument("--threshold", type=float, default=defaults.threshold)
+    parser.add_argument(
+        "--actions",
+        default=",".join(a.lower() for a in defaults.actions),
+        help="orbit or orbit,grasp",
+    )
+    parser.add_argument(
+        "--monitor", type=int, default=defaults.monitor, help="actions watched after deciding"
+    )
     parser.add_argument("--swap", action="store_true", help="swap the object at the decision")
     parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
-    parser.add_argument("--db", type=Path, default=Path("data/atg.duckdb"))
+    parser.add_argument("--db", type=Path, default=DEFAULT_DB)
     parser.add_argument("--no-recording", dest="recording", action="store_false")
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run)
 
 
 def _run(args) -> int:
-    from atglab.objects import CatalogueError, get_object
+    from atglab.objects import get_object
     from collect.settings import parse_actions
-    from learn.library import LibraryError, load_library
+    from learn.library import load_library
 
     try:
         cfg = IdentifyConfig(
@@ -430,16 +442,16 @@ def _run(args) -> int:
             monitor=args.monitor,
             swap=args.swap,
         )
-        if args.episodes < 1 or args.seed < 0:
-            raise ValueError("--episodes must be >= 1 and --seed >= 0")
-        models = load_library(args.models, args.objects)
-        for name in models:
-            get_object(name)  # a model of an object the catalogue no longer has cannot be placed
-        if args.swap and len(models) < 2:
-            raise ValueError("--swap needs at least two objects")
-    except (ValueError, LibraryError, CatalogueError) as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    except ValueError as exc:
+        raise AtgError(one_line(exc)) from None
+    if args.episodes < 1 or args.seed < 0:
+        raise AtgError("--episodes must be >= 1 and --seed >= 0")
+    # A LibraryError or CatalogueError is an AtgError: the dispatcher makes it one line, exit 2.
+    models = load_library(args.models, args.objects)
+    for name in models:
+        get_object(name)  # a model of an object the catalogue no longer has cannot be placed
+    if args.swap and len(models) < 2:
+        raise AtgError("--swap needs at least two objects")
     lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
     out = args.out or DEFAULT_ROOT / cfg.policy
     plan = episode_plan(lib.objects, args.episodes, args.seed, cfg.swap)

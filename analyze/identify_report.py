@@ -12,11 +12,12 @@ policy or experiment) and writes, under --out:
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from analyze.identify import DEFAULT_ROOT
+from atglab.errors import AtgError, one_line
 from atglab.parts import TableError, read_table
 
 
@@ -148,7 +149,7 @@ def add_command(subparsers) -> None:
         help="confusion matrices, accuracy vs actions and a table from identification folders",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--root", type=Path, default=Path("data/identify"))
+    parser.add_argument("--root", type=Path, default=DEFAULT_ROOT)
     parser.add_argument("--folders", nargs="+", default=None, help="default: every folder")
     parser.add_argument("--out", type=Path, default=Path("docs/img/identify"))
     parser.set_defaults(run=_run)
@@ -157,8 +158,7 @@ def add_command(subparsers) -> None:
 def _run(args) -> int:
     try:
         text = report(args.root, args.out, args.folders)
-    except (TableError, OSError, KeyError, json.JSONDecodeError) as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    except (KeyError, json.JSONDecodeError) as exc:  # a damaged summary: bad input too
+        raise AtgError(f"{args.root}: unreadable identification summary: {one_line(exc)}") from exc
     print(text)
     return 0

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -120,10 +119,6 @@ def add_command(subparsers) -> None:
 
 
 def _run(args) -> int:
-    try:
-        text = report(args.root, args.out, args.objects)
-    except (TruthError, OSError) as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    text = report(args.root, args.out, args.objects)  # TruthError, OSError: one line, exit 2
     print(text)
     return 0

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analyze.ground_truth import TruthError
+from analyze.ground_truth import DEFAULT_DIR, TruthError
+from atglab.errors import AtgError
 from atglab.seeding import Stream, make_rng
 
 GRASP_TAG = "| grasp"
@@ -262,7 +263,7 @@ def add_command(subparsers) -> None:
         description="Execute seeded ORBITs and GRASPs on the simulator and compare with the "
         "offline world built from the ground truth.",
     )
-    parser.add_argument("--truth", type=Path, default=Path("data/ground_truth"))
+    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
     parser.add_argument("--seed", type=int, default=0, help="the ground truth's world seed")
     parser.add_argument("--orbits", type=int, default=100)
     parser.add_argument("--grasps", type=int, default=50)
@@ -272,15 +273,10 @@ def add_command(subparsers) -> None:
 
 def _run_agreement(args) -> int:
     import dataclasses
-    import sys
 
     if args.seed < 0 or args.orbits < 0 or args.grasps < 0:
-        print("error: --seed, --orbits and --grasps must be >= 0", file=sys.stderr)
-        return 2
-    try:
-        result = agreement(args.truth, args.seed, args.orbits, args.grasps, not args.quiet)
-    except TruthError as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        raise AtgError("--seed, --orbits and --grasps must be >= 0")
+    # A TruthError is an AtgError: the dispatcher makes it one line and exit 2.
+    result = agreement(args.truth, args.seed, args.orbits, args.grasps, not args.quiet)
     print(json.dumps(dataclasses.asdict(result), indent=2))
     return 0

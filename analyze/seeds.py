@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from analyze.trial_plan import TRIALS
 from atglab.argtypes import non_negative_int, positive_int
 from atglab.seeding import spawn_seeds
 
@@ -29,8 +30,8 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         description="Print the per-trial seeds that `table` and `figures` derive from "
         "--root-seed, as the params.yaml entries the dvc pipeline reads.",
     )
-    parser.add_argument("--root-seed", type=non_negative_int, default=0)
-    parser.add_argument("--trials", type=positive_int, default=5)
+    parser.add_argument("--root-seed", type=non_negative_int, default=TRIALS.root_seed)
+    parser.add_argument("--trials", type=positive_int, default=TRIALS.trials)
     parser.set_defaults(run=_run_seeds)
 
 

@@ -20,7 +20,7 @@ import duckdb
 import pyarrow as pa
 
 from atglab.argtypes import non_negative_int
-from atglab.errors import AtgError, cli_main
+from atglab.errors import AtgError
 from atglab.views import (
     DEFAULT_DB,
     DEFAULT_RUNS,
@@ -145,10 +145,6 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    return cli_main("analyze sql", lambda _: _sql_command(args))
-
-
-def _sql_command(args: argparse.Namespace) -> int:
     try:
         check_read_only(args.sql)  # refuse before touching anything
         refresh_views(

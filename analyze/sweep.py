@@ -39,7 +39,6 @@ from analyze.run_selection import read_truth_checked
 from analyze.sweep_report import write_report
 from analyze.sweep_spec import DEFAULT_SWEEPS, PlannedRun, SpecError, Sweep, load_sweep
 from analyze.table_stats import TableError, checkpoints_for
-from atglab.errors import AtgError, cli_main, one_line
 from atglab.parts import write_bytes_atomic
 from atglab.version import code_version
 
@@ -307,16 +306,10 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    return cli_main("analyze sweep", lambda _: _sweep_command(args))
-
-
-def _sweep_command(args: argparse.Namespace) -> int:
-    try:
-        sweep = load_sweep(args.spec, args.sweeps)
-        executor = cli_options.executor_from_args(args)
-        table = run_sweep(sweep, executor, force=args.force, progress=not args.quiet, db=args.db)
-    except (SpecError, trials_mod.TrialError, TraceError) as exc:
-        raise AtgError(one_line(exc)) from exc
+    # SpecError, TrialError, TraceError are AtgErrors: the dispatcher makes them one line, exit 2.
+    sweep = load_sweep(args.spec, args.sweeps)
+    executor = cli_options.executor_from_args(args)
+    table = run_sweep(sweep, executor, force=args.force, progress=not args.quiet, db=args.db)
     placement = getattr(executor, "placement", None)
     if placement:
         shown = ", ".join(f"{node[:8]}: {n}" for node, n in sorted(placement.items()))

@@ -61,7 +61,7 @@ _DEFAULTS: dict[str, Any] = {
 }
 
 
-class SpecError(ValueError):
+class SpecError(AtgError, ValueError):
     """The sweep spec cannot be run; the message is one line naming the file and key."""
 
 

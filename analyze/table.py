@@ -22,11 +22,10 @@ re-exports the rest.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from analyze import cli_options
-from analyze.error_trace import TraceError, read_run_info
+from analyze.error_trace import read_run_info
 
 # The table's parts, re-exported: `from analyze.table import ...` keeps working.
 from analyze.run_selection import (
@@ -65,8 +64,7 @@ from analyze.table_stats import (
     policy_errors,
     welch_p,
 )
-from analyze.trial_plan import TrialError, action_set_name
-from atglab.errors import cli_main
+from analyze.trial_plan import action_set_name
 from collect.settings import ACTION_SETS, DEFAULT_STEPS
 
 __all__ = [
@@ -139,43 +137,36 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    # An OSError (an --out that is a file, a full disk) is one line and exit 2 too.
-    return cli_main("analyze table", lambda _: _table_command(args))
-
-
-def _table_command(args: argparse.Namespace) -> int:
-    try:
-        if args.run_dirs:
-            infos = explicit_runs(args.run_dirs)
-            actions = check_action_sets(infos)
-            if args.actions is not None and args.actions != actions:
-                raise TableError(
-                    f"--actions {action_set_name(args.actions)} but the "
-                    f"runs use {action_set_name(actions)}"
-                )
-            budgets = sorted({i.steps for i in infos})
-            steps = args.steps or budgets[0]
-        else:
-            actions = args.actions or ACTION_SETS["orbit"]
-            steps = args.steps or DEFAULT_STEPS
-        truth = read_truth_checked(args.truth, actions)  # before any (long) collection
-        if not args.run_dirs:
-            imsl_steps = getattr(args, "imsl_steps", None) or steps
-            if imsl_steps < steps:
-                raise TableError(f"--imsl-steps {imsl_steps} is below --steps {steps}")
-            per_policy = {PROPOSED: imsl_steps, BASELINE: steps}
-            runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, per_policy)
-            infos = [read_run_info(r.run_dir) for r in runs]
-            check_action_sets(infos)  # reused folders could hold anything
-        checkpoints = checkpoints_for(steps, args.every)
-        forward = forward_queries(args.truth, actions)
-        table = build_table(
-            trace_by_policy(infos, truth, forward=forward), checkpoints, actions, len(truth.orbit)
-        )
-        written = write_outputs(table, args.out)
-    except (TableError, TrialError, TraceError) as exc:
-        print(f"analyze table: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    # Bad input raises an AtgError (TableError, TrialError, TraceError) and an --out that is a
+    # file an OSError: the dispatcher's cli_main makes either one line and exit 2.
+    if args.run_dirs:
+        infos = explicit_runs(args.run_dirs)
+        actions = check_action_sets(infos)
+        if args.actions is not None and args.actions != actions:
+            raise TableError(
+                f"--actions {action_set_name(args.actions)} but the "
+                f"runs use {action_set_name(actions)}"
+            )
+        budgets = sorted({i.steps for i in infos})
+        steps = args.steps or budgets[0]
+    else:
+        actions = args.actions or ACTION_SETS["orbit"]
+        steps = args.steps or DEFAULT_STEPS
+    truth = read_truth_checked(args.truth, actions)  # before any (long) collection
+    if not args.run_dirs:
+        imsl_steps = getattr(args, "imsl_steps", None) or steps
+        if imsl_steps < steps:
+            raise TableError(f"--imsl-steps {imsl_steps} is below --steps {steps}")
+        per_policy = {PROPOSED: imsl_steps, BASELINE: steps}
+        runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, per_policy)
+        infos = [read_run_info(r.run_dir) for r in runs]
+        check_action_sets(infos)  # reused folders could hold anything
+    checkpoints = checkpoints_for(steps, args.every)
+    forward = forward_queries(args.truth, actions)
+    table = build_table(
+        trace_by_policy(infos, truth, forward=forward), checkpoints, actions, len(truth.orbit)
+    )
+    written = write_outputs(table, args.out)
     print(to_markdown(table))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -15,12 +15,13 @@ import numpy as np
 from scipy.stats import ttest_ind
 
 from analyze.error_trace import RunTrace, TraceError
+from atglab.errors import AtgError
 
 PROPOSED, BASELINE = "imsl", "random"
 LABELS = {PROPOSED: "Proposed", BASELINE: "Rand+Memorize"}
 
 
-class TableError(ValueError):
+class TableError(AtgError, ValueError):
     """The inputs cannot make a table; the message is one line."""
 
 

@@ -15,15 +15,27 @@ from pathlib import Path
 
 from analyze.error_trace import RunInfo, TraceError, read_run_info
 from atglab.config_io import to_dict
+from atglab.errors import AtgError
 from atglab.manifest import manifest_path
 from atglab.seeding import spawn_seeds
 from collect.settings import ACTION_SETS, CollectConfig
 from learn import POLICIES
 
-DEFAULT_RUNS = Path("data/runs")
+
+@dataclass(frozen=True)
+class TrialDefaults:
+    """The defaults of a set of trials: what `table`, `figures` and `seeds` use unless told."""
+
+    trials: int = 5  # trials per policy
+    root_seed: int = 0
+    prefix: str = "trial"  # run folders RUNS/PREFIX-POLICY-ACTIONS-tK
+    every: int = 50  # checkpoint spacing in actions (Table I's rows)
 
 
-class TrialError(ValueError):
+TRIALS = TrialDefaults()
+
+
+class TrialError(AtgError, ValueError):
     """A trial cannot be run or reused as asked; the message is one line."""
 
 
@@ -97,7 +109,7 @@ def plan_trials(
     actions: tuple[str, ...],
     root_seed: int,
     runs_root: Path,
-    prefix: str = "trial",
+    prefix: str = TRIALS.prefix,
 ) -> list[TrialSpec]:
     """Every (trial, policy) run, trial-major; trial k's seed is the k-th child of the root.
 

@@ -49,7 +49,8 @@ from analyze.executors import (
 )
 from analyze.seeds import seeds_yaml
 from analyze.trial_plan import (
-    DEFAULT_RUNS,
+    TRIALS,
+    TrialDefaults,
     TrialError,
     TrialRun,
     TrialSpec,
@@ -61,6 +62,7 @@ from analyze.trial_plan import (
     run_root,
 )
 from atglab.version import code_version
+from atglab.views import DEFAULT_RUNS
 from collect.settings import ACTION_SETS, CollectConfig
 
 __all__ = [
@@ -70,6 +72,8 @@ __all__ = [
     "Executor",
     "InlineExecutor",
     "LocalProcessPool",
+    "TRIALS",
+    "TrialDefaults",
     "TrialError",
     "TrialRun",
     "TrialSpec",
@@ -165,7 +169,7 @@ def run_trials(
     executor: Executor,
     config: CollectConfig,
     *,
-    prefix: str = "trial",
+    prefix: str = TRIALS.prefix,
     reuse_only: bool = False,
     force: bool = False,
     progress: bool = True,

@@ -27,8 +27,10 @@ def _timed(command: list[str]) -> float:
 
 
 def main() -> None:
+    from learn.library import DEFAULT_LIBRARY
+
     parser = argparse.ArgumentParser(prog="python -m bench.identify")
-    parser.add_argument("--models", type=Path, default=Path("data/models"))
+    parser.add_argument("--models", type=Path, default=DEFAULT_LIBRARY)
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--episodes", type=int, default=4)
     args = parser.parse_args()

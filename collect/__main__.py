@@ -15,6 +15,7 @@ from atglab.argtypes import int_in
 from atglab.errors import cli_main, one_line
 from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
+from atglab.views import DEFAULT_RUNS
 from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
 from learn import POLICIES
 
@@ -102,9 +103,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
-
-
-DEFAULT_RUNS = Path("data/runs")
 
 
 def default_run_id(

@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 
+from atglab.errors import cli_main
 from lab import compare, offline_study, rules
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lab", description=__doc__.split("\n")[0])
-    subparsers = parser.add_subparsers(metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (compare, offline_study, rules):
         module.add_command(subparsers)
     args = parser.parse_args(argv)
-    return args.run(args)
+    return cli_main(f"lab {args.command}", lambda _: args.run(args))
 
 
 if __name__ == "__main__":

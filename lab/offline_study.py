@@ -14,14 +14,14 @@ ground-truth transition by 400. Designs are chosen here; claims come from the si
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from analyze.ground_truth import TruthError, read_truth
+from analyze.ground_truth import DEFAULT_DIR, read_truth
 from analyze.model_error import model_error
 from analyze.offline_world import OfflineWorld, load
+from atglab.errors import AtgError
 from lab.variants import OFFLINE_VARIANTS, pick
 from learn import Learner
 
@@ -122,7 +122,7 @@ def add_command(subparsers) -> None:
         "offline", help="selection rules on the offline world", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--seeds", type=int, default=100)
-    parser.add_argument("--truth", type=Path, default=Path("data/ground_truth"))
+    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
     parser.add_argument("--out", type=Path, default=Path("data/results/offline_rules.md"))
     parser.add_argument("--no-grasp", action="store_true")
     parser.set_defaults(run=_main)
@@ -130,13 +130,8 @@ def add_command(subparsers) -> None:
 
 def _main(args) -> int:
     if args.seeds < 2:
-        print("error: --seeds must be >= 2", file=sys.stderr)
-        return 2
-    try:
-        text = study(args.truth, args.seeds, grasp=not args.no_grasp)
-    except TruthError as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        raise AtgError(f"--seeds must be >= 2, got {args.seeds}")
+    text = study(args.truth, args.seeds, grasp=not args.no_grasp)  # TruthError: one line, exit 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)

@@ -11,15 +11,16 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from analyze.error_trace import TraceError, trace_run
-from analyze.ground_truth import DEFAULT_DIR, TruthError, read_truth
+from analyze.error_trace import trace_run
+from analyze.ground_truth import DEFAULT_DIR, read_truth
 from analyze.table_stats import welch_p
-from analyze.trials import TrialError, TrialSpec, collect_trial, decide, executor_for
+from analyze.trials import TrialSpec, collect_trial, decide, executor_for
+from atglab.errors import AtgError
+from atglab.views import DEFAULT_RUNS
 from lab.variants import RULE_VARIANTS, pick
 
 VARIANTS = pick(RULE_VARIANTS)
@@ -60,36 +61,25 @@ def add_command(subparsers) -> None:
     parser.add_argument("--checkpoints", default="100,300")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--runs", type=Path, default=Path("data/runs"))
+    parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
     parser.add_argument("--out", type=Path, default=Path("data/results/rules.md"))
     parser.set_defaults(run=_main)
 
 
 def _main(args) -> int:
+    truth = read_truth(args.truth)  # a TruthError is an AtgError: one line, exit 2
     try:
-        truth = read_truth(args.truth)
         checkpoints = [int(v) for v in args.checkpoints.split(",")]
-    except (TruthError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except ValueError as exc:
+        raise AtgError(f"--checkpoints {args.checkpoints!r}: {exc}") from None
     tasks = [
         Task(v, seed, args.steps, args.runs / f"rules-{_slug(v)}-seed{seed}")
         for v in VARIANTS
         for seed in range(1, args.seeds + 1)
     ]
-    try:
-        runs = list(executor_for(args.workers).map(_run, tasks))
-    except TrialError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    runs = list(executor_for(args.workers).map(_run, tasks))
     errors: dict[str, list[np.ndarray]] = {v: [] for v in VARIANTS}
-    try:
-        scored = [
-            (task, trace_run(run, truth.orbit)[1]) for task, run in zip(tasks, runs, strict=True)
-        ]
-    except TraceError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    scored = [(task, trace_run(run, truth.orbit)[1]) for task, run in zip(tasks, runs, strict=True)]
     for task, trace in scored:
         errors[task.variant].append(trace.at("error", checkpoints))
     lines = [

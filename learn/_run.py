@@ -9,10 +9,13 @@ validated and replayed.
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
 from pathlib import Path
 
 from atglab.config_io import from_dict, to_dict
+from atglab.errors import one_line
 from atglab.manifest import manifest_path, read_manifest
 from atglab.parts import file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.version import code_version
@@ -74,3 +77,33 @@ def replay_run(
         write_bytes_atomic(path, text.encode())
         written.append(path)
     return written
+
+
+# ------------------------------------------------------------------------ the CLI
+EXIT_MISMATCH = 1  # --check: the replay does not reproduce the logged reward/value
+
+
+def add_command(subparsers: argparse._SubParsersAction) -> None:
+    """Register `replay` with the `python -m learn` parser."""
+    parser = subparsers.add_parser(
+        "replay", help="rebuild the ATG and value trace from RUN_DIR/experiences"
+    )
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--reward", required=True, choices=list(REWARDS))
+    parser.add_argument("--config", type=Path, help="learner config JSON (default: manifest.json)")
+    parser.add_argument(
+        "--check", action="store_true", help="fail unless the logged reward/value are reproduced"
+    )
+    parser.set_defaults(run=_run_command)
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    # Bad input raises an AtgError (ReplayError, ManifestError): one line and exit 2 (cli_main).
+    config = load_config(args.run_dir, args.config)
+    try:
+        written = replay_run(args.run_dir, args.reward, config, check=args.check)
+    except ReplayMismatch as exc:  # not bad input: the log disagrees with this learner
+        print(f"learn replay: error: {one_line(exc)}", file=sys.stderr)
+        return EXIT_MISMATCH
+    print(f"learn replay: wrote {len(written)} files under {args.run_dir}")
+    return 0

@@ -14,12 +14,14 @@ so bad input (not a run, two runs of one object, a budget past a run's end) writ
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import pyarrow as pa
 
+from atglab.argtypes import positive_int
 from atglab.config_io import to_dict
 from atglab.errors import AtgError
 from atglab.manifest import ManifestError, read_manifest
@@ -42,6 +44,8 @@ MODEL_EDGES = pa.schema(
         ("sigma", pa.list_(pa.float64())),
     ]
 )
+
+DEFAULT_LIBRARY = Path("data/models")
 
 
 class LibraryError(AtgError, ValueError):
@@ -221,3 +225,33 @@ def load_library(root: Path, objects: list[str] | None = None) -> dict[str, Obje
         model = load_model(folder)
         models[model.object] = model
     return models
+
+
+# ------------------------------------------------------------------------ the CLI
+def add_command(subparsers: argparse._SubParsersAction) -> None:
+    """Register `library` with the `python -m learn` parser."""
+    parser = subparsers.add_parser(
+        "library", help="each run's learned ATG as an object's forward model, with provenance"
+    )
+    parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    parser.add_argument("--out", type=Path, default=DEFAULT_LIBRARY)
+    parser.add_argument(
+        "--budget",
+        type=positive_int,
+        default=None,
+        help="replay only the first N actions (default: all)",
+    )
+    parser.set_defaults(run=_run_command)
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    # A LibraryError is an AtgError: the dispatcher's cli_main makes it one line and exit 2.
+    models = build_library(args.run_dirs, args.out, args.budget)
+    for m in models:
+        p = m.provenance
+        print(
+            f"{m.object}: {len(m.aspects)} aspects, {len(m.edges)} edges from {p.run_id} "
+            f"({p.policy}, {p.reward}, rule {p.rule}, {p.budget} actions) "
+            f"-> {args.out / m.object}"
+        )
+    return 0

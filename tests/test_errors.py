@@ -6,15 +6,28 @@ import errno
 
 import pytest
 
+from analyze import __main__ as analyze_cli
+from analyze.compare import CompareError
+from analyze.error_trace import TraceError
+from analyze.ground_truth import TruthError
+from analyze.sweep_spec import SpecError
+from analyze.table_stats import TableError as AnalyzeTableError
+from analyze.trial_plan import TrialError
 from atglab.config_io import ConfigError
 from atglab.errors import AtgError, cli_main, one_line
 from atglab.parts import TableError
 from collect.logbook import RunError
+from lab import __main__ as lab_cli
+from learn import __main__ as learn_cli
 from learn._replay import ReplayError
+from learn.library import LibraryError
 from transform._raw import DeriveError
 
+MODULE_ERRORS = [ConfigError, TableError, RunError, ReplayError, DeriveError, LibraryError]
+MODULE_ERRORS += [CompareError, TraceError, TruthError, SpecError, AnalyzeTableError, TrialError]
 
-@pytest.mark.parametrize("cls", [ConfigError, TableError, RunError, ReplayError, DeriveError])
+
+@pytest.mark.parametrize("cls", MODULE_ERRORS)
 def test_module_errors_share_the_base_and_stay_value_errors(cls) -> None:
     assert issubclass(cls, AtgError) and issubclass(cls, ValueError)
 
@@ -52,3 +65,26 @@ def test_cli_main_interrupt_and_bugs() -> None:
     with pytest.raises(ZeroDivisionError):  # a bug keeps its traceback
         cli_main("prog", bug)
     assert cli_main("prog", lambda argv: 0, ["x"]) == 0
+
+
+# Bad input each command finds before any work: all reach the one cli_main of their dispatcher.
+BAD_INPUT = [
+    (analyze_cli, "analyze identify", ["identify", "--episodes", "0"], "--episodes must be >= 1"),
+    (analyze_cli, "analyze identify", ["identify", "--threshold", "2"], "threshold must be in"),
+    (analyze_cli, "analyze ground-truth", ["ground-truth", "--grasp-grid", "1,2"], "three counts"),
+    (analyze_cli, "analyze offline-agreement", ["offline-agreement", "--orbits", "-1"], ">= 0"),
+    (analyze_cli, "analyze compare", ["compare", "RUN", "--rewards", "nope"], "known: diffvar"),
+    (learn_cli, "learn library", ["library", "no/such/run"], "no/such/run"),
+    (lab_cli, "lab offline", ["offline", "--seeds", "1"], "--seeds must be >= 2"),
+]
+
+
+@pytest.mark.parametrize(("cli", "prog", "argv", "says"), BAD_INPUT)
+def test_commands_report_bad_input_through_cli_main(
+    cli, prog, argv, says, tmp_path, monkeypatch, capsys
+) -> None:
+    monkeypatch.chdir(tmp_path)  # any default output folder would land here
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{prog}: error: ") and says in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []  # nothing written
