@@ -27,8 +27,11 @@ class ManifestError(AtgError, ValueError):
     """A run's manifest.json is missing, not JSON, or has a missing or wrong-typed field."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class Manifest:
+    """A run's manifest.json. Frozen: a change (status, a committed segment) is a new Manifest
+    (`dataclasses.replace`), written by the one owner of the run folder."""
+
     run_id: str
     seed: int
     policy: str

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import signal
+import threading
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -196,7 +198,10 @@ class SegmentLog:
         recording: bool,
     ) -> None:
         self.run = run
-        self.manifest = manifest
+        # The run's manifest, frozen: each change is a new one, made and written under the lock
+        # (commits run on the worker, status changes on this thread; neither may lose the other's).
+        self._manifest = manifest
+        self._manifest_lock = threading.Lock()
         self._world = world
         self._learner = learner
         self._worker = worker
@@ -207,6 +212,16 @@ class SegmentLog:
         self._graphs: list[AtgSnapshot] = []  # the graph after each pending step
         self._commits: list[Future] = []
         self._failed: list[bool] = []  # set by the worker when a commit fails
+
+    @property
+    def manifest(self) -> Manifest:
+        return self._manifest
+
+    def set_status(self, status: str) -> None:
+        """Write the manifest with `status` (running | complete | interrupted)."""
+        with self._manifest_lock:
+            self._manifest = dataclasses.replace(self._manifest, status=status)
+            self.run.write_manifest(self._manifest)
 
     def add(self, rows: StepRows) -> None:
         """Buffer one step's rows; commit a segment once it holds `commit_every` actions."""
@@ -233,7 +248,7 @@ class SegmentLog:
         # The world state is taken now, on this thread; the I/O runs behind.
         checkpoint = state_to_json(self._world.get_state())
         snapshots, self._graphs = tuple(self._graphs), []
-        run, manifest, metadata = self.run, self.manifest, self._metadata
+        run, metadata = self.run, self._metadata
         recording, failed = self._recording, self._failed
 
         def write() -> None:
@@ -247,26 +262,28 @@ class SegmentLog:
 
         def _write() -> None:
             tables = _to_tables(rows.resolve())
-            segment = manifest.segments
-            writer = None
-            if recording:
+            with self._manifest_lock:  # the worker's commits run one at a time, in order
+                manifest = self._manifest
+                segment = manifest.segments
+                writer = None
+                if recording:
 
-                def writer(path: Path) -> None:
-                    # The layout travels once per run, in its first segment.
-                    write_segment(
-                        path,
-                        manifest.run_id,
-                        tables,
-                        rows.tags,
-                        snapshots,
-                        blueprint=segment == 0,
-                        # resolve() above made them bytes; none (or too few): from the PNGs
-                        jpegs=cast(list[bytes], rows.jpegs)
-                        if len(rows.jpegs) == len(rows.frames)
-                        else None,
-                    )
+                    def writer(path: Path) -> None:
+                        # The layout travels once per run, in its first segment.
+                        write_segment(
+                            path,
+                            manifest.run_id,
+                            tables,
+                            rows.tags,
+                            snapshots,
+                            blueprint=segment == 0,
+                            # resolve() above made them bytes; none (or too few): from the PNGs
+                            jpegs=cast(list[bytes], rows.jpegs)
+                            if len(rows.jpegs) == len(rows.frames)
+                            else None,
+                        )
 
-            run.commit(manifest, segment, tables, checkpoint, metadata, writer)
+                self._manifest = run.commit(manifest, segment, tables, checkpoint, metadata, writer)
 
         for done in [f for f in self._commits if f.done()]:
             done.result()  # surface a failed commit at once
@@ -355,8 +372,7 @@ def _loop(
     start_run(request, run, manifest)  # the first write of this process
     if first is not None:
         log.add(first)
-    manifest.status = "running"
-    run.write_manifest(manifest)
+    log.set_status("running")
 
     interrupted = False
     bar = tqdm(
@@ -380,6 +396,5 @@ def _loop(
         log.flush()
     finally:
         bar.close()
-    manifest.status = "interrupted" if interrupted else "complete"
-    run.write_manifest(manifest)
-    return RunOutcome(manifest, interrupted)
+    log.set_status("interrupted" if interrupted else "complete")
+    return RunOutcome(log.manifest, interrupted)

@@ -13,6 +13,7 @@ killed collector never leaves a stale lock, and a second writer is refused with 
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import json
 import os
@@ -101,8 +102,9 @@ class RunDir:
         checkpoint: dict[str, Any],
         metadata: dict[str, str],
         write_recording=None,
-    ) -> None:
-        """Commit one segment; `manifest` is updated (steps and segments) and written last."""
+    ) -> Manifest:
+        """Commit one segment: its parts, checkpoint and recording, then (last, so that a crash
+        mid-commit leaves the previous manifest) the manifest counting it, which is returned."""
         for name, table in tables.items():
             write_part(self.path, name, segment, table, metadata)
         ckpt = self.checkpoint_path(segment)
@@ -110,9 +112,13 @@ class RunDir:
         write_bytes_atomic(ckpt, json.dumps(checkpoint, sort_keys=True).encode())
         if write_recording is not None:
             write_recording(self.recording_path(segment))
-        manifest.segments = segment + 1
-        manifest.steps_committed += tables["experiences"].num_rows
-        self.write_manifest(manifest)
+        committed = dataclasses.replace(
+            manifest,
+            segments=segment + 1,
+            steps_committed=manifest.steps_committed + tables["experiences"].num_rows,
+        )
+        self.write_manifest(committed)
+        return committed
 
     def verify(self, manifest: Manifest) -> dict[str, pa.Table | None]:
         """Read back every committed part of the raw tables, one part at a time (memory stays

@@ -106,8 +106,7 @@ class ExperienceLogger(gymnasium.Wrapper):
             run, manifest, base.world, base.learner, self._worker, cfg.commit_every, self.recording
         )
         self._log.add(base.last_rows)
-        manifest.status = "running"
-        run.write_manifest(manifest)
+        self._log.set_status("running")
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -137,8 +136,7 @@ class ExperienceLogger(gymnasium.Wrapper):
         assert lock is not None  # taken together with the log
         try:
             log.flush()
-            log.manifest.status = "complete" if complete else "interrupted"
-            log.run.write_manifest(log.manifest)
+            log.set_status("complete" if complete else "interrupted")
         finally:
             lock.close()
         if self.refresh_database:

@@ -96,3 +96,19 @@ def test_a_reader_exits_2_with_one_line_naming_the_field(tmp_path, module, args,
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "field 'segments' has the wrong type" in lines[0], lines
     assert str(run / MANIFEST) in lines[0]
+
+
+def test_a_manifest_is_frozen_and_a_commit_returns_the_counted_one(tmp_path: Path) -> None:
+    import dataclasses
+
+    from atglab.schemas import TABLES
+
+    manifest = _manifest()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        manifest.status = "running"  # type: ignore[misc]
+    run = RunDir(tmp_path)
+    experiences = TABLES["experiences"].empty_table()  # the row counts: the collector's tests
+    committed = run.commit(manifest, 2, {"experiences": experiences}, {"seed": 7}, {})
+    assert (committed.segments, committed.steps_committed, committed.status) == (3, 16, "complete")
+    assert (manifest.segments, manifest.steps_committed) == (2, 16)  # the old one is unchanged
+    assert read_manifest(tmp_path) == committed  # written last
