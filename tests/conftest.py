@@ -1,7 +1,16 @@
-"""Shared test set-up: headless rendering before anything imports mujoco; shared fixtures."""
+"""Shared test set-up: headless rendering before anything imports mujoco; shared fixtures.
+
+Every helper a test module needs from elsewhere lives here (as a fixture) or in a package (the
+simulator-truth helpers in lab/aspect_survey.py): no test module imports another
+(tests/test_import_order.py checks it).
+"""
 
 import os
+import signal
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -105,3 +114,153 @@ def spec_manifest(run_manifest):
         return run_manifest(spec.run_dir, **(data | fields))
 
     return write
+
+
+# ------------------------------------------------------------------- fault injection
+@dataclass(frozen=True)
+class DieOnce:
+    """A task wrapper whose first attempt kills its own worker, for the executor tests.
+
+    The first call anywhere (a marker file created with O_EXCL decides, across processes) lets
+    the run commit `after_commits` segments for real, then SIGKILLs the worker process from
+    inside the commit, as an OOM kill or a lost node would. Every later call (the retry) runs the
+    task plainly. A worker unpickles it from this module (`conftest`): tests/ is on its path.
+    """
+
+    fn: Callable[[Any], Any]
+    marker: Path
+    after_commits: int = 1
+
+    def __call__(self, task: Any) -> Any:
+        try:
+            os.close(os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return self.fn(task)  # not the first attempt: run normally
+        from collect.logbook import RunDir
+
+        original = RunDir.commit
+        done = [0]
+
+        def commit(run, *args, **kwargs):
+            result = original(run, *args, **kwargs)
+            done[0] += 1
+            if done[0] >= self.after_commits:
+                os.kill(os.getpid(), signal.SIGKILL)
+            return result
+
+        RunDir.commit = commit  # type: ignore[method-assign]
+        return self.fn(task)
+
+
+@pytest.fixture(scope="session")
+def die_once() -> type[DieOnce]:
+    """`die_once(fn, marker, after_commits=1)`: see DieOnce."""
+    return DieOnce
+
+
+# ------------------------------------------------------- short real runs as raw tables
+@dataclass(frozen=True)
+class RecordedRun:
+    run_dir: Path
+    run_id: str
+    percepts: tuple  # online perception's Percepts, step -1 first
+    observations: tuple  # the world's Observations, step -1 first
+
+
+def _record_run(
+    run_dir: Path, world, script: Sequence, run_id: str = "test-run", parts: int = 2
+) -> RecordedRun:
+    """Observe (step -1), run the script (steps 0..), write frames + wrenches, perceive online.
+
+    `frames` and `wrenches` are written exactly as the collector writes them (atglab.images PNGs,
+    atglab.parts parts, the schemas' step convention) while perceiving online, so a test can
+    compare the online percepts with `python -m transform` on the stored tables. Actions use the
+    online perception's centre estimate, as the collector's do. A script item is (action,
+    params) or a function of the latest observation giving one (tests use truth to set up a
+    head-on grasp).
+    """
+    import numpy as np
+
+    from collect.rollout import frame_row
+    from transform import Perception, frame_from_observation
+
+    perception = Perception()
+    frames: list[dict] = []
+    wrenches: list[dict] = []
+    observations, percepts = [], []
+
+    def sense(step: int, samples: Sequence = ()):
+        obs = world.observe()
+        frames.append(frame_row(run_id, step, obs))
+        for sample in samples:
+            wrenches.extend(_wrench_rows(run_id, step, sample.sim_time, sample.wrenches, False))
+        wrenches.extend(_wrench_rows(run_id, step, obs.sim_time, obs.wrenches, True))
+        percepts.append(perception.observe(frame_from_observation(obs, step)))
+        observations.append(obs)
+        return obs
+
+    obs = sense(-1)
+    for step, item in enumerate(script):
+        action, params = item(obs) if callable(item) else item
+        centre = perception.centre
+        if action == "ORBIT":
+            result = world.orbit(params[0], centre)
+        elif action == "GRASP":
+            result = world.grasp(np.asarray(params), centre)
+        elif action == "RELEASE":
+            result = world.release(centre)
+        else:
+            raise ValueError(f"unknown action {action!r}")
+        obs = sense(step, result.samples)
+    _write_parts(run_dir, "frames", frames, parts)
+    _write_parts(run_dir, "wrenches", wrenches, parts)
+    return RecordedRun(Path(run_dir), run_id, tuple(percepts), tuple(observations))
+
+
+def _wrench_rows(
+    run_id: str, step: int, sim_time: float, pair: Sequence, observed: bool
+) -> list[dict]:
+    rows = []
+    for wrench in pair:
+        f, t, p = wrench.force, wrench.torque, wrench.position
+        rows.append(
+            {
+                "run_id": run_id,
+                "step": step,
+                "sim_time": sim_time,
+                "hand": wrench.hand,
+                "fx": f[0],
+                "fy": f[1],
+                "fz": f[2],
+                "tx": t[0],
+                "ty": t[1],
+                "tz": t[2],
+                "px": p[0],
+                "py": p[1],
+                "pz": p[2],
+                "observed": observed,
+            }
+        )
+    return rows
+
+
+def _write_parts(run_dir: Path, table: str, rows: list[dict], parts: int) -> None:
+    """Rows as `parts` parts (several, to exercise multi-part reading), split by step."""
+    import numpy as np
+
+    from atglab.parts import file_metadata, write_part
+
+    steps = sorted({r["step"] for r in rows})
+    chunks = np.array_split(np.array(steps), parts)
+    for index, chunk in enumerate(c for c in chunks if len(c)):
+        keep = set(chunk.tolist())
+        part = [r for r in rows if r["step"] in keep]
+        write_part(
+            run_dir, table, index, {k: [r[k] for r in part] for k in part[0]}, file_metadata("test")
+        )
+
+
+@pytest.fixture(scope="session")
+def record_run() -> Callable[..., RecordedRun]:
+    """`record_run(run_dir, world, script, run_id="test-run", parts=2)`: see _record_run."""
+    return _record_run

@@ -1,8 +1,8 @@
 """The Executor contract (inline, local pool, Ray) on one small real plan, and worker deaths.
 
 Every executor runs the same plan of real trials (the real collector, tiny budgets); their runs
-must be byte-identical. A worker SIGKILLed in the middle of a run (tests/_faults.py) must be
-retried, resume the run, and end byte-identical too. Ray tests skip when Ray is not installed.
+must be byte-identical. A worker SIGKILLed in the middle of a run (DieOnce, tests/conftest.py)
+must be retried, resume the run, and end byte-identical too. Ray tests skip without Ray.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import sys
 from pathlib import Path
 
 import pytest
-from _faults import DieOnce
 
 from analyze import cli_options, trials
 from analyze.trials import (
@@ -90,13 +89,13 @@ def test_every_executor_runs_the_plan_to_the_same_bytes(name, request, tmp_path,
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["pool", "ray"])
 def test_a_worker_killed_mid_run_is_retried_and_gives_the_same_runs(
-    name, request, tmp_path, reference_dirs
+    name, request, tmp_path, reference_dirs, die_once
 ):
     executor = _executor(name, request)
     marker = tmp_path / "died"
     specs = _plan(tmp_path / "runs")
     tasks = [TrialTask(spec, CONFIG, "collect", code_version()) for spec in specs]
-    done = list(executor.map(DieOnce(run_trial_task, marker, after_commits=1), tasks))
+    done = list(executor.map(die_once(run_trial_task, marker, after_commits=1), tasks))
     assert marker.exists(), "the fault was never injected"
     assert done == [spec.run_dir for spec in specs]
     for spec in specs:

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from test_learn_real import DOCUMENTED_ASPECTS
 
 from analyze.__main__ import main
 from analyze.ground_truth import AspectMap, TruthError, orbit_truth, read_truth, regions
+from lab.aspect_survey import DOCUMENTED_ASPECTS
 
 
 def test_orbit_truth_on_a_two_region_map() -> None:

@@ -3,7 +3,8 @@
 A module may import its own package and any package below it, never one above: the simulator and
 the online loop never depend on the evaluation, and perception never on the learner. Imports inside
 functions count too, so a lazy import cannot hide a cycle. `lab` holds the development studies
-(nothing imports it); `bench` and the tests may import anything.
+(nothing imports it); `bench` and the tests may import anything. No test module imports another
+test module: shared helpers are fixtures in tests/conftest.py.
 """
 
 from __future__ import annotations
@@ -47,3 +48,33 @@ def test_the_checker_sees_a_violation(tmp_path: Path) -> None:
     module = tmp_path / "probe.py"
     module.write_text("def f():\n    from analyze.sql import refresh_views\n")
     assert (2, "analyze") in _imports(module)
+
+
+TESTS = ROOT / "tests"
+
+
+def _test_module_imports(path: Path) -> list[str]:
+    """Imports in `path` of another module of tests/ (or of a `tests` package)."""
+    local = {p.stem for p in TESTS.glob("*.py")}
+    return [
+        f"{path.name}:{line} imports {top}"
+        for line, top in _imports(path)
+        if top == "tests" or (top in local and top != path.stem)
+    ]
+
+
+def test_no_test_module_imports_another() -> None:
+    """Shared helpers live in tests/conftest.py (as fixtures) or in a package, never in a test
+    module another one imports."""
+    assert [bad for path in sorted(TESTS.glob("*.py")) for bad in _test_module_imports(path)] == []
+
+
+def test_the_checker_sees_a_test_module_import(tmp_path: Path) -> None:
+    probe = TESTS / "test_import_order.py"
+    assert _test_module_imports(probe) == []
+    module = tmp_path / "test_probe.py"
+    module.write_text("from conftest import DieOnce\nimport tests.test_world\n")
+    found = [top for _, top in _imports(module)]
+    assert found == ["conftest", "tests"]
+    local = {p.stem for p in TESTS.glob("*.py")}
+    assert "conftest" in local

@@ -11,20 +11,9 @@ import pytest
 from atglab.parts import read_table
 from collect.collector import RunRequest, collect_run
 from collect.settings import CollectConfig
+from lab.aspect_survey import DOCUMENTED_ASPECTS
 from learn import Model
 from learn._run import load_config
-
-# The aspects docs/perception.md documents for a full turn about the cube.
-DOCUMENTED_ASPECTS = {
-    "ARtag:0 ARtag:4",
-    "ARtag:0 ARtag:1 ARtag:4",
-    "ARtag:1 ARtag:4",
-    "ARtag:1 ARtag:2 ARtag:4",
-    "ARtag:2 ARtag:4",
-    "ARtag:2 ARtag:3 ARtag:4",
-    "ARtag:3 ARtag:4",
-    "ARtag:3 ARtag:0 ARtag:4",
-}
 
 
 def _collect(out: Path, steps: int) -> Path:

@@ -7,7 +7,6 @@ from pathlib import Path
 import duckdb
 import pyarrow.parquet as pq
 import pytest
-from _faults import DieOnce
 from PIL import Image
 
 from analyze.__main__ import main
@@ -115,11 +114,11 @@ class NoTasks:
 class Faulty:
     """Wraps an executor so the first task started anywhere kills its worker after a commit."""
 
-    def __init__(self, inner, marker: Path) -> None:
-        self.inner, self.marker = inner, marker
+    def __init__(self, inner, marker: Path, die_once) -> None:
+        self.inner, self.marker, self.die_once = inner, marker, die_once
 
     def map(self, fn, tasks):
-        return self.inner.map(DieOnce(fn, self.marker, after_commits=1), tasks)
+        return self.inner.map(self.die_once(fn, self.marker, after_commits=1), tasks)
 
 
 @pytest.fixture(scope="module")
@@ -182,7 +181,7 @@ def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inlin
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["pool", "ray"])
-def test_a_worker_killed_mid_sweep_loses_nothing(name, request, tiny, inline_sweep):
+def test_a_worker_killed_mid_sweep_loses_nothing(name, request, tiny, inline_sweep, die_once):
     if name == "ray":
         request.getfixturevalue("ray_local")
         from analyze.ray_executor import RayExecutor
@@ -192,7 +191,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing(name, request, tiny, inline_swe
         inner = LocalProcessPool(2)
     sweep = _load(tiny, name)
     marker = tiny / f"died-{name}"
-    run_sweep(sweep, Faulty(inner, marker), progress=False, db=None)
+    run_sweep(sweep, Faulty(inner, marker, die_once), progress=False, db=None)
     assert marker.exists(), "the fault was never injected"
     assert _parts(sweep) == _parts(inline_sweep[0])  # the results table, byte for byte
 

@@ -12,7 +12,6 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
-from _transform_fixtures import head_on_theta, record_run
 
 from atglab.config_io import to_dict
 from atglab.frames import clean_images, perceived_images
@@ -20,6 +19,7 @@ from atglab.images import encode_depth_png
 from atglab.parts import list_parts, read_table, write_part
 from collect.config import WorldConfig
 from collect.world import World
+from lab.aspect_survey import head_on_theta
 from transform import (
     GraspThresholds,
     PerceptionConfig,
@@ -32,7 +32,7 @@ from transform.__main__ import main
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def run(tmp_path_factory, record_run):
     """A short real run, noise on: a head-on view, a valid grasp, release, a failed grasp and
     two orbits -- frames and wrenches (with samples during the grasps) in two parts each."""
     world = World(WorldConfig(), seed=21)

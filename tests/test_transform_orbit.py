@@ -4,10 +4,10 @@ predicts (docs/perception.md, "Aspects around the cube")."""
 from __future__ import annotations
 
 import pytest
-from _transform_fixtures import aspect_widths, orbit_survey
 
 from collect.config import NoiseConfig, WorldConfig
 from collect.world import World
+from lab.aspect_survey import aspect_widths, orbit_survey
 from transform import EMPTY_VISUAL
 
 

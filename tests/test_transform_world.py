@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from _transform_fixtures import facing_cosines, head_on_theta, tag_truth
 
 from collect.config import WorldConfig
 from collect.world import World
+from lab.aspect_survey import facing_cosines, head_on_theta, tag_truth
 from transform import Perception, frame_from_observation
 
 # A tag is decodable up to ~75 degrees from its normal (docs/perception.md): it must be found
