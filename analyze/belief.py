@@ -16,13 +16,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from learn.forward import DEFAULT_FLOOR, DEFAULT_MIN_STD, ModelEdge, predict
+from learn.forward import (
+    DEFAULT_FLOOR,
+    DEFAULT_MIN_STD,
+    PREDICTIVES,
+    ModelEdge,
+    pooled_prior,
+    predict,
+)
 
 UNKNOWN = "?"  # any aspect outside the library's vocabulary
+# The prior width of an action type none of whose edges was seen 3 times (hand-made libraries):
+# a quarter turn's sixth for ORBIT (about a region's spread), a third of the GRASP box per axis.
+FALLBACK_PRIOR = {"ORBIT": (0.25,), "GRASP": (0.07, 0.03, 0.09)}
 
 
 @dataclass(frozen=True)
@@ -34,8 +44,15 @@ class BeliefConfig:
     belief_floor: float = 1e-9
     orbit_min_std: float = DEFAULT_MIN_STD["ORBIT"]  # rad, added to every ORBIT edge width
     grasp_min_std: float = DEFAULT_MIN_STD["GRASP"]  # m, added to every GRASP edge width
+    # How an edge's rho density is formed (learn.forward): "student" integrates the uncertainty
+    # of its fitted Gaussian (posterior predictive), "plugin" takes the fit as the truth.
+    predictive: str = "student"
 
     def __post_init__(self) -> None:
+        if self.predictive not in PREDICTIVES:
+            raise ValueError(
+                f"predictive must be one of {', '.join(PREDICTIVES)}, got {self.predictive!r}"
+            )
         if not 0.0 < self.floor <= 1.0:
             raise ValueError(f"floor must be in (0, 1], got {self.floor!r}")
         if not 0.0 < self.obs_error < 1.0:
@@ -58,6 +75,12 @@ class Library:
     vocab: tuple[str, ...]  # every model's aspects, sorted, then UNKNOWN
     aspects: tuple[frozenset[str], ...]  # per object
     out: tuple[Mapping[tuple[str, str], tuple[ModelEdge, ...]], ...]  # per object: (s, a) -> edges
+    # Per action type, the std of the covariance prior of the student predictive: the median
+    # width of the library's edges seen >= 3 times (FALLBACK_PRIOR when there are none).
+    prior: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    # Transition matrices already computed, per (object, action, rho, config): the candidate
+    # set is fixed, so an episode asks for the same few hundred over and over.
+    cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     @classmethod
     def build(cls, models: Mapping[str, tuple[Sequence[str], Sequence[ModelEdge]]]) -> Library:
@@ -72,11 +95,19 @@ class Library:
             for e in edges:
                 table.setdefault((e.aspect_from, e.action), []).append(e)
             outs.append({k: tuple(v) for k, v in table.items()})
+        every = [e for _, edges in models.values() for e in edges]
+        prior = {}
+        for action, fallback in FALLBACK_PRIOR.items():
+            try:
+                prior[action] = pooled_prior(every, action)
+            except ValueError:
+                prior[action] = fallback
         return cls(
             objects,
             (*vocab, UNKNOWN),
             tuple(frozenset(models[o][0]) for o in objects),
             tuple(outs),
+            prior,
         )
 
     def index(self, aspect: str) -> int:
@@ -112,14 +143,20 @@ def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray,
 
 
 def transition(
-    lib: Library, obj: int, action: str, rho: Sequence[float], cfg: BeliefConfig, rows: np.ndarray
+    lib: Library, obj: int, action: str, rho: Sequence[float], cfg: BeliefConfig
 ) -> np.ndarray:
-    """T[s, s'] = p_obj(s' | s, action, rho) for the vocabulary rows `rows` (others left zero)."""
-    k = len(lib.vocab)
-    t = np.zeros((k, k))
-    for s in rows:
-        edges = lib.out[obj].get((lib.vocab[s], action), ())
-        t[s] = predict(edges, rho, lib.vocab, cfg.floor, cfg.min_std)
+    """T[s, s'] = p_obj(s' | s, action, rho) over the vocabulary, computed once per
+    (object, action, rho, config) and kept in the library's cache (read-only)."""
+    key = (obj, action, tuple(float(v) for v in rho), cfg)
+    t = lib.cache.get(key)
+    if t is None:
+        k = len(lib.vocab)
+        t = np.empty((k, k))
+        for s in range(k):
+            edges = lib.out[obj].get((lib.vocab[s], action), ())
+            t[s] = predict(edges, rho, lib.vocab, cfg.floor, cfg.min_std, cfg.predictive, lib.prior)
+        t.setflags(write=False)
+        lib.cache[key] = t
     return t
 
 
@@ -129,8 +166,7 @@ def predict_belief(
     """b'(o, s') = sum_s b(o, s) p_o(s' | s, a, rho)."""
     out = np.zeros_like(b)
     for o in range(len(lib.objects)):
-        rows = np.flatnonzero(b[o] > 1e-12)
-        out[o] = b[o] @ transition(lib, o, action, rho, cfg, rows)
+        out[o] = b[o] @ transition(lib, o, action, rho, cfg)
     return out
 
 
@@ -187,7 +223,42 @@ def surprise(
 ) -> float:
     """-log p(z | history, a, rho) under object `obj`'s model alone (its slice of the belief)."""
     row = b[obj] / b[obj].sum()
-    rows = np.flatnonzero(row > 1e-12)
-    pred = row @ transition(lib, obj, action, rho, cfg, rows)
+    pred = row @ transition(lib, obj, action, rho, cfg)
     p = float(pred @ _likelihood(lib, lib.index(z), cfg))
     return -math.log(max(p, 1e-300))
+
+
+def object_filters(lib: Library, z: str, cfg: BeliefConfig) -> np.ndarray:
+    """One aspect filter per object (rows sum to one): p(s | history, object o).
+
+    The joint belief is these rows weighted by the objects' evidence; kept apart, an object the
+    joint belief has all but ruled out still tracks its aspect, which the swap monitor needs to
+    ask how well each other object explains what comes next.
+    """
+    b, _ = initial_belief(lib, z, cfg)
+    return b / b.sum(axis=1, keepdims=True)
+
+
+def filter_step(
+    f: np.ndarray, lib: Library, action: str, rho: Sequence[float], z: str, cfg: BeliefConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Advance every object's filter by (action, rho, z); also log p_o(z | history) per object."""
+    like = _likelihood(lib, lib.index(z), cfg)
+    out = np.empty_like(f)
+    log_ev = np.empty(len(lib.objects))
+    for o in range(len(lib.objects)):
+        joint = (f[o] @ transition(lib, o, action, rho, cfg)) * like
+        ev = float(joint.sum())
+        log_ev[o] = math.log(max(ev, 1e-300))
+        row = joint / ev if ev > 0 else np.full(len(lib.vocab), 1.0 / len(lib.vocab))
+        out[o] = (1.0 - cfg.belief_floor) * row + cfg.belief_floor / row.size
+    return out, log_ev
+
+
+def cusum_update(stat: np.ndarray, log_ev: np.ndarray, decided: int) -> np.ndarray:
+    """Page's CUSUM of the log-likelihood ratio of each object against the decided one:
+    S_o <- max(0, S_o + log p_o(z) - log p_decided(z)); S_decided stays 0. A swap to o shows as
+    S_o climbing; evidence for the decided object resets it towards 0 instead of banking it."""
+    out = np.maximum(0.0, stat + log_ev - log_ev[decided])
+    out[decided] = 0.0
+    return out

@@ -7,10 +7,12 @@ candidate set of (action, rho), or at random among them for the baseline, and st
 object reaches the threshold probability (0.95) or at the action budget.
 
 After the decision the robot carries on for --monitor actions (random candidates: it has other
-work to do) while a monitor watches the surprise, -log p(z | s, a, rho) of each observed
-transition under the decided object's model. A swap is flagged when `surprise_run` transitions
-in a row each have p < `surprise_p` (defaults 2 and 0.05: one improbable transition happens at
-region boundaries and after perception glitches; two in a row under the right model are rare).
+work to do) while a monitor asks whether another object now explains what it sees better than
+the decided one: every object keeps its own aspect filter (analyze.belief.object_filters), and
+Page's CUSUM of log p_o(z) - log p_decided(z) flags a swap when it passes `cusum_h` for some
+object o (default 4.0, chosen on root seed 0). The older detector (`--detector run`) flags
+`surprise_run` transitions in a row with p < `surprise_p` under the decided model alone; both
+are recorded (`surprise` and `cusum` in the trace).
 With --swap every episode swaps the object for another (seeded) at the decision; the detection
 delay is the number of actions after the swap until the flag. Episodes without a swap give the
 false-alarm rate.
@@ -38,7 +40,10 @@ from analyze.belief import (
     Library,
     choose,
     correct,
+    cusum_update,
+    filter_step,
     initial_belief,
+    object_filters,
     object_marginal,
     predict_belief,
     surprise,
@@ -48,8 +53,10 @@ from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 from atglab.version import code_version
 from atglab.views import DEFAULT_DB
+from learn.forward import PREDICTIVES
 
 POLICIES = ("infogain", "random")
+DETECTORS = ("cusum", "run")
 DEFAULT_ROOT = Path("data/identify")
 
 EPISODES = pa.schema(
@@ -82,6 +89,8 @@ TRACE = pa.schema(
         ("aspect_after", pa.string()),
         ("gain", pa.float64()),  # expected information gain of the chosen action (nats)
         ("surprise", pa.float64()),  # -log p(z) under the decided/most probable object's model
+        # Monitor only: the largest CUSUM of log p_o(z) - log p_decided(z) over the other objects.
+        ("cusum", pa.float64()),
         ("belief", pa.list_(pa.float64())),  # object marginal after this step
         ("true_object", pa.string()),
         ("map_object", pa.string()),
@@ -99,6 +108,13 @@ class IdentifyConfig:
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
     monitor: int = 0  # actions after the decision, watched for a swap
     swap: bool = False
+    # The swap detector: "cusum" flags when another object's CUSUM log-likelihood ratio against
+    # the decided one (analyze.belief.cusum_update) passes cusum_h: that object explains the
+    # transitions since the decision e^4 ~ 55 times better. 4.0 was chosen on root seed 0's
+    # episodes (with and without swaps; docs/objects.md) and reported on another seed. "run"
+    # flags `surprise_run` transitions in a row with p < surprise_p under the decided model.
+    detector: str = "cusum"
+    cusum_h: float = 4.0
     surprise_p: float = 0.05
     surprise_run: int = 2
     belief: BeliefConfig = field(default_factory=BeliefConfig)
@@ -114,6 +130,14 @@ class IdentifyConfig:
             raise ValueError("--swap needs --monitor >= 1 (the actions that watch for it)")
         if not 0.0 < self.surprise_p < 1.0 or self.surprise_run < 1:
             raise ValueError("surprise_p must be in (0, 1) and surprise_run >= 1")
+        if self.detector not in DETECTORS:
+            raise ValueError(
+                f"detector must be one of {', '.join(DETECTORS)}, got {self.detector!r}"
+            )
+        if not self.cusum_h > 0.0:
+            raise ValueError(f"cusum_h must be > 0, got {self.cusum_h!r}")
+        if self.orbit_candidates < 1:
+            raise ValueError(f"orbit_candidates must be >= 1, got {self.orbit_candidates!r}")
 
 
 def candidates(
@@ -213,10 +237,11 @@ def run_episode(
     robot = _Robot(hidden, seed)
     bcfg = cfg.belief
     b, _ = initial_belief(lib, robot.aspect, bcfg)
+    filters = object_filters(lib, robot.aspect, bcfg)
     trace: list[dict] = []
     frames: list[tuple[int, np.ndarray, str, list[float]]] = []
 
-    def record(t, phase, action, rho, before, gain, surp, true_obj):
+    def record(t, phase, action, rho, before, gain, surp, true_obj, cusum=None):
         p = object_marginal(b)
         trace.append(
             {
@@ -229,6 +254,7 @@ def run_episode(
                 "aspect_after": robot.aspect,
                 "gain": gain,
                 "surprise": surp,
+                "cusum": cusum,
                 "belief": p.tolist(),
                 "true_object": true_obj,
                 "map_object": lib.objects[int(np.argmax(p))],
@@ -259,6 +285,7 @@ def run_episode(
         robot.act(action, rho)
         surp = surprise(b, lib, map_obj, action, rho, robot.aspect, bcfg)
         b, _ = correct(predict_belief(b, lib, action, rho, bcfg), lib, robot.aspect, bcfg)
+        filters, _ = filter_step(filters, lib, action, rho, robot.aspect, bcfg)
         t += 1
         record(t, "identify", action, rho, before, gain, surp, hidden)
     # A held object is released before the verdict is acted on (and before any swap).
@@ -266,6 +293,7 @@ def run_episode(
         before = robot.aspect
         robot.act("RELEASE", ())
         b, _ = correct(predict_belief(b, lib, "RELEASE", (), bcfg), lib, robot.aspect, bcfg)
+        filters, _ = filter_step(filters, lib, "RELEASE", (), robot.aspect, bcfg)
         t += 1
         record(t, "identify", "RELEASE", (), before, None, None, hidden)
     identify_actions = t
@@ -277,16 +305,20 @@ def run_episode(
         current = swap_to
     run, flag_delay = 0, None
     threshold = -math.log(cfg.surprise_p)
+    stat = np.zeros(len(lib.objects))
     for m in range(1, cfg.monitor + 1):
         action, rho, _ = pick("random")
         before = robot.aspect
         robot.act(action, rho)
         surp = surprise(b, lib, decision, action, rho, robot.aspect, bcfg)
         b, _ = correct(predict_belief(b, lib, action, rho, bcfg), lib, robot.aspect, bcfg)
+        filters, log_ev = filter_step(filters, lib, action, rho, robot.aspect, bcfg)
+        stat = cusum_update(stat, log_ev, decision)
         t += 1
-        record(t, "monitor", action, rho, before, None, surp, current)
+        record(t, "monitor", action, rho, before, None, surp, current, float(stat.max()))
         run = run + 1 if surp > threshold else 0
-        if flag_delay is None and run >= cfg.surprise_run:
+        alarm = stat.max() > cfg.cusum_h if cfg.detector == "cusum" else run >= cfg.surprise_run
+        if flag_delay is None and alarm:
             flag_delay = m
     wall = (time.perf_counter() - started) / max(t, 1)
     robot.close()
@@ -354,8 +386,12 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "threshold": cfg.threshold,
         "budget": cfg.budget,
         "actions": list(cfg.actions),
+        "detector": cfg.detector,
+        "cusum_h": cfg.cusum_h,
         "surprise_p": cfg.surprise_p,
         "surprise_run": cfg.surprise_run,
+        "predictive": cfg.belief.predictive,
+        "orbit_candidates": cfg.orbit_candidates,
         "monitor": cfg.monitor,
     }
     if cfg.monitor:
@@ -421,6 +457,22 @@ def add_command(subparsers) -> None:
         "--monitor", type=int, default=defaults.monitor, help="actions watched after deciding"
     )
     parser.add_argument("--swap", action="store_true", help="swap the object at the decision")
+    parser.add_argument(
+        "--predictive",
+        choices=PREDICTIVES,
+        default="student",
+        help="edge density: student (posterior predictive, default) or plugin (fitted Gaussian)",
+    )
+    parser.add_argument(
+        "--orbit-candidates", type=int, default=16, help="ORBIT thetas evenly over [-pi, pi)"
+    )
+    parser.add_argument("--detector", choices=DETECTORS, default="cusum", help="swap detector")
+    parser.add_argument(
+        "--cusum-threshold",
+        type=float,
+        default=4.0,
+        help="CUSUM log-likelihood ratio that flags a swap (default 4.0)",
+    )
     parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
     parser.add_argument("--db", type=Path, default=DEFAULT_DB)
     parser.add_argument("--no-recording", dest="recording", action="store_false")
@@ -441,6 +493,10 @@ def _run(args) -> int:
             actions=parse_actions(args.actions),
             monitor=args.monitor,
             swap=args.swap,
+            orbit_candidates=args.orbit_candidates,
+            detector=args.detector,
+            cusum_h=args.cusum_threshold,
+            belief=BeliefConfig(predictive=args.predictive),
         )
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None

@@ -12,6 +12,18 @@ zeros, no NaN in a posterior). ORBIT's Gaussian is over the wrapped difference t
 a floor on the edge width (the execution noise): an edge seen once or with identical rhos would
 otherwise claim a certainty the robot's actions cannot have. With no out-edge of s for a (or
 every Gaussian negligibly small at rho), q is undefined and p is uniform: the model knows nothing.
+
+Two densities for an edge (`predictive`):
+
+- "plugin": N(rho; mu, Sigma + s0^2 I), the fitted Gaussian taken as the truth.
+- "student": the posterior predictive of a Gaussian whose mean and covariance are unknown, under
+  a normal-inverse-Wishart prior with a flat mean and a weak covariance prior (nu0 = d + 2, so
+  E[Sigma] = Psi0 = prior^2 I; `prior` per action type, e.g. the library's pooled edge width):
+  a multivariate Student-t with n + 3 degrees of freedom, location mu and scale
+  (Psi0 + (n - 1) Sigma) (n + 1) / (n (n + 3)), plus s0^2 I. An edge seen once or twice is a
+  wide, heavy-tailed density, one seen 30 times nearly its fitted Gaussian: a sparse model no
+  longer claims to know region boundaries it has sampled once (Murphy 2007, "Conjugate Bayesian
+  analysis of the Gaussian distribution", eq. 258).
 """
 
 from __future__ import annotations
@@ -27,6 +39,7 @@ from atglab.angles import wrap
 DEFAULT_FLOOR = 0.02
 # Per action type, the std (rad for ORBIT, m for GRASP) added to every edge's width.
 DEFAULT_MIN_STD = {"ORBIT": 0.05, "GRASP": 0.01}
+PREDICTIVES = ("plugin", "student")
 
 
 @dataclass(frozen=True)
@@ -58,16 +71,74 @@ def log_gaussian(rho: np.ndarray, edge: ModelEdge, min_std: float) -> float:
     return -0.5 * (maha + logdet + d * math.log(2 * math.pi))
 
 
+def log_student(rho: np.ndarray, edge: ModelEdge, min_std: float, prior: Sequence[float]) -> float:
+    """log of the edge's posterior predictive density at rho (multivariate Student-t, above).
+
+    `prior` is the per-dimension std of the covariance prior (Psi0 = diag(prior^2)); an edge's
+    stored sigma counts only from n >= 2 (at n = 1 it is the learner's placeholder width).
+    """
+    mu = np.asarray(edge.mu, float)
+    d = mu.size
+    if d == 0:
+        return 0.0
+    n = max(int(edge.n), 1)
+    diff = np.asarray(rho, float).reshape(-1) - mu
+    if edge.action == "ORBIT":
+        diff = wrap(diff)
+    psi = np.diag(np.asarray(prior, float).reshape(-1) ** 2 * np.ones(d))
+    if n >= 2:
+        psi = psi + (n - 1) * np.asarray(edge.sigma, float).reshape(d, d)
+    dof = n + 3.0  # nu_n - d + 1 with nu_n = (d + 2) + n
+    scale = psi * (n + 1) / (n * dof) + (min_std**2) * np.eye(d)
+    sign, logdet = np.linalg.slogdet(scale)
+    if sign <= 0:
+        return -math.inf
+    maha = float(diff @ np.linalg.solve(scale, diff))
+    return (
+        math.lgamma((dof + d) / 2)
+        - math.lgamma(dof / 2)
+        - 0.5 * d * math.log(dof * math.pi)
+        - 0.5 * logdet
+        - 0.5 * (dof + d) * math.log1p(maha / dof)
+    )
+
+
+def pooled_prior(edges: Iterable[ModelEdge], action: str, min_n: int = 3) -> tuple[float, ...]:
+    """Per-dimension std for the covariance prior: the median fitted std of the edges of
+    `action` seen at least `min_n` times (one shared guess of how wide a region is)."""
+    stds = [
+        np.sqrt(np.clip(np.diag(np.asarray(e.sigma, float).reshape(len(e.mu), len(e.mu))), 0, None))
+        for e in edges
+        if e.action == action and e.n >= min_n and len(e.mu) > 0
+    ]
+    if not stds:
+        raise ValueError(f"no {action} edge with n >= {min_n} to pool a prior width from")
+    return tuple(float(v) for v in np.median(np.stack(stds), axis=0))
+
+
 def outcome_weights(
-    edges: Iterable[ModelEdge], rho: Sequence[float], min_std: dict[str, float] | None = None
+    edges: Iterable[ModelEdge],
+    rho: Sequence[float],
+    min_std: dict[str, float] | None = None,
+    predictive: str = "plugin",
+    prior: dict[str, Sequence[float]] | None = None,
 ) -> dict[str, float]:
     """q(s') for the given out-edges of one (s, a): normalised, {} if nothing is known."""
     widths = DEFAULT_MIN_STD if min_std is None else min_std
+    if predictive not in PREDICTIVES:
+        raise ValueError(f"predictive must be one of {', '.join(PREDICTIVES)}, got {predictive!r}")
     logs: dict[str, list[float]] = {}
     for edge in edges:
         if edge.n <= 0:
             continue
-        value = math.log(edge.n) + log_gaussian(np.asarray(rho), edge, widths.get(edge.action, 0))
+        s0 = widths.get(edge.action, 0)
+        if predictive == "student" and edge.mu:
+            if prior is None or edge.action not in prior:
+                raise ValueError(f"the student predictive needs a prior width for {edge.action}")
+            density = log_student(np.asarray(rho), edge, s0, prior[edge.action])
+        else:
+            density = log_gaussian(np.asarray(rho), edge, s0)
+        value = math.log(edge.n) + density
         logs.setdefault(edge.aspect_to, []).append(value)
     if not logs:
         return {}
@@ -86,6 +157,8 @@ def predict(
     outcomes: Sequence[str],
     floor: float = DEFAULT_FLOOR,
     min_std: dict[str, float] | None = None,
+    predictive: str = "plugin",
+    prior: dict[str, Sequence[float]] | None = None,
 ) -> np.ndarray:
     """p(s' | s, a, rho) over `outcomes` (the vocabulary), from the out-edges of (s, a).
 
@@ -99,7 +172,7 @@ def predict(
         raise ValueError("predict needs at least one outcome")
     q = np.zeros(k)
     index = {s: i for i, s in enumerate(outcomes)}
-    for s, w in outcome_weights(edges, rho, min_std).items():
+    for s, w in outcome_weights(edges, rho, min_std, predictive, prior).items():
         if s in index:
             q[index[s]] += w
     total = q.sum()

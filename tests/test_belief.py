@@ -110,3 +110,52 @@ def test_bad_config_is_refused() -> None:
         BeliefConfig(floor=0.0)
     with pytest.raises(ValueError, match="obs_error"):
         BeliefConfig(obs_error=1.0)
+
+
+def test_object_filters_track_each_object_and_cusum_flags_the_other_one() -> None:
+    from analyze.belief import cusum_update, filter_step, object_filters
+
+    lib = _pair()
+    f = object_filters(lib, "s0", CFG)
+    np.testing.assert_allclose(f.sum(axis=1), 1.0)
+    # Decided for A (index 0); then B's outcome s3 is seen: B explains it, A does not.
+    stat = np.zeros(2)
+    f, log_ev = filter_step(f, lib, "ORBIT", (-1.0,), "s3", CFG)
+    stat = cusum_update(stat, log_ev, 0)
+    assert log_ev[1] > math.log(0.9) and log_ev[0] < math.log(0.05)
+    assert stat[0] == 0.0 and stat[1] > math.log(20.0)
+    # B's filter is in s3; A's, which never saw s3, weighs it against a misread s2.
+    assert f[1, lib.vocab.index("s3")] > 0.9 and f[0, lib.vocab.index("s3")] > 0.5
+    np.testing.assert_allclose(f.sum(axis=1), 1.0)
+    # Transitions both models predict leave the statistic where it is; ones that favour the
+    # decided object pull it back, never below zero.
+    f, log_ev = filter_step(f, lib, "ORBIT", (1.0,), "s1", CFG)
+    same = cusum_update(stat, log_ev, 0)
+    assert same[1] == pytest.approx(stat[1], abs=0.2)
+    assert cusum_update(np.array([0.0, 0.5]), np.array([0.0, -3.0]), 0)[1] == 0.0
+    # A model that keeps being contradicted never sends the filters to NaN or zero.
+    for _ in range(200):
+        f, log_ev = filter_step(f, lib, "ORBIT", (-1.0,), "never-seen", CFG)
+        assert np.all(np.isfinite(f)) and f.min() > 0 and np.all(np.isfinite(log_ev))
+
+
+def test_student_belief_is_less_sure_after_one_boundary_observation() -> None:
+    # Sparse models (each edge seen twice) whose regions differ a little: after one transition
+    # at the boundary the plugin belief is near certain, the predictive one is not.
+    def model(mid: float):
+        edges = (
+            ModelEdge("s0", "ORBIT", "s1", 2, (mid - 0.4,), (0.002,)),
+            ModelEdge("s0", "ORBIT", "s2", 2, (mid + 0.4,), (0.002,)),
+        )
+        return (("s0", "s1", "s2"), edges)
+
+    lib = Library.build({"A": model(0.0), "B": model(0.15)})
+    out = {}
+    for kind in ("plugin", "student"):
+        cfg = BeliefConfig(predictive=kind)
+        b, _ = initial_belief(lib, "s0", cfg)
+        b, _ = correct(predict_belief(b, lib, "ORBIT", (0.05,), cfg), lib, "s2", cfg)
+        out[kind] = object_marginal(b)[0]
+    assert out["plugin"] > 0.95 and 0.5 < out["student"] < 0.9
+    with pytest.raises(ValueError, match="predictive"):
+        BeliefConfig(predictive="t")

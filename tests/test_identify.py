@@ -206,3 +206,29 @@ def test_outputs_are_parquet_with_duckdb_views(tmp_path) -> None:
     got = query("SELECT object, decision, actions FROM identify_episodes", db).to_pylist()
     assert got == [{"object": "A", "decision": "A", "actions": 1}]
     assert query("SELECT count(*) AS n FROM identify_trace", db).to_pylist() == [{"n": 1}]
+
+
+@pytest.mark.slow
+def test_a_real_swap_to_the_mirror_image_is_flagged_by_the_cusum_monitor() -> None:
+    lib = Library.build(
+        {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
+    )
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, swap=True)
+    swapped = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARcube-mirror").episode
+    assert swapped["correct"] and swapped["flagged"] and 1 <= swapped["flag_delay"] <= 3
+    plain = run_episode(
+        lib, IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3), 1, 11, "ARcube", None
+    )
+    assert plain.episode["correct"] and not plain.episode["flagged"]
+    monitor = [row["cusum"] for row in plain.trace if row["phase"] == "monitor"]
+    assert len(monitor) == 3 and max(monitor) <= cfg.cusum_h
+
+
+def test_identify_config_refuses_bad_detector_settings() -> None:
+    with pytest.raises(ValueError, match="detector"):
+        IdentifyConfig(detector="bogus")
+    with pytest.raises(ValueError, match="cusum_h"):
+        IdentifyConfig(cusum_h=0.0)
+    with pytest.raises(ValueError, match="orbit_candidates"):
+        IdentifyConfig(orbit_candidates=0)
+    assert len(candidates(IdentifyConfig(orbit_candidates=32), (0, 0, 0), (1, 1, 1))) == 32 + 9

@@ -107,3 +107,54 @@ def test_grasp_queries_from_the_grid():
     got = score(atg, queries)
     assert got.log_likelihood > math.log(0.5)  # better than a coin between the two outcomes
     assert grasp_queries(WorldData(data.phi, data.aspects, ())) is None
+
+
+def test_student_predictive_widens_sparse_edges_and_tends_to_the_fit():
+    from learn.forward import log_gaussian, log_student, pooled_prior
+
+    prior = (0.25,)
+    # Seen once at 0: the fit (a placeholder width here) would be certain; the predictive is a
+    # heavy-tailed density as wide as the prior says a region is.
+    once = ModelEdge("s", "ORBIT", "t", 1, (0.0,), (1e-4,))
+    assert log_student(np.array([0.4]), once, 0.05, prior) > log_gaussian(
+        np.array([0.4]), once, 0.05
+    )
+    # Seen 5000 times with variance 0.01: the predictive is the fitted Gaussian.
+    many = ModelEdge("s", "ORBIT", "t", 5000, (0.0,), (0.01,))
+    for x in (0.0, 0.1, 0.25):
+        assert log_student(np.array([x]), many, 0.0, prior) == pytest.approx(
+            log_gaussian(np.array([x]), many, 0.0), abs=5e-3
+        )
+    # It is a density: it integrates to one (1-D, on a fine grid), and wraps at pi.
+    grid = np.linspace(-math.pi, math.pi, 4001)
+    dens = np.exp([log_student(np.array([g]), once, 0.05, prior) for g in grid])
+    assert float(np.trapezoid(dens, grid)) == pytest.approx(1.0, abs=0.02)
+    edge_at_pi = ModelEdge("s", "ORBIT", "t", 3, (math.pi - 0.01,), (0.01,))
+    assert log_student(np.array([-math.pi + 0.01]), edge_at_pi, 0.05, prior) == pytest.approx(
+        log_student(np.array([math.pi - 0.03]), edge_at_pi, 0.05, prior)
+    )
+    # 3-D (GRASP) and the pooled prior: the median width of edges seen >= 3 times.
+    grasp = ModelEdge("s", "GRASP", "t", 4, (0.0, 0.0, 0.1), tuple(np.eye(3).ravel() * 1e-4))
+    assert math.isfinite(log_student(np.zeros(3), grasp, 0.01, (0.05, 0.02, 0.05)))
+    edges = [_edge("a", 3, 0.0, 0.04), _edge("b", 9, 0.0, 0.09), _edge("c", 2, 0.0, 1.0)]
+    assert pooled_prior(edges, "ORBIT") == pytest.approx((0.25,))
+    with pytest.raises(ValueError, match="GRASP"):
+        pooled_prior(edges, "GRASP")
+
+
+def test_student_predictive_is_less_sure_of_boundaries_a_sparse_model_sampled_once():
+    # Two regions, each sampled twice: the plugin model calls theta = 0.3 for "a" with near
+    # certainty; the predictive keeps a real chance of "b" (the boundary is barely known).
+    edges = [
+        ModelEdge("s", "ORBIT", "a", 2, (0.0,), (0.002,)),
+        ModelEdge("s", "ORBIT", "b", 2, (0.8,), (0.002,)),
+    ]
+    out = ["a", "b"]
+    plug = predict(edges, [0.3], out, floor=0.01)
+    stud = predict(edges, [0.3], out, floor=0.01, predictive="student", prior={"ORBIT": (0.25,)})
+    assert plug[0] > 0.98 and 0.05 < stud[1] < plug[0]
+    assert stud.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="prior width"):
+        predict(edges, [0.3], out, predictive="student")
+    with pytest.raises(ValueError, match="predictive"):
+        predict(edges, [0.3], out, predictive="bogus")
