@@ -29,7 +29,7 @@ Two densities for an edge (`predictive`):
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,7 +121,7 @@ def outcome_weights(
     rho: Sequence[float],
     min_std: dict[str, float] | None = None,
     predictive: str = "plugin",
-    prior: dict[str, Sequence[float]] | None = None,
+    prior: Mapping[str, Sequence[float]] | None = None,
 ) -> dict[str, float]:
     """q(s') for the given out-edges of one (s, a): normalised, {} if nothing is known."""
     widths = DEFAULT_MIN_STD if min_std is None else min_std
@@ -158,7 +158,7 @@ def predict(
     floor: float = DEFAULT_FLOOR,
     min_std: dict[str, float] | None = None,
     predictive: str = "plugin",
-    prior: dict[str, Sequence[float]] | None = None,
+    prior: Mapping[str, Sequence[float]] | None = None,
 ) -> np.ndarray:
     """p(s' | s, a, rho) over `outcomes` (the vocabulary), from the out-edges of (s, a).
 
