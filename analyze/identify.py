@@ -460,18 +460,23 @@ def add_command(subparsers) -> None:
     parser.add_argument(
         "--predictive",
         choices=PREDICTIVES,
-        default="student",
+        default=defaults.belief.predictive,
         help="edge density: student (posterior predictive, default) or plugin (fitted Gaussian)",
     )
     parser.add_argument(
-        "--orbit-candidates", type=int, default=16, help="ORBIT thetas evenly over [-pi, pi)"
+        "--orbit-candidates",
+        type=int,
+        default=defaults.orbit_candidates,
+        help="ORBIT thetas evenly over [-pi, pi)",
     )
-    parser.add_argument("--detector", choices=DETECTORS, default="cusum", help="swap detector")
+    parser.add_argument(
+        "--detector", choices=DETECTORS, default=defaults.detector, help="swap detector"
+    )
     parser.add_argument(
         "--cusum-threshold",
         type=float,
-        default=4.0,
-        help="CUSUM log-likelihood ratio that flags a swap (default 4.0)",
+        default=defaults.cusum_h,
+        help=f"CUSUM log-likelihood ratio that flags a swap (default {defaults.cusum_h})",
     )
     parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
     parser.add_argument("--db", type=Path, default=DEFAULT_DB)
