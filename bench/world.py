@@ -21,6 +21,8 @@ from collect.rgbd import render_rgbd_mm
 from collect.world import World
 
 N_ACTIONS = 60
+# The env_step pairs: more of them, as their ratio is a few percent on a noisy VM clock.
+N_PAIRS = 200
 
 
 def main() -> None:
@@ -75,7 +77,7 @@ def _env_pairs(world: World, centre, rng) -> tuple[list[float], list[float], lis
     env.reset(seed=0)
     env_s, ratios, cpu_ratios = [], [], []
     clock, cpu = time.perf_counter, time.process_time
-    for _ in range(N_ACTIONS):
+    for _ in range(N_PAIRS):
         theta = float(rng.uniform(-math.pi, math.pi))
         action = env.make_action("ORBIT", [theta])
         t0, c0 = clock(), cpu()
