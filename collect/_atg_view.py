@@ -79,6 +79,7 @@ class _Parsed:
     grasp: bool
 
 
+@cache  # a run has a few dozen aspects, parsed again for every edge of every step's views
 def _parse(aspect: str) -> _Parsed:
     visual, _, tactile = aspect.partition("|")
     tags = []
@@ -123,6 +124,11 @@ def node_order(nodes: Sequence[str]) -> list[str]:
 def layout(nodes: Sequence[str]) -> dict[str, tuple[float, float]]:
     """Graph-view positions (y down, so counter-clockwise on screen is counter-clockwise on the
     floor seen from above); aspects that would coincide are spread along their circle."""
+    return dict(_layout(tuple(nodes)))  # a copy: the cached one is shared
+
+
+@cache  # the node set changes a few dozen times a run; the views ask for it every step
+def _layout(nodes: tuple[str, ...]) -> dict[str, tuple[float, float]]:
     taken: dict[tuple[float | None, float], int] = {}
     out = {}
     for aspect in node_order(nodes):
