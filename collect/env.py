@@ -178,7 +178,9 @@ class ARCubeEnv(gymnasium.Env):
         self._steps = 0
         self._ended = False
         self.trial_seed: int | None = None
-        self.last_rows: StepRows | None = None  # the raw-table rows of the latest reset or step
+        # The raw-table rows of the latest reset or step; with no logger attached
+        # (enable_frame_encoding) only the experiences row, the rest is never built.
+        self.last_rows: StepRows | None = None
 
     # ------------------------------------------------------------------ for a logging wrapper
     def enable_frame_encoding(self, worker: Executor, views: bool = False) -> None:

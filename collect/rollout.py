@@ -119,7 +119,8 @@ class Rollout:
         self.world = world
         self.perception = perception
         self.learner = learner
-        # Encodes PNGs off the simulation thread; None (an environment nobody logs) skips encoding.
+        # Encodes PNGs off the simulation thread; None (an environment nobody logs) skips the
+        # encoding and the raw-table rows: a step then yields its experiences row alone.
         self._worker = worker
         self._views = views  # also encode each frame's JPEG for the recording (StepRows.jpegs)
         self.aspect = ""
@@ -143,7 +144,7 @@ class Rollout:
         before, centre = self.aspect, self.centre.copy()
         result = self._execute(selection.action, selection.rho)
         rows = StepRows()
-        for sample in result.samples:
+        for sample in result.samples if self._worker is not None else ():
             for w in sample.wrenches:
                 rows.wrenches.append(_wrench_row(self.run_id, step, sample.sim_time, w, False))
         self._observe(step, rows)
@@ -193,6 +194,8 @@ class Rollout:
         self.observation, self.frame = obs, frame
         percept = self.perception.observe(frame, detections)
         self.absorb(percept)
+        if self._worker is None:
+            return rows  # nobody writes (an environment nobody logs): no raw-table rows
         # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
         # StepRows.resolve() swaps the futures for the bytes before anything is written.
         rows.frames.append(frame_row(self.run_id, step, obs, self._encode))
