@@ -30,8 +30,13 @@ class ArmControl:
         left, right = (offset, offset) if np.isscalar(offset) else cast(tuple[float, float], offset)
         return {"left": centre + left * lateral, "right": centre - right * lateral}
 
+    def hand_positions(self) -> dict[str, np.ndarray]:
+        """Where the hands are now."""
+        return {h: self.sim.hand_position(h) for h in HANDS}
+
     def above(self, targets: dict[str, np.ndarray], centre: np.ndarray) -> dict[str, np.ndarray]:
-        """The same hand targets lifted clear of the top of the cube (estimated from `centre`)."""
+        """The same hand targets lifted clear of the top of the object (estimated from `centre`
+        and the prior's size: every catalogue object is as tall as the cube)."""
         clear = centre[2] + self.sim.config.cube.size / 2 + HAND_RADIUS + 0.04
         return {h: np.array([p[0], p[1], max(p[2], clear)]) for h, p in targets.items()}
 
@@ -83,16 +88,44 @@ class ArmControl:
 
         return sim.run(step, sim.config.control.grasp_timeout)
 
+    def open(
+        self, centre: np.ndarray, lateral: np.ndarray, open_offset: float, look: np.ndarray
+    ) -> bool:
+        """Move both hands straight out along `lateral` to `open_offset`, at the opening speed.
+
+        Jumping the hand targets to the open pose made the arms whip (the first control steps
+        commanded metres per second) and knocked the object the hands had just let go of.
+        """
+        sim = self.sim
+        ctl = sim.config.control
+        offsets = [
+            float((sim.hand_position("left") - centre) @ lateral),
+            float((centre - sim.hand_position("right")) @ lateral),
+        ]
+        step_size = ctl.open_speed * ctl.control_period * sim.model.opt.timestep
+
+        def step() -> bool:
+            sim.aim_head(look)
+            for i in range(2):
+                offsets[i] = min(open_offset, offsets[i] + step_size)
+            self.step(self.hand_targets(centre, lateral, (offsets[0], offsets[1])))
+            return min(offsets) >= open_offset
+
+        return sim.run(step, ctl.grasp_timeout + open_offset / ctl.open_speed)
+
     def retreat(
         self, centre: np.ndarray, lateral: np.ndarray, open_offset: float, look: np.ndarray
     ) -> bool:
-        """Open the hands, lift them over the cube, tuck them, and back to the pre-grasp pose."""
+        """Open the hands, lift them over the object, back to the pre-grasp pose, tuck them."""
         sim = self.sim
         targets = self.hand_targets(centre, lateral, open_offset)
-        ok = self.reach(targets, look)
+        ok = self.open(centre, lateral, open_offset, look)
+        ok = self.reach(targets, look) and ok
         ok = self.reach(self.above(targets, look), look) and ok
-        ok = self.home() and ok
+        # Back off with the hands still lifted (the servos hold them) and tuck them only there:
+        # tucked beside a wide object they would come down on it.
         ok = self.base.move_to(sim.book.pregrasp_base, look) and ok
+        ok = self.home() and ok
         sim.settle(sim.config.control.settle_time, look)
         sim.tare()
         return ok

@@ -84,14 +84,33 @@ class ControlConfig:
     orbit_timeout: float = 3.0  # s of simulated time
     # GRASP: the base stands this far behind the grasp centre (in the heading direction).
     reach_distance: float = 0.50
+    # m, the least distance from the perceived centre to the base's centre for a grasp: the
+    # chassis (radius 0.20) clears the widest catalogue object seen corner-on (the ARslab,
+    # 0.289 m) with 1 cm to spare, whatever the object is.
+    base_standoff: float = 0.50
     base_gain: float = 8.0
     base_tol: float = 0.005  # m
     contact_force: float = 1.0  # N, a hand touches something above this
     arm_gain: float = 1.0  # kappa: q_ref = q + kappa J# dx, so the servo stiffness sets the rest
     arm_tol: float = 0.01  # m
-    # m, lateral gap to the face before squeezing: wide enough that a hand lowered beside a cube
-    # seen corner-on (half-extent 0.205 m) with |rho_y| <= 0.05 clears it instead of tipping it.
-    hand_clearance: float = 0.11
+    # m, grasp centre to each open hand's centre before the squeeze. The robot is not told the
+    # object, so the hands open for the widest catalogue object seen corner-on (the ARslab's
+    # 0.29 x 0.50 reaches 0.289 m from its centre) at |rho_y| = 0.05 with a hand radius and
+    # 2 cm to spare; tests/test_grasp.py checks it against every catalogue entry.
+    open_half_width: float = 0.40
+    # Guarded approach: each hand closes at this speed until its wrist F/T sensor reads contact
+    # (contact_force), then holds touch_force until the other hand touches too; a hand that
+    # closes to hand_gap_min from the other without touching anything fails the grasp.
+    approach_speed: float = 0.10  # m/s
+    touch_force: float = 1.5  # N
+    hand_gap_min: float = 0.02  # m between the two hands' surfaces
+    # Then both hands squeeze towards one common force target that ramps up at squeeze_ramp, so
+    # the two forces on the object stay equal and opposite while they grow.
+    squeeze_ramp: float = 50.0  # N/s
+    # m, how far the hands may close together after both touch: a rigid object gives a few mm
+    # at F*; more means it is slipping out from between them, and the grasp fails.
+    squeeze_travel: float = 0.01
+    open_speed: float = 0.20  # m/s, hands opening after a grasp (RELEASE or a failed GRASP)
     squeeze_speed: float = 0.25  # m/s
     squeeze_force: float = 15.0  # N, target compressive force per hand
     squeeze_gain: float = 0.02  # m/s per N of force error

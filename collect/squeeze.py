@@ -38,10 +38,17 @@ class Squeeze:
         forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         lateral = np.array([-math.sin(yaw), math.cos(yaw), 0.0])  # towards the robot's left
         grasp_centre = centre + rho[0] * forward + rho[1] * lateral + np.array([0, 0, rho[2]])
-        approach = np.array([*(grasp_centre[:2] - ctl.reach_distance * forward[:2]), yaw])
+        # The base stands reach_distance behind the grasp point, but never nearer the perceived
+        # centre than the standoff that clears the widest catalogue object: the robot is not
+        # told what it grasps, and a chassis driven into a wide box shoves it.
+        reach = max(ctl.reach_distance, ctl.base_standoff + float(rho[0]))
+        approach = np.array([*(grasp_centre[:2] - reach * forward[:2]), yaw])
         open_offset = self.open_offset()
 
-        ok = self.base.move_to(approach, centre)
+        # The tucked hands ride 0.47 m ahead of the base at the height of the object's middle: an
+        # approach to a wide object would drive them into its side, so they are lifted first.
+        ok = arms.reach(arms.above(arms.hand_positions(), centre), centre)
+        ok = ok and self.base.move_to(approach, centre)
         # Over the top, then down beside the faces: a straight reach from the tucked pose could
         # sweep a hand through the cube and push (or tip) it before the grasp has begun.
         targets = arms.hand_targets(grasp_centre, lateral, open_offset)
@@ -82,9 +89,12 @@ class Squeeze:
         return self.arms.retreat(pos, lateral, self.open_offset(), pos if look is None else look)
 
     def open_offset(self) -> float:
-        """How far from the grasp centre each open hand waits: clear of the cube's face."""
-        half = self.sim.config.cube.size / 2
-        return half + HAND_RADIUS + self.sim.config.control.hand_clearance
+        """How far from the grasp centre each open hand waits: clear of the widest object.
+
+        The robot is not told the object, so this is a world setting (`open_half_width`) that
+        fits every catalogue entry, not the prior's cube size.
+        """
+        return self.sim.config.control.open_half_width
 
     def squeeze(
         self,
@@ -94,55 +104,86 @@ class Squeeze:
         look: np.ndarray,
         samples: list[WrenchSample],
     ) -> bool:
-        """Close both hands along the lateral axis until each presses with the target force.
+        """Close both hands on the object along the lateral axis without pushing it away.
 
-        Force control on the hand offsets: d(offset)/dt = -k (F* - compression), capped at the
-        squeeze speed; done when both hands hold F* within the tolerance, nearly at rest.
+        A guarded approach per hand: each closes at the approach speed until its wrist sensor
+        reads the object pushing back, then holds a light touch force (the floor's friction keeps
+        the object where it is) until the other hand touches too. Only then do both squeeze, each
+        under force control (d offset/dt = -k (F_ref - compression)) towards one common target
+        F_ref ramping up to F*, so the two forces stay equal and opposite and the object is held
+        where it stood. Done when both hold F* within the tolerance, nearly at rest. Failed, at
+        once, when a hand closes to the other without touching anything, presses on a face
+        slanted to the squeeze, or the hands keep closing after both touched (the object is
+        slipping out from between them).
         """
         sim, arms = self.sim, self.arms
         ctl = sim.config.control
-        half = sim.config.cube.size / 2
         offsets = [open_offset, open_offset]
-        closest = half + HAND_RADIUS - 0.06  # how far past the face a hand may push
+        closest = HAND_RADIUS + ctl.hand_gap_min / 2  # a hand never closes past this
         dt = sim.model.opt.timestep
-        held = {"ticks": 0, "n": 0, "missed": False}
+        outward = (lateral, -lateral)  # the left hand sits at +lateral, the right at -lateral
+        touched = [False, False]
+        # touch_width: the hands' real separation when both first touched (NaN until then).
+        state = {
+            "ticks": 0,
+            "n": 0,
+            "missed": False,
+            "ref": ctl.touch_force,
+            "touch_width": math.nan,
+        }
+
+        def fail() -> bool:
+            state["missed"] = True
+            return True
 
         def step() -> bool:
             sim.aim_head(look)
             wrenches = sim.wrenches(noisy=False)
-            held["n"] += 1
-            if held["n"] % 10 == 0:
+            state["n"] += 1
+            if state["n"] % 10 == 0:
                 samples.append(WrenchSample(sim.sim_time, sim.wrenches(noisy=True)))
-            centroid = (wrenches[0].position + wrenches[1].position) / 2
-            in_band = True
-            for i, w in enumerate(wrenches):
-                outward = w.position - centroid
-                outward /= max(float(np.linalg.norm(outward)), 1e-9)
-                error = ctl.squeeze_force - float(w.force @ outward)
-                speed = float(
-                    np.clip(ctl.squeeze_gain * error, -ctl.squeeze_speed, ctl.squeeze_speed)
-                )
-                offsets[i] = max(closest, offsets[i] - speed * dt)
-                in_band = in_band and abs(error) < ctl.squeeze_tol
-            if min(offsets) <= closest and all(
-                np.linalg.norm(w.force) < ctl.contact_force for w in wrenches
-            ):
-                held["missed"] = True  # both hands closed on nothing: fail now
-                return True
             for w in wrenches:
                 magnitude = float(np.linalg.norm(w.force))
                 if (
                     magnitude > 2 * ctl.contact_force
                     and abs(float(w.force @ lateral)) < ctl.squeeze_cos_min * magnitude
                 ):
-                    # Pressing on a face slanted to the squeeze (a cube seen corner-on): the
-                    # squeeze would shove or tip the cube, never hold it. Stop now.
-                    held["missed"] = True
-                    return True
+                    # Pressing on a face slanted to the squeeze (a cube seen corner-on) or on an
+                    # edge: the squeeze would shove or tip the object, never hold it.
+                    return fail()
+            compression = [float(w.force @ outward[i]) for i, w in enumerate(wrenches)]
+            if all(touched):  # the common force target ramps up only once both hands touch
+                state["ref"] = min(ctl.squeeze_force, state["ref"] + ctl.squeeze_ramp * dt)
+                # The hands' real separation (the targets run ahead of them by the servos' give):
+                # a rigid object yields a few millimetres at F*, an object slipping out more.
+                width = float((wrenches[0].position - wrenches[1].position) @ lateral)
+                if math.isnan(state["touch_width"]):
+                    state["touch_width"] = width
+                if state["touch_width"] - width > ctl.squeeze_travel:
+                    return fail()
+            for i in range(2):
+                # Contact is the object pushing the hand back along the squeeze axis; the arm's
+                # own jolts (a newton or so, mostly vertical) must not count as a touch.
+                touched[i] = touched[i] or compression[i] > ctl.contact_force
+                if touched[i]:
+                    error = state["ref"] - compression[i]
+                    speed = min(
+                        max(ctl.squeeze_gain * error, -ctl.squeeze_speed), ctl.squeeze_speed
+                    )
+                    offsets[i] = min(open_offset, max(closest, offsets[i] - speed * dt))
+                else:  # the guarded approach, at constant speed
+                    offsets[i] = max(closest, offsets[i] - ctl.approach_speed * dt)
+                    if offsets[i] <= closest:
+                        return fail()  # closed on nothing: the object is not between the hands
             arms.step(arms.hand_targets(centre, lateral, (offsets[0], offsets[1])))
+            in_band = state["ref"] >= ctl.squeeze_force and all(
+                abs(ctl.squeeze_force - c) < ctl.squeeze_tol for c in compression
+            )
             still = arms.arm_speed() < 0.05
-            held["ticks"] = held["ticks"] + 1 if (in_band and still) else 0
-            return held["ticks"] >= 10
+            state["ticks"] = state["ticks"] + 1 if (all(touched) and in_band and still) else 0
+            return state["ticks"] >= 10
 
-        # Every physics step: the force law integrates the offsets with dt per tick.
-        return sim.run(step, ctl.grasp_timeout, period=1) and not held["missed"]
+        # Every physics step: the force law integrates the offsets with dt per tick. The approach
+        # gets the time to close the whole opening on top of the squeeze's own timeout.
+        timeout = ctl.grasp_timeout + (open_offset - closest) / ctl.approach_speed
+        return sim.run(step, timeout, period=1) and not state["missed"]
