@@ -1,23 +1,30 @@
 """Selection rules on the offline world: the fast research loop (docs/learner.md).
 
     python -m lab offline [--seeds 100] [--truth data/ground_truth] [--out FILE.md]
+                          [--variants NAME ...] [--no-grasp] [--workers 2]
 
 Every variant (a learner config and reward) runs on the same seeds of the offline world
 (analyze.offline_world), ORBIT only with a budget of 1000 actions or until Algorithm 1 stops, and
 ORBIT+GRASP for 400 actions. Scored against the ground truth: model error at 100/300/500 actions
 (a stopped run keeps its final model), the first action count at which the mean error reaches
-random's mean error at 500, the seeds with every ORBIT edge by 300, the seeds stopped by
-Algorithm 1 within 1000 and their model error at the stop, and with GRASP the seeds with every
-ground-truth transition by 400. Designs are chosen here; claims come from the simulator.
+random's mean error at 500, the forward model's held-out ORBIT log-likelihood at 250 and 500
+(analyze.forward_model, scored every 50 actions) and the first of those checkpoints at which the
+mean log-likelihood reaches random's at 500 (issue 10's target: 250 or earlier), the seeds
+with every ORBIT edge by 300, the seeds stopped by Algorithm 1 within 1000 and their model error
+at the stop, and with GRASP the seeds with every ground-truth transition by 400. Designs are
+chosen here; claims come from the simulator.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from analyze.forward_model import orbit_queries
+from analyze.forward_model import score as forward_score
 from analyze.ground_truth import DEFAULT_DIR, read_truth
 from analyze.model_error import model_error
 from analyze.offline_world import OfflineWorld, load
@@ -29,6 +36,8 @@ VARIANTS = pick(OFFLINE_VARIANTS)  # the first is the baseline the others are co
 CHECKPOINTS = (100, 300, 500)
 STOP_BUDGET = 1000
 GRASP_BUDGET = 400
+FORWARD_EVERY = 50  # the forward model is scored every 50 actions, as in the error trace
+FORWARD_CHECKPOINTS = (250, 500)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,13 +46,15 @@ class Outcome:
     complete_at: int | None  # actions until every true ORBIT edge was learned
     stop: int | None  # Algorithm 1's stop within STOP_BUDGET
     stop_error: float
+    ll: np.ndarray  # held-out ORBIT log-likelihood after 50, 100, ..., 500 actions
 
 
-def run_orbit(data, truth, config, reward, seed) -> Outcome:
+def run_orbit(data, truth, config, reward, seed, queries=None) -> Outcome:
     env = OfflineWorld(data, seed)
     aspect = env.reset()
     learner = Learner(config, reward=reward, actions=("ORBIT",), seed=seed)
     curve = np.full(CHECKPOINTS[-1], np.nan)
+    ll = np.full(CHECKPOINTS[-1] // FORWARD_EVERY, np.nan)
     complete = stop = None
     for step in range(STOP_BUDGET):
         sel = learner.select(aspect)
@@ -53,6 +64,8 @@ def run_orbit(data, truth, config, reward, seed) -> Outcome:
         means = learner.model.atg.orbit_means()
         if step < len(curve):
             curve[step] = model_error(means, truth.orbit)
+        if queries is not None and (step + 1) % FORWARD_EVERY == 0 and step < len(curve):
+            ll[step // FORWARD_EVERY] = forward_score(learner.model.atg, queries).log_likelihood
         if complete is None and all(k in means for k in truth.orbit):
             complete = step + 1
         if learner.converged():
@@ -61,7 +74,9 @@ def run_orbit(data, truth, config, reward, seed) -> Outcome:
     error = model_error(learner.model.atg.orbit_means(), truth.orbit)
     if stop is not None and stop < len(curve):
         curve[stop:] = error
-    return Outcome(curve, complete, stop, error)
+        if queries is not None:  # a stopped run keeps its final model
+            ll[stop // FORWARD_EVERY :] = forward_score(learner.model.atg, queries).log_likelihood
+    return Outcome(curve, complete, stop, error, ll)
 
 
 def run_grasp(data, truth_edges, config, reward, seed) -> bool:
@@ -76,19 +91,65 @@ def run_grasp(data, truth_edges, config, reward, seed) -> bool:
     return all(k in learner.model.atg.edges for k in truth_edges)
 
 
-def study(truth_dir: Path, seeds: int, variants=VARIANTS, grasp: bool = True) -> str:
+_WORKER: dict = {}
+
+
+def _load(truth_dir: Path) -> None:
+    """Per process: the offline world's data, the ground truth and the held-out ORBIT queries."""
+    data = load(truth_dir)
+    _WORKER.update(data=data, truth=read_truth(truth_dir), queries=orbit_queries(data))
+
+
+def _orbit_job(job) -> Outcome:
+    truth_dir, config, reward, seed = job
+    if not _WORKER:
+        _load(truth_dir)
+    w = _WORKER
+    return run_orbit(w["data"], w["truth"], config, reward, seed, w["queries"])
+
+
+def _grasp_job(job) -> bool:
+    truth_dir, config, reward, seed, truth_edges = job
+    if not _WORKER:
+        _load(truth_dir)
+    return run_grasp(_WORKER["data"], truth_edges, config, reward, seed)
+
+
+def study(
+    truth_dir: Path, seeds: int, variants=VARIANTS, grasp: bool = True, workers: int = 1
+) -> str:
     data, truth = load(truth_dir), read_truth(truth_dir)
     truth_edges = [(r["aspect_from"], r["action"], r["aspect_to"]) for r in truth.edges.to_pylist()]
     grasp = grasp and "GRASP" in truth.actions and bool(data.grasps)
-    results = {
-        name: [run_orbit(data, truth, cfg, reward, s) for s in range(seeds)]
-        for name, (cfg, reward) in ((n, (v.config, v.reward)) for n, v in variants.items())
-    }
+    # Every job is a pure function of its seed and config, so the pool changes nothing but time.
+    pool = ProcessPoolExecutor(workers) if workers > 1 else None
+    run = pool.map if pool is not None else map
+    try:
+        results = {
+            name: list(run(_orbit_job, [(truth_dir, v.config, v.reward, s) for s in range(seeds)]))
+            for name, v in variants.items()
+        }
+        got_grasp = {
+            name: sum(
+                run(
+                    _grasp_job,
+                    [(truth_dir, v.config, v.reward, s, truth_edges) for s in range(seeds)],
+                )
+            )
+            for name, v in variants.items()
+            if grasp
+        }
+    finally:
+        if pool is not None:
+            pool.shutdown()
     base = next(iter(results))
     target = float(np.mean([o.curve[-1] for o in results[base]]))
+    ll_target = float(np.mean([o.ll[-1] for o in results[base]]))
     head = [f"error @{k}" for k in CHECKPOINTS]
     head += [f"reaches {base}'s @500 ({target:.3f}) at", "all 64 by 300", "stops by 1000"]
     head += ["median stop", "error at stop"]
+    head += [f"log-lik @{k}" for k in FORWARD_CHECKPOINTS]
+    head += [f"log-lik reaches {base}'s @500 ({ll_target:.3f}) at"]
     if grasp:
         head.append(f"all {len(truth_edges)} by {GRASP_BUDGET} (GRASP)")
     lines = ["| variant | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
@@ -105,10 +166,14 @@ def study(truth_dir: Path, seeds: int, variants=VARIANTS, grasp: bool = True) ->
         cells.append(
             f"{np.mean([o.stop_error for o in outs if o.stop is not None]):.3f}" if stops else "-"
         )
+        lls = np.array([o.ll for o in outs])
+        for k in FORWARD_CHECKPOINTS:
+            j = k // FORWARD_EVERY - 1
+            cells.append(f"{lls[:, j].mean():.3f} +/- {lls[:, j].std(ddof=1):.3f}")
+        ll_hits = np.flatnonzero(lls.mean(axis=0) >= ll_target)
+        cells.append(f"{(ll_hits[0] + 1) * FORWARD_EVERY}" if ll_hits.size else "never")
         if grasp:
-            cfg, reward = variants[name].config, variants[name].reward
-            got = sum(run_grasp(data, truth_edges, cfg, reward, s) for s in range(seeds))
-            cells.append(f"{got}")
+            cells.append(f"{got_grasp[name]}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return (
         f"Offline world, {seeds} seeds (0..{seeds - 1}), counts are seeds of {seeds}.\n\n"
@@ -125,13 +190,28 @@ def add_command(subparsers) -> None:
     parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
     parser.add_argument("--out", type=Path, default=Path("data/results/offline_rules.md"))
     parser.add_argument("--no-grasp", action="store_true")
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        metavar="NAME",
+        help="variants of lab.variants to run, the first the baseline "
+        f"(default: {', '.join(OFFLINE_VARIANTS)})",
+    )
+    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.set_defaults(run=_main)
 
 
 def _main(args) -> int:
     if args.seeds < 2:
         raise AtgError(f"--seeds must be >= 2, got {args.seeds}")
-    text = study(args.truth, args.seeds, grasp=not args.no_grasp)  # TruthError: one line, exit 2
+    if args.workers < 1:
+        raise AtgError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        variants = pick(args.variants) if args.variants else VARIANTS
+    except ValueError as exc:
+        raise AtgError(f"--variants: {exc}") from exc
+    # TruthError: one line, exit 2
+    text = study(args.truth, args.seeds, variants, not args.no_grasp, args.workers)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)

@@ -31,6 +31,8 @@ VARIANTS: dict[str, Variant] = {
     "plan-lhs": Variant(LearnerConfig(coverage="lhs")),
     "plan, lookahead 0": Variant(LearnerConfig(lookahead=0.0)),
     "plan, gamma 0.5 alpha 0.5": Variant(LearnerConfig(alpha=0.5, gamma=0.5)),
+    "plan, batch 8": Variant(LearnerConfig(lhs_batch=8)),
+    "plan, batch 32": Variant(LearnerConfig(lhs_batch=32)),
     "plan (default)": Variant(LearnerConfig()),
 }
 
