@@ -164,8 +164,10 @@ def study(truth_dir: Path, seeds: int) -> str:
             f"{cells[250][1]:.3f} | {cells[500][1]:.3f} |"
         )
     truth_var = truth_edges(data)
-    learners = (("plan (default) @250", LearnerConfig(), 250),)
-    learners += (("random @500", LearnerConfig(policy="random"), 500),)
+    learners = [
+        ("plan (default) @250", LearnerConfig(), 250),
+        ("random @500", LearnerConfig(policy="random"), 500),
+    ]
     est = ["", "| estimator of Sigma | " + " | ".join(n for n, _, _ in learners) + " |"]
     est.append("|---" * (len(learners) + 1) + "|")
     atgs = {name: [_learned(data, c, s, k) for s in range(seeds)] for name, c, k in learners}
