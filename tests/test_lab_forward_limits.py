@@ -62,3 +62,30 @@ def test_the_truths_variances_beat_few_samples_plug_in_fits():
     assert len(truth_var) == 64
     plug_in = estimator_ll(atg, QUERIES, "plug-in (scored)")
     assert estimator_ll(atg, QUERIES, "oracle Sigma", truth_var) > plug_in + 0.05
+
+
+def test_offline_study_scores_the_forward_model_and_carries_a_stopped_model_forward():
+    from types import SimpleNamespace
+
+    from lab.offline_study import FORWARD_EVERY, run_orbit
+    from lab.standin import ground_truth
+    from learn import LearnerConfig
+
+    truth = SimpleNamespace(orbit=ground_truth(180))
+    # A coarse epsilon lets Algorithm 1 stop well inside the 500 scored actions (at 305 here).
+    queries = orbit_queries(WORLD, 30)  # a coarse grid keeps the ten scorings cheap
+    out = run_orbit(WORLD, truth, LearnerConfig(epsilon=0.1), "meanvar", 0, queries)
+    assert out.stop is not None and out.stop < 450
+    assert np.all(np.isfinite(out.ll)) and len(out.ll) == 500 // FORWARD_EVERY
+    after = out.ll[out.stop // FORWARD_EVERY :]
+    assert np.all(after == after[0])  # the stopped model's score, carried forward
+    assert out.ll[0] < out.ll[out.stop // FORWARD_EVERY - 1]  # and it improved before
+
+
+def test_offline_study_names_an_unknown_variant(tmp_path, capsys):
+    from lab.__main__ import main
+
+    out = tmp_path / "rules.md"
+    assert main(["offline", "--variants", "nope", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "'nope'" in err and not out.exists()
