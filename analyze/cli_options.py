@@ -158,6 +158,13 @@ def parse_action_set(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def add_run_dirs_option(parser: argparse.ArgumentParser, help: str) -> None:
+    """--run-dirs RUN_DIR...: explicit runs instead of planned trials (None when not given)."""
+    parser.add_argument(
+        "--run-dirs", type=Path, nargs="+", default=None, metavar="RUN_DIR", help=help
+    )
+
+
 def add_evaluation_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--truth",

@@ -296,13 +296,9 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         default=0,
         help="which imsl ORBIT trial Fig. 2 shows (default: 0)",
     )
-    parser.add_argument(
-        "--run-dirs",
-        type=Path,
-        nargs="+",
-        default=None,
-        metavar="RUN_DIR",
-        help="use these runs instead of planning trials (implies --reuse-only); "
+    cli_options.add_run_dirs_option(
+        parser,
+        "use these runs instead of planning trials (implies --reuse-only); "
         "needs imsl and random ORBIT runs and imsl ORBIT+GRASP runs",
     )
     parser.set_defaults(run=_run_command)

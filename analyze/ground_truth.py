@@ -29,6 +29,7 @@ from atglab.angles import circular_difference, circular_mean, wrap_scalar
 from atglab.errors import AtgError, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
+from atglab.schemas import EDGE_FIELDS
 from atglab.seeding import Stream, make_rng
 
 TRUTH_TABLES = ("gt_nodes", "gt_edges")
@@ -42,16 +43,7 @@ GT_NODES = pa.schema(
         ("centre_deg", pa.float64()),
     ]
 )
-GT_EDGES = pa.schema(
-    [
-        ("aspect_from", pa.string()),
-        ("action", pa.string()),
-        ("aspect_to", pa.string()),
-        ("n", pa.int64()),
-        ("mu", pa.list_(pa.float64())),
-        ("sigma", pa.list_(pa.float64())),
-    ]
-)
+GT_EDGES = pa.schema(EDGE_FIELDS)
 
 
 def truth_dir(obj: str = DEFAULT_OBJECT, root: Path = DEFAULT_DIR) -> Path:

@@ -22,7 +22,6 @@ re-exports the rest.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from analyze import cli_options
 from analyze.error_trace import read_run_info
@@ -124,13 +123,9 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         help="budget of the imsl runs (default: --steps); a larger one lets Algorithm 1 stop "
         "them on its own, the table still reads --steps actions",
     )
-    parser.add_argument(
-        "--run-dirs",
-        type=Path,
-        nargs="+",
-        default=None,
-        metavar="RUN_DIR",
-        help="tabulate these runs instead of planning trials (implies "
+    cli_options.add_run_dirs_option(
+        parser,
+        "tabulate these runs instead of planning trials (implies "
         "--reuse-only; policy and action set from their manifests)",
     )
     parser.set_defaults(run=_run_command)

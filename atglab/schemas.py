@@ -125,18 +125,19 @@ ATG_NODES = pa.schema(
     ]
 )
 
+# An ATG edge and its Gaussian outcome model: the columns every edge table shares (a run's
+# atg_edges, the ground truth's gt_edges, the model library's edges).
+EDGE_FIELDS = [
+    ("aspect_from", pa.string()),
+    ("action", pa.string()),
+    ("aspect_to", pa.string()),
+    ("n", pa.int64()),
+    ("mu", _vec),
+    ("sigma", _vec),
+]
+
 ATG_EDGES = pa.schema(
-    [
-        ("run_id", pa.string()),
-        ("reward_fn", pa.string()),
-        ("aspect_from", pa.string()),
-        ("action", pa.string()),
-        ("aspect_to", pa.string()),
-        ("n", pa.int64()),
-        ("mu", _vec),
-        ("sigma", _vec),
-        ("value", _f64),
-    ]
+    [("run_id", pa.string()), ("reward_fn", pa.string()), *EDGE_FIELDS, ("value", _f64)]
 )
 
 VALUES = pa.schema(

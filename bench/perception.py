@@ -29,8 +29,8 @@ from atglab.parts import write_part
 from collect.config import WorldConfig
 from collect.observation import Observation
 from collect.rollout import frame_row
-from collect.scene import TAG_FACES
 from collect.world import World
+from lab.aspect_survey import HALF_CUBE, cube_yaw, facing_cosines, tag_truth
 from transform import (
     DetectorConfig,
     Perception,
@@ -135,8 +135,6 @@ def write_run(run_dir: Path, frames: list[SensorFrame], rows: list[dict], steps:
 
 
 # ---------------------------------------------------------------------- accuracy (--accuracy)
-# Tag k's outward normal in the cube frame (collect.scene.TAG_FACES), centre 0.145 m out.
-_HALF_CUBE = 0.145
 _PNP_SQUARE = 0.10 * np.array([[-1, 1, 0], [1, 1, 0], [1, -1, 0], [-1, -1, 0]], np.float64)
 
 
@@ -150,7 +148,7 @@ def accuracy_views(seeds: tuple[int, ...] = (0, 1)) -> list[Observation]:
         centre = obs.object_pos  # setting up views only; perception never sees truth
         for face in range(4):
             for offset in (0.0, 20.0, 45.0):
-                yaw = _cube_yaw(obs)
+                yaw = cube_yaw(obs)
                 base = obs.base_pose
                 bearing = math.atan2(base[1] - centre[1], base[0] - centre[0])
                 theta = wrap_scalar(yaw + face * math.pi / 2 + math.radians(offset) - bearing)
@@ -188,7 +186,7 @@ def _detector_report(views: list[Observation]) -> None:
                 _, raw, _ = detector.detectMarkers(cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2GRAY))
                 ids = set() if raw is None else {int(i) for i in raw.ravel()}
             times.append(time.perf_counter() - start)
-            for tag_id, cos in _facing(obs).items():
+            for tag_id, cos in facing_cosines(obs).items():
                 slot = 0 if cos > 0.35 else 2 if cos > 0.0 else None
                 if slot is None:
                     found[4] += tag_id in ids
@@ -217,7 +215,7 @@ def _position_report(views: list[Observation]) -> None:
     for obs in views:
         frame = frame_from_observation(obs, 0)
         percept = Perception().observe(frame)
-        truth = _truth(obs)
+        truth = tag_truth(obs)
         k = obs.intrinsics
         matrix = np.array([[k.fx, 0, k.cx], [0, k.fy, k.cy], [0, 0, 1.0]])
         cv_to_world = Rotation.from_quat(obs.cam_quat, scalar_first=True).as_matrix() @ np.diag(
@@ -239,10 +237,10 @@ def _position_report(views: list[Observation]) -> None:
             errors["plane normal (deg)"].append(_angle(tag.normal, normal))
             errors["PnP normal (deg)"].append(_angle(pnp_normal, normal))
             errors["centre vote, plane"].append(
-                np.linalg.norm(tag.position - _HALF_CUBE * tag.normal - obs.object_pos)
+                np.linalg.norm(tag.position - HALF_CUBE * tag.normal - obs.object_pos)
             )
             errors["centre vote, PnP"].append(
-                np.linalg.norm(pnp - _HALF_CUBE * pnp_normal - obs.object_pos)
+                np.linalg.norm(pnp - HALF_CUBE * pnp_normal - obs.object_pos)
             )
     print(
         f"tag centre error vs truth over {len(errors['plane fit'])} tags "
@@ -254,22 +252,6 @@ def _position_report(views: list[Observation]) -> None:
         print(f"{name} | {q[0]:.2f} {unit} | {q[1]:.2f} {unit} | {q[2]:.2f} {unit}")
 
 
-def _truth(obs: Observation) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    rotation = Rotation.from_quat(obs.object_quat, scalar_first=True).as_matrix()
-    return {
-        k: (obs.object_pos + _HALF_CUBE * rotation @ np.array(n), rotation @ np.array(n))
-        for k, n in TAG_FACES.items()
-    }
-
-
-def _facing(obs: Observation) -> dict[int, float]:
-    out = {}
-    for tag_id, (centre, normal) in _truth(obs).items():
-        to_camera = obs.cam_pos - centre
-        out[tag_id] = float(normal @ to_camera / np.linalg.norm(to_camera))
-    return out
-
-
 def _diagonal_centre(quad: np.ndarray) -> tuple[float, float]:
     h = np.hstack([quad, np.ones((4, 1))])
     point = np.cross(np.cross(h[0], h[2]), np.cross(h[1], h[3]))
@@ -278,11 +260,6 @@ def _diagonal_centre(quad: np.ndarray) -> tuple[float, float]:
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return math.degrees(math.acos(float(np.clip(a @ b, -1.0, 1.0))))
-
-
-def _cube_yaw(obs: Observation) -> float:
-    rotation = Rotation.from_quat(obs.object_quat, scalar_first=True).as_matrix()
-    return math.atan2(rotation[1, 0], rotation[0, 0])
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -27,23 +27,14 @@ from atglab.errors import AtgError
 from atglab.manifest import ManifestError, read_manifest
 from atglab.objects import DEFAULT_OBJECT
 from atglab.parts import TableError, file_metadata, read_table, write_bytes_atomic, write_part
+from atglab.schemas import EDGE_FIELDS
 from atglab.version import code_version
 from learn._replay import ReplayError, replay, validate
 from learn._run import load_config
 from learn.forward import ModelEdge
 
 MODEL_NODES = pa.schema([("object", pa.string()), ("aspect", pa.string()), ("visits", pa.int64())])
-MODEL_EDGES = pa.schema(
-    [
-        ("object", pa.string()),
-        ("aspect_from", pa.string()),
-        ("action", pa.string()),
-        ("aspect_to", pa.string()),
-        ("n", pa.int64()),
-        ("mu", pa.list_(pa.float64())),
-        ("sigma", pa.list_(pa.float64())),
-    ]
-)
+MODEL_EDGES = pa.schema([("object", pa.string()), *EDGE_FIELDS])
 
 DEFAULT_LIBRARY = Path("data/models")
 

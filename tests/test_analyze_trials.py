@@ -61,38 +61,20 @@ def test_run_trials_checks_every_folder_before_running_any(tmp_path: Path, spec_
     specs = plan_trials(("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path)
     for spec in specs:
         spec_manifest(spec, CONFIG)
-    runs = run_trials(
-        ("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG, progress=False
-    )
+
+    def run(**flags):
+        plan = (("imsl", "random"), 2, 40, ("ORBIT",), 0, tmp_path, InlineExecutor(), CONFIG)
+        return run_trials(*plan, progress=False, **flags)
+
+    runs = run()
     assert [r.run_dir for r in runs] == [s.run_dir for s in specs] and all(r.reused for r in runs)
     spec_manifest(specs[-1], CONFIG, steps=41)
     with pytest.raises(TrialError, match="steps 41, wanted 40"):
-        run_trials(
-            ("imsl", "random"),
-            2,
-            40,
-            ("ORBIT",),
-            0,
-            tmp_path,
-            InlineExecutor(),
-            CONFIG,
-            progress=False,
-        )
+        run()
     (specs[-1].run_dir / "manifest.json").unlink()
     specs[-1].run_dir.rmdir()
     with pytest.raises(TrialError, match="reuse-only"):
-        run_trials(
-            ("imsl", "random"),
-            2,
-            40,
-            ("ORBIT",),
-            0,
-            tmp_path,
-            InlineExecutor(),
-            CONFIG,
-            reuse_only=True,
-            progress=False,
-        )
+        run(reuse_only=True)
 
 
 def test_executors_keep_task_order_and_raise_worker_errors() -> None:

@@ -45,6 +45,23 @@ def _args(out: Path, config: Path, *extra: str, steps: int = STEPS, seed: int = 
     ]
 
 
+def _start_after_first_commit(out: Path, config_file: Path, output: int) -> subprocess.Popen:
+    """`python -m collect` into `out` in the background, returned once its first segment is
+    committed (or after 120 s); its stdout and stderr go to `output` (PIPE: text)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "collect", *_args(out, config_file)],
+        cwd=REPO,
+        env=dict(os.environ, PYTHONHASHSEED="0"),
+        stdout=output,
+        stderr=output,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not list_parts(out, "experiences") and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return proc
+
+
 def _run(args: list[str]) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONHASHSEED="0")
     return subprocess.run(
@@ -191,18 +208,8 @@ def test_duckdb_views_answer_over_two_runs(tmp_path, config_file) -> None:
 @pytest.mark.slow
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_file) -> None:
     out = tmp_path / "runs" / "reference"
-    env = dict(os.environ, PYTHONHASHSEED="0")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "collect", *_args(out, config_file)],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    # Wait for the first commit, then kill at a seeded random moment within the next segments.
-    deadline = time.monotonic() + 120
-    while not list_parts(out, "experiences") and time.monotonic() < deadline:
-        time.sleep(0.02)
+    proc = _start_after_first_commit(out, config_file, subprocess.DEVNULL)
+    # Then kill at a seeded random moment within the next segments.
     time.sleep(float(make_rng(2024).uniform(0.0, 1.0)))
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -220,18 +227,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_fi
 
 def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) -> None:
     out = tmp_path / "runs" / "reference"
-    env = dict(os.environ, PYTHONHASHSEED="0")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "collect", *_args(out, config_file)],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    while not list_parts(out, "experiences") and time.monotonic() < deadline:
-        time.sleep(0.02)
+    proc = _start_after_first_commit(out, config_file, subprocess.PIPE)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr

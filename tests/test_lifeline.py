@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-# A command with a 2-worker pool whose tasks write a heartbeat forever, as trials write parts:
-# after the command is killed, nothing may write any more.
-DRIVER = """
+# A command whose two tasks write a heartbeat forever, as trials write parts: after the command
+# is killed, nothing may write any more. BEAT is the task; each driver maps it on an executor.
+BEAT = """
 import os, sys, time
 
 def beat(path):
@@ -21,12 +21,18 @@ def beat(path):
         with open(path, "a") as fh:
             fh.write(f"{os.getpid()}\\n")
         time.sleep(0.05)
+"""
 
+# On a 2-worker local pool.
+DRIVER = (
+    BEAT
+    + """
 if __name__ == "__main__":
     from analyze.trials import LocalProcessPool  # here: the workers need not import it
 
     list(LocalProcessPool(2).map(beat, [sys.argv[1], sys.argv[1]]))
 """
+)
 
 
 def _session(sid: int) -> list[int]:
@@ -45,6 +51,22 @@ def _session(sid: int) -> list[int]:
     return found
 
 
+def _start_driver(tmp_path: Path, source: str) -> tuple[subprocess.Popen, Path]:
+    """Run `source` as a command in its own session; its two tasks append their pids to beats."""
+    script = tmp_path / "driver.py"
+    script.write_text(source)
+    beats = tmp_path / "beats.txt"
+    env = os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    driver = subprocess.Popen(
+        [sys.executable, str(script), str(beats)], env=env, start_new_session=True
+    )
+    return driver, beats
+
+
+def _both_beating(beats: Path) -> bool:
+    return beats.exists() and len(set(beats.read_text().split())) == 2
+
+
 def _wait(predicate, timeout: float) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -56,19 +78,9 @@ def _wait(predicate, timeout: float) -> bool:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_pool_workers_die_when_the_command_is_killed(tmp_path: Path) -> None:
-    script = tmp_path / "driver.py"
-    script.write_text(DRIVER)
-    beats = tmp_path / "beats.txt"
-    env = os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    driver = subprocess.Popen(
-        [sys.executable, str(script), str(beats)], env=env, start_new_session=True
-    )
+    driver, beats = _start_driver(tmp_path, DRIVER)
     try:
-
-        def both_beating() -> bool:
-            return beats.exists() and len(set(beats.read_text().split())) == 2
-
-        assert _wait(both_beating, 60), "the two workers never started"
+        assert _wait(lambda: _both_beating(beats), 60), "the two workers never started"
         assert len(_session(driver.pid)) >= 4  # command, forkserver, resource tracker, 2 workers
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait()
@@ -83,20 +95,16 @@ def test_pool_workers_die_when_the_command_is_killed(tmp_path: Path) -> None:
             os.kill(pid, signal.SIGKILL)
 
 
-RAY_DRIVER = """
-import os, sys, time
-
-def beat(path):
-    while True:
-        with open(path, "a") as fh:
-            fh.write(f"{os.getpid()}\\n")
-        time.sleep(0.05)
-
+# On a local Ray with 2 CPUs.
+RAY_DRIVER = (
+    BEAT
+    + """
 if __name__ == "__main__":
     from analyze.ray_executor import RayExecutor
 
     list(RayExecutor(num_cpus=2).map(beat, [sys.argv[1], sys.argv[1]]))
 """
+)
 
 
 @pytest.mark.slow
@@ -105,19 +113,9 @@ def test_a_local_ray_and_its_agents_die_when_the_command_is_killed(tmp_path: Pat
     """Issue 14: Ray's DashboardAgent and RuntimeEnvAgent outlived a SIGKILL of the command by
     over a minute; the lifeline's watchdog takes the whole tree down."""
     pytest.importorskip("ray", reason="Ray is the optional extra [cluster]")
-    script = tmp_path / "driver.py"
-    script.write_text(RAY_DRIVER)
-    beats = tmp_path / "beats.txt"
-    env = os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    driver = subprocess.Popen(
-        [sys.executable, str(script), str(beats)], env=env, start_new_session=True
-    )
+    driver, beats = _start_driver(tmp_path, RAY_DRIVER)
     try:
-
-        def both_beating() -> bool:
-            return beats.exists() and len(set(beats.read_text().split())) == 2
-
-        assert _wait(both_beating, 120), "the two Ray tasks never started"
+        assert _wait(lambda: _both_beating(beats), 120), "the two Ray tasks never started"
         before = _session(driver.pid)
         assert len(before) >= 6  # command, GCS, raylet, agents, 2 workers, ...
         os.kill(driver.pid, signal.SIGKILL)
