@@ -35,7 +35,6 @@ if TYPE_CHECKING:
     from learn._replay import ExperienceLog  # the type `learn.validate` returns
 
 EdgeKey = tuple[str, str, str]  # (aspect_from, action, aspect_to)
-DEFAULT_CHECKPOINTS = tuple(range(50, 501, 50))  # the paper's Table I columns
 
 
 class TraceError(AtgError, ValueError):

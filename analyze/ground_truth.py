@@ -32,7 +32,6 @@ from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.schemas import EDGE_FIELDS
 from atglab.seeding import Stream, make_rng
 
-TRUTH_TABLES = ("gt_nodes", "gt_edges")
 DEFAULT_DIR = Path("data/ground_truth")
 
 GT_NODES = pa.schema(

@@ -182,16 +182,6 @@ class OfflineWorld:
         raise ValueError(f"offline world: unknown action {action!r}")
 
 
-def make_factory(data: WorldData, **kwargs):
-    """`make_env(seed) -> (first aspect, env)` for lab.compare-style studies."""
-
-    def make_env(seed: int) -> tuple[str, OfflineWorld]:
-        env = OfflineWorld(data, seed, **kwargs)
-        return env.reset(), env
-
-    return make_env
-
-
 # ---------------------------------------------------------------- agreement with the simulator
 @dataclass(frozen=True)
 class Agreement:

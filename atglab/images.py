@@ -39,11 +39,6 @@ def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
     return mm.astype(np.uint16)
 
 
-def mm_to_depth(depth_mm: np.ndarray) -> np.ndarray:
-    """uint16 millimetres -> float64 metres, with invalid pixels as 0.0."""
-    return np.asarray(depth_mm, dtype=np.float64) / 1000.0
-
-
 def encode_rgb_png(rgb: np.ndarray) -> bytes:
     """An (H, W, 3) uint8 RGB image as PNG bytes (stored as RGB, so any viewer shows it right)."""
     array = np.asarray(rgb)

@@ -64,7 +64,7 @@ class _StopFlag:
             self._previous[sig] = signal.signal(sig, self._handle)
         return self
 
-    def _handle(self, signum, frame) -> None:
+    def _handle(self, _signum, _frame) -> None:
         self.raised = True
 
     def __exit__(self, *exc) -> None:

@@ -98,20 +98,3 @@ def predict(
     else:
         q[:] = 1.0 / n_out
     return (1.0 - floor) * q + floor / n_out
-
-
-def _predict_atg(
-    atg: ATG,
-    s: str,
-    action: str,
-    rho: np.ndarray,
-    outcomes: Sequence[str],
-    floor: float = DEFAULT_FLOOR,
-    prior_width: float = 0.1,
-) -> np.ndarray:
-    """`predict` with the out-edges and prior of a learned ATG; outcomes are extended by any
-    edge target missing from them would be an error, so pass the full vocabulary."""
-    space = atg.spaces[action]
-    return predict(
-        out_edges(atg, s, action), rho, space, space.prior_cov(prior_width), outcomes, floor
-    )

@@ -58,9 +58,6 @@ class Learner:
         """Algorithm 1's stopping test: every f(s, a, s') < epsilon."""
         return self.model.converged()
 
-    def should_stop(self, steps_done: int, budget: int) -> bool:
-        return steps_done >= budget or self.converged()
-
     def resume(self, experiences: pa.Table) -> None:
         """Rebuild the state of an interrupted run by replaying its log through select + update.
 

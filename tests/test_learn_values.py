@@ -54,7 +54,7 @@ def test_imsl_learner_converges_on_the_stationary_stand_in():
     learner = Learner(LearnerConfig(), reward="diffvar", seed=0)
     aspect, env = make_standin(0)
     for step in range(10_000):
-        if learner.should_stop(step, budget=10_000):
+        if learner.converged():
             break
         sel = learner.select(aspect)
         after = env(aspect, sel.action, sel.rho)
@@ -62,7 +62,7 @@ def test_imsl_learner_converges_on_the_stationary_stand_in():
         aspect = after
     assert learner.converged() and step < 10_000
     assert max(learner.model.q.f.values()) < learner.config.epsilon
-    assert learner.should_stop(5, budget=5) and not Learner(LearnerConfig()).should_stop(0, 5)
+    assert not Learner(LearnerConfig()).converged()  # a fresh learner has everything to learn
 
 
 def test_value_update_reads_only_the_out_edges_of_the_next_aspect(monkeypatch):

@@ -11,7 +11,6 @@ from atglab.images import (
     depth_to_mm,
     encode_depth_png,
     encode_rgb_png,
-    mm_to_depth,
 )
 from atglab.seeding import make_rng
 
@@ -52,7 +51,6 @@ def test_depth_to_mm_rounds_clips_and_marks_invalid():
     depth = np.array([[np.nan, np.inf, -1.0, 0.0, 0.0004, 0.0015, 1.2346, 70.0]], np.float32)
     assert depth_to_mm(depth).tolist() == [[0, 0, 0, 0, 1, 2, 1235, 65535]]
     assert depth_to_mm(depth).dtype == np.uint16
-    np.testing.assert_allclose(mm_to_depth(np.array([[0, 1234]], np.uint16)), [[0.0, 1.234]])
     with pytest.raises(ValueError, match="2-D"):
         depth_to_mm(np.zeros(3))
 

@@ -12,8 +12,9 @@ from collect.world import World
 from lab.aspect_survey import facing_cosines, head_on_theta, tag_truth
 from transform import Perception, frame_from_observation
 
-# A tag is decodable up to ~75 degrees from its normal (docs/perception.md): it must be found
-# when it faces the camera more squarely than this, and never when it faces away.
+# A side tag decodes until the robot's bearing about the cube centre is ~72-75 degrees off its
+# normal, a viewing angle of ~80-83 degrees at the tag itself (docs/perception.md): it must be
+# found when it faces the camera more squarely than this, and never when it faces away.
 MUST_SEE_COS = 0.35
 
 
