@@ -36,6 +36,7 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from datetime import timedelta
 from pathlib import Path
 
 import cv2
@@ -52,6 +53,7 @@ from collect._atg_view import AtgEdge, AtgSnapshot
 __all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "capture_views", "view_jpeg", "write_segment"]
 
 APPLICATION_ID = "atg-lab"
+_NEVER = timedelta(days=1)  # a flush tick no segment write lasts
 
 WORLD = "world"
 CAMERA = "world/camera"
@@ -158,7 +160,12 @@ def _open_stream(run_id: str) -> rr.RecordingStream:
     # A stream of our own (never the global one), with the run id as recording id so segments
     # merge. No automatic log_time/log_tick: the only timelines are the simulation's own.
     stream = rr.RecordingStream(
-        application_id=APPLICATION_ID, recording_id=run_id, send_properties=False
+        application_id=APPLICATION_ID,
+        recording_id=run_id,
+        send_properties=False,
+        # Chunks cut by size only, never by Rerun's 200 ms flush tick: how the rows of a segment
+        # fall into chunks then depends on what was logged, not on how busy the machine was.
+        batcher_config=rr.ChunkBatcherConfig(flush_tick=_NEVER),
     )
     stream.set_log_time_enabled(False)
     stream.set_log_tick_enabled(False)
