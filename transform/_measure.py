@@ -19,6 +19,7 @@ import numpy as np
 from transform._camera import Camera
 from transform._tags import TagDetection
 
+_NEXT_CORNER = [1, 2, 3, 0]  # np.roll(corners, -1, axis=0) as an index, at a fraction of its cost
 _UNIT_SQUARE = np.array([[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]], np.float32)
 
 
@@ -102,7 +103,7 @@ def measure_tag(
     corners_3d, centre_3d = on_plane[:4], on_plane[4]
     up = (corners_3d[0] + corners_3d[1] - corners_3d[3] - corners_3d[2]) / 2.0
     up -= (up @ normal) * normal
-    edges = np.linalg.norm(corners_3d - np.roll(corners_3d, -1, axis=0), axis=1)
+    edges = np.linalg.norm(corners_3d - corners_3d[_NEXT_CORNER], axis=1)
     return TagMeasurement(
         tag_id=detection.tag_id,
         u=float(detection.centre[0]),

@@ -88,7 +88,7 @@ class TagDetector:
 
 def _area(quad: np.ndarray) -> float:
     x, y = quad[:, 0], quad[:, 1]
-    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+    return 0.5 * abs(float(x @ y[[1, 2, 3, 0]] - y @ x[[1, 2, 3, 0]]))  # np.roll(., -1), cheaper
 
 
 def _diagonal_crossing(quad: np.ndarray) -> np.ndarray:

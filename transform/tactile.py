@@ -36,6 +36,15 @@ class TactilePercept:
     valid: bool
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of two 3-vectors: the same products and differences (so the same bits), without
+    its general-case overhead; perception computes this percept for every frame."""
+    x = a[1] * b[2] - a[2] * b[1]
+    y = a[2] * b[0] - a[0] * b[2]
+    z = a[0] * b[1] - a[1] * b[0]
+    return np.array([x, y, z])
+
+
 def tactile_percept(
     force_left: np.ndarray,
     force_right: np.ndarray,
@@ -50,7 +59,7 @@ def tactile_percept(
             raise ValueError(f"tactile input must be a finite 3-vector, got {array!r}")
     centroid = (points[0] + points[1]) / 2.0
     arms = [p - centroid for p in points]
-    moments = [np.cross(a, f) for a, f in zip(arms, forces, strict=True)]
+    moments = [_cross(a, f) for a, f in zip(arms, forces, strict=True)]
     compression = []
     for arm, force in zip(arms, forces, strict=True):
         length = float(np.linalg.norm(arm))
