@@ -20,7 +20,7 @@ from analyze.table_stats import welch_p
 from atglab.argtypes import positive_int
 from atglab.schemas import EXPERIENCES
 from lab.variants import RULE_VARIANTS, Variant, pick
-from learn import REWARDS, Learner, experience_row
+from learn import REWARDS, Learner, closed_loop, experience_row
 
 Env = Callable[[str, str, np.ndarray], str]
 EnvFactory = Callable[[int], tuple[str, Env]]
@@ -30,17 +30,22 @@ def rollout(
     learner: Learner, env: Env, aspect: str, steps: int, run_id: str = "standin"
 ) -> pa.Table:
     """Run `steps` select/act/update cycles and return them as an experiences table."""
-    rows = []
-    for step in range(steps):
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        out = learner.update(aspect, sel.action, sel.rho, after, step)
-        # A stand-in's move always completes (its controller converges by construction); no
-        # object-centre estimate. Time is one simulated second per action.
-        rows.append(
-            experience_row(run_id, step, sel, aspect, after, out, (step, step + 1), True, None)
+    # A stand-in's move always completes (its controller converges by construction); no
+    # object-centre estimate. Time is one simulated second per action.
+    rows = [
+        experience_row(
+            run_id,
+            t.step,
+            t.selection,
+            t.before,
+            t.after,
+            t.update,
+            (t.step, t.step + 1),
+            True,
+            None,
         )
-        aspect = after
+        for t in closed_loop(learner, env, aspect, steps)
+    ]
     return pa.Table.from_pylist(rows, schema=EXPERIENCES)
 
 

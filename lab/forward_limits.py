@@ -42,7 +42,7 @@ from analyze.model_error import model_error
 from analyze.offline_world import OfflineWorld, WorldData, load
 from atglab.errors import AtgError
 from atglab.seeding import Stream, make_rng
-from learn import Learner, LearnerConfig
+from learn import Learner, LearnerConfig, closed_loop
 from learn._coverage import Coverage
 from learn._model import Model
 from learn.forward import ModelEdge, predict
@@ -131,11 +131,8 @@ def _learned(data: WorldData, config: LearnerConfig, seed: int, steps: int):
     env = OfflineWorld(data, seed)
     aspect = env.reset()
     learner = Learner(config, reward="meanvar", seed=seed)
-    for step in range(steps):
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        learner.update(aspect, sel.action, sel.rho, after, step)
-        aspect = after
+    for _ in closed_loop(learner, env, aspect, steps):
+        pass
     return learner.model.atg
 
 

@@ -30,7 +30,7 @@ from analyze.model_error import model_error
 from analyze.offline_world import OfflineWorld, load
 from atglab.errors import AtgError
 from lab.variants import OFFLINE_VARIANTS, pick
-from learn import Learner
+from learn import Learner, closed_loop
 
 VARIANTS = pick(OFFLINE_VARIANTS)  # the first is the baseline the others are compared with
 CHECKPOINTS = (100, 300, 500)
@@ -56,11 +56,8 @@ def run_orbit(data, truth, config, reward, seed, queries=None) -> Outcome:
     curve = np.full(CHECKPOINTS[-1], np.nan)
     ll = np.full(CHECKPOINTS[-1] // FORWARD_EVERY, np.nan)
     complete = stop = None
-    for step in range(STOP_BUDGET):
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        learner.update(aspect, sel.action, sel.rho, after, step)
-        aspect = after
+    for turn in closed_loop(learner, env, aspect, STOP_BUDGET):
+        step = turn.step
         means = learner.model.atg.orbit_means()
         if step < len(curve):
             curve[step] = model_error(means, truth.orbit)
@@ -83,11 +80,8 @@ def run_grasp(data, truth_edges, config, reward, seed) -> bool:
     env = OfflineWorld(data, seed)
     aspect = env.reset()
     learner = Learner(config, reward=reward, actions=("ORBIT", "GRASP"), seed=seed)
-    for step in range(GRASP_BUDGET):
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        learner.update(aspect, sel.action, sel.rho, after, step)
-        aspect = after
+    for _ in closed_loop(learner, env, aspect, GRASP_BUDGET):
+        pass
     return all(k in learner.model.atg.edges for k in truth_edges)
 
 

@@ -3,6 +3,7 @@
 Public API (everything else is private to the package):
     LearnerConfig, Learner, Selection, Update -- the online learner the collector drives;
     experience_row -- the one builder of an `experiences` row (collector and stand-ins);
+    closed_loop, LoopStep -- a learner driven by an `env(aspect, action, rho) -> aspect`;
     Model -- the ATG + values + reward that replay rebuilds without a policy;
     REWARDS, get_reward -- reward functions by name;
     validate, replay, replay_run, ReplayError, ReplayMismatch -- offline replay of a log.
@@ -12,6 +13,7 @@ See docs/learner.md.
 from learn._config import POLICIES, LearnerConfig
 from learn._experience import experience_row
 from learn._learner import Learner
+from learn._loop import LoopStep, closed_loop
 from learn._model import Model, Update
 from learn._policy import Selection
 from learn._replay import ReplayError, ReplayMismatch, replay, validate
@@ -19,10 +21,12 @@ from learn._rewards import REWARDS, get_reward
 from learn._run import replay_run
 
 __all__ = [
+    "closed_loop",
     "POLICIES",
     "REWARDS",
     "Learner",
     "LearnerConfig",
+    "LoopStep",
     "Model",
     "ReplayError",
     "ReplayMismatch",

@@ -14,7 +14,7 @@ import pytest
 
 from analyze.offline_world import OfflineWorld, WorldData
 from lab.standin import ASPECTS, aspect_index
-from learn import Learner, LearnerConfig
+from learn import Learner, LearnerConfig, closed_loop
 
 BOUND = 1000  # actions; the default learner stops after 570-740 here (6 seeds)
 PHI = np.arange(180) * 2 * math.pi / 180 - math.pi
@@ -25,15 +25,13 @@ def _run(config: LearnerConfig, seed: int) -> tuple[int | None, float, Learner]:
     env = OfflineWorld(WORLD, seed)
     aspect = env.reset()
     learner = Learner(config, reward="meanvar", seed=seed)
-    for step in range(BOUND):
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        learner.update(aspect, sel.action, sel.rho, after, step)
-        aspect = after
+    stop = None
+    for turn in closed_loop(learner, env, aspect, BOUND):
         if learner.converged():
+            stop = turn.step + 1
             break
     f = learner.model.q.f
-    return (step + 1 if learner.converged() else None), sum(f.values()) / len(f), learner
+    return stop, sum(f.values()) / len(f), learner
 
 
 @pytest.mark.parametrize("seed", [0, 3])

@@ -8,7 +8,7 @@ import pytest
 from lab.compare import Result, compare, format_table
 from lab.standin import ASPECTS, StandIn, aspect_index, ground_truth, make_standin
 from lab.variants import RULE_VARIANTS, Variant, pick
-from learn import Learner, LearnerConfig
+from learn import Learner, LearnerConfig, closed_loop
 
 
 def test_eight_aspects_and_64_edges_at_multiples_of_a_quarter_turn():
@@ -56,11 +56,8 @@ def test_compare_runs_every_variant_and_formats_a_table():
 def test_learner_discovers_most_of_the_stand_in_in_300_actions():
     learner = Learner(LearnerConfig(), seed=0)
     aspect, env = make_standin(0)
-    for step in range(300):
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        learner.update(aspect, sel.action, sel.rho, after, step)
-        aspect = after
+    for _ in closed_loop(learner, env, aspect, 300):
+        pass
     assert len(learner.model.atg.orbit_means()) >= 60
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from atglab.seeding import make_rng
 from lab.standin import make_standin
-from learn import Learner, LearnerConfig, Model
+from learn import Learner, LearnerConfig, Model, closed_loop
 
 
 def test_update_rule_by_hand():
@@ -53,14 +53,12 @@ def test_stop_waits_for_every_visual_aspect_to_be_covered():
 def test_imsl_learner_converges_on_the_stationary_stand_in():
     learner = Learner(LearnerConfig(), reward="diffvar", seed=0)
     aspect, env = make_standin(0)
-    for step in range(10_000):
+    turns = 0
+    for _ in closed_loop(learner, env, aspect, 10_000):
+        turns += 1
         if learner.converged():
             break
-        sel = learner.select(aspect)
-        after = env(aspect, sel.action, sel.rho)
-        learner.update(aspect, sel.action, sel.rho, after, step)
-        aspect = after
-    assert learner.converged() and step < 10_000
+    assert learner.converged() and turns < 10_000
     assert max(learner.model.q.f.values()) < learner.config.epsilon
     assert not Learner(LearnerConfig()).converged()  # a fresh learner has everything to learn
 
