@@ -170,9 +170,6 @@ class Rollout:
         if percept.centre is not None:
             self.centre = np.asarray(percept.centre, float)
 
-    def _encode(self, encode: Callable[[np.ndarray], bytes], image: np.ndarray) -> Future | None:
-        return None if self._worker is None else self._worker.submit(encode, image)
-
     def _execute(self, action: str, rho: np.ndarray) -> ActionResult:
         if action == "ORBIT":
             return self.world.orbit(float(np.asarray(rho).reshape(-1)[0]), self.centre)
@@ -180,12 +177,12 @@ class Rollout:
             return self.world.grasp(np.asarray(rho, float), self.centre)
         return self.world.release(self.centre)
 
-    def _look(self) -> tuple[Observation, tuple[TagDetection, ...]]:
+    def _look(self) -> tuple[Observation, tuple[TagDetection, ...] | None]:
         """Observe, detecting the tags while the world makes the depth image on its worker
-        thread: the same detections `Perception.observe` would make, sooner."""
+        thread: the same detections `Perception.observe` would make (None: it makes them)."""
         found: list[tuple[TagDetection, ...]] = []
         obs = self.world.observe(on_rgb=lambda rgb: found.append(self.perception.detect(rgb)))
-        return obs, found[0] if found else self.perception.detect(obs.rgb)
+        return obs, found[0] if found else None
 
     def _observe(self, step: int, rows: StepRows) -> StepRows:
         obs, detections = self._look()
@@ -194,14 +191,14 @@ class Rollout:
         self.observation, self.frame = obs, frame
         percept = self.perception.observe(frame, detections)
         self.absorb(percept)
-        if self._worker is None:
+        worker = self._worker
+        if worker is None:
             return rows  # nobody writes (an environment nobody logs): no raw-table rows
         # Encoded on a worker thread (OpenCV releases the GIL) while the next action runs;
         # StepRows.resolve() swaps the futures for the bytes before anything is written.
-        rows.frames.append(frame_row(self.run_id, step, obs, self._encode))
-        jpeg = self._encode(view_jpeg, obs.rgb_clean) if self._views else None
-        if jpeg is not None:
-            rows.jpegs.append(jpeg)
+        rows.frames.append(frame_row(self.run_id, step, obs, worker.submit))
+        if self._views:
+            rows.jpegs.append(worker.submit(view_jpeg, obs.rgb_clean))
         for w in obs.wrenches:
             rows.wrenches.append(_wrench_row(self.run_id, step, obs.sim_time, w, True))
         rows.poses.append(

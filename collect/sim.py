@@ -12,7 +12,7 @@ import math
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import cast
 
 import mujoco
@@ -101,9 +101,6 @@ class Sim:
         # The next frame's sensor-noise draws, made on a worker thread (atglab.sensor_noise).
         self._noise_pool: ThreadPoolExecutor | None = None
         self._next_draws: tuple[ImageNoise, Future] | None = None
-        # Their key, from the last observation; drawn once the next action starts (World calls
-        # prefetch_noise), so the draws do not compete with this observation's perception.
-        self._upcoming: tuple[ImageNoise, tuple[int, int]] | None = None
         self.ix = Indices.of(self.model)
         self.book = Bookkeeping()
         # The tared reading a successful GRASP judged, reported by the next observe().
@@ -217,7 +214,7 @@ class Sim:
         as soon as it exists, on this thread, while the depth noise is made on the worker: the
         rollout detects the tags in it meanwhile (collect/rollout.py). It must not modify it.
         """
-        cam_cfg, noise = self.config.camera, self.config.noise
+        cam_cfg = self.config.camera
         # After mj_step the derived quantities (poses, sensors) lag the state by one step;
         # recompute them so an observation, and the next action's first control tick, are a
         # function of the state alone -- as after set_state() on --resume.
@@ -225,14 +222,7 @@ class Sim:
         rgb_clean, depth_clean_mm = self.render_rgbd()
         # The noise is a pure function of (seed, frame index, camera) and the clean render, so
         # the collector stores only the clean render and offline perception redraws the noise.
-        on = noise.enabled
-        image_noise = ImageNoise(
-            seed=self.seed,
-            index=self.book.frames,
-            pixel_noise=noise.pixel_noise if on else 0.0,
-            depth_noise_a=noise.depth_noise_a if on else 0.0,
-            depth_noise_b=noise.depth_noise_b if on else 0.0,
-        )
+        image_noise = self._noise_key()
         self.book.frames += 1
         # apply_image_noise, in two halves around on_rgb (both sides see the same images).
         draws = self._prefetched(image_noise)
@@ -246,8 +236,6 @@ class Sim:
             while not pending.done():  # a blocking wait costs a thread wake-up (~0.5 ms in a VM)
                 time.sleep(0)
             depth_mm = pending.result()
-        if on:  # the next frame's draws, made while the next action simulates
-            self._upcoming = (replace(image_noise, index=image_noise.index + 1), depth_mm.shape)
         fy = (cam_cfg.height / 2) / math.tan(math.radians(cam_cfg.fovy_deg) / 2)
         intrinsics = CameraIntrinsics(
             cam_cfg.width, cam_cfg.height, fy, fy, (cam_cfg.width - 1) / 2, (cam_cfg.height - 1) / 2
@@ -307,11 +295,27 @@ class Sim:
             renderer.update_scene(self.data, camera)
             return renderer.render()
 
+    def _noise_key(self) -> ImageNoise:
+        """The next frame's noise key: a function of the seed and the frames observed so far."""
+        noise = self.config.noise
+        on = noise.enabled
+        return ImageNoise(
+            seed=self.seed,
+            index=self.book.frames,
+            pixel_noise=noise.pixel_noise if on else 0.0,
+            depth_noise_a=noise.depth_noise_a if on else 0.0,
+            depth_noise_b=noise.depth_noise_b if on else 0.0,
+        )
+
     def prefetch_noise(self) -> None:
-        """Start drawing the next frame's sensor noise on the worker thread (an action begins)."""
-        if self._upcoming is not None:
-            self._prefetch(*self._upcoming)
-            self._upcoming = None
+        """Start drawing the next frame's sensor noise on the worker thread (an action begins,
+        so the draws run while it simulates, not while this frame is perceived)."""
+        if not self.config.noise.enabled:
+            return
+        key = self._noise_key()
+        if self._next_draws is None or self._next_draws[0] != key:
+            cam = self.config.camera
+            self._prefetch(key, (cam.height, cam.width))
 
     def _pool(self) -> ThreadPoolExecutor:
         if self._noise_pool is None:
@@ -333,7 +337,7 @@ class Sim:
         if self._noise_pool is not None:
             self._noise_pool.shutdown(wait=True)
             self._noise_pool = None
-        self._next_draws = self._upcoming = None
+        self._next_draws = None
 
     @property
     def has_renderer(self) -> bool:

@@ -80,7 +80,7 @@ class World:
     # ----------------------------------------------------------------------------- actions
     def orbit(self, theta: float, centre: np.ndarray) -> ActionResult:
         """ORBIT(theta): move on the circle of radius R about `centre` by theta, face `centre`."""
-        self._require("ORBIT")
+        self._begin("ORBIT")
         theta = check_angle(theta)
         centre = check_vector(centre, "centre", 3)
         start = self.sim_time
@@ -89,7 +89,7 @@ class World:
 
     def grasp(self, rho: np.ndarray, centre: np.ndarray) -> ActionResult:
         """GRASP(rho): approach, place the hands at rho +/- half the width, squeeze, judge."""
-        self._require("GRASP")
+        self._begin("GRASP")
         rho = check_vector(rho, "rho", 3)
         low, high = np.array(self.config.grasp_low), np.array(self.config.grasp_high)
         if np.any(rho < low - 1e-9) or np.any(rho > high + 1e-9):
@@ -105,15 +105,15 @@ class World:
 
     def release(self, centre: np.ndarray | None = None) -> ActionResult:
         """RELEASE: open the hands and retreat to the pre-grasp base pose."""
-        self._require("RELEASE")
+        self._begin("RELEASE")
         start = self.sim_time
         look = None if centre is None else check_vector(centre, "centre", 3)
         ok = self.hands.release(look)
         return ActionResult("RELEASE", (), ok, start, self.sim_time)
 
-    def _require(self, action: str) -> None:
-        """Refuse an unavailable action; else the action begins: the next frame's noise draws
-        start on their worker while it simulates."""
+    def _begin(self, action: str) -> None:
+        """Refuse an unavailable action; else it begins, and the next frame's noise draws start
+        on their worker while it simulates."""
         if action not in self.available_actions():
             state = "grasping" if self.grasping else "not grasping"
             raise ActionError(
