@@ -13,15 +13,19 @@ import zlib
 
 import cv2
 import numpy as np
+from zlib_ng import zlib_ng
 
 DEPTH_INVALID_MM = 0  # a depth pixel with no reading (non-finite, zero or negative depth)
 DEPTH_MAX_MM = 65535  # farther readings saturate here
-# Tuned on clean 640x480 renders (docs/data.md, "Frame storage"): zlib level 6 with one fixed
-# filter is ~28% smaller than level 1 for RGB and ~45% for depth; the encoding runs on the
-# collector's worker thread while the next action simulates. RGB compresses best with SUB (a
-# render is flat along rows), depth with UP (a surface changes slowly from row to row).
-_RGB_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 6, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
-_DEPTH_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 6, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+# Tuned on clean 640x480 renders (docs/data.md, "Frame storage"). One fixed filter per kind: RGB
+# compresses best with SUB (a render is flat along rows), depth with UP (a surface changes slowly
+# from row to row). Deflate is zlib-ng's, which at these levels writes files a little smaller
+# than zlib's level 6 (OpenCV's encoder) in less than half the CPU (5.4 ms against 12.3 ms a
+# frame): the encoding shares the second core with the renderer while the next action simulates.
+_RGB_LEVEL = 5
+_DEPTH_LEVEL = 7
+_FILTER_SUB, _FILTER_UP = 1, 2  # PNG filter types, one byte in front of each row
+_COLOUR_GREY, _COLOUR_RGB = 0, 2  # PNG colour types
 
 
 def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
@@ -44,7 +48,12 @@ def encode_rgb_png(rgb: np.ndarray) -> bytes:
     array = np.asarray(rgb)
     if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
         raise ValueError(f"rgb must be (H, W, 3) uint8, got {array.shape} {array.dtype}")
-    return _encode(array[:, :, ::-1], _RGB_PNG)  # OpenCV writes BGR
+    rows = array.reshape(array.shape[0], -1)
+    filtered = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
+    filtered[:, 0] = _FILTER_SUB  # each byte minus the same channel of the pixel to its left
+    filtered[:, 1:4] = rows[:, :3]
+    np.subtract(rows[:, 3:], rows[:, :-3], out=filtered[:, 4:])
+    return _png(array.shape[1], array.shape[0], 8, _COLOUR_RGB, filtered, _RGB_LEVEL)
 
 
 def encode_depth_png(depth_mm: np.ndarray) -> bytes:
@@ -52,7 +61,25 @@ def encode_depth_png(depth_mm: np.ndarray) -> bytes:
     array = np.asarray(depth_mm)
     if array.dtype != np.uint16 or array.ndim != 2:
         raise ValueError(f"depth_mm must be (H, W) uint16, got {array.shape} {array.dtype}")
-    return _encode(array, _DEPTH_PNG)
+    rows = array.astype(">u2").view(np.uint8).reshape(array.shape[0], -1)  # PNG is big-endian
+    filtered = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
+    filtered[:, 0] = _FILTER_UP  # each byte minus the same byte of the row above
+    filtered[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])
+    return _png(array.shape[1], array.shape[0], 16, _COLOUR_GREY, filtered, _DEPTH_LEVEL)
+
+
+def _png(width: int, height: int, bits: int, colour: int, rows: np.ndarray, level: int) -> bytes:
+    """A PNG file of already filtered rows: signature, IHDR, one IDAT, IEND (PNG spec, 5.2-5.6)."""
+    header = struct.pack(">IIBBBBB", width, height, bits, colour, 0, 0, 0)
+    data = zlib_ng.compress(rows.tobytes(), level)
+    return b"".join(
+        [_PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", data), _chunk(b"IEND", b"")]
+    )
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
 
 def decode_rgb_png(data: bytes, width: int | None = None, height: int | None = None) -> np.ndarray:
@@ -75,13 +102,6 @@ def decode_depth_png(
         )
     _check_size(image, width, height, "depth")
     return image
-
-
-def _encode(array: np.ndarray, params: list[int]) -> bytes:
-    ok, buffer = cv2.imencode(".png", np.ascontiguousarray(array), params)
-    if not ok:
-        raise ValueError("PNG encoding failed")
-    return buffer.tobytes()
 
 
 def _decode(data: bytes, what: str) -> np.ndarray:
