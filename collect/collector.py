@@ -21,15 +21,19 @@ from atglab.objects import get_object
 from atglab.parts import part_path, read_part
 from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
+from collect.background import lower_priority
 from collect.checks import check_config
 from collect.logbook import RAW_TABLES, RunDir, RunError, state_to_json
-from collect.recording import AtgEdge, AtgSnapshot, write_segment
+from collect.recorder import RecordingWriter
+from collect.recording import AtgEdge, AtgSnapshot
 from collect.rollout import Rollout, StepRows
 from collect.settings import CollectConfig, learner_config, perception_config
 from collect.world import World
 from learn import Learner, LearnerConfig
 from transform import Perception
 from transform._raw import raw_run_from_tables
+
+MAX_SEGMENTS_IN_FLIGHT = 2  # queued or being written behind the simulation
 
 
 @dataclass(frozen=True)
@@ -195,7 +199,7 @@ class SegmentLog:
         learner: Learner,
         worker: Executor,
         commit_every: int,
-        recording: bool,
+        recorder: RecordingWriter | None,
     ) -> None:
         self.run = run
         # The run's manifest, frozen: each change is a new one, made and written under the lock
@@ -206,7 +210,7 @@ class SegmentLog:
         self._learner = learner
         self._worker = worker
         self._commit_every = commit_every
-        self._recording = recording
+        self._recorder = recorder  # None: no recordings
         self._metadata = _metadata(manifest)
         self._pending = StepRows()
         self._graphs: list[AtgSnapshot] = []  # the graph after each pending step
@@ -226,7 +230,7 @@ class SegmentLog:
     def add(self, rows: StepRows) -> None:
         """Buffer one step's rows; commit a segment once it holds `commit_every` actions."""
         self._pending.extend(rows)
-        if self._recording and rows.experiences:
+        if self._recorder is not None and rows.experiences:
             # Every step changes the graph (an edge's count, mean and value at least), so the
             # recording gets it after every step, taken now that the learner has the step.
             last = rows.experiences[-1]
@@ -249,7 +253,7 @@ class SegmentLog:
         checkpoint = state_to_json(self._world.get_state())
         snapshots, self._graphs = tuple(self._graphs), []
         run, metadata = self.run, self._metadata
-        recording, failed = self._recording, self._failed
+        recorder, failed = self._recorder, self._failed
 
         def write() -> None:
             if failed:
@@ -266,11 +270,11 @@ class SegmentLog:
                 manifest = self._manifest
                 segment = manifest.segments
                 writer = None
-                if recording:
+                if recorder is not None:
 
                     def writer(path: Path) -> None:
                         # The layout travels once per run, in its first segment.
-                        write_segment(
+                        recorder.write(
                             path,
                             manifest.run_id,
                             tables,
@@ -287,6 +291,10 @@ class SegmentLog:
 
         for done in [f for f in self._commits if f.done()]:
             done.result()  # surface a failed commit at once
+        # The worker runs at background priority; bound how far it may fall behind (each
+        # segment in flight holds its frames' raw images) by waiting for the one before last.
+        while len([f for f in self._commits if not f.done()]) >= MAX_SEGMENTS_IN_FLIGHT:
+            next(f for f in self._commits if not f.done()).result()
         self._commits.append(self._worker.submit(write))
 
 
@@ -336,11 +344,18 @@ def _collect(
     )
     # One worker thread, FIFO: it encodes each step's PNGs while the next action simulates, then
     # runs each segment's commit after that segment's encodings, so commits keep their order.
-    worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="collect-io")
+    worker = ThreadPoolExecutor(
+        max_workers=1, thread_name_prefix="collect-io", initializer=lower_priority
+    )
+    recorder = RecordingWriter() if request.recording else None
     try:
-        return _loop(request, run, stop, manifest, committed, world, perception, learner, worker)
+        return _loop(
+            request, run, stop, manifest, committed, world, perception, learner, worker, recorder
+        )
     finally:
-        worker.shutdown(wait=True)
+        worker.shutdown(wait=True)  # the last commits use the recorder
+        if recorder is not None:
+            recorder.close()
 
 
 def _loop(
@@ -353,10 +368,11 @@ def _loop(
     perception: Perception,
     learner: Learner,
     worker: ThreadPoolExecutor,
+    recorder: RecordingWriter | None,
 ) -> RunOutcome:
     config = request.config
     rollout = Rollout(manifest.run_id, world, perception, learner, worker, request.recording)
-    log = SegmentLog(run, manifest, world, learner, worker, config.commit_every, request.recording)
+    log = SegmentLog(run, manifest, world, learner, worker, config.commit_every, recorder)
     if committed is None or manifest.segments == 0:
         first = rollout.begin()
         start = 0

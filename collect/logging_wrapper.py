@@ -30,9 +30,11 @@ from typing import Any, SupportsFloat
 
 import gymnasium
 
+from collect.background import lower_priority
 from collect.collector import RunRequest, SegmentLog, open_run
 from collect.env import ARCubeEnv
 from collect.logbook import RunDir
+from collect.recorder import RecordingWriter
 from collect.settings import learner_config
 
 
@@ -63,8 +65,11 @@ class ExperienceLogger(gymnasium.Wrapper):
         self.episode = -1
         self.run_dir: Path | None = None  # the folder of the current (or last) episode
         # One worker thread, FIFO, as in collect: PNG encodings, then commits in order.
-        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gym-log-io")
+        self._worker = ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="gym-log-io", initializer=lower_priority
+        )
         base.enable_frame_encoding(self._worker, views=recording)
+        self._recorder = RecordingWriter() if recording else None
         self._log: SegmentLog | None = None
         self._lock: ExitStack | None = None
 
@@ -103,7 +108,7 @@ class ExperienceLogger(gymnasium.Wrapper):
         # reset() made the world, the learner and the first rows.
         assert base.world is not None and base.learner is not None and base.last_rows is not None
         self._log = SegmentLog(
-            run, manifest, base.world, base.learner, self._worker, cfg.commit_every, self.recording
+            run, manifest, base.world, base.learner, self._worker, cfg.commit_every, self._recorder
         )
         self._log.add(base.last_rows)
         self._log.set_status("running")
@@ -125,6 +130,8 @@ class ExperienceLogger(gymnasium.Wrapper):
             self._finish()
         finally:
             self._worker.shutdown(wait=True)
+            if self._recorder is not None:
+                self._recorder.close()
             super().close()
 
     def _finish(self, complete: bool = False) -> None:
