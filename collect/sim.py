@@ -227,11 +227,13 @@ class Sim:
         # apply_image_noise, in two halves around on_rgb (both sides see the same images).
         draws = self._prefetched(image_noise)
         grain, ripple = draws or draw_image_noise(image_noise, depth_clean_mm.shape)
-        rgb = noisy_rgb(rgb_clean, image_noise, grain)
         if on_rgb is None:
+            rgb = noisy_rgb(rgb_clean, image_noise, grain)
             depth_mm = noisy_depth(depth_clean_mm, image_noise, ripple)
-        else:  # the depth on the worker while the caller perceives the image on this thread
+        else:  # the depth on the worker while this thread makes the image and the caller
+            # perceives it: started first, so it is done by the time perception needs it.
             pending = self._pool().submit(noisy_depth, depth_clean_mm, image_noise, ripple)
+            rgb = noisy_rgb(rgb_clean, image_noise, grain)
             on_rgb(rgb)
             while not pending.done():  # a blocking wait costs a thread wake-up (~0.5 ms in a VM)
                 time.sleep(0)
