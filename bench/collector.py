@@ -3,7 +3,8 @@
 Run as `python -m bench.collector [--steps N]`. The overhead ratio divides the collector's wall
 time by that of the same action sequence (the logged actions and centre estimates, same seed)
 executed with physics and rendering alone (World actions + observe, nothing else). Peak memory
-is the collector process's max RSS.
+is the collector process's max RSS; `peak_rss_with_recorder_mib` the largest sum of its and its
+recording writer's (collect/recorder.py) resident memory, sampled every 50 ms.
 
 `resume_peak_rss` is the max RSS of `--resume` on the same run with its last segment uncommitted
 (as a kill during the last commit leaves it): the resume verifies every part and replays every
@@ -22,6 +23,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -66,11 +68,46 @@ def simulate_only(run_dir: Path, seed: int) -> float:
     return elapsed
 
 
-def _measured(command: list[str]) -> tuple[float, float]:
-    """Wall time (s) and max RSS (MiB) of one child process, measured for it alone."""
+def _tree_rss_mib(pid: int) -> float:
+    """The resident memory of `pid` and every process below it, summed (Linux /proc)."""
+    total_kib, todo, seen = 0, [pid], set()
+    while todo:
+        current = todo.pop()
+        seen.add(current)
+        try:
+            status = Path(f"/proc/{current}/status").read_text()
+            total_kib += next(
+                (int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")),
+                0,
+            )
+            for task in Path(f"/proc/{current}/task").iterdir():
+                todo.extend(int(c) for c in (task / "children").read_text().split())
+        except (OSError, ValueError):
+            continue
+        todo = [c for c in todo if c not in seen]
+    return total_kib / 1024
+
+
+def _sample_tree_peak(pid: int, peak: list[float], done: threading.Event) -> None:
+    while not done.wait(0.05):
+        peak[0] = max(peak[0], _tree_rss_mib(pid))
+
+
+def _measured(command: list[str], tree_peak: list[float] | None = None) -> tuple[float, float]:
+    """Wall time (s) and max RSS (MiB) of one child process, measured for it alone; if given,
+    `tree_peak[0]` gets the largest sum of its and its own children's (the recording writer's)
+    resident memory, sampled every 50 ms."""
     start = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+    done = threading.Event()
+    sampler = None
+    if tree_peak is not None:
+        sampler = threading.Thread(target=_sample_tree_peak, args=(proc.pid, tree_peak, done))
+        sampler.start()
     _, status, usage = os.wait4(proc.pid, 0)
+    done.set()
+    if sampler is not None:
+        sampler.join()
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         raise subprocess.CalledProcessError(proc.returncode, command)
@@ -105,10 +142,12 @@ def main() -> None:
             str(out),
             "--quiet",
         ]
-        wall, peak = _measured(command)
+        tree_peak = [0.0]
+        wall, peak = _measured(command, tree_peak)
         resume_wall, resume_rss = resume_peak(command, out)
         # Memory first: the simulate-only replay below takes as long as the run again.
         print(f"peak_rss_mib: {peak:.0f} MiB")
+        print(f"peak_rss_with_recorder_mib: {tree_peak[0]:.0f} MiB")
         print(f"resume_{args.steps}: {resume_wall:.1f} s")
         print(f"resume_peak_rss: {resume_rss:.0f} MiB")
         print(f"resume_peak_ratio: {resume_rss / peak:.2f}", flush=True)

@@ -3,72 +3,126 @@
 Building a segment's recording is Python work (about 14 ms an action: the graph views, the value
 matrix, Rerun's Arrow conversion). On a thread it competes with the simulation's control loop for
 the interpreter lock, so the two run one after the other; in a child process it runs on the second
-core beside the simulation. The bytes written are the same either way (`write_segment` is one
-function of its arguments).
+core beside the simulation. The recording is the same either way (`write_segment` is one function
+of its arguments).
 
-The child comes from a forkserver that has imported the recording code already, so a run (or a
-test) pays the imports once per process, not once per run. It ignores SIGINT and SIGTERM: the
-collector handles them by committing what it has, and the child must live to write that. It is
-killed when its parent (the forkserver, which exits with the collector) goes, so a killed
-collector never leaves a writer behind that could rename a recording into a run folder that a
-`--resume` is writing. It runs at background priority (collect/background.py).
+The child is a plain interpreter running this module (`python -m collect.recorder`), not a
+multiprocessing worker: multiprocessing would import the parent's `__main__` in it, which for an
+agent's own script (collect/logging_wrapper.py) would run the agent again. Requests and replies
+are pickles over its stdin and stdout. The child ignores SIGINT and SIGTERM (Ctrl-C reaches a
+terminal's whole process group, and the collector answers it by committing what it has: the child
+must live to write that), runs at background priority (collect/background.py) and is killed when
+its parent dies (Linux PR_SET_PDEATHSIG), so a killed collector never leaves a writer behind that
+could rename a recording into a run folder a `--resume` is writing.
 """
 
 from __future__ import annotations
 
 import ctypes
-import multiprocessing
+import os
+import pickle
 import signal
-from concurrent.futures import ProcessPoolExecutor
+import subprocess
+import sys
+import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from collect.background import lower_priority
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def _child_setup() -> None:
-    lower_priority()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):  # not Linux: the child then exits when its pipe closes
-        pass
-
-
-def _write(path: Path, run_id: str, args: tuple, kwargs: dict[str, Any]) -> None:
-    from collect.recording import write_segment
-
-    write_segment(path, run_id, *args, **kwargs)
-
-
-def _ready() -> None:
-    import collect.recording  # noqa: F401  (imported while the simulation starts)
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the child imports this very code
 
 
 class RecordingWriter:
-    """`write_segment` in one child process, calls in order. Started in the constructor (from the
-    calling thread, which should outlive it); `close()` waits for what was submitted."""
+    """`write_segment` in one child process, one call at a time (thread-safe). The child starts
+    in the constructor and imports while the caller goes on; `close()` ends it."""
 
     def __init__(self) -> None:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["collect.recording"])
-        self._pool = ProcessPoolExecutor(
-            max_workers=1, mp_context=context, initializer=_child_setup
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(
+            [str(_PACKAGE_ROOT), *filter(None, [env.get("PYTHONPATH")])]
         )
-        self._pool.submit(_ready)  # start the child now, not at the first commit
+        self._child = subprocess.Popen(
+            [sys.executable, "-m", "collect.recorder", str(os.getpid())],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            env=env,
+        )
+        self._lock = threading.Lock()
 
     def write(self, path: Path, run_id: str, *args: Any, **kwargs: Any) -> None:
-        """Write one segment's recording to `path` (see `write_segment`), waiting for it."""
-        self._pool.submit(_write, path, run_id, args, kwargs).result()
+        """Write one segment's recording to `path` (see `write_segment`), waiting for it; the
+        child's exception, if any, is raised here."""
+        stdin, stdout = self._child.stdin, self._child.stdout
+        assert stdin is not None and stdout is not None
+        with self._lock:
+            try:
+                pickle.dump((Path(path), run_id, args, kwargs), stdin, pickle.HIGHEST_PROTOCOL)
+                stdin.flush()
+                error = pickle.load(stdout)
+            except (OSError, EOFError, pickle.UnpicklingError) as exc:
+                code = self._child.poll()
+                raise RuntimeError(f"the recording writer process died (exit code {code})") from exc
+        if error is not None:
+            raise error
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True)
+        """Let the child finish and exit (idempotent)."""
+        with self._lock:
+            if self._child.stdin is not None and not self._child.stdin.closed:
+                self._child.stdin.close()
+            self._child.wait()
+            if self._child.stdout is not None:
+                self._child.stdout.close()
 
     def __enter__(self) -> RecordingWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _die_with(parent: int) -> None:
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):  # not Linux: the child ends when its stdin closes
+        pass
+    if os.getppid() != parent:  # the parent died before the line above: nothing to write for
+        os._exit(0)
+
+
+def _serve(requests: BinaryIO, replies: BinaryIO) -> None:
+    from collect.recording import write_segment
+
+    while True:
+        try:
+            path, run_id, args, kwargs = pickle.load(requests)
+        except EOFError:
+            return  # the parent closed the pipe: done
+        try:
+            write_segment(path, run_id, *args, **kwargs)
+            error = None
+        except Exception as exc:  # reported to the caller, who raises it
+            error = exc
+        try:
+            reply = pickle.dumps(error, pickle.HIGHEST_PROTOCOL)
+        except Exception:  # an exception that does not pickle travels as its message
+            reply = pickle.dumps(RuntimeError(f"{type(error).__name__}: {error}"))
+        replies.write(reply)
+        replies.flush()
+
+
+def main() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _die_with(int(sys.argv[1]))
+    lower_priority()
+    # Replies go out on a copy of stdout; anything a library prints goes to stderr instead.
+    replies = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    _serve(sys.stdin.buffer, replies)
+
+
+if __name__ == "__main__":
+    main()

@@ -55,6 +55,7 @@ def _start_after_first_commit(out: Path, config_file: Path, output: int) -> subp
         stdout=output,
         stderr=output,
         text=True,
+        start_new_session=True,  # its own process group, as a job in a terminal has
     )
     deadline = time.monotonic() + 120
     while not list_parts(out, "experiences") and time.monotonic() < deadline:
@@ -72,6 +73,28 @@ def _run(args: list[str]) -> subprocess.CompletedProcess:
         text=True,
         timeout=300,
     )
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every live process below `pid` (Linux /proc)."""
+    found, todo = set(), [pid]
+    while todo:
+        parent = todo.pop()
+        for task in Path(f"/proc/{parent}/task").glob("*"):
+            try:
+                children = {int(c) for c in (task / "children").read_text().split()}
+            except OSError:
+                continue
+            todo.extend(children - found)
+            found |= children
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except (OSError, IndexError):
+        return False
 
 
 def _experiences_bytes(run: Path) -> list[bytes]:
@@ -211,8 +234,15 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_fi
     proc = _start_after_first_commit(out, config_file, subprocess.DEVNULL)
     # Then kill at a seeded random moment within the next segments.
     time.sleep(float(make_rng(2024).uniform(0.0, 1.0)))
+    helpers = _descendants(proc.pid)  # the recording writer and its forkserver
+    assert helpers, "the run should have a recording writer process"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    # Nothing of the killed run lives on to write into the folder --resume is about to use.
+    deadline = time.monotonic() + 30
+    while any(_alive(p) for p in helpers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [p for p in helpers if _alive(p)]
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "running"
     assert manifest["steps_committed"] < STEPS, "the kill came too late to test anything"
@@ -228,7 +258,9 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_fi
 def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) -> None:
     out = tmp_path / "runs" / "reference"
     proc = _start_after_first_commit(out, config_file, subprocess.PIPE)
-    proc.send_signal(signal.SIGINT)
+    # Ctrl-C in a terminal: the whole process group gets it, the recording writer included,
+    # which must live on to write the segment the collector commits on its way out.
+    os.killpg(proc.pid, signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "--resume" in stderr
@@ -236,6 +268,8 @@ def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) 
     assert manifest["status"] == "interrupted"
     committed = read_table(out, "experiences")
     assert committed.num_rows == manifest["steps_committed"] < STEPS
+    recordings = sorted(p.name for p in out.glob("recording-*.rrd"))
+    assert recordings == [f"recording-{i:05d}.rrd" for i in range(manifest["segments"])]
     done = _run(_args(out, config_file, "--resume"))
     assert done.returncode == 0, done.stderr
     assert read_table(out, "experiences").equals(read_table(reference, "experiences"))

@@ -12,6 +12,7 @@ import rerun as rr
 
 from atglab.schemas import TABLES
 from collect import recording
+from collect.recorder import RecordingWriter
 from collect.recording import AtgEdge, AtgSnapshot, TagOutline, write_segment
 
 RUN = "run-test"
@@ -128,14 +129,14 @@ def _corners(u: float) -> np.ndarray:
     return np.array([[u, 10], [u + 10, 10], [u + 10, 20], [u, 20]], dtype=float)
 
 
-def _write(path: Path, actions: list[int], with_initial: bool = True) -> None:
+def _write(path: Path, actions: list[int], with_initial: bool = True, write=write_segment) -> None:
     tags = [TagOutline(step=actions[0], tag_id=3, corners=_corners(5.0))]
     edge = AtgEdge("a0", "ORBIT", "a1", n=1, mu=(0.79,), value=0.5)
     atg = [
         AtgSnapshot(step=s, nodes=("a0", "a1"), edges=(edge,), visits=(1, 0), current="a1")
         for s in actions
     ]
-    write_segment(path, RUN, _segment(actions, with_initial), tags=tags, atg=atg)
+    write(path, RUN, _segment(actions, with_initial), tags=tags, atg=atg)
 
 
 def _chunks(path: Path) -> list:
@@ -274,6 +275,30 @@ def test_segments_of_one_run_share_the_recording(tmp_path: Path) -> None:
     }
     assert ids == {("atg-lab", RUN)}
     assert rr.chunk.RrdReader(first).blueprints()  # the default layout travels with the data
+
+
+def _content(path: Path) -> list[tuple[str, bool, list[dict]]]:
+    """A recording's chunks without their ids (Rerun makes those from the clock)."""
+    rows = []
+    for chunk in _chunks(path):
+        batch = chunk.to_record_batch()
+        kept = [n for n in batch.schema.names if not n.startswith("rerun.controls")]
+        rows.append((chunk.entity_path, chunk.is_static, batch.select(kept).to_pylist()))
+    return sorted(rows, key=repr)
+
+
+def test_writer_process_writes_the_same_recording_and_reports_errors(tmp_path: Path) -> None:
+    here, there = tmp_path / "here.rrd", tmp_path / "there.rrd"
+    _write(here, [0, 1, 2])
+    with RecordingWriter() as writer:
+        _write(there, [0, 1, 2], write=writer.write)
+        assert _content(there) == _content(here)
+        # The child's error comes back to the caller, and the writer stays usable.
+        with pytest.raises(ValueError, match="run"):
+            writer.write(tmp_path / "r.rrd", "other-run", _segment([0], True))
+        _write(there, [0, 2], write=writer.write)
+        assert _content(there) != _content(here)
+    assert not (tmp_path / "r.rrd").exists()
 
 
 def test_blueprint_can_be_left_out(tmp_path: Path) -> None:
