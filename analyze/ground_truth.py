@@ -192,6 +192,49 @@ def validate_orbits(
     return agree / samples
 
 
+def changed_midpoints(positions: list[float], outcomes: list[tuple], min_gap: float) -> list[float]:
+    """Midpoints between neighbours (sorted positions) whose outcomes differ, where the gap
+    between them is still wider than `min_gap`: one bisection step towards the boundary."""
+    order = sorted(range(len(positions)), key=positions.__getitem__)
+    out = []
+    for i, j in zip(order, order[1:], strict=False):
+        if outcomes[i] != outcomes[j] and positions[j] - positions[i] > min_gap + 1e-12:
+            out.append((positions[i] + positions[j]) / 2)
+    return out
+
+
+def rho_refinements(held: dict[tuple, bool], resolution: tuple[float, ...]) -> list[tuple]:
+    """New rho points, one bisection step: for every pair of executed points that differ only
+    along one axis, with no executed point between them, whose outcomes differ and whose gap is
+    wider than that axis's resolution, their midpoint."""
+    new: set[tuple] = set()
+    for axis, res in enumerate(resolution):
+        lines: dict[tuple, list[tuple]] = defaultdict(list)
+        for rho in held:
+            lines[rho[:axis] + rho[axis + 1 :]].append(rho)
+        for points in lines.values():
+            coords = [p[axis] for p in points]
+            for mid in changed_midpoints(coords, [held[p] for p in points], res):
+                base = points[0]
+                new.add(base[:axis] + (round(mid, 6),) + base[axis + 1 :])
+    return sorted(p for p in new if p not in held)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Where the grasp grid is refined: outcomes change within a few degrees of start angle and a
+    centimetre of rho (docs/world.md, *What decides a grasp*), far finer than the regular grid.
+
+    Start angles: between two neighbouring starts of one aspect whose outcomes over the regular
+    rho grid differ, a start half-way, until neighbours are at most `start_deg` apart. Rho: at
+    every start, between two neighbouring executed points along one axis whose outcomes differ, the
+    midpoint, until they are at most `rho` (x, y, z, m) apart. Off when `start_deg` is 0.
+    """
+
+    start_deg: float = 0.0
+    rho: tuple[float, float, float] = (0.0125, 0.0125, 0.01)
+
+
 def grasp_truth(
     amap: AspectMap,
     seed: int,
@@ -199,12 +242,16 @@ def grasp_truth(
     starts_per_aspect: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
+    refine: Refinement = Refinement(),
 ) -> tuple[list[dict], set[str], list[dict]]:
-    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE).
+    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE),
+    refined where the outcome changes (`refine`).
 
     Returns the edge rows, the grasp aspects and the raw outcome of every executed grasp (start
-    angle, rho, outcome and release outcome: the offline world, analyze.offline_world, replays
-    these).
+    angle, rho, outcome, release outcome, and whether it belongs to the regular grid or to a
+    refinement: the offline world, analyze.offline_world, replays all of them). The edges' mu and
+    Sigma come from the regular grid (a uniform design), refinements only add transitions the
+    grid did not see.
     """
     from collect.config import WorldConfig
 
@@ -213,54 +260,109 @@ def grasp_truth(
         np.linspace(lo, hi, k)
         for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid, strict=True)
     ]
-    rhos = [np.array([x, y, z]) for x in axes[0] for y in axes[1] for z in axes[2]]
+    rhos = [(float(x), float(y), float(z)) for x in axes[0] for y in axes[1] for z in axes[2]]
     observer = _Observer(seed, obj)
     observer.world.orbit(0.0, observer.centre)
-    stats: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
-    grasp_aspects: set[str] = set()
     outcomes: list[dict] = []
-    starts = []
+    bar = tqdm(desc="grasp grid", disable=not progress, unit="grasp")
+
+    poses: dict[float, tuple[dict, float]] = {}  # start -> (world state, reached angle)
+
+    def run_start(phi: float, points: list[tuple], refined: bool) -> list[dict]:
+        """Orbit to phi, then execute each rho from exactly that pose (state restored)."""
+        observer.world.orbit(wrap_scalar(phi - observer.phi()), observer.centre)
+        observer.restart()
+        start_phi = observer.phi()  # where the orbit actually ended, not where it aimed
+        poses[phi] = (observer.world.get_state(), start_phi)
+        return [grasp_once(*poses[phi], rho, refined) for rho in points]
+
+    def grasp_once(start_state: dict, start_phi: float, rho: tuple, refined: bool) -> dict:
+        observer.world.set_state(start_state)
+        observer.restart()
+        s = observer.aspect
+        observer.world.grasp(np.array(rho), observer.centre)
+        s2 = observer.look()
+        released = ""
+        if observer.world.grasping:
+            observer.world.release(observer.centre)
+            released = observer.look()
+        bar.update(1)
+        row = {
+            "phi_deg": round(math.degrees(start_phi), 6),
+            "aspect_from": s,
+            "rho": [float(v) for v in rho],
+            "aspect_to": s2,
+            "aspect_released": released,
+        }
+        if refined:
+            row["refined"] = True
+        outcomes.append(row)
+        return row
+
+    # The regular design: starts at each region's centre and +/- a third of its width.
+    starts: dict[str, list[float]] = {}  # aspect -> start angles (rad, unwrapped about centre)
+    by_start: dict[float, list[dict]] = {}
     for aspect, (width, centre) in regions(amap).items():
         offsets = (
             np.linspace(-width / 3, width / 3, starts_per_aspect)
             if starts_per_aspect > 1
             else np.zeros(1)
         )
-        starts += [(aspect, math.radians(centre + o)) for o in offsets]
-    total = len(starts) * len(rhos)
-    bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
-    for _, phi in starts:
-        observer.world.orbit(wrap_scalar(phi - observer.phi()), observer.centre)
-        observer.restart()
-        start_phi = observer.phi()  # where the orbit actually ended, not where it aimed
-        start_state = observer.world.get_state()
-        for rho in rhos:
-            observer.world.set_state(start_state)
-            observer.restart()
-            s = observer.aspect
-            observer.world.grasp(rho, observer.centre)
-            s2 = observer.look()
-            stats[(s, "GRASP", s2)].append(rho)
-            released = ""
-            if observer.world.grasping:
-                grasp_aspects.add(s2)
-                observer.world.release(observer.centre)
-                released = observer.look()
-                stats[(s2, "RELEASE", released)].append(np.empty(0))
-            outcomes.append(
-                {
-                    "phi_deg": round(math.degrees(start_phi), 6),
-                    "aspect_from": s,
-                    "rho": [float(v) for v in rho],
-                    "aspect_to": s2,
-                    "aspect_released": released,
+        starts[aspect] = [math.radians(centre + o) for o in offsets]
+        for phi in starts[aspect]:
+            by_start[phi] = run_start(phi, rhos, False)
+    if refine.start_deg > 0:
+        # Start angles: bisect between neighbouring starts of an aspect whose outcomes differ.
+        def signature(rows: list[dict]) -> tuple:
+            return tuple(bool(r["aspect_released"]) or r["aspect_to"] for r in rows[: len(rhos)])
+
+        changed = True
+        while changed:
+            changed = False
+            for phis in starts.values():
+                new = changed_midpoints(
+                    phis,
+                    [signature(by_start[p]) for p in phis],
+                    math.radians(refine.start_deg),
+                )
+                for phi in new:
+                    by_start[phi] = run_start(phi, rhos, True)
+                    phis.append(phi)
+                    changed = True
+        # Rho: at every start, bisect between neighbouring points whose outcomes differ.
+        for phi in sorted(by_start):
+            while True:
+                held = {
+                    tuple(r["rho"]): (bool(r["aspect_released"]) or r["aspect_to"])
+                    for r in by_start[phi]
                 }
-            )
-            bar.update(1)
+                new_points = rho_refinements(held, refine.rho)
+                if not new_points:
+                    break
+                for rho in new_points:  # from the very pose of this start's grid grasps
+                    by_start[phi].append(grasp_once(*poses[phi], rho, True))
     bar.close()
     observer.world.close()
+    return (*_grasp_edges(outcomes), outcomes)
+
+
+def _grasp_edges(outcomes: list[dict]) -> tuple[list[dict], set[str]]:
+    """The GRASP and RELEASE edges of the executed grasps: every transition any of them showed;
+    mu and Sigma over the regular grid's samples (the refinements crowd boundaries), over the
+    refinements' only for a transition the grid never showed."""
+    stats: dict[tuple[str, str, str], dict[bool, list[np.ndarray]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    grasp_aspects: set[str] = set()
+    for r in outcomes:
+        refined = bool(r.get("refined"))
+        stats[(r["aspect_from"], "GRASP", r["aspect_to"])][refined].append(np.array(r["rho"]))
+        if r["aspect_released"]:
+            grasp_aspects.add(r["aspect_to"])
+            stats[(r["aspect_to"], "RELEASE", r["aspect_released"])][refined].append(np.empty(0))
     rows = []
-    for (s, action, s2), samples in sorted(stats.items()):
+    for (s, action, s2), split in sorted(stats.items()):
+        samples = split[False] or split[True]
         array = np.array(samples)
         mu = array.mean(axis=0) if array.size else np.empty(0)
         cov = (
@@ -278,7 +380,7 @@ def grasp_truth(
                 "sigma": np.asarray(cov).reshape(-1).tolist(),
             }
         )
-    return rows, grasp_aspects, outcomes
+    return rows, grasp_aspects
 
 
 # ------------------------------------------------------------------------------ files
@@ -389,6 +491,7 @@ def build(
     grasp_starts: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
+    refine: Refinement = Refinement(),
 ) -> dict:
     amap = aspect_map(seed, step_deg, progress, obj)
     orbit_rows = [
@@ -414,8 +517,13 @@ def build(
     grasp_rows, grasp_aspects, outcomes = [], set(), []
     if "GRASP" in actions:
         grasp_rows, grasp_aspects, outcomes = grasp_truth(
-            amap, seed, grasp_grid, grasp_starts, progress, obj
+            amap, seed, grasp_grid, grasp_starts, progress, obj, refine
         )
+        info["grasps"] = len(outcomes)
+        if refine.start_deg > 0:
+            info["grasp_refine_deg"] = refine.start_deg
+            info["grasp_refine_rho"] = list(refine.rho)
+            info["grasps_refined"] = sum(1 for r in outcomes if r.get("refined"))
     write_truth(out, amap, orbit_rows, grasp_rows, grasp_aspects, actions, info)
     if outcomes:
         lines = [json.dumps(row, sort_keys=True) for row in outcomes]
@@ -434,6 +542,10 @@ class BuildDefaults:
     validate: int = 100  # (start, theta) pairs executed for real to check the map
     grasp_grid: str = "3,3,3"  # rho grid points per axis x,y,z
     grasp_starts: int = 3  # start poses per aspect region for GRASP
+    # Refine the grasp grid where outcomes change, down to this many degrees of start angle
+    # (0: the regular grid only) and these steps of rho (x, y, z, m).
+    grasp_refine_deg: float = 2.0
+    grasp_refine_rho: str = "0.0125,0.0125,0.01"
 
 
 def add_command(subparsers) -> None:
@@ -483,6 +595,18 @@ def add_command(subparsers) -> None:
         help="start poses per aspect region for GRASP: its centre and +/- a third "
         f"of its width (default: {d.grasp_starts})",
     )
+    parser.add_argument(
+        "--refine-deg",
+        type=float,
+        default=d.grasp_refine_deg,
+        help="refine the grasp grid where outcomes change: start angles down to this many "
+        f"degrees apart, 0 = the regular grid only (default: {d.grasp_refine_deg:g})",
+    )
+    parser.add_argument(
+        "--refine-rho",
+        default=d.grasp_refine_rho,
+        help=f"... and rho down to these steps x,y,z in m (default: {d.grasp_refine_rho})",
+    )
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run)
 
@@ -497,6 +621,11 @@ def _run(args) -> int:
             raise ValueError(f"--grasp-grid needs three counts >= 1, got {args.grasp_grid!r}")
         if not 0.1 <= args.step_deg <= 30 or args.seed < 0 or args.validate < 0:
             raise ValueError("--step-deg must be in [0.1, 30], --seed and --validate >= 0")
+        refine_rho = tuple(float(v) for v in args.refine_rho.split(","))
+        if len(refine_rho) != 3 or not all(math.isfinite(v) and v > 0 for v in refine_rho):
+            raise ValueError(f"--refine-rho needs three steps > 0 in m, got {args.refine_rho!r}")
+        if not (args.refine_deg == 0 or 0.1 <= args.refine_deg <= 30):
+            raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {args.refine_deg}")
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None
     get_object(args.object)  # a CatalogueError is an AtgError: one line, exit 2
@@ -511,6 +640,7 @@ def _run(args) -> int:
         args.grasp_starts,
         not args.quiet,
         args.object,
+        Refinement(args.refine_deg, (refine_rho[0], refine_rho[1], refine_rho[2])),
     )
     print(json.dumps(summary, indent=2))
     return 0

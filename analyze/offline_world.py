@@ -194,7 +194,7 @@ class Agreement:
 
 
 def agreement(
-    truth_dir: Path, seed: int, orbits: int, grasps: int, progress: bool = False
+    truth_dir: Path, seed: int, orbits: int, grasps: int, progress: bool = False, draw: int = 0
 ) -> Agreement:
     """Execute seeded ORBITs and GRASPs on the simulator, noise on (as in a trial), and count how
     often the offline world predicts the aspect perception reports.
@@ -202,7 +202,8 @@ def agreement(
     The simulator world uses the ground truth's own seed, so the cube stands where the aspect map
     was measured and viewing angles mean the same in both. ORBIT: uniform theta from wherever the
     last action left the robot. GRASP: from a uniform start angle (reached by an ORBIT), a uniform
-    rho in the box, released again if it held.
+    rho in the box, released again if it held. `draw` 0 is the draw the ground truth's grid was
+    designed on (docs/learner.md); others are fresh draws of the same protocol.
     """
     from tqdm import tqdm
 
@@ -212,7 +213,8 @@ def agreement(
     data = load(truth_dir)
     offline = OfflineWorld(data, seed, noise=False)
     observer = _Observer(seed, config=WorldConfig())  # noise on: the trials' world
-    rng = make_rng(seed, Stream.OFFLINE, 1)
+    path = (1,) if draw == 0 else (1, draw)  # draw 0 keeps the stream the figures were taken on
+    rng = make_rng(seed, Stream.OFFLINE, *path)
     world = observer.world
     world.orbit(0.0, observer.centre)
     observer.look()
@@ -265,6 +267,13 @@ def add_command(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the ground truth's world seed")
     parser.add_argument("--orbits", type=int, default=100)
     parser.add_argument("--grasps", type=int, default=50)
+    parser.add_argument(
+        "--draw",
+        type=int,
+        default=0,
+        help="which seeded draw of orbits and grasps (default 0, the one the grid was designed "
+        "on; 1, 2, ...: fresh ones)",
+    )
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run_agreement)
 
@@ -272,9 +281,9 @@ def add_command(subparsers) -> None:
 def _run_agreement(args) -> int:
     import dataclasses
 
-    if args.seed < 0 or args.orbits < 0 or args.grasps < 0:
-        raise AtgError("--seed, --orbits and --grasps must be >= 0")
+    if args.seed < 0 or args.orbits < 0 or args.grasps < 0 or args.draw < 0:
+        raise AtgError("--seed, --orbits, --grasps and --draw must be >= 0")
     # A TruthError is an AtgError: the dispatcher makes it one line and exit 2.
-    result = agreement(args.truth, args.seed, args.orbits, args.grasps, not args.quiet)
+    result = agreement(args.truth, args.seed, args.orbits, args.grasps, not args.quiet, args.draw)
     print(json.dumps(dataclasses.asdict(result), indent=2))
     return 0

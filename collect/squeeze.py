@@ -21,6 +21,9 @@ class Squeeze:
         self.sim = sim
         self.base = base
         self.arms = arms
+        # Why the last squeeze failed ("slanted", "slipped", "nothing"; "" when it did not):
+        # diagnostics only, never part of an observation.
+        self.last_failure = ""
 
     def grasp(
         self, rho: np.ndarray, centre: np.ndarray
@@ -118,6 +121,7 @@ class Squeeze:
         """
         sim, arms = self.sim, self.arms
         ctl = sim.config.control
+        self.last_failure = ""
         offsets = [open_offset, open_offset]
         closest = HAND_RADIUS + ctl.hand_gap_min / 2  # a hand never closes past this
         dt = sim.model.opt.timestep
@@ -132,8 +136,9 @@ class Squeeze:
             "touch_width": math.nan,
         }
 
-        def fail() -> bool:
+        def fail(reason: str) -> bool:
             state["missed"] = True
+            self.last_failure = reason
             return True
 
         def step() -> bool:
@@ -150,7 +155,7 @@ class Squeeze:
                 ):
                     # Pressing on a face slanted to the squeeze (a cube seen corner-on) or on an
                     # edge: the squeeze would shove or tip the object, never hold it.
-                    return fail()
+                    return fail("slanted")
             compression = [float(w.force @ outward[i]) for i, w in enumerate(wrenches)]
             if all(touched):  # the common force target ramps up only once both hands touch
                 state["ref"] = min(ctl.squeeze_force, state["ref"] + ctl.squeeze_ramp * dt)
@@ -160,7 +165,7 @@ class Squeeze:
                 if math.isnan(state["touch_width"]):
                     state["touch_width"] = width
                 if state["touch_width"] - width > ctl.squeeze_travel:
-                    return fail()
+                    return fail("slipped")
             for i in range(2):
                 # Contact is the object pushing the hand back along the squeeze axis; the arm's
                 # own jolts (a newton or so, mostly vertical) must not count as a touch.
@@ -174,7 +179,8 @@ class Squeeze:
                 else:  # the guarded approach, at constant speed
                     offsets[i] = max(closest, offsets[i] - ctl.approach_speed * dt)
                     if offsets[i] <= closest:
-                        return fail()  # closed on nothing: the object is not between the hands
+                        # Closed on nothing: the object is not between the hands.
+                        return fail("nothing")
             arms.step(arms.hand_targets(centre, lateral, (offsets[0], offsets[1])))
             in_band = state["ref"] >= ctl.squeeze_force and all(
                 abs(ctl.squeeze_force - c) < ctl.squeeze_tol for c in compression

@@ -8,7 +8,16 @@ import numpy as np
 import pytest
 
 from analyze.__main__ import main
-from analyze.ground_truth import AspectMap, TruthError, orbit_truth, read_truth, regions
+from analyze.ground_truth import (
+    AspectMap,
+    TruthError,
+    _grasp_edges,
+    changed_midpoints,
+    orbit_truth,
+    read_truth,
+    regions,
+    rho_refinements,
+)
 from lab.aspect_survey import DOCUMENTED_ASPECTS
 
 
@@ -60,6 +69,54 @@ def test_reduced_build_is_deterministic_and_finds_the_documented_aspects(tmp_pat
     assert len(truth.orbit) == 64
     assert truth.actions == ("ORBIT",)
     assert (outs[0] / "aspect_regions.png").stat().st_size > 0
+
+
+def test_refinement_bisects_towards_where_the_outcome_changes() -> None:
+    """Start angles and rho are refined only between neighbours whose outcomes differ, one
+    bisection step at a time, and never below the resolution; iterating locates the boundary."""
+    assert changed_midpoints([0.0, 10.0, 20.0], [1, 1, 0], 2.0) == [15.0]
+    assert changed_midpoints([20.0, 0.0, 10.0], [0, 1, 1], 2.0) == [15.0]  # any order
+    assert changed_midpoints([0.0, 1.5], [1, 0], 2.0) == []  # already fine enough
+
+    def holds(rho: tuple) -> bool:  # a grasp holds below z = 0.11, whatever x and y
+        return rho[2] < 0.11
+
+    points = {(x, 0.0, z): holds((x, 0.0, z)) for x in (-0.1, 0.1) for z in (-0.08, 0.06, 0.2)}
+    rounds = 0
+    while new := rho_refinements(points, (0.05, 0.05, 0.01)):
+        assert all(p[0] in (-0.1, 0.1) and p[1] == 0.0 for p in new)  # only z changes outcome
+        points.update({p: holds(p) for p in new})
+        rounds += 1
+    zs = sorted({p[2] for p in points})
+    held = max(z for z in zs if z < 0.11)
+    failed = min(z for z in zs if z >= 0.11)
+    assert failed - held <= 0.01 and rounds == 4  # 0.14 m bisected to 8.75 mm
+
+
+def test_refined_grasps_add_transitions_but_not_samples_of_the_grid_edges() -> None:
+    """The edges' mu and Sigma are the regular grid's (a uniform design); a transition only a
+    refinement showed is still an edge, fitted to its own samples."""
+
+    def row(rho, to, released="", refined=False):
+        r = {"phi_deg": 0.0, "aspect_from": "A", "rho": rho, "aspect_to": to}
+        r["aspect_released"] = released
+        return r | ({"refined": True} if refined else {})
+
+    outcomes = [
+        row([0.0, 0.0, 0.0], "A | grasp", "A"),
+        row([0.1, 0.0, 0.0], "A | grasp", "A"),
+        row([0.05, 0.0, 0.1], "A | grasp", "A", refined=True),
+        row([0.0, 0.0, 0.2], "A"),
+        row([0.0, 0.0, 0.15], "B", refined=True),
+    ]
+    rows, grasp_aspects = _grasp_edges(outcomes)
+    edges = {(r["aspect_from"], r["action"], r["aspect_to"]): r for r in rows}
+    assert grasp_aspects == {"A | grasp"}
+    assert edges[("A", "GRASP", "A | grasp")]["n"] == 2
+    assert edges[("A", "GRASP", "A | grasp")]["mu"] == pytest.approx([0.05, 0.0, 0.0])
+    assert edges[("A", "GRASP", "B")]["mu"] == pytest.approx([0.0, 0.0, 0.15])
+    assert edges[("A | grasp", "RELEASE", "A")]["n"] == 2
+    assert len(edges) == 4
 
 
 def test_missing_truth_is_a_clear_error(tmp_path) -> None:
