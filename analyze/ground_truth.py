@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -192,7 +193,9 @@ def validate_orbits(
     return agree / samples
 
 
-def changed_midpoints(positions: list[float], outcomes: list[tuple], min_gap: float) -> list[float]:
+def changed_midpoints(
+    positions: list[float], outcomes: Sequence[object], min_gap: float
+) -> list[float]:
     """Midpoints between neighbours (sorted positions) whose outcomes differ, where the gap
     between them is still wider than `min_gap`: one bisection step towards the boundary."""
     order = sorted(range(len(positions)), key=positions.__getitem__)
@@ -203,10 +206,10 @@ def changed_midpoints(positions: list[float], outcomes: list[tuple], min_gap: fl
     return out
 
 
-def rho_refinements(held: dict[tuple, bool], resolution: tuple[float, ...]) -> list[tuple]:
+def rho_refinements(held: dict[tuple, object], resolution: tuple[float, ...]) -> list[tuple]:
     """New rho points, one bisection step: for every pair of executed points that differ only
-    along one axis, with no executed point between them, whose outcomes differ and whose gap is
-    wider than that axis's resolution, their midpoint."""
+    along one axis, with no executed point between them, whose outcomes (`held`: rho -> outcome)
+    differ and whose gap is wider than that axis's resolution, their midpoint."""
     new: set[tuple] = set()
     for axis, res in enumerate(resolution):
         lines: dict[tuple, list[tuple]] = defaultdict(list)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -50,9 +51,14 @@ def test_agrees_with_the_simulator_on_a_reduced_grid(tmp_path):
     out = tmp_path / "truth"
     args = ["ground-truth", "--out", str(out), "--step-deg", "6", "--validate", "0"]
     args += ["--grasp-grid", "2,2,2", "--grasp-starts", "1", "--quiet"]
+    args += ["--refine-rho", "0.1,0.05,0.14"]  # one bisection step per axis where outcomes change
     assert main(args) == 0
     data = load(out)
-    assert len(data.aspects) == 60 and len(data.grasps) == 8 * 8
+    rows = [json.loads(line) for line in (out / "grasp_grid.jsonl").read_text().splitlines()]
+    grid = [r for r in rows if not r.get("refined")]
+    assert len(data.aspects) == 60 and len(grid) == 8 * 8 and len(data.grasps) == len(rows)
+    # Where a face-on grid grasp held and the one above it did not, z was bisected.
+    assert any(r.get("refined") and r["rho"][2] == pytest.approx(0.06) for r in rows)
     got = agreement(out, seed=0, orbits=20, grasps=6)
     assert got.orbit_agree >= 0.9  # the full build: 94 of 100 (99 at the reached angle)
     assert got.grasp_agree >= 0.5  # a 2x2x2 grid is coarse; the full 3x3x3 build: 31 of 40
