@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from analyze.forward_model import Queries
+from analyze.forward_model import SERIES_TAGS, Queries
 from analyze.forward_model import score as forward_score
 from analyze.model_error import model_error
 from atglab.config_io import ConfigError, from_dict
@@ -205,7 +205,9 @@ def error_trace(
     `truth` maps each true ORBIT edge (s, s') to its mean theta; without it the error series are
     None. `snapshot_at` lists action counts at which to copy every edge's f (for heatmaps).
     `forward` are held-out queries (analyze.forward_model); each gets a log-likelihood and a KL
-    series ("orbit_ll", "orbit_kl", ...), scored after every `forward_every` actions and the last.
+    series per scored density ("orbit_ll", "orbit_kl" for the plug-in Gaussian, "orbit_student_ll",
+    "orbit_student_kl" for the posterior predictive, ...), scored after every `forward_every`
+    actions and the last.
     `truth_edges` (every true (s, a, s'), all action types) adds the `all_truth_found` series.
     """
     n = log.n
@@ -221,7 +223,10 @@ def error_trace(
     found = np.empty(n, dtype=np.int64) if truth is not None else None
     snapshots: dict[int, dict[EdgeKey, float]] = {}
     scores = {
-        f"{q.action.lower()}_{kind}": np.full(n, np.nan) for q in forward for kind in ("ll", "kl")
+        f"{q.action.lower()}{tag}_{kind}": np.full(n, np.nan)
+        for q in forward
+        for tag in SERIES_TAGS.values()
+        for kind in ("ll", "kl")
     }
     n_orbit = 0
     for i in range(n):
@@ -248,9 +253,10 @@ def error_trace(
             snapshots[i + 1] = dict(f)
         if forward and ((i + 1) % forward_every == 0 or i == n - 1):
             for q in forward:
-                got = forward_score(model.atg, q)
-                scores[f"{q.action.lower()}_ll"][i] = got.log_likelihood
-                scores[f"{q.action.lower()}_kl"][i] = got.kl
+                for predictive, tag in SERIES_TAGS.items():
+                    got = forward_score(model.atg, q, predictive=predictive)
+                    scores[f"{q.action.lower()}{tag}_ll"][i] = got.log_likelihood
+                    scores[f"{q.action.lower()}{tag}_kl"][i] = got.kl
     logged = (np.array(log.reward, dtype=float), np.array(log.value, dtype=float))
     return RunTrace(
         run_id=log.run_id,

@@ -15,6 +15,16 @@ model, higher is better, 0 is perfect and log(floor / K) is the floor for an edg
 not have; and the mean KL(truth || model) over the queries, weighted as the transitions are, 0
 when the model predicts exactly what happens. Held-out: the learner never sees these
 transitions; they come from the ground-truth build, not from the run.
+
+Two edge densities, both learn.forward's (`predictive`), applied identically to every policy:
+
+- "plugin": the fitted Gaussian N(rho; mu, Sigma) taken as the truth (the first definition).
+- "student": the learner's posterior predictive of that Gaussian (mean and covariance unknown,
+  normal-inverse-Wishart prior; object identification's model), with the covariance prior pooled
+  across the scored graph's own edges of the action type (`learn.forward.pooled_prior`: the
+  median fitted std of its edges seen at least 3 times; before any, the learner's n = 1 width).
+  An edge seen 2-3 times no longer claims a region boundary it has barely sampled, which is what
+  limits the plug-in score (docs/learner.md, what limits the forward model).
 """
 
 from __future__ import annotations
@@ -27,9 +37,12 @@ import numpy as np
 
 from analyze.offline_world import WorldData
 from learn._atg import ATG
-from learn.forward import DEFAULT_FLOOR, ModelEdge, predict
+from learn.forward import DEFAULT_FLOOR, ModelEdge, pooled_prior, predict
 
 DEFAULT_THETAS = 180  # 2-degree theta grid
+# Every scored density and the tag its series carry: "orbit_ll" (plug-in, the first definition)
+# and "orbit_student_ll" (the posterior predictive), side by side in traces, tables and figures.
+SERIES_TAGS = {"plugin": "", "student": "_student"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,8 +119,24 @@ def model_edges(atg: ATG, s: str, action: str) -> list[ModelEdge]:
     ]
 
 
-def score(atg: ATG, queries: Queries, floor: float = DEFAULT_FLOOR) -> Score:
-    """Held-out log-likelihood and KL of `atg` on `queries`."""
+def own_prior(atg: ATG, action: str) -> tuple[float, ...]:
+    """The student predictive's covariance prior (per-dimension std) from `atg`'s own edges."""
+    edges = [
+        ModelEdge(k[0], k[1], k[2], e.n, tuple(map(float, e.mu)), tuple(e.sigma.ravel()))
+        for k, e in atg.edges.items()
+        if k[1] == action
+    ]
+    try:
+        return pooled_prior(edges, action)
+    except ValueError:  # no edge seen 3 times yet: the learner's own n = 1 width
+        return tuple(float(v) for v in np.sqrt(np.diag(atg.prior(action))))
+
+
+def score(
+    atg: ATG, queries: Queries, floor: float = DEFAULT_FLOOR, predictive: str = "plugin"
+) -> Score:
+    """Held-out log-likelihood and KL of `atg` on `queries` under the `predictive` density."""
+    prior = {queries.action: own_prior(atg, queries.action)} if predictive == "student" else None
     # Outcomes the model knows but the truth does not still take their share of the mass.
     extra = sorted(
         {e.key[2] for e in atg.edges.values() if e.key[1] == queries.action} - set(queries.outcomes)
@@ -116,7 +145,7 @@ def score(atg: ATG, queries: Queries, floor: float = DEFAULT_FLOOR) -> Score:
     ll = kl = 0.0
     for s, (rho, p_true, weight) in queries.by_aspect.items():
         edges = model_edges(atg, s, queries.action)
-        p = np.array([predict(edges, r, outcomes, floor) for r in rho])
+        p = np.array([predict(edges, r, outcomes, floor, None, predictive, prior) for r in rho])
         log_p = np.log(p[:, : len(queries.outcomes)])
         ll += float(weight @ (p_true * log_p).sum(axis=1))
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -286,9 +286,11 @@ def forward_figure(table: TableI, path: Path) -> Path:
             mean, std = y.mean(axis=0), y.std(axis=0, ddof=1) if len(y) > 1 else 0 * y[0]
             ax.plot(x, mean, color=colour, label=f"{LABELS[p.policy]} ({len(y)})")
             ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2)
-        action, kind = name.split("_")
+        series, kind = name.rsplit("_", 1)
         what = "held-out log-likelihood (nats)" if kind == "ll" else "KL(truth || model) (nats)"
-        ax.set_title(f"{action.upper()}: {what}", fontsize=9)
+        action, _, density = series.partition("_")
+        model = "posterior predictive" if density == "student" else "plug-in Gaussian"
+        ax.set_title(f"{action.upper()}, {model}:\n{what}", fontsize=9)
         ax.set_xlabel("actions")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)

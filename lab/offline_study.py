@@ -2,17 +2,18 @@
 
     python -m lab offline [--seeds 100] [--truth data/ground_truth] [--out FILE.md]
                           [--variants NAME ...] [--no-grasp] [--workers 2]
+                          [--predictive plugin|student]
 
 Every variant (a learner config and reward) runs on the same seeds of the offline world
 (analyze.offline_world), ORBIT only with a budget of 1000 actions or until Algorithm 1 stops, and
 ORBIT+GRASP for 400 actions. Scored against the ground truth: model error at 100/300/500 actions
 (a stopped run keeps its final model), the first action count at which the mean error reaches
 random's mean error at 500, the forward model's held-out ORBIT log-likelihood at 250 and 500
-(analyze.forward_model, scored every 50 actions) and the first of those checkpoints at which the
-mean log-likelihood reaches random's at 500 (issue 10's target: 250 or earlier), the seeds
-with every ORBIT edge by 300, the seeds stopped by Algorithm 1 within 1000 and their model error
-at the stop, and with GRASP the seeds with every ground-truth transition by 400. Designs are
-chosen here; claims come from the simulator.
+(analyze.forward_model under the `--predictive` edge density, scored every 50 actions) and the
+first of those checkpoints at which the mean log-likelihood reaches random's at 500 (issue 10's
+target: 250 or earlier), the seeds with every ORBIT edge by 300, the seeds stopped by Algorithm 1
+within 1000 and their model error at the stop, and with GRASP the seeds with every ground-truth
+transition by 400. Designs are chosen here; claims come from the simulator.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from analyze.offline_world import OfflineWorld, load
 from atglab.errors import AtgError
 from lab.variants import OFFLINE_VARIANTS, pick
 from learn import Learner, closed_loop
+from learn.forward import PREDICTIVES
 
 VARIANTS = pick(OFFLINE_VARIANTS)  # the first is the baseline the others are compared with
 CHECKPOINTS = (100, 300, 500)
@@ -49,7 +51,7 @@ class Outcome:
     ll: np.ndarray  # held-out ORBIT log-likelihood after 50, 100, ..., 500 actions
 
 
-def run_orbit(data, truth, config, reward, seed, queries=None) -> Outcome:
+def run_orbit(data, truth, config, reward, seed, queries=None, predictive="plugin") -> Outcome:
     env = OfflineWorld(data, seed)
     aspect = env.reset()
     learner = Learner(config, reward=reward, actions=("ORBIT",), seed=seed)
@@ -62,7 +64,8 @@ def run_orbit(data, truth, config, reward, seed, queries=None) -> Outcome:
         if step < len(curve):
             curve[step] = model_error(means, truth.orbit)
         if queries is not None and (step + 1) % FORWARD_EVERY == 0 and step < len(curve):
-            ll[step // FORWARD_EVERY] = forward_score(learner.model.atg, queries).log_likelihood
+            got = forward_score(learner.model.atg, queries, predictive=predictive)
+            ll[step // FORWARD_EVERY] = got.log_likelihood
         if complete is None and all(k in means for k in truth.orbit):
             complete = step + 1
         if learner.converged():
@@ -72,7 +75,8 @@ def run_orbit(data, truth, config, reward, seed, queries=None) -> Outcome:
     if stop is not None and stop < len(curve):
         curve[stop:] = error
         if queries is not None:  # a stopped run keeps its final model
-            ll[stop // FORWARD_EVERY :] = forward_score(learner.model.atg, queries).log_likelihood
+            got = forward_score(learner.model.atg, queries, predictive=predictive)
+            ll[stop // FORWARD_EVERY :] = got.log_likelihood
     return Outcome(curve, complete, stop, error, ll)
 
 
@@ -95,11 +99,11 @@ def _load(truth_dir: Path) -> None:
 
 
 def _orbit_job(job) -> Outcome:
-    truth_dir, config, reward, seed = job
+    truth_dir, config, reward, seed, predictive = job
     if not _WORKER:
         _load(truth_dir)
     w = _WORKER
-    return run_orbit(w["data"], w["truth"], config, reward, seed, w["queries"])
+    return run_orbit(w["data"], w["truth"], config, reward, seed, w["queries"], predictive)
 
 
 def _grasp_job(job) -> bool:
@@ -110,7 +114,12 @@ def _grasp_job(job) -> bool:
 
 
 def study(
-    truth_dir: Path, seeds: int, variants=VARIANTS, grasp: bool = True, workers: int = 1
+    truth_dir: Path,
+    seeds: int,
+    variants=VARIANTS,
+    grasp: bool = True,
+    workers: int = 1,
+    predictive: str = "plugin",
 ) -> str:
     data, truth = load(truth_dir), read_truth(truth_dir)
     truth_edges = [(r["aspect_from"], r["action"], r["aspect_to"]) for r in truth.edges.to_pylist()]
@@ -120,7 +129,12 @@ def study(
     run = pool.map if pool is not None else map
     try:
         results = {
-            name: list(run(_orbit_job, [(truth_dir, v.config, v.reward, s) for s in range(seeds)]))
+            name: list(
+                run(
+                    _orbit_job,
+                    [(truth_dir, v.config, v.reward, s, predictive) for s in range(seeds)],
+                )
+            )
             for name, v in variants.items()
         }
         got_grasp = {
@@ -170,9 +184,8 @@ def study(
             cells.append(f"{got_grasp[name]}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return (
-        f"Offline world, {seeds} seeds (0..{seeds - 1}), counts are seeds of {seeds}.\n\n"
-        + "\n".join(lines)
-        + "\n"
+        f"Offline world, {seeds} seeds (0..{seeds - 1}), counts are seeds of {seeds}; "
+        f"log-likelihoods under the {predictive} edge density.\n\n" + "\n".join(lines) + "\n"
     )
 
 
@@ -192,6 +205,12 @@ def add_command(subparsers) -> None:
         f"(default: {', '.join(OFFLINE_VARIANTS)})",
     )
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument(
+        "--predictive",
+        choices=PREDICTIVES,
+        default="plugin",
+        help="edge density of the scored forward model (analyze.forward_model; default plugin)",
+    )
     parser.set_defaults(run=_main)
 
 
@@ -205,7 +224,7 @@ def _main(args) -> int:
     except ValueError as exc:
         raise AtgError(f"--variants: {exc}") from exc
     # TruthError: one line, exit 2
-    text = study(args.truth, args.seeds, variants, not args.no_grasp, args.workers)
+    text = study(args.truth, args.seeds, variants, not args.no_grasp, args.workers, args.predictive)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)

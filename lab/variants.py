@@ -33,6 +33,17 @@ VARIANTS: dict[str, Variant] = {
     "plan, gamma 0.5 alpha 0.5": Variant(LearnerConfig(alpha=0.5, gamma=0.5)),
     "plan, batch 8": Variant(LearnerConfig(lhs_batch=8)),
     "plan, batch 32": Variant(LearnerConfig(lhs_batch=32)),
+    "plan, batch 8, lookahead 2": Variant(LearnerConfig(lhs_batch=8, lookahead=2.0)),
+    "plan, batch 8, lookahead 0": Variant(LearnerConfig(lhs_batch=8, lookahead=0.0)),
+    "plan, batch 8 then 16 after 64": Variant(LearnerConfig(lhs_batch=8, late_batch=16)),
+    "plan, batch 8 then 32 after 64": Variant(LearnerConfig(lhs_batch=8, late_batch=32)),
+    "plan, batch 8 then 64 after 64": Variant(LearnerConfig(lhs_batch=8, late_batch=64)),
+    "plan, batch 8 then 32 after 32": Variant(
+        LearnerConfig(lhs_batch=8, late_batch=32, late_after=32)
+    ),
+    "plan, batch 8 then 16 after 32": Variant(
+        LearnerConfig(lhs_batch=8, late_batch=16, late_after=32)
+    ),
     "plan (default)": Variant(LearnerConfig()),
 }
 

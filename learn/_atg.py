@@ -101,6 +101,10 @@ class ATG:
         edge.push(rho)
         return Observed(edge, new_edge, new_node, before, edge.sigma, self._priors[action])
 
+    def prior(self, action: str) -> np.ndarray:
+        """The action's n = 1 covariance (`ActionSpace.prior_cov` of the prior width)."""
+        return self._priors[action]
+
     def orbit_means(self) -> dict[tuple[str, str], float]:
         """Circular mean theta per (s, s') over ORBIT edges: the input of analyze.model_error."""
         return {(k[0], k[2]): float(e.mu[0]) for k, e in self.edges.items() if k[1] == "ORBIT"}

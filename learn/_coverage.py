@@ -30,12 +30,13 @@ def _aspect_words(aspect: str) -> tuple[int, int]:
 
 
 class _Hypercube:
-    __slots__ = ("engine", "space", "batch", "points", "next")
+    __slots__ = ("engine", "space", "points", "next", "drawn")
 
-    def __init__(self, engine: qmc.QMCEngine, space: ActionSpace, batch: int) -> None:
-        self.engine, self.space, self.batch = engine, space, batch
+    def __init__(self, engine: qmc.QMCEngine, space: ActionSpace) -> None:
+        self.engine, self.space = engine, space
         self.points = np.empty((0, space.dim))
         self.next = 0
+        self.drawn = 0  # points drawn from the sequence so far (every batch so far, whole)
 
 
 SEQUENCES = ("lhs", "sobol")
@@ -43,12 +44,28 @@ SEQUENCES = ("lhs", "sobol")
 
 class Coverage:
     def __init__(
-        self, seed: int, spaces: dict[str, ActionSpace], batch: int, sequence: str = "lhs"
+        self,
+        seed: int,
+        spaces: dict[str, ActionSpace],
+        batch: int,
+        sequence: str = "lhs",
+        late_batch: int = 0,
+        late_after: int = 0,
     ) -> None:
+        """`late_batch` (0: never) replaces `batch` once an (aspect, type) has drawn `late_after`
+        points; with Sobol both batches and `late_after` are aligned (powers of 2, multiples),
+        so every batch is still an aligned, stratified block of the one sequence."""
         if sequence not in SEQUENCES:
             raise ValueError(f"coverage sequence must be one of {', '.join(SEQUENCES)}")
-        if sequence == "sobol" and batch & (batch - 1):
-            raise ValueError(f"a Sobol coverage batch must be a power of 2, got {batch}")
+        for size in (batch, late_batch):
+            if sequence == "sobol" and size & (size - 1):
+                raise ValueError(f"a Sobol coverage batch must be a power of 2, got {size}")
+        if late_batch and (late_after % batch or late_after % late_batch):
+            raise ValueError(
+                f"late_after ({late_after}) must be a multiple of both batches "
+                f"({batch}, {late_batch})"
+            )
+        self._late = (late_batch, late_after)
         self._seed = seed
         self._spaces = spaces
         self._type_index = {name: i for i, name in enumerate(sorted(spaces))}
@@ -68,7 +85,7 @@ class Coverage:
                 if self._sequence == "sobol"
                 else qmc.LatinHypercube(d=space.dim, rng=rng)
             )
-            cube = _Hypercube(engine, space, self._batch)
+            cube = _Hypercube(engine, space)
             self._cubes[(aspect, action)] = cube
         return cube
 
@@ -85,8 +102,11 @@ class Coverage:
         cube = self._cube(aspect, action)
         if cube.next == len(cube.points):
             # project guards the half-open end against rounding
-            cube.points = space.project(space.from_unit(cube.engine.random(cube.batch)))
+            late_batch, late_after = self._late
+            size = late_batch if late_batch and cube.drawn >= late_after else self._batch
+            cube.points = space.project(space.from_unit(cube.engine.random(size)))
             cube.next = 0
+            cube.drawn += size
         return cube.points[cube.next :]
 
     def take(self, aspect: str, action: str, index: int) -> np.ndarray:

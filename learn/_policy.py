@@ -115,7 +115,14 @@ class ImslPolicy:
         self._model = model
         self._rng = rng
         self._rule = RULES[config.rule]
-        self._coverage = Coverage(seed, model.spaces, config.lhs_batch, config.coverage)
+        self._coverage = Coverage(
+            seed,
+            model.spaces,
+            config.lhs_batch,
+            config.coverage,
+            config.late_batch,
+            config.late_after,
+        )
         # "plan": GRASPs selected in a row at the current aspect (a failed GRASP leaves the robot
         # where it was, so these all start from the same pose). Moves only inside select.
         self._last_aspect: str | None = None

@@ -203,3 +203,29 @@ def test_unusable_runs_fail_with_one_line(tmp_path: Path, run_manifest) -> None:
     with pytest.raises(TraceError, match="no parts") as err:
         trace_run(run)
     assert "\n" not in str(err.value)
+
+
+def test_the_forward_model_is_traced_under_both_densities() -> None:
+    from analyze.forward_model import orbit_queries
+    from analyze.forward_model import score as forward_score
+    from analyze.offline_world import WorldData
+    from learn import Model
+
+    # A three-region circle, A B C, and the hand-made walk scored on it every 3 actions.
+    n = 90
+    phi = np.arange(n) * 2 * math.pi / n - math.pi
+    queries = orbit_queries(WorldData(phi, tuple(["A"] * 30 + ["B"] * 30 + ["C"] * 30), ()), 45)
+    table = make_table(WALK)
+    trace = error_trace(validate(table), "diffvar", CONFIG, forward=[queries], forward_every=3)
+    assert set(trace.forward) == {"orbit_ll", "orbit_kl", "orbit_student_ll", "orbit_student_kl"}
+    model = Model(CONFIG, "diffvar")
+    log = validate(table)
+    for i in range(log.n):  # the last action is always scored
+        model.update(log.aspect_before[i], log.action[i], log.rho(i), log.aspect_after[i], i)
+    last = log.n - 1
+    for predictive, tag in (("plugin", ""), ("student", "_student")):
+        assert (
+            trace.forward[f"orbit{tag}_ll"][last]
+            == forward_score(model.atg, queries, predictive=predictive).log_likelihood
+        )
+    assert trace.forward["orbit_student_ll"][last] != trace.forward["orbit_ll"][last]

@@ -46,3 +46,31 @@ def test_streams_do_not_depend_on_discovery_order():
 
 def test_release_has_no_parameters():
     assert Coverage(0, SPACES, 4).next("ARtag:0 | grasp", "RELEASE").shape == (0,)
+
+
+def test_a_late_batch_takes_over_aligned_and_keeps_the_sequence_and_its_strata():
+    space = SPACES["ORBIT"]
+    plain = Coverage(5, SPACES, 8, "sobol")
+    late = Coverage(5, SPACES, 8, "sobol", late_batch=32, late_after=32)
+    sizes, points = [], []
+    for _ in range(4 + 2):  # four batches of 8, then two of 32
+        batch = late.remaining("ARtag:0", "ORBIT")
+        sizes.append(len(batch))
+        points += [late.next("ARtag:0", "ORBIT") for _ in range(len(batch))]
+    assert sizes == [8, 8, 8, 8, 32, 32]
+    # The same Sobol sequence, only drawn in other blocks: every point as the plain one's.
+    same = [plain.next("ARtag:0", "ORBIT") for _ in range(len(points))]
+    np.testing.assert_array_equal(np.array(points), np.array(same))
+    # Each late batch is an aligned block of the sequence: one point per stratum of 32.
+    for k in (32, 64):
+        strata = np.floor(space.to_unit(np.array(points[k : k + 32])) * 32).astype(int)
+        assert sorted(strata[:, 0]) == list(range(32))
+
+
+def test_a_late_batch_must_stay_aligned():
+    import pytest
+
+    with pytest.raises(ValueError, match="multiple"):
+        Coverage(0, SPACES, 8, "sobol", late_batch=16, late_after=24)
+    with pytest.raises(ValueError, match="power of 2"):
+        Coverage(0, SPACES, 8, "sobol", late_batch=12, late_after=48)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from analyze.forward_model import grasp_queries, model_edges, orbit_queries, score
+from analyze.forward_model import grasp_queries, model_edges, orbit_queries, own_prior, score
 from analyze.offline_world import GraspRecord, WorldData
 from learn._actions import ORBIT, action_spaces
 from learn._atg import ATG
@@ -158,3 +158,41 @@ def test_student_predictive_is_less_sure_of_boundaries_a_sparse_model_sampled_on
         predict(edges, [0.3], out, predictive="student")
     with pytest.raises(ValueError, match="predictive"):
         predict(edges, [0.3], out, predictive="bogus")
+
+
+def test_scored_student_predictive_beats_the_plugin_on_a_sparse_model_and_matches_a_dense_one():
+    data = _two_region_world()
+    queries = orbit_queries(data, thetas=45)
+    neg_entropy = sum(
+        float(w @ np.where(p > 0, p * np.log(np.where(p > 0, p, 1.0)), 0.0).sum(axis=1))
+        for _, p, w in queries.by_aspect.values()
+    )
+    # A few stratified samples per edge, as after a short run: boundaries barely known.
+    sparse = ATG(SPACES, 0.1)
+    for s, thetas in (("A", (-2.6, -1.4, 0.2, 1.5, 2.7)), ("B", (-2.4, -0.9, 0.6, 1.9, 2.9))):
+        for theta in thetas:
+            i = data.aspects.index(s) + len(data.aspects) // 4  # a start in the middle of s
+            k = round(theta / (2 * math.pi) * len(data.aspects))
+            s2 = data.aspects[(i + k) % len(data.aspects)]
+            sparse.observe(s, "ORBIT", np.array([theta]), s2, 0)
+    plug, stud = score(sparse, queries), score(sparse, queries, predictive="student")
+    assert stud.log_likelihood > plug.log_likelihood + 0.05
+    # The same identity as the plug-in's: a proper distribution scored against the truth.
+    assert stud.log_likelihood + stud.kl == pytest.approx(neg_entropy, abs=1e-9)
+    # Fed the truth's own samples, the predictive tends to the fit: the same score.
+    dense = _learn_dense(data, 45)
+    plug_d, stud_d = score(dense, queries), score(dense, queries, predictive="student")
+    assert stud_d.log_likelihood == pytest.approx(plug_d.log_likelihood, abs=0.01)
+
+
+def test_the_student_prior_is_pooled_from_the_graphs_own_edges():
+    atg = ATG(SPACES, 0.1)
+    # Nothing seen 3 times: the learner's own n = 1 width (0.1 of 2 pi).
+    atg.observe("A", "ORBIT", np.array([0.0]), "A", 0)
+    assert own_prior(atg, "ORBIT") == pytest.approx((0.1 * 2 * math.pi,))
+    for k, theta in enumerate((0.1, -0.1, 0.0)):
+        atg.observe("A", "ORBIT", np.array([theta]), "A", k + 1)
+    fitted = math.sqrt(float(atg.edges[("A", "ORBIT", "A")].sigma[0, 0]))
+    assert own_prior(atg, "ORBIT") == pytest.approx((fitted,))
+    with pytest.raises(ValueError, match="predictive"):
+        score(atg, orbit_queries(_two_region_world(), thetas=45), predictive="bogus")

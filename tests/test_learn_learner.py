@@ -74,16 +74,19 @@ def test_same_seed_same_selections_other_seed_other_selections():
 
 
 @pytest.mark.parametrize(
-    ("policy", "rule", "coverage"),
+    ("policy", "rule", "coverage", "late"),
     [
-        ("imsl", "value", "lhs"),
-        ("imsl", "plan", "sobol"),
-        ("imsl", "plan", "lhs"),
-        ("random", "value", "lhs"),
+        ("imsl", "value", "lhs", {}),
+        ("imsl", "plan", "sobol", {}),
+        ("imsl", "plan", "sobol", {"lhs_batch": 8, "late_batch": 16, "late_after": 16}),
+        ("imsl", "plan", "lhs", {}),
+        ("random", "value", "lhs", {}),
     ],
 )
-def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(policy, rule, coverage):
-    config = LearnerConfig(policy=policy, rule=rule, coverage=coverage)
+def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(
+    policy, rule, coverage, late
+):
+    config = LearnerConfig(policy=policy, rule=rule, coverage=coverage, **late)
     whole = _trace(Learner(config, actions=BOTH, seed=5), 240).to_pylist()
     resumed = Learner(config, actions=BOTH, seed=5)
     resumed.resume(_trace(Learner(config, actions=BOTH, seed=5), 120))
