@@ -19,7 +19,17 @@ class Variant:
 
 
 # The default before the wave-2 learner: coverage over LHS, gamma 0.5, no visit-based stop.
-_OLD: dict[str, Any] = dict(rule="coverage", coverage="lhs", alpha=0.5, gamma=0.5, stop_visits=0)
+_OLD: dict[str, Any] = dict(
+    rule="coverage",
+    coverage="lhs",
+    alpha=0.5,
+    gamma=0.5,
+    stop_visits=0,
+    orbit_batch=0,
+    late_batch=0,
+)
+# Coverage batches of 16 throughout: the `plan` default before the widening schedule.
+_B16: dict[str, Any] = dict(orbit_batch=0, late_batch=0)
 
 VARIANTS: dict[str, Variant] = {
     "random": Variant(LearnerConfig(policy="random")),
@@ -28,22 +38,24 @@ VARIANTS: dict[str, Variant] = {
     "value": Variant(LearnerConfig(rule="value")),
     "coverage-lhs (old default)": Variant(LearnerConfig(**_OLD), "diffvar"),
     "coverage-sobol": Variant(LearnerConfig(rule="coverage")),
-    "plan-lhs": Variant(LearnerConfig(coverage="lhs")),
+    "plan-lhs": Variant(LearnerConfig(coverage="lhs", **_B16)),
     "plan, lookahead 0": Variant(LearnerConfig(lookahead=0.0)),
     "plan, gamma 0.5 alpha 0.5": Variant(LearnerConfig(alpha=0.5, gamma=0.5)),
-    "plan, batch 8": Variant(LearnerConfig(lhs_batch=8)),
-    "plan, batch 32": Variant(LearnerConfig(lhs_batch=32)),
-    "plan, batch 8, lookahead 2": Variant(LearnerConfig(lhs_batch=8, lookahead=2.0)),
-    "plan, batch 8, lookahead 0": Variant(LearnerConfig(lhs_batch=8, lookahead=0.0)),
+    "plan, batch 8": Variant(LearnerConfig(lhs_batch=8, **_B16)),
+    "plan, batch 32": Variant(LearnerConfig(lhs_batch=32, **_B16)),
     "plan, batch 8 then 16 after 64": Variant(LearnerConfig(lhs_batch=8, late_batch=16)),
     "plan, batch 8 then 32 after 64": Variant(LearnerConfig(lhs_batch=8, late_batch=32)),
     "plan, batch 8 then 64 after 64": Variant(LearnerConfig(lhs_batch=8, late_batch=64)),
+    "plan, batch 8 then 128 after 128": Variant(
+        LearnerConfig(lhs_batch=8, late_batch=128, late_after=128)
+    ),
     "plan, batch 8 then 32 after 32": Variant(
         LearnerConfig(lhs_batch=8, late_batch=32, late_after=32)
     ),
     "plan, batch 8 then 16 after 32": Variant(
         LearnerConfig(lhs_batch=8, late_batch=16, late_after=32)
     ),
+    "plan, batch 16 (previous default)": Variant(LearnerConfig(**_B16)),
     "plan (default)": Variant(LearnerConfig()),
 }
 

@@ -29,11 +29,12 @@ class LearnerConfig:
     lookahead: for "plan", the weight of the value waiting at the predicted next aspect.
     lhs_batch: points per coverage batch per (aspect, action type). coverage: "lhs" (a fresh
     Latin hypercube per batch) or "sobol" (one scrambled Sobol sequence per (aspect, type),
-    stratified at every scale; lhs_batch must then be a power of 2). late_batch (0: off): the
-    batch size once an (aspect, type) has drawn late_after points (a multiple of both batches,
-    so the Sobol blocks stay aligned): small batches while the edges' means are being pinned
-    (less reordering, less bias), larger ones later so the values can re-sample the edges still
-    surprising (docs/learner.md). stop_visits: Algorithm 1
+    stratified at every scale; lhs_batch must then be a power of 2). orbit_batch (0: lhs_batch):
+    ORBIT's own batch. late_batch (0: off): every type's batch once an (aspect, type) has drawn
+    late_after points (a multiple of every batch, so the Sobol blocks stay aligned): small
+    batches while the edges' means are being pinned (less reordering, less bias), a wide one
+    later so the values can re-sample the edges still surprising and the values are consumed
+    (docs/learner.md). stop_visits: Algorithm 1
     stops only once every visual aspect was also acted from this often (0: values alone), so a
     graph whose few known edges are consumed cannot stop before its aspects are covered.
     grasp_tries: for "plan", GRASPs at an aspect where none has held yet before its values alone
@@ -52,7 +53,8 @@ class LearnerConfig:
     lookahead: float = 1.0
     lhs_batch: int = 16
     coverage: str = "sobol"
-    late_batch: int = 0
+    orbit_batch: int = 8  # measured: docs/learner.md, coverage batches that widen
+    late_batch: int = 32
     late_after: int = 64
     stop_visits: int = 16
     grasp_tries: int = 24
@@ -79,23 +81,42 @@ class LearnerConfig:
                 self.coverage != "sobol" or not (self.lhs_batch & (self.lhs_batch - 1)),
                 "lhs_batch must be a power of 2 with coverage = sobol",
             ),
-            (
-                isinstance(self.late_batch, int) and self.late_batch >= 0,
-                "late_batch must be an int >= 0",
+            *(
+                (
+                    isinstance(size, int) and size >= 0,
+                    f"{name} must be an int >= 0",
+                )
+                for name, size in (
+                    ("orbit_batch", self.orbit_batch),
+                    ("late_batch", self.late_batch),
+                )
             ),
-            (
-                self.coverage != "sobol" or not (self.late_batch & (self.late_batch - 1)),
-                "late_batch must be a power of 2 with coverage = sobol",
+            *(
+                (
+                    self.coverage != "sobol" or not (size & (size - 1)),
+                    f"{name} must be a power of 2 with coverage = sobol",
+                )
+                for name, size in (
+                    ("orbit_batch", self.orbit_batch),
+                    ("late_batch", self.late_batch),
+                )
+                if isinstance(size, int)
             ),
             (
                 not self.late_batch
                 or (
                     isinstance(self.late_after, int)
                     and self.late_after >= 0
-                    and self.late_after % self.lhs_batch == 0
-                    and self.late_after % self.late_batch == 0
+                    and all(
+                        isinstance(b, int) and b > 0 and self.late_after % b == 0
+                        for b in (
+                            self.lhs_batch,
+                            self.orbit_batch or self.lhs_batch,
+                            self.late_batch,
+                        )
+                    )
                 ),
-                "late_after must be an int >= 0, a multiple of lhs_batch and late_batch",
+                "late_after must be an int >= 0, a multiple of every batch",
             ),
             (
                 isinstance(self.stop_visits, int) and self.stop_visits >= 0,

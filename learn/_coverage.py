@@ -51,20 +51,25 @@ class Coverage:
         sequence: str = "lhs",
         late_batch: int = 0,
         late_after: int = 0,
+        batches: dict[str, int] | None = None,
     ) -> None:
-        """`late_batch` (0: never) replaces `batch` once an (aspect, type) has drawn `late_after`
-        points; with Sobol both batches and `late_after` are aligned (powers of 2, multiples),
-        so every batch is still an aligned, stratified block of the one sequence."""
+        """`batches` overrides `batch` per action type; `late_batch` (0: never) replaces the
+        batch once an (aspect, type) has drawn `late_after` points. With Sobol every batch and
+        `late_after` are aligned (powers of 2, multiples), so every batch is still an aligned,
+        stratified block of the one sequence."""
         if sequence not in SEQUENCES:
             raise ValueError(f"coverage sequence must be one of {', '.join(SEQUENCES)}")
-        for size in (batch, late_batch):
+        early = {name: (batches or {}).get(name, batch) for name in spaces}
+        for size in (*early.values(), late_batch):
             if sequence == "sobol" and size & (size - 1):
                 raise ValueError(f"a Sobol coverage batch must be a power of 2, got {size}")
-        if late_batch and (late_after % batch or late_after % late_batch):
-            raise ValueError(
-                f"late_after ({late_after}) must be a multiple of both batches "
-                f"({batch}, {late_batch})"
-            )
+        for size in early.values():
+            if late_batch and (late_after % size or late_after % late_batch):
+                raise ValueError(
+                    f"late_after ({late_after}) must be a multiple of both batches "
+                    f"({size}, {late_batch})"
+                )
+        self._early = early
         self._late = (late_batch, late_after)
         self._seed = seed
         self._spaces = spaces
@@ -103,7 +108,8 @@ class Coverage:
         if cube.next == len(cube.points):
             # project guards the half-open end against rounding
             late_batch, late_after = self._late
-            size = late_batch if late_batch and cube.drawn >= late_after else self._batch
+            early = self._early[action]
+            size = late_batch if late_batch and cube.drawn >= late_after else early
             cube.points = space.project(space.from_unit(cube.engine.random(size)))
             cube.next = 0
             cube.drawn += size

@@ -122,6 +122,7 @@ class ImslPolicy:
             config.coverage,
             config.late_batch,
             config.late_after,
+            {"ORBIT": config.orbit_batch} if config.orbit_batch else None,
         )
         # "plan": GRASPs selected in a row at the current aspect (a failed GRASP leaves the robot
         # where it was, so these all start from the same pose). Moves only inside select.

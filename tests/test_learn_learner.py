@@ -111,19 +111,37 @@ def test_plan_rule_is_deterministic_tries_each_type_and_spends_whole_batches():
     assert set(a.column("selection").to_pylist()) == {"coverage"}
     rows = a.to_pylist()
     assert {"ORBIT", "GRASP", "RELEASE"} <= {r["action"] for r in rows}
-    # Reordering must not change *which* points are used: at every aspect, each completed
-    # batch of 16 ORBIT thetas has one point in each of the 16 strata.
+    assert _check_orbit_strata(rows, config) >= (4, 0)
+
+
+def _check_orbit_strata(rows, config) -> tuple[int, int]:
+    """Reordering must not change *which* points are used: at every aspect, each completed ORBIT
+    batch (orbit_batch points until late_after were drawn, then late_batch) has one point in each
+    of its strata. Returns the (early, late) batches checked."""
     by_aspect: dict[str, list[float]] = {}
     for r in rows:
         if r["action"] == "ORBIT":
             by_aspect.setdefault(r["aspect_before"], []).append(r["rho"][0])
-    checked = 0
+    checked = [0, 0]
     for thetas in by_aspect.values():
-        for k in range(0, len(thetas) - 15, 16):
-            strata = np.floor((np.array(thetas[k : k + 16]) + math.pi) / (2 * math.pi) * 16)
-            assert sorted(strata.astype(int)) == list(range(16))
-            checked += 1
-    assert checked >= 2
+        k = 0
+        while True:
+            late = k >= config.late_after
+            size = config.late_batch if late else config.orbit_batch
+            if k + size > len(thetas):
+                break
+            strata = np.floor((np.array(thetas[k : k + size]) + math.pi) / (2 * math.pi) * size)
+            assert sorted(strata.astype(int)) == list(range(size))
+            checked[late] += 1
+            k += size
+    return checked[0], checked[1]
+
+
+def test_plan_rule_spends_its_widened_late_batches_whole_too():
+    config = LearnerConfig(orbit_batch=4, late_batch=16, late_after=16)
+    rows = _trace(Learner(config, seed=3), 300).to_pylist()
+    early, late = _check_orbit_strata(rows, config)
+    assert early >= 8 and late >= 4
 
 
 def test_resume_rejects_a_log_from_another_seed():
