@@ -127,7 +127,7 @@ def _check_orbit_strata(rows, config) -> tuple[int, int]:
         k = 0
         while True:
             late = k >= config.late_after
-            size = config.late_batch if late else config.orbit_batch
+            size = config.late_batch if late else (config.orbit_batch or config.lhs_batch)
             if k + size > len(thetas):
                 break
             strata = np.floor((np.array(thetas[k : k + size]) + math.pi) / (2 * math.pi) * size)
