@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import signal
 import threading
@@ -410,6 +411,12 @@ def _loop(
             if request.policy == "imsl" and learner.converged():
                 break  # Algorithm 1: no value left anywhere (the baseline runs its budget)
         log.flush()
+    except Exception:
+        # A failed step or commit (a full disk, a killed recording writer): the run keeps its
+        # last committed segment, and says so, so that --resume continues it.
+        with contextlib.suppress(Exception):
+            log.set_status("interrupted")
+        raise
     finally:
         bar.close()
     log.set_status("interrupted" if interrupted else "complete")

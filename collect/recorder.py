@@ -18,6 +18,7 @@ could rename a recording into a run folder a `--resume` is writing.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import pickle
@@ -28,10 +29,15 @@ import threading
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from atglab.errors import AtgError
 from collect.background import lower_priority
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the child imports this very code
+
+
+class RecorderError(AtgError, RuntimeError):
+    """The writer process is gone: what it had not written is not committed."""
 
 
 class RecordingWriter:
@@ -62,16 +68,24 @@ class RecordingWriter:
                 stdin.flush()
                 error = pickle.load(stdout)
             except (OSError, EOFError, pickle.UnpicklingError) as exc:
-                code = self._child.poll()
-                raise RuntimeError(f"the recording writer process died (exit code {code})") from exc
+                raise RecorderError(f"{path}: {self._death()}") from exc
         if error is not None:
             raise error
+
+    def _death(self) -> str:
+        try:
+            code = self._child.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            return f"the recording writer process {self._child.pid} stopped answering"
+        how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+        return f"the recording writer process {self._child.pid} died ({how})"
 
     def close(self) -> None:
         """Let the child finish and exit (idempotent)."""
         with self._lock:
             if self._child.stdin is not None and not self._child.stdin.closed:
-                self._child.stdin.close()
+                with contextlib.suppress(OSError):  # a dead child: write() has said so already
+                    self._child.stdin.close()
             self._child.wait()
             if self._child.stdout is not None:
                 self._child.stdout.close()

@@ -275,6 +275,29 @@ def test_sigint_commits_and_marks_interrupted(tmp_path, reference, config_file) 
     assert read_table(out, "experiences").equals(read_table(reference, "experiences"))
 
 
+@pytest.mark.slow
+def test_killed_recording_writer_stops_the_run_cleanly(tmp_path, reference, config_file) -> None:
+    out = tmp_path / "runs" / "reference"
+    proc = _start_after_first_commit(out, config_file, subprocess.PIPE)
+    writers = [
+        p
+        for p in _descendants(proc.pid)
+        if b"collect.recorder" in Path(f"/proc/{p}/cmdline").read_bytes()
+    ]
+    assert len(writers) == 1
+    os.kill(writers[0], signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2, stderr
+    assert "Traceback" not in stderr
+    assert "recording writer process" in stderr and len(stderr.strip().splitlines()) == 1
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["steps_committed"] < STEPS
+    done = _run(_args(out, config_file, "--resume"))
+    assert done.returncode == 0, done.stderr
+    assert read_table(out, "experiences").equals(read_table(reference, "experiences"))
+    assert len(list(out.glob("recording-*.rrd"))) == len(list(reference.glob("recording-*.rrd")))
+
+
 # The bad-input tests call the CLI's main() in this process (a subprocess costs ~2 s of imports
 # each); test_bad_flags_exit_2_from_the_command_line keeps the real entry point covered.
 def _main_exit(args: list[str], capsys) -> tuple[int, str]:
