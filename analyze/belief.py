@@ -255,6 +255,19 @@ def filter_step(
     return out, log_ev
 
 
+def monitor_belief(filters: np.ndarray, decided: int) -> np.ndarray:
+    """A joint belief for choosing the monitor's action: half the mass on the decided object,
+    half spread over the others, each object in its own filter's aspect belief. Its expected
+    information gain is largest where the decided model and the others predict differently,
+    which is what a swap would show."""
+    n = len(filters)
+    if n < 2:
+        return filters.copy()
+    weights = np.full(n, 0.5 / (n - 1))
+    weights[decided] = 0.5
+    return weights[:, None] * filters
+
+
 def cusum_update(stat: np.ndarray, log_ev: np.ndarray, decided: int) -> np.ndarray:
     """Page's CUSUM of the log-likelihood ratio of each object against the decided one:
     S_o <- max(0, S_o + log p_o(z) - log p_decided(z)); S_decided stays 0. A swap to o shows as

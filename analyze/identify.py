@@ -43,6 +43,7 @@ from analyze.belief import (
     cusum_update,
     filter_step,
     initial_belief,
+    monitor_belief,
     object_filters,
     object_marginal,
     predict_belief,
@@ -57,6 +58,7 @@ from learn.forward import PREDICTIVES
 
 POLICIES = ("infogain", "random")
 DETECTORS = ("cusum", "run")
+GRASP_CANDIDATES = ("grid", "learned", "both")
 DEFAULT_ROOT = Path("data/identify")
 
 EPISODES = pa.schema(
@@ -106,7 +108,17 @@ class IdentifyConfig:
     actions: tuple[str, ...] = ("ORBIT", "GRASP")
     orbit_candidates: int = 16  # thetas evenly over [-pi, pi)
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
+    # Which GRASP rhos are candidates: the fixed grid over the box, the means of the library's
+    # learned GRASP edges seen >= learned_min_n times (where some model has data; merged within
+    # learned_merge m per axis), or both.
+    grasp_candidates: str = "grid"
+    learned_min_n: int = 2
+    learned_merge: float = 0.02
     monitor: int = 0  # actions after the decision, watched for a swap
+    # How the monitor's actions are chosen: "random" (it has other work to do) or "infogain"
+    # (it checks: the candidate that best tells the decided object from the others, given each
+    # object's aspect filter; analyze.belief.monitor_belief).
+    monitor_policy: str = "random"
     swap: bool = False
     # The swap detector: "cusum" flags when another object's CUSUM log-likelihood ratio against
     # the decided one (analyze.belief.cusum_update) passes cusum_h: that object explains the
@@ -138,23 +150,72 @@ class IdentifyConfig:
             raise ValueError(f"cusum_h must be > 0, got {self.cusum_h!r}")
         if self.orbit_candidates < 1:
             raise ValueError(f"orbit_candidates must be >= 1, got {self.orbit_candidates!r}")
+        if self.grasp_candidates not in GRASP_CANDIDATES:
+            raise ValueError(
+                f"grasp_candidates must be one of {', '.join(GRASP_CANDIDATES)}, "
+                f"got {self.grasp_candidates!r}"
+            )
+        if self.learned_min_n < 1 or not self.learned_merge >= 0.0:
+            raise ValueError("learned_min_n must be >= 1 and learned_merge >= 0")
+        if self.monitor_policy not in POLICIES:
+            raise ValueError(
+                f"monitor_policy must be one of {', '.join(POLICIES)}, got {self.monitor_policy!r}"
+            )
+
+
+def learned_grasps(lib: Library, min_n: int, merge: float) -> list[tuple[float, ...]]:
+    """The means of the library's GRASP edges seen >= min_n times, most-seen first, each kept
+    only if no kept one lies within `merge` on every axis: the rhos at which some model has
+    evidence, so a candidate there is one the models can disagree about for a reason."""
+    edges = [
+        e
+        for out in lib.out
+        for edges in out.values()
+        for e in edges
+        if e.action == "GRASP" and e.n >= min_n
+    ]
+    edges.sort(key=lambda e: (-e.n, tuple(e.mu), e.aspect_from, e.aspect_to))
+    kept: list[tuple[float, ...]] = []
+    for e in edges:
+        rho = tuple(round(float(v), 4) for v in e.mu)
+        if not any(max(abs(a - b) for a, b in zip(rho, k, strict=True)) <= merge for k in kept):
+            kept.append(rho)
+    return kept
 
 
 def candidates(
-    cfg: IdentifyConfig, grasp_low: Sequence[float], grasp_high: Sequence[float]
+    cfg: IdentifyConfig,
+    grasp_low: Sequence[float],
+    grasp_high: Sequence[float],
+    lib: Library | None = None,
 ) -> list[tuple[str, tuple[float, ...]]]:
-    """The fixed candidate set of (action, rho) the policies choose among (not while grasping)."""
+    """The fixed candidate set of (action, rho) the policies choose among (not while grasping).
+
+    The learned GRASP candidates need the library (`lib`); they are clipped into the box."""
     out: list[tuple[str, tuple[float, ...]]] = []
     if "ORBIT" in cfg.actions:
         n = cfg.orbit_candidates
         out += [("ORBIT", (-math.pi + 2 * math.pi * k / n,)) for k in range(n)]
     if "GRASP" in cfg.actions:
-        axes = [
-            np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
-            for lo, hi, k in zip(grasp_low, grasp_high, cfg.grasp_grid, strict=True)
-        ]
-        grid = [(float(x), float(y), float(z)) for x in axes[0] for y in axes[1] for z in axes[2]]
-        out += [("GRASP", rho) for rho in grid]
+        if cfg.grasp_candidates in ("grid", "both"):
+            axes = [
+                np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
+                for lo, hi, k in zip(grasp_low, grasp_high, cfg.grasp_grid, strict=True)
+            ]
+            out += [
+                ("GRASP", (float(x), float(y), float(z)))
+                for x in axes[0]
+                for y in axes[1]
+                for z in axes[2]
+            ]
+        if cfg.grasp_candidates in ("learned", "both"):
+            if lib is None:
+                raise ValueError("learned GRASP candidates need the library")
+            lo, hi = np.asarray(grasp_low, float), np.asarray(grasp_high, float)
+            for rho in learned_grasps(lib, cfg.learned_min_n, cfg.learned_merge):
+                clipped = tuple(float(v) for v in np.clip(rho, lo, hi))
+                if ("GRASP", clipped) not in out:
+                    out.append(("GRASP", clipped))
     return out
 
 
@@ -232,7 +293,7 @@ def run_episode(
     from collect.config import WorldConfig
 
     box = WorldConfig()
-    cands = candidates(cfg, box.grasp_low, box.grasp_high)
+    cands = candidates(cfg, box.grasp_low, box.grasp_high, lib)
     rng = make_rng(seed, Stream.IDENTIFY)
     robot = _Robot(hidden, seed)
     bcfg = cfg.belief
@@ -263,7 +324,9 @@ def run_episode(
         if keep_frames and robot.rgb is not None:
             frames.append((t, robot.rgb, robot.aspect, p.tolist()))
 
-    def pick(policy: str) -> tuple[str, tuple[float, ...], float | None]:
+    def pick(
+        policy: str, decided: int | None = None
+    ) -> tuple[str, tuple[float, ...], float | None]:
         if robot.world.grasping:
             return "RELEASE", (), None
         if policy == "random":
@@ -272,7 +335,10 @@ def run_episode(
             of_kind = [c for c in cands if c[0] == kind]
             action, rho = of_kind[int(rng.integers(len(of_kind)))]
             return action, rho, None
-        best, gains = choose(b, lib, cands, bcfg)
+        # Identifying: the joint belief; monitoring: the decided object against the others,
+        # each in the aspect its own filter believes.
+        belief = b if decided is None else monitor_belief(filters, decided)
+        best, gains = choose(belief, lib, cands, bcfg)
         return cands[best][0], cands[best][1], float(gains[best])
 
     record(0, "start", None, (), None, None, None, hidden)
@@ -307,7 +373,7 @@ def run_episode(
     threshold = -math.log(cfg.surprise_p)
     stat = np.zeros(len(lib.objects))
     for m in range(1, cfg.monitor + 1):
-        action, rho, _ = pick("random")
+        action, rho, _ = pick(cfg.monitor_policy, decision)
         before = robot.aspect
         robot.act(action, rho)
         surp = surprise(b, lib, decision, action, rho, robot.aspect, bcfg)
@@ -392,7 +458,9 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "surprise_run": cfg.surprise_run,
         "predictive": cfg.belief.predictive,
         "orbit_candidates": cfg.orbit_candidates,
+        "grasp_candidates": cfg.grasp_candidates,
         "monitor": cfg.monitor,
+        "monitor_policy": cfg.monitor_policy,
     }
     if cfg.monitor:
         swapped = [r for r in rows if r["swap_to"] is not None]
@@ -470,6 +538,30 @@ def add_command(subparsers) -> None:
         help="ORBIT thetas evenly over [-pi, pi)",
     )
     parser.add_argument(
+        "--grasp-candidates",
+        choices=GRASP_CANDIDATES,
+        default=defaults.grasp_candidates,
+        help="GRASP rhos: the fixed grid, the library's learned GRASP edge means, or both",
+    )
+    parser.add_argument(
+        "--monitor-policy",
+        choices=POLICIES,
+        default=defaults.monitor_policy,
+        help="the monitor's actions: random, or infogain (decided object against the others)",
+    )
+    parser.add_argument(
+        "--grasp-candidates",
+        choices=GRASP_CANDIDATES,
+        default=defaults.grasp_candidates,
+        help="GRASP rhos: the fixed grid, the library's learned GRASP edge means, or both",
+    )
+    parser.add_argument(
+        "--monitor-policy",
+        choices=POLICIES,
+        default=defaults.monitor_policy,
+        help="the monitor's actions: random, or infogain (decided object against the others)",
+    )
+    parser.add_argument(
         "--detector", choices=DETECTORS, default=defaults.detector, help="swap detector"
     )
     parser.add_argument(
@@ -499,6 +591,8 @@ def _run(args) -> int:
             monitor=args.monitor,
             swap=args.swap,
             orbit_candidates=args.orbit_candidates,
+            grasp_candidates=args.grasp_candidates,
+            monitor_policy=args.monitor_policy,
             detector=args.detector,
             cusum_h=args.cusum_threshold,
             belief=BeliefConfig(predictive=args.predictive),

@@ -224,6 +224,54 @@ def test_a_real_swap_to_the_mirror_image_is_flagged_by_the_cusum_monitor() -> No
     assert len(monitor) == 3 and max(monitor) <= cfg.cusum_h
 
 
+def test_learned_grasp_candidates_come_from_the_library_edges() -> None:
+    from analyze.identify import learned_grasps
+
+    def grasp(s: str, s2: str, n: int, mu: tuple[float, float, float]) -> ModelEdge:
+        return ModelEdge(s, "GRASP", s2, n, mu, (1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4))
+
+    a = (("a", "a | grasp"), (grasp("a", "a | grasp", 9, (0.0, 0.0, 0.05)),
+                              grasp("a", "a", 1, (0.09, 0.0, 0.19))))  # fmt: skip
+    b = (("a", "a | grasp"), (grasp("a", "a | grasp", 4, (0.01, 0.0, 0.055)),
+                              grasp("a", "a", 3, (0.15, 0.0, -0.02))))  # fmt: skip
+    lib = Library.build({"A": a, "B": b})
+    # n = 1 is left out, B's (0.01, 0, 0.055) merges into A's more-seen one.
+    assert learned_grasps(lib, 2, 0.02) == [(0.0, 0.0, 0.05), (0.15, 0.0, -0.02)]
+    assert learned_grasps(lib, 2, 0.0) == [(0.0, 0.0, 0.05), (0.01, 0.0, 0.055), (0.15, 0.0, -0.02)]
+    low, high = (-0.10, -0.05, -0.08), (0.10, 0.05, 0.20)
+    learned = candidates(IdentifyConfig(grasp_candidates="learned"), low, high, lib)
+    assert [rho for action, rho in learned if action == "GRASP"] == [
+        (0.0, 0.0, 0.05),
+        (0.10, 0.0, -0.02),  # clipped into the GRASP box
+    ]
+    both = candidates(IdentifyConfig(grasp_candidates="both"), low, high, lib)
+    assert len(both) == 16 + 9 + 2
+    with pytest.raises(ValueError, match="library"):
+        candidates(IdentifyConfig(grasp_candidates="learned"), low, high)
+
+
+def test_monitor_belief_weighs_the_decided_object_against_the_rest() -> None:
+    import numpy as np
+
+    from analyze.belief import BeliefConfig, choose, monitor_belief, object_filters
+
+    lib = Library.build(
+        {
+            "A": _cycle_model([0, 1, 2, 3]),
+            "B": _cycle_model([0, 3, 2, 1]),
+            "C": _cycle_model([0, 1, 2, 3]),
+        }  # fmt: skip
+    )
+    f = object_filters(lib, "ARtag:0 ARtag:4", BeliefConfig())
+    b = monitor_belief(f, 0)
+    np.testing.assert_allclose(b.sum(axis=1), [0.5, 0.25, 0.25])
+    # From a single-face view a quarter turn is where A (= C) and its mirror B differ; a half
+    # turn lands on the same opposite face for all of them.
+    cands = [("ORBIT", (math.pi,)), ("ORBIT", (math.pi / 4,))]
+    best, gains = choose(b, lib, cands, BeliefConfig())
+    assert best == 1 and gains[1] > gains[0] + 0.1
+
+
 def test_identify_config_refuses_bad_detector_settings() -> None:
     with pytest.raises(ValueError, match="detector"):
         IdentifyConfig(detector="bogus")
@@ -232,3 +280,7 @@ def test_identify_config_refuses_bad_detector_settings() -> None:
     with pytest.raises(ValueError, match="orbit_candidates"):
         IdentifyConfig(orbit_candidates=0)
     assert len(candidates(IdentifyConfig(orbit_candidates=32), (0, 0, 0), (1, 1, 1))) == 32 + 9
+    with pytest.raises(ValueError, match="grasp_candidates"):
+        IdentifyConfig(grasp_candidates="everywhere")
+    with pytest.raises(ValueError, match="monitor_policy"):
+        IdentifyConfig(monitor_policy="always")
