@@ -550,18 +550,6 @@ def add_command(subparsers) -> None:
         help="the monitor's actions: random, or infogain (decided object against the others)",
     )
     parser.add_argument(
-        "--grasp-candidates",
-        choices=GRASP_CANDIDATES,
-        default=defaults.grasp_candidates,
-        help="GRASP rhos: the fixed grid, the library's learned GRASP edge means, or both",
-    )
-    parser.add_argument(
-        "--monitor-policy",
-        choices=POLICIES,
-        default=defaults.monitor_policy,
-        help="the monitor's actions: random, or infogain (decided object against the others)",
-    )
-    parser.add_argument(
         "--detector", choices=DETECTORS, default=defaults.detector, help="swap detector"
     )
     parser.add_argument(
