@@ -115,10 +115,11 @@ class IdentifyConfig:
     learned_min_n: int = 2
     learned_merge: float = 0.02
     monitor: int = 0  # actions after the decision, watched for a swap
-    # How the monitor's actions are chosen: "random" (it has other work to do) or "infogain"
-    # (it checks: the candidate that best tells the decided object from the others, given each
-    # object's aspect filter; analyze.belief.monitor_belief).
-    monitor_policy: str = "random"
+    # How the monitor's actions are chosen: "infogain" (it checks: the candidate that best tells
+    # the decided object from the others, given each object's aspect filter;
+    # analyze.belief.monitor_belief) or "random" (the earlier monitor: it has other work to do).
+    # Chosen on root seed 0: swaps within 3 21/30 vs 16/30, false alarms 2/50 vs 4/50 at h = 4.
+    monitor_policy: str = "infogain"
     swap: bool = False
     # The swap detector: "cusum" flags when another object's CUSUM log-likelihood ratio against
     # the decided one (analyze.belief.cusum_update) passes cusum_h: that object explains the
