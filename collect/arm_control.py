@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from collect.base_control import BaseControl
-from collect.controllers import clip_norm, control_basis_step
+from collect.controllers import clip_norm, control_basis_floats
 from collect.scene import ARM_HOME, HAND_RADIUS, HANDS
 from collect.sim import Sim
 
@@ -51,9 +51,9 @@ class ArmControl:
             worst = max(worst, math.hypot(*err.tolist()))
             mujoco.mj_jacSite(sim.model, data, self._jac, None, ix.site[hand])
             jac = self._jac[:, ix.arm_dof[hand]]
-            dq = control_basis_step(jac, clip_norm(err, 0.05), ctl.arm_gain)
+            dq = control_basis_floats(jac, clip_norm(err, 0.05), ctl.arm_gain)
             q = data.qpos[ix.arm_qpos[hand]]
-            data.ctrl[ix.arm_act[hand]] = q + [min(max(d, -0.1), 0.1) for d in dq.tolist()]
+            data.ctrl[ix.arm_act[hand]] = q + [min(max(d, -0.1), 0.1) for d in dq]
         return worst
 
     def arm_speed(self) -> float:

@@ -22,11 +22,17 @@ def control_basis_step(jacobian: np.ndarray, dphi: np.ndarray, kappa: float) -> 
     SVD, which ran at every physics step and was the control loop's largest cost. A (nearly)
     singular J, or any other shape, goes through pinv.
     """
+    return np.array(control_basis_floats(jacobian, dphi, kappa))
+
+
+def control_basis_floats(jacobian: np.ndarray, dphi: np.ndarray, kappa: float) -> list[float]:
+    """`control_basis_step` as a list of floats (the arms' loop wants floats, at every physics
+    step of a grasp, so it skips the array in between)."""
     if jacobian.shape == (3, 3):
         du = _solve3(jacobian.tolist(), dphi.tolist())
         if du is not None:
-            return np.array(du) * kappa
-    return kappa * np.linalg.pinv(jacobian) @ dphi
+            return [d * kappa for d in du]  # float64 products, as the array's were
+    return (kappa * np.linalg.pinv(jacobian) @ dphi).tolist()
 
 
 def _solve3(a: list[list[float]], b: list[float]) -> tuple[float, float, float] | None:

@@ -380,6 +380,19 @@ class Sim:
             out.append(Wrench(hand, w[:3], w[3:], self.hand_position(hand)))
         return out[0], out[1]
 
+    def contact_forces(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Both wrists' tared, noise-free forces and the wrist sites' positions (left, right):
+        `wrenches(noisy=False)`'s forces and positions, bit for bit, without its torques and
+        records (the squeeze reads these at every physics step)."""
+        forces, positions = [], []
+        data, ix, tare = self.data, self.ix, self.book.tare
+        for i, hand in enumerate(HANDS):
+            f_adr = ix.sensor[hand][0]
+            rot = data.site_xmat[ix.site[hand]].reshape(3, 3)
+            forces.append(-(rot @ data.sensordata[f_adr : f_adr + 3]) - tare[i][:3])
+            positions.append(data.site_xpos[ix.site[hand]].copy())
+        return forces, positions
+
     def tare(self) -> None:
         self.book.tare = np.stack([self.raw_wrench(h) for h in HANDS])
 

@@ -143,25 +143,25 @@ class Squeeze:
 
         def step() -> bool:
             sim.aim_head(look)
-            wrenches = sim.wrenches(noisy=False)
+            forces, positions = sim.contact_forces()
             state["n"] += 1
             if state["n"] % 10 == 0:
                 samples.append(WrenchSample(sim.sim_time, sim.wrenches(noisy=True)))
-            for w in wrenches:
-                magnitude = float(np.linalg.norm(w.force))
+            for force in forces:
+                magnitude = float(np.linalg.norm(force))
                 if (
                     magnitude > 2 * ctl.contact_force
-                    and abs(float(w.force @ lateral)) < ctl.squeeze_cos_min * magnitude
+                    and abs(float(force @ lateral)) < ctl.squeeze_cos_min * magnitude
                 ):
                     # Pressing on a face slanted to the squeeze (a cube seen corner-on) or on an
                     # edge: the squeeze would shove or tip the object, never hold it.
                     return fail("slanted")
-            compression = [float(w.force @ outward[i]) for i, w in enumerate(wrenches)]
+            compression = [float(force @ outward[i]) for i, force in enumerate(forces)]
             if all(touched):  # the common force target ramps up only once both hands touch
                 state["ref"] = min(ctl.squeeze_force, state["ref"] + ctl.squeeze_ramp * dt)
                 # The hands' real separation (the targets run ahead of them by the servos' give):
                 # a rigid object yields a few millimetres at F*, an object slipping out more.
-                width = float((wrenches[0].position - wrenches[1].position) @ lateral)
+                width = float((positions[0] - positions[1]) @ lateral)
                 if math.isnan(state["touch_width"]):
                     state["touch_width"] = width
                 if state["touch_width"] - width > ctl.squeeze_travel:

@@ -118,3 +118,18 @@ def test_grasps_do_not_tip_or_shove_a_wide_object(obj: str) -> None:
         world.close()
     assert max(c.tilt for _, c in results) <= MAX_TILT
     assert max(c.moved for _, c in results) <= MAX_MOVED
+
+
+def test_the_squeeze_reads_the_same_forces_as_the_wrench_record() -> None:
+    """`Sim.contact_forces`, read at every squeeze step, is `wrenches(noisy=False)` bit for bit."""
+    world = World(seed=1)
+    try:
+        world.grasp(np.zeros(3), world.object_position())
+        assert world.grasping  # face-on at the centre: the hands press on the cube
+        forces, positions = world.sim.contact_forces()
+        wrenches = world.sim.wrenches(noisy=False)
+    finally:
+        world.close()
+    for force, position, wrench in zip(forces, positions, wrenches, strict=True):
+        assert force.tobytes() == wrench.force.tobytes() and np.linalg.norm(force) > 1.0
+        assert position.tobytes() == wrench.position.tobytes()
