@@ -40,7 +40,7 @@ def _solve3(a: list[list[float]], b: list[float]) -> tuple[float, float, float] 
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a
     m0, m1, m2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0  # cofactors, row 0
     det = a0 * m0 + a1 * m1 + a2 * m2
-    scale = max(abs(v) for row in a for v in row)
+    scale = max(abs(a0), abs(a1), abs(a2), abs(b0), abs(b1), abs(b2), abs(c0), abs(c1), abs(c2))
     if not abs(det) > 1e-12 * scale**3:  # also catches NaN
         return None
     y0, y1, y2 = b
