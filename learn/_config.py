@@ -53,8 +53,8 @@ class LearnerConfig:
     lookahead: float = 1.0
     lhs_batch: int = 16
     coverage: str = "sobol"
-    orbit_batch: int = 0
-    late_batch: int = 0
+    orbit_batch: int = 8  # measured: docs/learner.md, coverage batches that widen
+    late_batch: int = 32
     late_after: int = 64
     stop_visits: int = 16
     grasp_tries: int = 24
