@@ -46,7 +46,10 @@ def run(tmp_path_factory) -> Path:
 def test_a_short_run_replays_exactly_and_sees_only_documented_aspects(short_run: Path) -> None:
     log = read_table(short_run, "experiences").to_pylist()
     assert [r["step"] for r in log] == list(range(20))
-    model = Model(load_config(short_run), "diffvar")
+    # Replayed with the run's own reward (the collector's, `meanvar`): only that one reproduces
+    # the logged rewards once an edge is seen a second time.
+    reward = json.loads((short_run / "manifest.json").read_text())["reward"]
+    model = Model(load_config(short_run), reward)
     for r in log:
         update = model.update(
             r["aspect_before"], r["action"], r["rho"], r["aspect_after"], r["step"]
