@@ -127,9 +127,64 @@ def add_command(subparsers) -> None:
     parser.add_argument("--z", type=float, default=0.0, help="rho z, m (default: 0)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default: 0)")
     parser.set_defaults(run=_run)
+    tries = subparsers.add_parser(
+        "grasp-tries",
+        help="where runs' GRASPs from two-face views started, against the holding region",
+        description=two_face_tries.__doc__.split("\n")[0],
+    )
+    tries.add_argument("run_dirs", nargs="+", help="run folders (experiences and poses)")
+    tries.set_defaults(run=_run_tries)
+
+
+def _run_tries(args) -> int:
+    got = two_face_tries(args.run_dirs)
+    print(f"runs: {len(args.run_dirs)}")
+    print(f"two_face_grasps: {got.grasps}")
+    print(f"within_1.5_deg_of_corner_on: {got.corner_on}")
+    print(f"of_those_abs_x_le_0.01: {got.centred}")
+    print(f"held: {got.held}")
+    return 0
 
 
 def _run(args) -> int:
     rhos = [(x, args.y, args.z) for x in args.xs]
     print(markdown(grasp_map(args.deltas, rhos, args.seed), args.xs))
     return 0
+
+
+# ------------------------------------------------------------------ where real runs grasped from
+@dataclass(frozen=True)
+class Tries:
+    """The GRASPs of runs from two-face views, against the holding region corner-on."""
+
+    grasps: int  # GRASPs from a two-face view
+    corner_on: int  # ... from within `window_deg` of corner-on
+    centred: int  # ... of those, with |x| <= `x_window`
+    held: int  # ... GRASPs from a two-face view that held
+
+
+def two_face_tries(run_dirs: Sequence, window_deg: float = 1.5, x_window: float = 0.01) -> Tries:
+    """Count, over runs' `experiences` and `poses` tables, where the GRASPs from a two-face view
+    (three tags seen) started: the view angle off face-on from the logged true poses (evaluation
+    only) at the step before, and rho's x."""
+    from pathlib import Path
+
+    from atglab.parts import read_table
+
+    grasps = corner = centred = held = 0
+    for run in run_dirs:
+        exp = read_table(Path(run), "experiences").to_pylist()
+        poses = {r["step"]: r for r in read_table(Path(run), "poses").to_pylist()}
+        for r in exp:
+            if r["action"] != "GRASP" or len(r["aspect_before"].split()) != 3:
+                continue
+            grasps += 1
+            held += "| grasp" in r["aspect_after"]
+            p = poses[r["step"] - 1]  # the pose the GRASP started from
+            cube = p["object_pos"]
+            view = math.atan2(p["base_y"] - cube[1], p["base_x"] - cube[0])
+            off = (view - _yaw(np.array(p["object_quat"])) + math.pi / 4) % (math.pi / 2)
+            if abs(math.degrees(off - math.pi / 4)) >= 45.0 - window_deg:
+                corner += 1
+                centred += abs(r["rho"][0]) <= x_window
+    return Tries(grasps, corner, centred, held)
