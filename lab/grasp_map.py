@@ -130,7 +130,7 @@ def add_command(subparsers) -> None:
     tries = subparsers.add_parser(
         "grasp-tries",
         help="where runs' GRASPs from two-face views started, against the holding region",
-        description=two_face_tries.__doc__.split("\n")[0],
+        description="Where runs' GRASPs from two-face views started, against the holding region.",
     )
     tries.add_argument("run_dirs", nargs="+", help="run folders (experiences and poses)")
     tries.set_defaults(run=_run_tries)
