@@ -30,6 +30,7 @@ import numpy as np
 
 from analyze.ground_truth import DEFAULT_DIR, TruthError
 from atglab.errors import AtgError
+from atglab.parts import write_bytes_atomic
 from atglab.seeding import Stream, make_rng
 
 GRASP_TAG = "| grasp"
@@ -193,11 +194,11 @@ class Agreement:
     release_agree: float  # after a valid grasp in both: the RELEASE outcomes agree
 
 
-def agreement(
-    truth_dir: Path, seed: int, orbits: int, grasps: int, progress: bool = False, draw: int = 0
-) -> Agreement:
-    """Execute seeded ORBITs and GRASPs on the simulator, noise on (as in a trial), and count how
-    often the offline world predicts the aspect perception reports.
+def simulate_draw(
+    seed: int, orbits: int, grasps: int, progress: bool = False, draw: int = 0
+) -> dict[str, list[dict]]:
+    """Execute seeded ORBITs and GRASPs on the simulator, noise on (as in a trial), and record
+    what perception reported: the measurements `score` compares with an offline world.
 
     The simulator world uses the ground truth's own seed, so the cube stands where the aspect map
     was measured and viewing angles mean the same in both. ORBIT: uniform theta from wherever the
@@ -210,24 +211,21 @@ def agreement(
     from analyze.ground_truth import _Observer
     from collect.config import WorldConfig
 
-    data = load(truth_dir)
-    offline = OfflineWorld(data, seed, noise=False)
-    observer = _Observer(seed, config=WorldConfig())  # noise on: the trials' world
+    config = WorldConfig()  # noise on: the trials' world
+    observer = _Observer(seed, config=config)
     path = (1,) if draw == 0 else (1, draw)  # draw 0 keeps the stream the figures were taken on
     rng = make_rng(seed, Stream.OFFLINE, *path)
     world = observer.world
     world.orbit(0.0, observer.centre)
     observer.look()
-    hit = hit_actual = 0
+    out: dict[str, list[dict]] = {"orbits": [], "grasps": []}
     for _ in tqdm(range(orbits), desc="orbits", disable=not progress):
         theta = float(rng.uniform(-math.pi, math.pi))
         phi = observer.phi()
         world.orbit(theta, observer.centre)
         seen = observer.look()
-        hit += seen == offline.aspect_at(phi + theta)
-        hit_actual += seen == offline.aspect_at(observer.phi())
-    low, high = np.asarray(data.grasp_low), np.asarray(data.grasp_high)
-    g_hit = r_hit = r_total = 0
+        out["orbits"].append({"phi": phi, "theta": theta, "reached": observer.phi(), "seen": seen})
+    low, high = np.asarray(config.grasp_low), np.asarray(config.grasp_high)
     for _ in tqdm(range(grasps), desc="grasps", disable=not progress):
         target = float(rng.uniform(-math.pi, math.pi))
         world.orbit(_wrap(target - observer.phi()), observer.centre)
@@ -236,24 +234,47 @@ def agreement(
         rho = low + rng.random(3) * (high - low)
         world.grasp(rho, observer.centre)
         s2 = observer.look()
-        record = offline.grasp_record(s, phi, rho)
-        predicted = record.aspect_to if record is not None else s
-        g_hit += s2 == predicted
+        released = ""
         if world.grasping:
             world.release(observer.centre)
             released = observer.look()
-            if record is not None and record.aspect_released:
-                r_total += 1
-                r_hit += released == record.aspect_released
+        grasp = {"phi": phi, "aspect_from": s, "rho": rho.tolist(), "aspect_to": s2}
+        out["grasps"].append(grasp | {"released": released})
     world.close()
+    return out
+
+
+def score(data: WorldData, seed: int, measured: dict[str, list[dict]]) -> Agreement:
+    """How often the offline world's noise-free prediction matches what the simulator did."""
+    offline = OfflineWorld(data, seed, noise=False)
+    orbits, grasps = measured["orbits"], measured["grasps"]
+    hit = sum(o["seen"] == offline.aspect_at(o["phi"] + o["theta"]) for o in orbits)
+    hit_actual = sum(o["seen"] == offline.aspect_at(o["reached"]) for o in orbits)
+    g_hit = r_hit = r_total = 0
+    for g in grasps:
+        record = offline.grasp_record(g["aspect_from"], g["phi"], np.asarray(g["rho"]))
+        predicted = record.aspect_to if record is not None else g["aspect_from"]
+        g_hit += g["aspect_to"] == predicted
+        if g["released"] and record is not None and record.aspect_released:
+            r_total += 1
+            r_hit += g["released"] == record.aspect_released
+    n, k = len(orbits), len(grasps)
     return Agreement(
-        orbits,
-        hit / orbits if orbits else math.nan,
-        hit_actual / orbits if orbits else math.nan,
-        grasps,
-        g_hit / grasps if grasps else math.nan,
+        n,
+        hit / n if n else math.nan,
+        hit_actual / n if n else math.nan,
+        k,
+        g_hit / k if k else math.nan,
         r_hit / r_total if r_total else math.nan,
     )
+
+
+def agreement(
+    truth_dir: Path, seed: int, orbits: int, grasps: int, progress: bool = False, draw: int = 0
+) -> Agreement:
+    """`simulate_draw` scored against the offline world of `truth_dir`."""
+    data = load(truth_dir)
+    return score(data, seed, simulate_draw(seed, orbits, grasps, progress, draw))
 
 
 def add_command(subparsers) -> None:
@@ -274,6 +295,15 @@ def add_command(subparsers) -> None:
         help="which seeded draw of orbits and grasps (default 0, the one the grid was designed "
         "on; 1, 2, ...: fresh ones)",
     )
+    parser.add_argument(
+        "--record", type=Path, default=None, help="also write the simulator's outcomes here (JSON)"
+    )
+    parser.add_argument(
+        "--replay",
+        type=Path,
+        default=None,
+        help="score outcomes written by --record instead of running the simulator",
+    )
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run_agreement)
 
@@ -284,6 +314,18 @@ def _run_agreement(args) -> int:
     if args.seed < 0 or args.orbits < 0 or args.grasps < 0 or args.draw < 0:
         raise AtgError("--seed, --orbits, --grasps and --draw must be >= 0")
     # A TruthError is an AtgError: the dispatcher makes it one line and exit 2.
-    result = agreement(args.truth, args.seed, args.orbits, args.grasps, not args.quiet, args.draw)
+    data = load(args.truth)  # a missing truth fails before any simulation
+    if args.replay is not None:
+        try:
+            measured = json.loads(args.replay.read_text())
+            if not (isinstance(measured, dict) and {"orbits", "grasps"} <= measured.keys()):
+                raise ValueError("no 'orbits' and 'grasps'")
+        except (OSError, ValueError) as exc:
+            raise AtgError(f"--replay {args.replay}: not a file --record wrote ({exc})") from None
+    else:
+        measured = simulate_draw(args.seed, args.orbits, args.grasps, not args.quiet, args.draw)
+        if args.record is not None:
+            write_bytes_atomic(args.record, (json.dumps(measured) + "\n").encode())
+    result = score(data, args.seed, measured)
     print(json.dumps(dataclasses.asdict(result), indent=2))
     return 0
