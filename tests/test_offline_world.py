@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from analyze.__main__ import main
-from analyze.offline_world import GraspRecord, OfflineWorld, WorldData, agreement, load
+from analyze.offline_world import GraspRecord, OfflineWorld, WorldData, agreement, load, score
+from analyze.offline_world import _wrap as wrap
 
 
 def _world() -> WorldData:
@@ -44,6 +45,42 @@ def test_seeded_and_noisy_like_the_simulator():
     assert OfflineWorld(_world(), seed=5).reset() is not None
     # Slip: the std grows with |theta| (collect.config.NoiseConfig), so phi lands off phi+theta.
     assert abs(((outs[1][1] - outs[0][1]) - 1.0 + math.pi) % (2 * math.pi) - math.pi) > 0
+
+
+def _measured() -> dict:
+    """What a simulator might have reported: two ORBITs and three GRASPs from aspect A."""
+    return {
+        "orbits": [
+            {"phi": -1.0, "theta": 0.5, "reached": -0.5, "seen": "A"},
+            {"phi": -0.5, "theta": math.pi, "reached": wrap(math.pi - 0.5), "seen": "A"},
+        ],
+        "grasps": [
+            {"phi": -1.5, "aspect_from": "A", "rho": [0.0, 0.0, 0.01], "aspect_to": "A | grasp"}
+            | {"released": "A"},
+            {"phi": -1.5, "aspect_from": "A", "rho": [0.1, 0.05, 0.18], "aspect_to": "A"}
+            | {"released": ""},
+            {"phi": -1.5, "aspect_from": "A", "rho": [0.09, 0.05, 0.19], "aspect_to": "A | grasp"}
+            | {"released": "A"},
+        ],
+    }
+
+
+def test_score_compares_recorded_outcomes_with_the_nearest_grid_grasp():
+    got = score(_world(), 0, _measured())
+    assert got.orbits == 2 and got.orbit_agree == 0.5 and got.orbit_agree_actual == 0.5
+    assert got.grasps == 3 and got.grasp_agree == pytest.approx(2 / 3)  # the third: predicted A
+    assert got.release_agree == 1.0
+
+
+def test_replay_of_a_damaged_record_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "draw.json"
+    bad.write_text('{"orbits": []}')
+    truth = tmp_path / "truth"
+    truth.mkdir()
+    (truth / "aspect_map.csv").write_text("phi_deg,aspect\n0.0,A\n180.0,B\n")
+    assert main(["offline-agreement", "--truth", str(truth), "--replay", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("analyze offline-agreement: error: --replay") and "\n" not in err
 
 
 @pytest.mark.slow
