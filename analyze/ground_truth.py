@@ -546,8 +546,10 @@ class BuildDefaults:
     grasp_grid: str = "3,3,3"  # rho grid points per axis x,y,z
     grasp_starts: int = 3  # start poses per aspect region for GRASP
     # Refine the grasp grid where outcomes change, down to this many degrees of start angle
-    # (0: the regular grid only) and these steps of rho (x, y, z, m).
-    grasp_refine_deg: float = 2.0
+    # (0: the regular grid only) and these steps of rho (x, y, z, m). Off by default: a refined
+    # build took more than 21 CPU-minutes (the regular grid ~2.5) and its agreement with the
+    # simulator is not measured yet (docs/learner.md, the offline world).
+    grasp_refine_deg: float = 0.0
     grasp_refine_rho: str = "0.0125,0.0125,0.01"
 
 

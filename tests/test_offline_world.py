@@ -88,7 +88,8 @@ def test_agrees_with_the_simulator_on_a_reduced_grid(tmp_path):
     out = tmp_path / "truth"
     args = ["ground-truth", "--out", str(out), "--step-deg", "6", "--validate", "0"]
     args += ["--grasp-grid", "2,2,2", "--grasp-starts", "1", "--quiet"]
-    args += ["--refine-rho", "0.1,0.05,0.14"]  # one bisection step per axis where outcomes change
+    # One bisection step per axis where outcomes change.
+    args += ["--refine-deg", "2", "--refine-rho", "0.1,0.05,0.14"]
     assert main(args) == 0
     data = load(out)
     rows = [json.loads(line) for line in (out / "grasp_grid.jsonl").read_text().splitlines()]
