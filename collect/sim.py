@@ -358,11 +358,16 @@ class Sim:
         MuJoCo's force/torque sensors report what the parent body exerts on the hand, in the
         site frame; for a hand at rest that is minus the contact force (plus its weight).
         """
-        f_adr, t_adr = self.ix.sensor[hand]
+        t_adr = self.ix.sensor[hand][1]
         rot = self.data.site_xmat[self.ix.site[hand]].reshape(3, 3)
-        force = -(rot @ self.data.sensordata[f_adr : f_adr + 3])
         torque = -(rot @ self.data.sensordata[t_adr : t_adr + 3])
-        return np.concatenate([force, torque])
+        return np.concatenate([self._raw_force(hand), torque])
+
+    def _raw_force(self, hand: str) -> np.ndarray:
+        """The force half of `raw_wrench`: world frame, untared."""
+        f_adr = self.ix.sensor[hand][0]
+        rot = self.data.site_xmat[self.ix.site[hand]].reshape(3, 3)
+        return -(rot @ self.data.sensordata[f_adr : f_adr + 3])
 
     def wrenches(self, noisy: bool) -> tuple[Wrench, Wrench]:
         """Both wrists' tared readings; `noisy` adds the sensor noise (the sensor stream)."""
@@ -384,14 +389,9 @@ class Sim:
         """Both wrists' tared, noise-free forces and the wrist sites' positions (left, right):
         `wrenches(noisy=False)`'s forces and positions, bit for bit, without its torques and
         records (the squeeze reads these at every physics step)."""
-        forces, positions = [], []
-        data, ix, tare = self.data, self.ix, self.book.tare
-        for i, hand in enumerate(HANDS):
-            f_adr = ix.sensor[hand][0]
-            rot = data.site_xmat[ix.site[hand]].reshape(3, 3)
-            forces.append(-(rot @ data.sensordata[f_adr : f_adr + 3]) - tare[i][:3])
-            positions.append(data.site_xpos[ix.site[hand]].copy())
-        return forces, positions
+        tare = self.book.tare
+        forces = [self._raw_force(hand) - tare[i][:3] for i, hand in enumerate(HANDS)]
+        return forces, [self.hand_position(hand) for hand in HANDS]
 
     def tare(self) -> None:
         self.book.tare = np.stack([self.raw_wrench(h) for h in HANDS])
