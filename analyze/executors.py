@@ -16,8 +16,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Protocol, TypeVar
 
-from analyze.lifeline import die_with
 from analyze.trial_plan import TrialError
+from atglab.processes import die_with
 
 T = TypeVar("T")
 R = TypeVar("R")

@@ -31,6 +31,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from atglab.parts import read_table
+from atglab.processes import descendants, process_table
 from collect.world import World
 
 
@@ -70,21 +71,15 @@ def simulate_only(run_dir: Path, seed: int) -> float:
 
 def _tree_rss_mib(pid: int) -> float:
     """The resident memory of `pid` and every process below it, summed (Linux /proc)."""
-    total_kib, todo, seen = 0, [pid], set()
-    while todo:
-        current = todo.pop()
-        seen.add(current)
+    total_kib = 0
+    for current in {pid} | {child for child, _ in descendants(pid, process_table())}:
         try:
             status = Path(f"/proc/{current}/status").read_text()
-            total_kib += next(
-                (int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")),
-                0,
-            )
-            for task in Path(f"/proc/{current}/task").iterdir():
-                todo.extend(int(c) for c in (task / "children").read_text().split())
-        except (OSError, ValueError):
-            continue
-        todo = [c for c in todo if c not in seen]
+        except OSError:
+            continue  # gone meanwhile
+        total_kib += next(
+            (int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")), 0
+        )
     return total_kib / 1024
 
 

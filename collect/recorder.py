@@ -12,14 +12,13 @@ agent's own script (collect/logging_wrapper.py) would run the agent again. Reque
 are pickles over its stdin and stdout. The child ignores SIGINT and SIGTERM (Ctrl-C reaches a
 terminal's whole process group, and the collector answers it by committing what it has: the child
 must live to write that), runs at background priority (collect/background.py) and is killed when
-its parent dies (Linux PR_SET_PDEATHSIG), so a killed collector never leaves a writer behind that
-could rename a recording into a run folder a `--resume` is writing.
+its parent dies (`atglab.processes.die_with`), so a killed collector never leaves a writer
+behind that could rename a recording into a run folder a `--resume` is writing.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import pickle
 import signal
@@ -30,9 +29,9 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from atglab.errors import AtgError
+from atglab.processes import die_with
 from collect.background import lower_priority
 
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the child imports this very code
 
 
@@ -97,15 +96,6 @@ class RecordingWriter:
         self.close()
 
 
-def _die_with(parent: int) -> None:
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):  # not Linux: the child ends when its stdin closes
-        pass
-    if os.getppid() != parent:  # the parent died before the line above: nothing to write for
-        os._exit(0)
-
-
 def _serve(requests: BinaryIO, replies: BinaryIO) -> None:
     from collect.recording import write_segment
 
@@ -130,7 +120,7 @@ def _serve(requests: BinaryIO, replies: BinaryIO) -> None:
 def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    _die_with(int(sys.argv[1]))
+    die_with(int(sys.argv[1]))  # a writer of a dead collector could race its --resume
     lower_priority()
     # Replies go out on a copy of stdout; anything a library prints goes to stderr instead.
     replies = os.fdopen(os.dup(1), "wb")

@@ -16,6 +16,7 @@ import pytest
 
 from analyze.sql import query, refresh_views
 from atglab.parts import list_parts, read_table
+from atglab.processes import descendants, process_table
 from atglab.seeding import make_rng
 from collect.__main__ import main
 
@@ -76,18 +77,8 @@ def _run(args: list[str]) -> subprocess.CompletedProcess:
 
 
 def _descendants(pid: int) -> set[int]:
-    """Every live process below `pid` (Linux /proc)."""
-    found, todo = set(), [pid]
-    while todo:
-        parent = todo.pop()
-        for task in Path(f"/proc/{parent}/task").glob("*"):
-            try:
-                children = {int(c) for c in (task / "children").read_text().split()}
-            except OSError:
-                continue
-            todo.extend(children - found)
-            found |= children
-    return found
+    """Every live process below `pid`."""
+    return {child for child, _ in descendants(pid, process_table())}
 
 
 def _alive(pid: int) -> bool:
@@ -234,7 +225,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, reference, config_fi
     proc = _start_after_first_commit(out, config_file, subprocess.DEVNULL)
     # Then kill at a seeded random moment within the next segments.
     time.sleep(float(make_rng(2024).uniform(0.0, 1.0)))
-    helpers = _descendants(proc.pid)  # the recording writer and its forkserver
+    helpers = _descendants(proc.pid)  # the recording writer
     assert helpers, "the run should have a recording writer process"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
