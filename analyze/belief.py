@@ -21,6 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from learn.forward import (
+    COUNTS,
+    DEFAULT_BASE_DENSITY,
+    DEFAULT_CONCENTRATION,
     DEFAULT_FLOOR,
     DEFAULT_MIN_STD,
     PREDICTIVES,
@@ -47,8 +50,20 @@ class BeliefConfig:
     # How an edge's rho density is formed (learn.forward): "student" integrates the uncertainty
     # of its fitted Gaussian (posterior predictive), "plugin" takes the fit as the truth.
     predictive: str = "student"
+    # How an (aspect, action)'s outcome counts are weighed (learn.forward): "plugin" takes the
+    # ratios n_e / N as the outcome probabilities, "dirichlet" their posterior under a symmetric
+    # Dirichlet prior of total concentration `concentration` (flatter when N is small, with a
+    # share A / (N + A) left for outcomes never seen, whose rho density is uniform over the
+    # action's range: a full turn for ORBIT, the GRASP box's volume `grasp_volume` m^3).
+    counts: str = "plugin"
+    concentration: float = DEFAULT_CONCENTRATION
+    grasp_volume: float = 1.0 / DEFAULT_BASE_DENSITY["GRASP"]
 
     def __post_init__(self) -> None:
+        if self.counts not in COUNTS:
+            raise ValueError(f"counts must be one of {', '.join(COUNTS)}, got {self.counts!r}")
+        if not self.concentration > 0.0 or not self.grasp_volume > 0.0:
+            raise ValueError("concentration and grasp_volume must be > 0")
         if self.predictive not in PREDICTIVES:
             raise ValueError(
                 f"predictive must be one of {', '.join(PREDICTIVES)}, got {self.predictive!r}"
@@ -65,6 +80,10 @@ class BeliefConfig:
     @property
     def min_std(self) -> dict[str, float]:
         return {"ORBIT": self.orbit_min_std, "GRASP": self.grasp_min_std}
+
+    @property
+    def base_density(self) -> dict[str, float]:
+        return {"ORBIT": DEFAULT_BASE_DENSITY["ORBIT"], "GRASP": 1.0 / self.grasp_volume}
 
 
 @dataclass(frozen=True)
@@ -154,7 +173,18 @@ def transition(
         t = np.empty((k, k))
         for s in range(k):
             edges = lib.out[obj].get((lib.vocab[s], action), ())
-            t[s] = predict(edges, rho, lib.vocab, cfg.floor, cfg.min_std, cfg.predictive, lib.prior)
+            t[s] = predict(
+                edges,
+                rho,
+                lib.vocab,
+                cfg.floor,
+                cfg.min_std,
+                cfg.predictive,
+                lib.prior,
+                cfg.counts,
+                cfg.concentration,
+                cfg.base_density,
+            )
         t.setflags(write=False)
         lib.cache[key] = t
     return t

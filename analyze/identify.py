@@ -54,7 +54,7 @@ from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 from atglab.version import code_version
 from atglab.views import DEFAULT_DB
-from learn.forward import PREDICTIVES
+from learn.forward import COUNTS, PREDICTIVES
 
 POLICIES = ("infogain", "random")
 DETECTORS = ("cusum", "run")
@@ -458,6 +458,8 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "surprise_p": cfg.surprise_p,
         "surprise_run": cfg.surprise_run,
         "predictive": cfg.belief.predictive,
+        "counts": cfg.belief.counts,
+        "concentration": cfg.belief.concentration,
         "orbit_candidates": cfg.orbit_candidates,
         "grasp_candidates": cfg.grasp_candidates,
         "monitor": cfg.monitor,
@@ -533,6 +535,19 @@ def add_command(subparsers) -> None:
         help="edge density: student (posterior predictive, default) or plugin (fitted Gaussian)",
     )
     parser.add_argument(
+        "--counts",
+        choices=COUNTS,
+        default=defaults.belief.counts,
+        help="outcome counts: plugin (ratios n/N) or dirichlet (their posterior, honest when N "
+        "is small)",
+    )
+    parser.add_argument(
+        "--concentration",
+        type=float,
+        default=defaults.belief.concentration,
+        help="total Dirichlet prior concentration over an (aspect, action)'s outcomes",
+    )
+    parser.add_argument(
         "--orbit-candidates",
         type=int,
         default=defaults.orbit_candidates,
@@ -566,6 +581,14 @@ def add_command(subparsers) -> None:
     parser.set_defaults(run=_run)
 
 
+def _grasp_volume() -> float:
+    """The GRASP box's volume (m^3), over which the "dirichlet" counts spread unseen outcomes."""
+    from collect.config import WorldConfig
+
+    box = WorldConfig()
+    return float(np.prod(np.subtract(box.grasp_high, box.grasp_low)))
+
+
 def _run(args) -> int:
     from atglab.objects import get_object
     from collect.settings import parse_actions
@@ -584,7 +607,12 @@ def _run(args) -> int:
             monitor_policy=args.monitor_policy,
             detector=args.detector,
             cusum_h=args.cusum_threshold,
-            belief=BeliefConfig(predictive=args.predictive),
+            belief=BeliefConfig(
+                predictive=args.predictive,
+                counts=args.counts,
+                concentration=args.concentration,
+                grasp_volume=_grasp_volume(),
+            ),
         )
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None
@@ -619,7 +647,7 @@ def _run(args) -> int:
     summary = summarise(results, cfg)
     summary["objects"] = list(lib.objects)
     summary["seed"] = args.seed
-    summary["models"] = {o: m.provenance.run_id for o, m in models.items()}
+    summary["models"] = {o: m.run_id for o, m in models.items()}
     write_outputs(out, results, summary)
     refresh_identify_views(args.db, out.parent)
     print(json.dumps(summary, indent=2))

@@ -5,11 +5,18 @@ first --budget actions, with the run's own reward and learner config) and writes
 
     OUT/OBJECT/model_nodes/part-00000.parquet   aspect, visits
     OUT/OBJECT/model_edges/part-00000.parquet   aspect_from, action, aspect_to, n, mu, sigma
-    OUT/OBJECT/model.json                       provenance + the same nodes and edges
+    OUT/OBJECT/model.json                       provenance of every run + the same nodes and edges
 
-Provenance: run id, object, policy, reward, selection rule, seed, budget (actions replayed), the
-run's code version and the library's. Every run is read and replayed before anything is written,
-so bad input (not a run, two runs of one object, a budget past a run's end) writes nothing.
+Several runs of one object are pooled into one model: every rho each run's replayed ATG stored on
+an edge is pushed, run by run (in run-id order), into one fresh ATG, so a pooled edge is the
+Gaussian fitted to all its samples and its count their number, exactly as if one run had made
+them all (a run's own order of experiences matters to its learner, not to the fit). The runs must
+share the ATG's learner settings (action boxes, n = 1 prior width).
+
+Provenance, per run: run id, object, policy, reward, selection rule, seed, budget (actions
+replayed), the run's code version and the library's. Every run is read and replayed before
+anything is written, so bad input (not a run, the same run twice, pooled runs with different ATG
+settings, a budget past a run's end) writes nothing.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 
 from atglab.argtypes import positive_int
@@ -29,6 +37,7 @@ from atglab.objects import DEFAULT_OBJECT
 from atglab.parts import TableError, file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.schemas import EDGE_FIELDS
 from atglab.version import code_version
+from learn._atg import ATG
 from learn._replay import ReplayError, replay, validate
 from learn._run import load_config
 from learn.forward import ModelEdge
@@ -58,22 +67,53 @@ class Provenance:
 
 @dataclass(frozen=True)
 class ObjectModel:
-    """One object's forward model: aspects (with visit counts) and edges."""
+    """One object's forward model: aspects (with visit counts) and edges, from one run or pooled
+    from several (`runs`, in run-id order)."""
 
-    provenance: Provenance
+    runs: tuple[Provenance, ...]
     aspects: tuple[tuple[str, int], ...]  # (aspect, visits), sorted by aspect
     edges: tuple[ModelEdge, ...]  # sorted by (aspect_from, action, aspect_to)
 
+    def __post_init__(self) -> None:
+        if not self.runs or len({p.object for p in self.runs}) != 1:
+            raise ValueError("a model comes from one or more runs of a single object")
+
     @property
     def object(self) -> str:
-        return self.provenance.object
+        return self.runs[0].object
+
+    @property
+    def provenance(self) -> Provenance:
+        """The run a single-run model came from (a pooled model has several: `runs`)."""
+        if len(self.runs) != 1:
+            raise ValueError(f"{self.object}'s model is pooled from {len(self.runs)} runs")
+        return self.runs[0]
+
+    @property
+    def run_id(self) -> str:
+        """The run id, or the pooled runs' ids joined by '+'."""
+        return "+".join(p.run_id for p in self.runs)
+
+    @property
+    def budget(self) -> int:
+        """Actions behind the model (summed over pooled runs)."""
+        return sum(p.budget for p in self.runs)
 
     def out_edges(self, aspect: str, action: str) -> tuple[ModelEdge, ...]:
         return tuple(e for e in self.edges if e.aspect_from == aspect and e.action == action)
 
 
-def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
-    """Replay the first `budget` actions of RUN_DIR (all if None) into an ObjectModel."""
+@dataclass(frozen=True)
+class _Replayed:
+    """One run replayed: its provenance, its ATG and the n = 1 prior width it was built with."""
+
+    provenance: Provenance
+    atg: ATG
+    prior_width: float
+
+
+def _replay_run(run_dir: Path, budget: int | None = None) -> _Replayed:
+    """Replay the first `budget` actions of RUN_DIR (all if None)."""
     run_dir = Path(run_dir)
     try:
         manifest = read_manifest(run_dir)
@@ -98,7 +138,40 @@ def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
         result = replay(validate(table), reward, config)
     except ReplayError as exc:
         raise LibraryError(f"{run_dir}: {' '.join(str(exc).split())}") from exc
-    atg = result.model.atg
+    provenance = Provenance(
+        run_id=manifest.run_id,
+        object=str(obj),
+        policy=manifest.policy,
+        reward=reward,
+        rule=config.rule,
+        seed=manifest.seed,
+        budget=table.num_rows,
+        run_code_version=manifest.code_version,
+        code_version=code_version(),
+    )
+    return _Replayed(provenance, result.model.atg, config.prior_width)
+
+
+def _settings(r: _Replayed) -> str:
+    """What pooled runs must share: the action boxes and the n = 1 prior width."""
+    spaces = {k: to_dict(v) for k, v in r.atg.spaces.items()}
+    return json.dumps({"spaces": spaces, "prior_width": r.prior_width}, sort_keys=True, default=str)
+
+
+def _pool(replayed: list[_Replayed]) -> ATG:
+    """One ATG holding every rho of every run's edges, run after run (their pooled fit)."""
+    first = replayed[0]
+    pooled = ATG(first.atg.spaces, first.prior_width)
+    step = 0
+    for r in replayed:
+        for (s, action, s2), edge in r.atg.edges.items():
+            for rho in edge.rhos:
+                pooled.observe(s, action, np.asarray(rho, float), s2, step)
+                step += 1
+    return pooled
+
+
+def _model(runs: tuple[Provenance, ...], atg: ATG) -> ObjectModel:
     edges = tuple(
         ModelEdge(
             k[0],
@@ -111,23 +184,43 @@ def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
         for k, e in sorted(atg.edges.items())
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
-    provenance = Provenance(
-        run_id=manifest.run_id,
-        object=str(obj),
-        policy=manifest.policy,
-        reward=reward,
-        rule=config.rule,
-        seed=manifest.seed,
-        budget=table.num_rows,
-        run_code_version=manifest.code_version,
-        code_version=code_version(),
-    )
-    return ObjectModel(provenance, aspects, edges)
+    return ObjectModel(runs, aspects, edges)
+
+
+def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
+    """Replay the first `budget` actions of RUN_DIR (all if None) into an ObjectModel."""
+    r = _replay_run(run_dir, budget)
+    return _model((r.provenance,), r.atg)
+
+
+def _pooled(replayed: list[_Replayed]) -> ObjectModel:
+    """One object's model from its replayed runs (one or more), in run-id order."""
+    replayed = sorted(replayed, key=lambda r: r.provenance.run_id)
+    runs = tuple(r.provenance for r in replayed)
+    ids = [p.run_id for p in runs]
+    if len({p.object for p in runs}) != 1:
+        raise LibraryError(f"runs of different objects cannot be pooled: {', '.join(ids)}")
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise LibraryError(f"run {twice[0]!r} given twice for object {runs[0].object!r}")
+    if len(replayed) == 1:
+        return _model(runs, replayed[0].atg)
+    if len({_settings(r) for r in replayed}) != 1:
+        raise LibraryError(
+            f"runs of {runs[0].object!r} differ in their ATG settings (action boxes or prior "
+            f"width) and cannot be pooled: {', '.join(ids)}"
+        )
+    return _model(runs, _pool(replayed))
+
+
+def pooled_model(run_dirs: list[Path], budget: int | None = None) -> ObjectModel:
+    """One object's model from several runs of it (the first `budget` actions of each)."""
+    return _pooled([_replay_run(r, budget) for r in run_dirs])
 
 
 def model_json(model: ObjectModel) -> str:
     data = {
-        "provenance": to_dict(model.provenance),
+        "runs": [to_dict(p) for p in model.runs],
         "aspects": [{"aspect": a, "visits": v} for a, v in model.aspects],
         "edges": [to_dict(e) for e in model.edges],
     }
@@ -137,8 +230,8 @@ def model_json(model: ObjectModel) -> str:
 def write_model(out: Path, model: ObjectModel) -> list[Path]:
     folder = Path(out) / model.object
     meta = file_metadata(
-        model.provenance.code_version,
-        {"provenance": json.dumps(to_dict(model.provenance), sort_keys=True)},
+        model.runs[0].code_version,
+        {"runs": json.dumps([to_dict(p) for p in model.runs], sort_keys=True)},
     )
     nodes = {
         "object": [model.object] * len(model.aspects),
@@ -163,16 +256,12 @@ def write_model(out: Path, model: ObjectModel) -> list[Path]:
 
 
 def build_library(runs: list[Path], out: Path, budget: int | None = None) -> list[ObjectModel]:
-    """One model per run, one run per object; all built before any file is written."""
-    models = [model_from_run(r, budget) for r in runs]
-    seen: dict[str, str] = {}
-    for m in models:
-        if m.object in seen:
-            raise LibraryError(
-                f"two runs of object {m.object!r} ({seen[m.object]}, {m.provenance.run_id}); "
-                "a library holds one model per object"
-            )
-        seen[m.object] = m.provenance.run_id
+    """One model per object, pooled from all its runs; all built before any file is written."""
+    by_object: dict[str, list[_Replayed]] = {}
+    for run in runs:
+        r = _replay_run(run, budget)
+        by_object.setdefault(r.provenance.object, []).append(r)
+    models = [_pooled(v) for v in by_object.values()]
     for m in models:
         write_model(out, m)
     return models
@@ -182,7 +271,10 @@ def load_model(folder: Path) -> ObjectModel:
     path = Path(folder) / "model.json"
     try:
         data = json.loads(path.read_text())
-        provenance = Provenance(**data["provenance"])
+        if "runs" in data:
+            runs = tuple(Provenance(**p) for p in data["runs"])
+        else:  # a library written before models could be pooled
+            runs = (Provenance(**data["provenance"]),)
         aspects = tuple((a["aspect"], int(a["visits"])) for a in data["aspects"])
         edges = tuple(
             ModelEdge(
@@ -197,7 +289,7 @@ def load_model(folder: Path) -> ObjectModel:
         )
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise LibraryError(f"{path}: not a usable model ({exc})") from exc
-    return ObjectModel(provenance, aspects, edges)
+    return ObjectModel(runs, aspects, edges)
 
 
 def load_library(root: Path, objects: list[str] | None = None) -> dict[str, ObjectModel]:
@@ -222,7 +314,9 @@ def load_library(root: Path, objects: list[str] | None = None) -> dict[str, Obje
 def add_command(subparsers: argparse._SubParsersAction) -> None:
     """Register `library` with the `python -m learn` parser."""
     parser = subparsers.add_parser(
-        "library", help="each run's learned ATG as an object's forward model, with provenance"
+        "library",
+        help="each object's learned ATG (pooled over its runs) as its forward model, with "
+        "provenance",
     )
     parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
     parser.add_argument("--out", type=Path, default=DEFAULT_LIBRARY)
@@ -239,10 +333,12 @@ def _run_command(args: argparse.Namespace) -> int:
     # A LibraryError is an AtgError: the dispatcher's cli_main makes it one line and exit 2.
     models = build_library(args.run_dirs, args.out, args.budget)
     for m in models:
-        p = m.provenance
+        runs = ", ".join(
+            f"{p.run_id} ({p.policy}, {p.reward}, rule {p.rule}, seed {p.seed}, {p.budget} actions)"
+            for p in m.runs
+        )
         print(
-            f"{m.object}: {len(m.aspects)} aspects, {len(m.edges)} edges from {p.run_id} "
-            f"({p.policy}, {p.reward}, rule {p.rule}, {p.budget} actions) "
+            f"{m.object}: {len(m.aspects)} aspects, {len(m.edges)} edges from {runs} "
             f"-> {args.out / m.object}"
         )
     return 0

@@ -25,7 +25,14 @@ ROWS = [
 ]
 
 
-def _run(run_manifest, root: Path, name: str, obj: str | None) -> Path:
+def _run(
+    run_manifest,
+    root: Path,
+    name: str,
+    obj: str | None,
+    rows_in: list | None = None,
+    extra: dict | None = None,
+) -> Path:
     """A run folder with a hand-written experiences table and manifest (the collector's form)."""
     run = root / name
     rows = [
@@ -44,11 +51,13 @@ def _run(run_manifest, root: Path, name: str, obj: str | None) -> Path:
             "converged": True,
             "centre": [1.0, 0.0, 0.145],
         }
-        for i, (s, action, rho, s2) in enumerate(ROWS)
+        for i, (s, action, rho, s2) in enumerate(ROWS if rows_in is None else rows_in)
     ]
     write_part(run, "experiences", 0, pa.Table.from_pylist(rows))
     world = {} if obj is None else {"object": obj}
-    return run_manifest(run, seed=3, config={"world": world}, code_version="0.1.0+test")
+    return run_manifest(
+        run, seed=3, config={"world": world}, code_version="0.1.0+test", extra=extra or {}
+    )
 
 
 def test_library_round_trip_with_provenance(tmp_path, run_manifest) -> None:
@@ -79,12 +88,51 @@ def test_library_round_trip_with_provenance(tmp_path, run_manifest) -> None:
     assert "b | grasp" in dict(full.aspects)
 
 
+def test_runs_of_one_object_pool_into_one_model_like_one_long_run(tmp_path, run_manifest) -> None:
+    more = [
+        ("a", "ORBIT", [0.7], "b"),
+        ("b", "ORBIT", [-2.0], "c"),
+        ("c", "ORBIT", [1.0], "a"),
+        ("a", "ORBIT", [0.3], "b"),
+    ]
+    a = _run(run_manifest, tmp_path / "runs", "box-1", "ARbox")
+    b = _run(run_manifest, tmp_path / "runs", "box-0", "ARbox", more)
+    cube = _run(run_manifest, tmp_path / "runs", "cube", None)
+    both = _run(run_manifest, tmp_path / "runs", "both", "ARbox", more + ROWS)
+    out = tmp_path / "models"
+    assert learn_main(["library", str(a), str(cube), str(b), "--out", str(out)]) == 0
+    models = load_library(out)
+    pooled, single = models["ARbox"], models["ARcube"]
+    # Provenance of each run, in run-id order; one run's model keeps its single provenance.
+    assert [p.run_id for p in pooled.runs] == ["box-0", "box-1"]
+    assert pooled.run_id == "box-0+box-1" and pooled.budget == len(ROWS) + len(more)
+    assert single.provenance.run_id == "cube"
+    with pytest.raises(ValueError, match="pooled from 2 runs"):
+        pooled.provenance  # noqa: B018
+    # The pooled fit is the fit of all the samples: one run holding both tables gives it.
+    reference = build_library([both], tmp_path / "one")[0]
+    assert [(e.aspect_from, e.action, e.aspect_to, e.n) for e in pooled.edges] == [
+        (e.aspect_from, e.action, e.aspect_to, e.n) for e in reference.edges
+    ]
+    for got, want in zip(pooled.edges, reference.edges, strict=True):
+        assert got.mu == pytest.approx(want.mu, abs=1e-12)
+        assert got.sigma == pytest.approx(want.sigma, abs=1e-12)
+    assert pooled.aspects == reference.aspects
+    assert [e.n for e in pooled.edges if e.aspect_from == "a" and e.aspect_to == "b"] == [4]
+    table = read_table(out / "ARbox", "model_edges", schema=MODEL_EDGES)
+    assert table.column("n").to_pylist() == [e.n for e in pooled.edges]
+
+
 def test_library_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, run_manifest) -> None:
     a = _run(run_manifest, tmp_path / "runs", "a", "ARbox")
-    b = _run(run_manifest, tmp_path / "runs", "b", "ARbox")
+    wide = _run(
+        run_manifest, tmp_path / "runs", "wide", "ARbox", extra={"learner": {"prior_width": 0.3}}
+    )
     out = tmp_path / "models"
-    assert learn_main(["library", str(a), str(b), "--out", str(out)]) == 2
-    assert "two runs of object 'ARbox'" in capsys.readouterr().err
+    assert learn_main(["library", str(a), str(a), "--out", str(out)]) == 2
+    assert "run 'a' given twice" in capsys.readouterr().err
+    assert learn_main(["library", str(a), str(wide), "--out", str(out)]) == 2
+    assert "differ in their ATG settings" in capsys.readouterr().err
     assert learn_main(["library", str(a), "--out", str(out), "--budget", "99"]) == 2
     assert "--budget 99" in capsys.readouterr().err
     assert learn_main(["library", str(tmp_path / "nope"), "--out", str(out)]) == 2
