@@ -101,6 +101,14 @@ class Library:
     # set is fixed, so an episode asks for the same few hundred over and over.
     cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
+    @property
+    def support(self) -> tuple[tuple[str, ...], ...]:
+        """Per object, the outcomes its "dirichlet" counts spread their prior over: its own
+        aspects and UNKNOWN (a model can meet a view it never saw, not another object's)."""
+        return tuple(
+            tuple(a for a in self.vocab if a in mine or a == UNKNOWN) for mine in self.aspects
+        )
+
     @classmethod
     def build(cls, models: Mapping[str, tuple[Sequence[str], Sequence[ModelEdge]]]) -> Library:
         """From {object: (aspects, edges)} (e.g. learn.library.ObjectModel's)."""
@@ -184,6 +192,7 @@ def transition(
                 cfg.counts,
                 cfg.concentration,
                 cfg.base_density,
+                lib.support[obj],
             )
         t.setflags(write=False)
         lib.cache[key] = t

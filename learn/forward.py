@@ -188,10 +188,12 @@ def _dirichlet_weights(
     concentration: float,
     log_base: float,
 ) -> dict[str, float]:
-    """q(s') over `outcomes` under the "dirichlet" counts, from per-outcome (log n_e, log f_e)."""
+    """q(s') over `outcomes` (the prior's support) under the "dirichlet" counts, from
+    per-outcome (log n_e, log f_e) of the seen ones."""
+    outcomes = list(dict.fromkeys([*outcomes, *logs]))
     k = len(outcomes)
     alpha = concentration / k
-    seen = [s for s in dict.fromkeys(outcomes) if s in logs]
+    seen = [s for s in outcomes if s in logs]
     unseen = k - len(seen)
     conc, log_w, mult = [], [], []
     for s in seen:
@@ -274,13 +276,16 @@ def predict(
     counts: str = "plugin",
     concentration: float = DEFAULT_CONCENTRATION,
     base_density: Mapping[str, float] | None = None,
+    support: Sequence[str] | None = None,
 ) -> np.ndarray:
     """p(s' | s, a, rho) over `outcomes` (the vocabulary), from the out-edges of (s, a).
 
     Sums to one; every entry >= floor / len(outcomes) > 0. Learned outcomes missing from
     `outcomes` are dropped (their mass goes to the others when renormalised). `counts` =
     "dirichlet" weighs the outcomes by their Dirichlet posterior (module docstring) with total
-    concentration `concentration` and, for outcomes never seen, `base_density` of the action.
+    concentration `concentration` over `support` (default: all `outcomes`; e.g. the object's own
+    aspects, the outcomes its (s, a) could show) and, for outcomes never seen, `base_density` of
+    the action; outcomes outside the support get only the floor.
     """
     if not 0.0 < floor <= 1.0:
         raise ValueError(f"floor must be in (0, 1], got {floor!r}")
@@ -310,7 +315,8 @@ def predict(
         densities = DEFAULT_BASE_DENSITY if base_density is None else base_density
         action = edges[0].action
         log_base = 0.0 if action not in densities else math.log(densities[action])
-        weights = _dirichlet_weights(logs, outcomes, concentration, log_base)
+        within = outcomes if support is None else [s for s in support if s in index]
+        weights = _dirichlet_weights(logs, within, concentration, log_base)
     else:
         weights = outcome_weights(edges, rho, min_std, predictive, prior)
     for s, w in weights.items():

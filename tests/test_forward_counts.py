@@ -64,6 +64,10 @@ def test_few_counts_flatter_than_the_plugin_ratio_many_counts_the_plugin_ratio()
     p = predict(release, (), OUT, floor=0.02, counts="dirichlet")
     mean = np.array([3.2, 1.2, 0.2, 0.2, 0.2]) / 5.0
     np.testing.assert_allclose(p, 0.98 * mean + 0.02 / 5, rtol=1e-6)
+    # Over a support (the object's own aspects): outcomes outside it keep only the floor.
+    own = predict(release, (), OUT, floor=0.02, counts="dirichlet", support=("s", "held", "?"))
+    mean = np.array([3 + 1 / 3, 1 + 1 / 3, 0.0, 0.0, 1 / 3]) / 5.0
+    np.testing.assert_allclose(own, 0.98 * mean + 0.02 / 5, rtol=1e-6)
     # GRASP: the seen outcomes' densities (sharp edges at rho) outweigh the box-uniform density
     # of the unseen ones, but the predictive is still flatter than the plug-in ratio.
     few = [_grasp("s", 3), _grasp("held", 1)]
