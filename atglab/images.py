@@ -24,6 +24,7 @@ DEPTH_MAX_MM = 65535  # farther readings saturate here
 # frame): the encoding shares the second core with the renderer while the next action simulates.
 _RGB_LEVEL = 5
 _DEPTH_LEVEL = 7
+_DRAWING_LEVEL = 2  # charts drawn for the recording: 0.7 ms and 22 KiB for a 651 x 453 one
 _FILTER_SUB, _FILTER_UP = 1, 2  # PNG filter types, one byte in front of each row
 _COLOUR_GREY, _COLOUR_RGB = 0, 2  # PNG colour types
 
@@ -45,15 +46,17 @@ def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
 
 def encode_rgb_png(rgb: np.ndarray) -> bytes:
     """An (H, W, 3) uint8 RGB image as PNG bytes (stored as RGB, so any viewer shows it right)."""
-    array = np.asarray(rgb)
-    if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
-        raise ValueError(f"rgb must be (H, W, 3) uint8, got {array.shape} {array.dtype}")
+    array = _checked_rgb(rgb)
     rows = array.reshape(array.shape[0], -1)
-    filtered = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
-    filtered[:, 0] = _FILTER_SUB  # each byte minus the same channel of the pixel to its left
-    filtered[:, 1:4] = rows[:, :3]
-    np.subtract(rows[:, 3:], rows[:, :-3], out=filtered[:, 4:])
-    return _png(array.shape[1], array.shape[0], 8, _COLOUR_RGB, filtered, _RGB_LEVEL)
+    return _png(array.shape[1], array.shape[0], 8, _COLOUR_RGB, _sub(rows, 3), _RGB_LEVEL)
+
+
+def encode_drawing_png(rgb: np.ndarray) -> bytes:
+    """A drawn (H, W, 3) uint8 RGB image, such as a labelled chart, as PNG bytes: flat colours in
+    blocks of repeated rows compress best with UP, and fast at level 2 (docs/data.md)."""
+    array = _checked_rgb(rgb)
+    rows = array.reshape(array.shape[0], -1)
+    return _png(array.shape[1], array.shape[0], 8, _COLOUR_RGB, _up(rows), _DRAWING_LEVEL)
 
 
 def encode_depth_png(depth_mm: np.ndarray) -> bytes:
@@ -62,24 +65,46 @@ def encode_depth_png(depth_mm: np.ndarray) -> bytes:
     if array.dtype != np.uint16 or array.ndim != 2:
         raise ValueError(f"depth_mm must be (H, W) uint16, got {array.shape} {array.dtype}")
     rows = array.astype(">u2").view(np.uint8).reshape(array.shape[0], -1)  # PNG is big-endian
+    return _png(array.shape[1], array.shape[0], 16, _COLOUR_GREY, _up(rows), _DEPTH_LEVEL)
+
+
+def _checked_rgb(rgb: np.ndarray) -> np.ndarray:
+    array = np.asarray(rgb)
+    if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
+        raise ValueError(f"rgb must be (H, W, 3) uint8, got {array.shape} {array.dtype}")
+    return array
+
+
+def _sub(rows: np.ndarray, bpp: int) -> np.ndarray:
+    """SUB-filtered rows: each byte minus the same byte of the pixel `bpp` bytes to its left."""
     filtered = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
-    filtered[:, 0] = _FILTER_UP  # each byte minus the same byte of the row above
+    filtered[:, 0] = _FILTER_SUB
+    filtered[:, 1 : bpp + 1] = rows[:, :bpp]
+    np.subtract(rows[:, bpp:], rows[:, :-bpp], out=filtered[:, bpp + 1 :])
+    return filtered
+
+
+def _up(rows: np.ndarray) -> np.ndarray:
+    """UP-filtered rows: each byte minus the same byte of the row above."""
+    filtered = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
+    filtered[:, 0] = _FILTER_UP
     filtered[0, 1:] = rows[0]
     np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])
-    return _png(array.shape[1], array.shape[0], 16, _COLOUR_GREY, filtered, _DEPTH_LEVEL)
+    return filtered
 
 
 def _png(width: int, height: int, bits: int, colour: int, rows: np.ndarray, level: int) -> bytes:
     """A PNG file of already filtered rows: signature, IHDR, one IDAT, IEND (PNG spec, 5.2-5.6)."""
     header = struct.pack(">IIBBBBB", width, height, bits, colour, 0, 0, 0)
-    data = zlib_ng.compress(rows.tobytes(), level)
+    data = zlib_ng.compress(memoryview(rows).cast("B"), level)  # no copy under the GIL
     return b"".join(
         [_PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", data), _chunk(b"IEND", b"")]
     )
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    crc = zlib.crc32(data, zlib.crc32(kind))
+    return b"".join([struct.pack(">I", len(data)), kind, data, struct.pack(">I", crc)])
 
 
 def decode_rgb_png(data: bytes, width: int | None = None, height: int | None = None) -> np.ndarray:

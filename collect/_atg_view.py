@@ -13,11 +13,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 
 import cv2
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+
+from atglab.images import encode_drawing_png
 
 SIDE_AZIMUTH_DEG = {0: 0.0, 1: 90.0, 2: 180.0, 3: 270.0}  # face k's outward normal, cube frame
 TOP_TAG = 4
@@ -211,6 +213,7 @@ _PAD = 8
 _BACKGROUND = (24, 24, 24)
 _TEXT = (225, 225, 225)
 _MISSING = (62, 62, 62)  # no such edge (yet)
+_CURRENT = (255, 210, 0)  # the aspect the robot is in
 
 
 @cache
@@ -244,50 +247,64 @@ def _text_width(text: str, size: int) -> int:
 def q_matrix_png(snapshot: AtgSnapshot) -> bytes:
     """The value matrix of the paper's Fig. 2 after this step, labelled, as PNG bytes."""
     rows, cols, values = q_matrix(snapshot)
-    font, small = _font(13), _font(12)
-    row_labels = [short_label(s) for s in rows]
-    col_labels = [f"{a}: {short_label(s2)}" for a, s2 in cols]
+    row_labels = tuple(short_label(s) for s in rows)
+    frame = _q_frame(row_labels, tuple(f"{a}: {short_label(s2)}" for a, s2 in cols))
+    image = frame.image.copy()
+    draw = ImageDraw.Draw(image)
+    draw.text((_PAD, 4), f"f(s, a, s') after step {snapshot.step}", fill=_TEXT, font=_font(13))
+    x0, y0 = frame.origin
+    grid_w = max(1, len(cols)) * _CELL
+    if cols:
+        cells = np.repeat(np.repeat(_colour(values), _CELL, axis=0), _CELL, axis=1)
+        # Grid lines between cells, so neighbouring equal colours stay countable (the closing
+        # lines right of and below the grid are the frame's background already).
+        cells[::_CELL, :] = _BACKGROUND
+        cells[:, ::_CELL] = _BACKGROUND
+        image.paste(Image.fromarray(cells), (x0, y0))
+    if snapshot.current in rows:  # the current aspect's label in yellow, its row outlined
+        i = rows.index(snapshot.current)
+        label = _row_label(row_labels[i], _CURRENT)
+        image.paste(label, (x0 - _PAD - label.width, y0 + i * _CELL))
+        draw.rectangle(
+            [(x0 - 1, y0 + i * _CELL - 1), (x0 + grid_w, y0 + (i + 1) * _CELL)],
+            outline=_CURRENT,
+            width=2,
+        )
+    # Made every step, on a core the renderer shares: atglab.images' drawing encoder takes
+    # 0.7 ms for a full graph's image where OpenCV's level 1 took 3.0 ms, and writes 17% less.
+    return encode_drawing_png(np.asarray(image))
+
+
+@dataclass(frozen=True)
+class _QFrame:
+    image: Image.Image  # everything but the title, the cells and the current row's marks
+    origin: tuple[int, int]  # the top-left corner of the cell grid
+
+
+@lru_cache(maxsize=4)  # the axes change a few dozen times a run; text is the cost of a frame
+def _q_frame(row_labels: tuple[str, ...], col_labels: tuple[str, ...]) -> _QFrame:
     label_w = max([_text_width(t, 13) for t in row_labels] + [40]) + _PAD
     header_h = max([_text_width(t, 12) for t in col_labels] + [40]) + _PAD
     title_h, legend_h = 24, 44
-    grid_w, grid_h = max(1, len(cols)) * _CELL, max(1, len(rows)) * _CELL
+    grid_w, grid_h = max(1, len(col_labels)) * _CELL, max(1, len(row_labels)) * _CELL
     width = max(_PAD + label_w + grid_w + _PAD, 330)
-    height = title_h + header_h + grid_h + legend_h
-    image = Image.new("RGB", (width, height), _BACKGROUND)
-    draw = ImageDraw.Draw(image)
-    draw.text((_PAD, 4), f"f(s, a, s') after step {snapshot.step}", fill=_TEXT, font=font)
+    image = Image.new("RGB", (width, title_h + header_h + grid_h + legend_h), _BACKGROUND)
     x0, y0 = _PAD + label_w, title_h + header_h
-    if cols:
-        cells = np.repeat(np.repeat(_colour(values), _CELL, axis=0), _CELL, axis=1)
-        image.paste(Image.fromarray(cells), (x0, y0))
-    # Grid lines between cells, so neighbouring equal colours stay countable.
-    for j in range(len(cols) + 1):
-        draw.line([(x0 + j * _CELL, y0), (x0 + j * _CELL, y0 + grid_h)], fill=_BACKGROUND)
-    for i in range(len(rows) + 1):
-        draw.line([(x0, y0 + i * _CELL), (x0 + grid_w, y0 + i * _CELL)], fill=_BACKGROUND)
     for i, text in enumerate(row_labels):
-        bold = rows[i] == snapshot.current
-        w = _text_width(text, 13)
-        y = y0 + i * _CELL + 2
-        draw.text((x0 - _PAD - w, y), text, fill=(255, 210, 0) if bold else _TEXT, font=font)
+        label = _row_label(text, _TEXT)
+        image.paste(label, (x0 - _PAD - label.width, y0 + i * _CELL))
     for j, text in enumerate(col_labels):
         image.paste(_column_label(text, header_h), (x0 + j * _CELL, title_h))
-    if snapshot.current in rows:  # outline the current aspect's row
-        i = rows.index(snapshot.current)
-        draw.rectangle(
-            [(x0 - 1, y0 + i * _CELL - 1), (x0 + grid_w, y0 + (i + 1) * _CELL)],
-            outline=(255, 210, 0),
-            width=2,
-        )
-    _legend(image, draw, y0 + grid_h + 10, small)
-    # OpenCV's PNG encoder is faster than Pillow's here; flat colours stay small at level 1, and
-    # the SUB filter alone (not the adaptive choice per row) costs 1.6 ms here instead of 3.9 ms
-    # for 10% more bytes: this image is made every step, on the core the renderer shares.
-    params = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
-    ok, png = cv2.imencode(".png", np.asarray(image)[:, :, ::-1], params)
-    if not ok:
-        raise RuntimeError("PNG encoding of the value matrix failed")
-    return png.tobytes()
+    _legend(image, ImageDraw.Draw(image), y0 + grid_h + 10, _font(12))
+    return _QFrame(image, (x0, y0))
+
+
+@cache
+def _row_label(text: str, colour: tuple[int, int, int]) -> Image.Image:
+    """A row label, right-aligned in one cell's height, drawn once per run and colour."""
+    strip = Image.new("RGB", (_text_width(text, 13), _CELL), _BACKGROUND)
+    ImageDraw.Draw(strip).text((0, 2), text, fill=colour, font=_font(13))
+    return strip
 
 
 @cache
@@ -339,54 +356,77 @@ def edge_width(n: int) -> float:
 
 
 def edge_drawing(snapshot: AtgSnapshot) -> EdgeDrawing:
-    pos = {k: np.asarray(v) for k, v in layout(snapshot.nodes).items()}
-    by_pair: dict[frozenset, list[AtgEdge]] = {}
-    loops = []
-    for e in snapshot.edges:
-        if e.aspect_from == e.aspect_to:
-            loops.append(e)
-        else:
-            by_pair.setdefault(frozenset((e.aspect_from, e.aspect_to)), []).append(e)
-    origins, vectors, radii, values = [], [], [], []
-    for edges in by_pair.values():
-        # Edges between two aspects (either way, any action) side by side, centred on the chord.
-        edges = sorted(edges, key=lambda e: (e.aspect_from, e.action))
-        for k, e in enumerate(edges):
-            a, b = pos[e.aspect_from], pos[e.aspect_to]
-            lo, hi = sorted((e.aspect_from, e.aspect_to))
-            d = (pos[hi] - pos[lo]) / max(np.linalg.norm(pos[hi] - pos[lo]), 1e-9)
-            normal = np.array([-d[1], d[0]])
-            shift = (k - (len(edges) - 1) / 2) * PARALLEL_GAP * normal
-            u = (b - a) / max(np.linalg.norm(b - a), 1e-9)
-            start, end = a + NODE_RADIUS * u + shift, b - NODE_RADIUS * u + shift
-            origins.append(start)
-            vectors.append(end - start)
-            radii.append(edge_width(e.n))
-            values.append(e.value)
-    loop_lines, loop_radii, loop_values = [], [], []
-    for k, e in enumerate(loops):
-        p = pos[e.aspect_from]
-        out = p / np.linalg.norm(p) if np.linalg.norm(p) > 1e-9 else np.array([0.0, -1.0])
-        if not _parse(e.aspect_from).grasp:
-            # Beside the node along the circle: outwards sits the node's grasp aspect.
-            out = np.array([out[1], -out[0]])
-        same = [x for x in loops[:k] if x.aspect_from == e.aspect_from]  # several actions
-        centre = p + out * (NODE_RADIUS + LOOP_RADIUS * (1 + 1.6 * len(same)))
-        t = np.linspace(0, 2 * math.pi, 25)
-        r = LOOP_RADIUS * (1 + 0.6 * len(same))
-        loop_lines.append(centre + r * np.column_stack([np.cos(t), np.sin(t)]))
-        loop_radii.append(edge_width(e.n))
-        loop_values.append(e.value)
+    keys = tuple((e.aspect_from, e.action, e.aspect_to) for e in snapshot.edges)
+    geometry = _edge_geometry(snapshot.nodes, keys)
+    arrows = [snapshot.edges[i] for i in geometry.arrow_edges]
+    loops = [snapshot.edges[i] for i in geometry.loop_edges]
 
     def colours(v: list[float]) -> np.ndarray:
         return _colour(np.asarray(v, dtype=float).reshape(1, -1))[0] if v else np.zeros((0, 3))
 
     return EdgeDrawing(
+        geometry.origins,
+        geometry.vectors,
+        np.asarray([edge_width(e.n) for e in arrows]),
+        colours([e.value for e in arrows]),
+        list(geometry.loops),
+        np.asarray([edge_width(e.n) for e in loops]),
+        colours([e.value for e in loops]),
+    )
+
+
+@dataclass(frozen=True)
+class _EdgeGeometry:
+    arrow_edges: tuple[int, ...]  # indices into the snapshot's edges, in drawing order
+    origins: np.ndarray
+    vectors: np.ndarray
+    loop_edges: tuple[int, ...]
+    loops: tuple[np.ndarray, ...]
+
+
+@lru_cache(maxsize=4)  # only counts and values change from step to step, the places rarely
+def _edge_geometry(nodes: tuple[str, ...], keys: tuple[tuple[str, str, str], ...]) -> _EdgeGeometry:
+    pos = {k: np.asarray(v) for k, v in layout(nodes).items()}
+    by_pair: dict[frozenset, list[int]] = {}
+    loops = []
+    for i, (source, _, target) in enumerate(keys):
+        if source == target:
+            loops.append(i)
+        else:
+            by_pair.setdefault(frozenset((source, target)), []).append(i)
+    arrow_edges, origins, vectors = [], [], []
+    for indices in by_pair.values():
+        # Edges between two aspects (either way, any action) side by side, centred on the chord.
+        indices = sorted(indices, key=lambda i: (keys[i][0], keys[i][1]))
+        for k, i in enumerate(indices):
+            source, _, target = keys[i]
+            a, b = pos[source], pos[target]
+            lo, hi = sorted((source, target))
+            d = (pos[hi] - pos[lo]) / max(np.linalg.norm(pos[hi] - pos[lo]), 1e-9)
+            normal = np.array([-d[1], d[0]])
+            shift = (k - (len(indices) - 1) / 2) * PARALLEL_GAP * normal
+            u = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+            start, end = a + NODE_RADIUS * u + shift, b - NODE_RADIUS * u + shift
+            arrow_edges.append(i)
+            origins.append(start)
+            vectors.append(end - start)
+    loop_lines = []
+    for k, i in enumerate(loops):
+        source = keys[i][0]
+        p = pos[source]
+        out = p / np.linalg.norm(p) if np.linalg.norm(p) > 1e-9 else np.array([0.0, -1.0])
+        if not _parse(source).grasp:
+            # Beside the node along the circle: outwards sits the node's grasp aspect.
+            out = np.array([out[1], -out[0]])
+        same = [j for j in loops[:k] if keys[j][0] == source]  # several actions
+        centre = p + out * (NODE_RADIUS + LOOP_RADIUS * (1 + 1.6 * len(same)))
+        t = np.linspace(0, 2 * math.pi, 25)
+        r = LOOP_RADIUS * (1 + 0.6 * len(same))
+        loop_lines.append(centre + r * np.column_stack([np.cos(t), np.sin(t)]))
+    return _EdgeGeometry(
+        tuple(arrow_edges),
         np.asarray(origins).reshape(-1, 2),
         np.asarray(vectors).reshape(-1, 2),
-        np.asarray(radii),
-        colours(values),
-        loop_lines,
-        np.asarray(loop_radii),
-        colours(loop_values),
+        tuple(loops),
+        tuple(loop_lines),
     )
