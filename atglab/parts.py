@@ -69,11 +69,11 @@ def write_part(
     final.parent.mkdir(parents=True, exist_ok=True)
     sink = pa.BufferOutputStream()
     pq.write_table(data, sink)
-    write_bytes_atomic(final, sink.getvalue().to_pybytes())
+    write_bytes_atomic(final, sink.getvalue())  # the Arrow buffer itself: no copy
     return final
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
+def write_bytes_atomic(path: Path, data: bytes | pa.Buffer) -> None:
     """Write `data` to `path` via a hidden temporary name in the same folder, fsynced, renamed.
 
     A killed writer leaves either the old file or the new one, never a torn one; a write that
