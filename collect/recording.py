@@ -81,8 +81,9 @@ BASE_SIZE = (0.40, 0.40, 0.16)  # m, bounding box of the chassis cylinder (radiu
 HEADING_LENGTH = 0.35  # m
 FORCE_SCALE = 0.01  # m per N for the wrist force arrows
 IMAGE_PLANE_DISTANCE = 0.15  # m, depth of the drawn frustum
-# The recording's camera image: quality 50 with optimised Huffman tables is 19 KiB a frame (75:
-# 28 KiB, lossless PNG: 53 KiB); a view only, the tags and their outlines stay clear.
+# The recording's camera image: quality 50 is 20 KiB a frame (75: 28 KiB, lossless PNG: 53 KiB);
+# a view only, the tags and their outlines stay clear. Optimised Huffman tables would save 1.7 KiB
+# a frame for twice the encoding time (1.4 ms against 0.7), on the core the renderer shares.
 JPEG_QUALITY = 50
 HANDS_ORDER = ("left", "right")
 WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"), "N·m"))
@@ -298,7 +299,7 @@ def view_jpeg(rgb: np.ndarray) -> bytes:
 
 
 def _encode_jpeg(bgr: np.ndarray) -> bytes:
-    params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY, cv2.IMWRITE_JPEG_OPTIMIZE, 1]
+    params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
     ok, buffer = cv2.imencode(".jpg", bgr, params)
     if not ok:
         raise ValueError("JPEG encoding failed")
