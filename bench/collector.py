@@ -1,8 +1,11 @@
 """Collector speed: `python -m collect --steps 500` wall time and its overhead over simulation.
 
-Run as `python -m bench.collector [--steps N]`. The overhead ratio divides the collector's wall
-time by that of the same action sequence (the logged actions and centre estimates, same seed)
-executed with physics and rendering alone (World actions + observe, nothing else). Peak memory
+Run as `python -m bench.collector [--steps N] [--pairs K]`. The overhead ratio divides the
+collector's wall time by that of the same action sequence (the logged actions and centre
+estimates, same seed) executed with physics and rendering alone (World actions + observe, nothing
+else). A shared VM moves one wall time by 5-10 % from run to run, more than the effect measured,
+so the bench runs K pairs (collect, then its simulate-only replay, one right after the other) and
+prints every pair's ratio and the median; `collect_N` is the median collector wall time. Peak memory
 is the collector process's max RSS; `peak_rss_with_recorder_mib` the largest sum of its and its
 recording writer's (collect/recorder.py) resident memory, sampled every 50 ms.
 
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -124,19 +128,11 @@ def resume_peak(command: list[str], out: Path) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.collector")
     parser.add_argument("--steps", type=int, default=500)
+    parser.add_argument("--pairs", type=int, default=3, help="collect + replay pairs (median)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "runs" / "bench"
-        command = [
-            sys.executable,
-            "-m",
-            "collect",
-            "--steps",
-            str(args.steps),
-            "--out",
-            str(out),
-            "--quiet",
-        ]
+        command = _collect_command(args.steps, out)
         tree_peak = [0.0]
         wall, peak = _measured(command, tree_peak)
         resume_wall, resume_rss = resume_peak(command, out)
@@ -146,19 +142,32 @@ def main() -> None:
         print(f"resume_{args.steps}: {resume_wall:.1f} s")
         print(f"resume_peak_rss: {resume_rss:.0f} MiB")
         print(f"resume_peak_ratio: {resume_rss / peak:.2f}", flush=True)
-        sim = simulate_only(out, seed=0)
         steps = read_table(out, "experiences").num_rows
         # The collector's in-loop time: its wall time less interpreter start-up and imports.
         startup_start = time.perf_counter()
         subprocess.run([sys.executable, "-c", "import collect.collector"], check=True)
         startup = time.perf_counter() - startup_start
-        print(f"collect_{args.steps}: {wall:.1f} s")
+        walls, sims, ratios = [], [], []
+        for pair in range(args.pairs):
+            if pair > 0:  # a fresh run: the first one's folder has been resumed
+                out = Path(tmp) / "runs" / f"bench{pair}"
+                wall, _ = _measured(_collect_command(args.steps, out))
+            sim = simulate_only(out, seed=0)
+            walls.append(wall)
+            sims.append(sim)
+            ratios.append((wall - startup) / sim)
+            print(f"overhead_ratio_pair{pair}: {ratios[-1]:.2f} ({wall:.1f} s / {sim:.1f} s)")
+        print(f"collect_{args.steps}: {statistics.median(walls):.1f} s")
         print(f"collect_steps_done: {steps} actions")
         print(f"collect_startup: {startup:.1f} s")
-        print(f"simulate_only_{args.steps}: {sim:.1f} s")
-        print(f"overhead_ratio: {(wall - startup) / sim:.2f}")
+        print(f"simulate_only_{args.steps}: {statistics.median(sims):.1f} s")
+        print(f"overhead_ratio: {statistics.median(ratios):.2f}")
         for line in storage_lines(out, steps):
             print(line)
+
+
+def _collect_command(steps: int, out: Path) -> list[str]:
+    return [sys.executable, "-m", "collect", "--steps", str(steps), "--out", str(out), "--quiet"]
 
 
 if __name__ == "__main__":
