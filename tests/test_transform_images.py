@@ -10,6 +10,7 @@ from atglab.images import (
     decode_rgb_png,
     depth_to_mm,
     encode_depth_png,
+    encode_drawing_png,
     encode_rgb_png,
 )
 from atglab.seeding import make_rng
@@ -40,6 +41,16 @@ def test_depth_round_trip_is_exact(depth_mm):
     back = decode_depth_png(encode_depth_png(depth_mm), 64, 48)
     assert back.dtype == np.uint16
     np.testing.assert_array_equal(back, depth_mm)
+
+
+def test_drawing_round_trip_is_exact_on_a_chart_and_on_noise(rgb):
+    chart = np.repeat(np.repeat(rgb[:4, :6], 18, axis=0), 18, axis=1)  # flat blocks, as drawn
+    for image in (chart, rgb, np.ascontiguousarray(rgb[::-1, ::2])):
+        data = encode_drawing_png(image)
+        np.testing.assert_array_equal(decode_rgb_png(data), image)
+    assert len(encode_drawing_png(chart)) < len(encode_rgb_png(chart))  # UP suits repeated rows
+    with pytest.raises(ValueError, match="rgb must be"):
+        encode_drawing_png(rgb[..., 0])
 
 
 def test_encoding_is_deterministic(rgb, depth_mm):
