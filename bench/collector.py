@@ -5,7 +5,10 @@ collector's wall time by that of the same action sequence (the logged actions an
 estimates, same seed) executed with physics and rendering alone (World actions + observe, nothing
 else). A shared VM moves one wall time by 5-10 % from run to run, more than the effect measured,
 so the bench runs K pairs (collect, then its simulate-only replay, one right after the other) and
-prints every pair's ratio and the median; `collect_N` is the median collector wall time. Peak memory
+prints every pair's ratio and the median; `collect_N` is the median collector wall time. The
+first run, which measures memory and `--resume`, is not a pair: it starts cold (the first
+collect of a bench took 0.05-0.15 longer in ratio than the later ones, which each follow a
+replay as every replay follows a collect). Peak memory
 is the collector process's max RSS; `peak_rss_with_recorder_mib` the largest sum of its and its
 recording writer's (collect/recorder.py) resident memory, sampled every 50 ms.
 
@@ -149,9 +152,8 @@ def main() -> None:
         startup = time.perf_counter() - startup_start
         walls, sims, ratios = [], [], []
         for pair in range(args.pairs):
-            if pair > 0:  # a fresh run: the first one's folder has been resumed
-                out = Path(tmp) / "runs" / f"bench{pair}"
-                wall, _ = _measured(_collect_command(args.steps, out))
+            out = Path(tmp) / "runs" / f"pair{pair}"
+            wall, _ = _measured(_collect_command(args.steps, out))
             sim = simulate_only(out, seed=0)
             walls.append(wall)
             sims.append(sim)
