@@ -96,7 +96,7 @@ def _up(rows: np.ndarray) -> np.ndarray:
 def _png(width: int, height: int, bits: int, colour: int, rows: np.ndarray, level: int) -> bytes:
     """A PNG file of already filtered rows: signature, IHDR, one IDAT, IEND (PNG spec, 5.2-5.6)."""
     header = struct.pack(">IIBBBBB", width, height, bits, colour, 0, 0, 0)
-    data = zlib_ng.compress(memoryview(rows).cast("B"), level)  # no copy under the GIL
+    data = zlib_ng.compress(rows.data.cast("B"), level)  # the rows, not a copy made under the GIL
     return b"".join(
         [_PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", data), _chunk(b"IEND", b"")]
     )
