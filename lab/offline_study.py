@@ -1,8 +1,8 @@
 """Selection rules on the offline world: the fast research loop (docs/learner.md).
 
-    python -m lab offline [--seeds 100] [--truth data/ground_truth] [--out FILE.md]
-                          [--variants NAME ...] [--no-grasp] [--workers 2]
-                          [--predictive plugin|student]
+    python -m lab offline [--seeds 100] [--first-seed 0] [--truth data/ground_truth]
+                          [--out FILE.md] [--variants NAME ...] [--no-grasp | --no-orbit]
+                          [--workers 2] [--predictive plugin|student]
 
 Every variant (a learner config and reward) runs on the same seeds of the offline world
 (analyze.offline_world), ORBIT only with a budget of 1000 actions or until Algorithm 1 stops, and
@@ -13,7 +13,11 @@ random's mean error at 500, the forward model's held-out ORBIT log-likelihood at
 first of those checkpoints at which the mean log-likelihood reaches random's at 500 (issue 10's
 target: 250 or earlier), the seeds with every ORBIT edge by 300, the seeds stopped by Algorithm 1
 within 1000 and their model error at the stop, and with GRASP the seeds with every ground-truth
-transition by 400. Designs are chosen here; claims come from the simulator.
+transition by 400, the seeds with every transition but the rare holds (`rare_holds`: a view's
+GRASP into its grasp aspect and that grasp's RELEASE where fewer than RARE_HOLD of the view's grid
+grasps held; the two-face views), the seeds missing a failed GRASP (a view's GRASP self-loop) or
+an ORBIT edge, and the ORBIT model error at 400 of those runs. Seeds are first_seed ..
+first_seed + seeds - 1. Designs are chosen here; claims come from the simulator.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from analyze.forward_model import orbit_queries
 from analyze.forward_model import score as forward_score
 from analyze.ground_truth import DEFAULT_DIR, read_truth
 from analyze.model_error import model_error
-from analyze.offline_world import OfflineWorld, load
+from analyze.offline_world import GRASP_TAG, OfflineWorld, load
 from atglab.errors import AtgError
 from lab.variants import OFFLINE_VARIANTS, pick
 from learn import Learner, closed_loop
@@ -40,6 +44,7 @@ STOP_BUDGET = 1000
 GRASP_BUDGET = 400
 FORWARD_EVERY = 50  # the forward model is scored every 50 actions, as in the error trace
 FORWARD_CHECKPOINTS = (250, 500)
+RARE_HOLD = 0.1  # a view whose grid grasps hold less often than this has a "rare" hold
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,13 +85,44 @@ def run_orbit(data, truth, config, reward, seed, queries=None, predictive="plugi
     return Outcome(curve, complete, stop, error, ll)
 
 
-def run_grasp(data, truth_edges, config, reward, seed) -> bool:
+@dataclasses.dataclass(frozen=True)
+class GraspOutcome:
+    missed: tuple[tuple[str, str, str], ...]  # true transitions not learned within the budget
+    orbit_error: float  # ORBIT model error at the budget
+
+
+def run_grasp(data, truth, config, reward, seed) -> GraspOutcome:
     env = OfflineWorld(data, seed)
     aspect = env.reset()
     learner = Learner(config, reward=reward, actions=("ORBIT", "GRASP"), seed=seed)
     for _ in closed_loop(learner, env, aspect, GRASP_BUDGET):
         pass
-    return all(k in learner.model.atg.edges for k in truth_edges)
+    edges = learner.model.atg.edges
+    missed = tuple(k for k in _truth_edges(truth) if k not in edges)
+    return GraspOutcome(missed, model_error(learner.model.atg.orbit_means(), truth.orbit))
+
+
+def _truth_edges(truth) -> list[tuple[str, str, str]]:
+    return [(r["aspect_from"], r["action"], r["aspect_to"]) for r in truth.edges.to_pylist()]
+
+
+def rare_holds(data, truth_edges) -> set[tuple[str, str, str]]:
+    """The GRASPs into a grasp aspect from views where fewer than RARE_HOLD of the grid's grasps
+    held, and the RELEASEs out of those grasp aspects: the world limit (docs/world.md)."""
+    tried: dict[str, int] = {}
+    held: dict[str, int] = {}
+    for g in data.grasps:
+        tried[g.aspect_from] = tried.get(g.aspect_from, 0) + 1
+        held[g.aspect_from] = held.get(g.aspect_from, 0) + (g.aspect_to != g.aspect_from)
+    rare = {a for a, n in tried.items() if held[a] < RARE_HOLD * n}
+    out = set()
+    for k in truth_edges:
+        a, action, b = k
+        if (action == "GRASP" and a in rare and b != a) or (
+            action == "RELEASE" and any(a == f"{v} {GRASP_TAG}" for v in rare)
+        ):
+            out.add(k)
+    return out
 
 
 _WORKER: dict = {}
@@ -106,11 +142,11 @@ def _orbit_job(job) -> Outcome:
     return run_orbit(w["data"], w["truth"], config, reward, seed, w["queries"], predictive)
 
 
-def _grasp_job(job) -> bool:
-    truth_dir, config, reward, seed, truth_edges = job
+def _grasp_job(job) -> GraspOutcome:
+    truth_dir, config, reward, seed = job
     if not _WORKER:
         _load(truth_dir)
-    return run_grasp(_WORKER["data"], truth_edges, config, reward, seed)
+    return run_grasp(_WORKER["data"], _WORKER["truth"], config, reward, seed)
 
 
 def study(
@@ -120,10 +156,13 @@ def study(
     grasp: bool = True,
     workers: int = 1,
     predictive: str = "plugin",
+    first_seed: int = 0,
+    orbit: bool = True,
 ) -> str:
     data, truth = load(truth_dir), read_truth(truth_dir)
-    truth_edges = [(r["aspect_from"], r["action"], r["aspect_to"]) for r in truth.edges.to_pylist()]
+    truth_edges = _truth_edges(truth)
     grasp = grasp and "GRASP" in truth.actions and bool(data.grasps)
+    seed_list = range(first_seed, first_seed + seeds)
     # Every job is a pure function of its seed and config, so the pool changes nothing but time.
     pool = ProcessPoolExecutor(workers) if workers > 1 else None
     run = pool.map if pool is not None else map
@@ -132,24 +171,32 @@ def study(
             name: list(
                 run(
                     _orbit_job,
-                    [(truth_dir, v.config, v.reward, s, predictive) for s in range(seeds)],
+                    [(truth_dir, v.config, v.reward, s, predictive) for s in seed_list],
                 )
             )
             for name, v in variants.items()
+            if orbit
         }
         got_grasp = {
-            name: sum(
-                run(
-                    _grasp_job,
-                    [(truth_dir, v.config, v.reward, s, truth_edges) for s in range(seeds)],
-                )
-            )
+            name: list(run(_grasp_job, [(truth_dir, v.config, v.reward, s) for s in seed_list]))
             for name, v in variants.items()
             if grasp
         }
     finally:
         if pool is not None:
             pool.shutdown()
+    seeds_text = f"{seeds} seeds ({first_seed}..{first_seed + seeds - 1})"
+    text = f"Offline world, {seeds_text}, counts are seeds of {seeds}"
+    tables = []
+    if orbit:
+        tables.append(_orbit_table(results))
+        text += f"; log-likelihoods under the {predictive} edge density"
+    if grasp:
+        tables.append(_grasp_table(got_grasp, rare_holds(data, truth_edges), len(truth_edges)))
+    return text + ".\n\n" + "\n\n".join(tables) + "\n"
+
+
+def _orbit_table(results: dict[str, list[Outcome]]) -> str:
     base = next(iter(results))
     target = float(np.mean([o.curve[-1] for o in results[base]]))
     ll_target = float(np.mean([o.ll[-1] for o in results[base]]))
@@ -158,8 +205,6 @@ def study(
     head += ["median stop", "error at stop"]
     head += [f"log-lik @{k}" for k in FORWARD_CHECKPOINTS]
     head += [f"log-lik reaches {base}'s @500 ({ll_target:.3f}) at"]
-    if grasp:
-        head.append(f"all {len(truth_edges)} by {GRASP_BUDGET} (GRASP)")
     lines = ["| variant | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     for name, outs in results.items():
         curves = np.array([o.curve for o in outs])
@@ -180,13 +225,35 @@ def study(
             cells.append(f"{lls[:, j].mean():.3f} +/- {lls[:, j].std(ddof=1):.3f}")
         ll_hits = np.flatnonzero(lls.mean(axis=0) >= ll_target)
         cells.append(f"{(ll_hits[0] + 1) * FORWARD_EVERY}" if ll_hits.size else "never")
-        if grasp:
-            cells.append(f"{got_grasp[name]}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return (
-        f"Offline world, {seeds} seeds (0..{seeds - 1}), counts are seeds of {seeds}; "
-        f"log-likelihoods under the {predictive} edge density.\n\n" + "\n".join(lines) + "\n"
-    )
+    return "\n".join(lines)
+
+
+def _grasp_table(got: dict[str, list[GraspOutcome]], rare: set, total: int) -> str:
+    """ORBIT+GRASP for GRASP_BUDGET actions: completeness, and which kind of transition is
+    missing (a failed GRASP is a view's GRASP self-loop)."""
+    head = [
+        f"all {total} by {GRASP_BUDGET}",
+        f"all but the {len(rare)} rare holds",
+        "missing a failed GRASP",
+        "missing an ORBIT edge",
+        "common transitions missed (mean)",
+        f"ORBIT error @{GRASP_BUDGET}",
+    ]
+    lines = ["| variant | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
+    for name, outs in got.items():
+        common = [[k for k in o.missed if k not in rare] for o in outs]
+        errors = np.array([o.orbit_error for o in outs])
+        cells = [
+            f"{sum(not o.missed for o in outs)}",
+            f"{sum(not c for c in common)}",
+            f"{sum(any(a == b and act == 'GRASP' for a, act, b in c) for c in common)}",
+            f"{sum(any(act == 'ORBIT' for _, act, _ in c) for c in common)}",
+            f"{np.mean([len(c) for c in common]):.2f}",
+            f"{errors.mean():.3f} +/- {errors.std(ddof=1):.3f}",
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return f"ORBIT+GRASP, {GRASP_BUDGET} actions:\n\n" + "\n".join(lines)
 
 
 def add_command(subparsers) -> None:
@@ -196,7 +263,10 @@ def add_command(subparsers) -> None:
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
     parser.add_argument("--out", type=Path, default=Path("data/results/offline_rules.md"))
-    parser.add_argument("--no-grasp", action="store_true")
+    parser.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--no-grasp", action="store_true", help="ORBIT only")
+    group.add_argument("--no-orbit", action="store_true", help="ORBIT+GRASP only")
     parser.add_argument(
         "--variants",
         nargs="+",
@@ -224,7 +294,18 @@ def _main(args) -> int:
     except ValueError as exc:
         raise AtgError(f"--variants: {exc}") from exc
     # TruthError: one line, exit 2
-    text = study(args.truth, args.seeds, variants, not args.no_grasp, args.workers, args.predictive)
+    if args.first_seed < 0:
+        raise AtgError(f"--first-seed must be >= 0, got {args.first_seed}")
+    text = study(
+        args.truth,
+        args.seeds,
+        variants,
+        not args.no_grasp,
+        args.workers,
+        args.predictive,
+        args.first_seed,
+        not args.no_orbit,
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)

@@ -56,6 +56,12 @@ VARIANTS: dict[str, Variant] = {
         LearnerConfig(lhs_batch=8, late_batch=16, late_after=32)
     ),
     "plan, batch 16 (previous default)": Variant(LearnerConfig(**_B16)),
+    "plan, grasp discovery held (previous default)": Variant(LearnerConfig(grasp_discovery="held")),
+    "plan, 12 grasp tries": Variant(LearnerConfig(grasp_tries=12)),
+    "plan, grasp discovery held, seek missing": Variant(
+        LearnerConfig(grasp_discovery="held", seek_missing=True)
+    ),
+    "plan, seek missing": Variant(LearnerConfig(seek_missing=True)),
     "plan (default)": Variant(LearnerConfig()),
 }
 

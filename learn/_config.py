@@ -13,6 +13,7 @@ from learn._actions import DEFAULT_GRASP_BOX
 POLICIES = ("imsl", "random")
 RULES = ("greedy", "mixed", "value", "coverage", "plan")
 COVERAGE_SEQUENCES = ("lhs", "sobol")
+GRASP_DISCOVERY = ("held", "both")
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,12 @@ class LearnerConfig:
     stops only once every visual aspect was also acted from this often (0: values alone), so a
     graph whose few known edges are consumed cannot stop before its aspects are covered.
     grasp_tries: for "plan", GRASPs at an aspect where none has held yet before its values alone
-    decide. grasp_box: GRASP's (low, high) per x, y, z.
+    decide. grasp_discovery: for "plan", which GRASP outcomes an aspect must have shown before
+    its values alone decide: "held" (a grasp into its grasp aspect) or "both" (also a failed
+    grasp, the view itself), each within the same grasp_tries. seek_missing: for "plan", an
+    aspect that still has fewer ORBIT edges than there are known visual aspects is worth the top
+    value (1) to the lookahead, as one never acted from is, so ORBITs travel there.
+    grasp_box: GRASP's (low, high) per x, y, z.
     """
 
     alpha: float = 1.0
@@ -58,6 +64,8 @@ class LearnerConfig:
     late_after: int = 64
     stop_visits: int = 16
     grasp_tries: int = 24
+    grasp_discovery: str = "both"  # measured: docs/learner.md, failed grasps found too
+    seek_missing: bool = False
     grasp_box: tuple[tuple[float, float], ...] = DEFAULT_GRASP_BOX
 
     def __post_init__(self) -> None:
@@ -126,6 +134,11 @@ class LearnerConfig:
                 isinstance(self.grasp_tries, int) and self.grasp_tries >= 0,
                 "grasp_tries must be an int >= 0",
             ),
+            (
+                self.grasp_discovery in GRASP_DISCOVERY,
+                f"grasp_discovery must be one of {', '.join(GRASP_DISCOVERY)}",
+            ),
+            (isinstance(self.seek_missing, bool), "seek_missing must be true or false"),
             (len(self.grasp_box) == 3, "grasp_box needs (low, high) for x, y, z"),
         ]
         for ok, message in checks:

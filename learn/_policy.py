@@ -172,11 +172,21 @@ class ImslPolicy:
         weights = np.array(logs)
         weights = np.exp(weights - weights.max(axis=0))
         weights /= weights.sum(axis=0)  # (edges + 1, candidates): p(s' | s, a, rho) and unknown
-        if action == "GRASP" and not any(is_grasping(e.target) for e in edges):
+        if action == "GRASP":
             tries = sum(e.n for e in edges)
-            # No valid grasp here yet: keep trying, a few from each pose the robot comes to.
-            if tries < self._config.grasp_tries and self._streak < GRASP_STREAK:
+            trying = tries < self._config.grasp_tries and self._streak < GRASP_STREAK
+            if trying and not any(is_grasping(e.target) for e in edges):
+                # No valid grasp here yet: keep trying, a few from each pose the robot comes to.
                 return self._likeliest_grasp(aspect, candidates, space, prior), top
+            if (
+                trying
+                and self._config.grasp_discovery == "both"
+                and not any(e.target == aspect for e in edges)
+            ):
+                # Held, but never failed here: the failure (a self-loop) is an outcome too, and
+                # its value competes badly (it travels nowhere), so look for it in the least
+                # explored stratum, as ORBIT does for its missing edges.
+                return int(np.argmax(weights[-1])), top
         f, look = model.q.f, self._config.lookahead
         # A self-loop travels nowhere: only another aspect adds the value waiting there.
         values = [
@@ -210,8 +220,15 @@ class ImslPolicy:
 
     def _v(self, aspect: str) -> float:
         """The highest value out of `aspect` (1 if never acted from: all still to learn)."""
-        _, value = self._model.q.best(self._model.atg.out.get(aspect, ()))
-        return value if self._model.atg.out.get(aspect) else 1.0
+        atg = self._model.atg
+        if not atg.out.get(aspect):
+            return 1.0
+        if self._config.seek_missing and not is_grasping(aspect):
+            visual = sum(1 for a in atg.nodes if not is_grasping(a))
+            if len(out_edges(atg, aspect, "ORBIT")) < visual:
+                return 1.0  # some ORBIT edge out of it is still missing: worth going there
+        _, value = self._model.q.best(atg.out.get(aspect, ()))
+        return value
 
 
 class RandomPolicy:

@@ -89,3 +89,36 @@ def test_offline_study_names_an_unknown_variant(tmp_path, capsys):
     assert main(["offline", "--variants", "nope", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "'nope'" in err and not out.exists()
+
+
+def test_offline_study_names_the_rare_holds_and_counts_what_is_missing():
+    from analyze.offline_world import GraspRecord, WorldData
+    from lab.offline_study import GraspOutcome, _grasp_table, rare_holds
+
+    def record(view, held):
+        return GraspRecord(0.0, view, (0.0, 0.0, 0.0), f"{view} | grasp" if held else view, "")
+
+    # "A B" holds in 1 of 20 grid grasps (rare), "A" in 10 of 20 (common).
+    grasps = [record("A B", i == 0) for i in range(20)] + [record("A", i < 10) for i in range(20)]
+    data = WorldData(np.zeros(1), ("A",), tuple(grasps))
+    edges = [
+        ("A", "GRASP", "A"),
+        ("A", "GRASP", "A | grasp"),
+        ("A | grasp", "RELEASE", "A"),
+        ("A B", "GRASP", "A B"),
+        ("A B", "GRASP", "A B | grasp"),
+        ("A B | grasp", "RELEASE", "A B"),
+        ("A", "ORBIT", "A B"),
+    ]
+    rare = rare_holds(data, edges)
+    assert rare == {("A B", "GRASP", "A B | grasp"), ("A B | grasp", "RELEASE", "A B")}
+    outs = [
+        GraspOutcome((), 0.1),  # complete
+        GraspOutcome(tuple(sorted(rare)), 0.1),  # only the rare holds missing
+        GraspOutcome((("A", "GRASP", "A"),), 0.2),  # a failed grasp missing
+        GraspOutcome((("A", "ORBIT", "A B"), ("A B", "GRASP", "A B")), 0.2),
+    ]
+    table = _grasp_table({"v": outs}, rare, len(edges))
+    row = table.splitlines()[-1].split(" | ")
+    # all 7, all but the rare, missing a failed GRASP, missing an ORBIT edge, mean missed
+    assert row[1:6] == ["1", "2", "2", "1", "0.75"]

@@ -80,6 +80,7 @@ def test_same_seed_same_selections_other_seed_other_selections():
         ("imsl", "plan", "sobol", {}),
         ("imsl", "plan", "sobol", {"lhs_batch": 8, "late_batch": 16, "late_after": 16}),
         ("imsl", "plan", "lhs", {}),
+        ("imsl", "plan", "sobol", {"grasp_discovery": "held", "seek_missing": True}),
         ("random", "value", "lhs", {}),
     ],
 )
@@ -192,3 +193,58 @@ def test_resume_recovers_the_grasping_flag_from_the_logged_action():
     for _ in range(5):
         a, b = online.select("A"), resumed.select("A")
         assert (a.action, a.rho.tolist(), a.selection) == (b.action, b.rho.tolist(), b.selection)
+
+
+def _held_once(config: LearnerConfig) -> Learner:
+    """A learner that has orbited at ARtag:0 and held one grasp there (released), none failed."""
+    learner = Learner(config, actions=BOTH, seed=4)
+    learner.update("ARtag:0", "ORBIT", [1.5], "ARtag:1", 0)
+    learner.update("ARtag:1", "ORBIT", [-1.5], "ARtag:0", 1)
+    learner.update("ARtag:0", "GRASP", [0.0, 0.0, 0.05], "ARtag:0 | grasp", 2)
+    learner.update("ARtag:0 | grasp", "RELEASE", [], "ARtag:0", 3)
+    return learner
+
+
+def test_plan_rule_looks_for_a_failed_grasp_where_grasps_only_held():
+    # grasp_discovery "both": a held grasp is not the only outcome of GRASP at a view; until a
+    # failure (the view itself) was seen, GRASP takes the least explored stratum of its batch.
+    learner = _held_once(LearnerConfig())
+    policy, space = learner._policy, learner.model.spaces["GRASP"]
+    candidates = policy._coverage.remaining("ARtag:0", "GRASP").copy()
+    sel = learner.select("ARtag:0")
+    assert sel.action == "GRASP"
+    # The point farthest from the held grasp, in the box-normalised metric the density uses.
+    dist = np.linalg.norm((candidates - np.array([0.0, 0.0, 0.05])) / space.width, axis=1)
+    assert np.allclose(sel.rho, candidates[int(np.argmax(dist))])
+    # Once a failure is known, discovery is over: the same state with a failed grasp added
+    # no longer forces GRASP's score to the top.
+    learner.update("ARtag:0", "GRASP", sel.rho, "ARtag:0", 4)
+    edges = learner.model.atg.out["ARtag:0"]
+    assert {e.key[2] for e in edges if e.key[1] == "GRASP"} == {"ARtag:0", "ARtag:0 | grasp"}
+    _, score = policy._best_point("ARtag:0", "GRASP")
+    assert score < 1.0 + learner.config.lookahead
+
+
+def test_plan_rule_with_held_discovery_stops_forcing_grasps_after_one_hold():
+    learner = _held_once(LearnerConfig(grasp_discovery="held"))
+    _, score = learner._policy._best_point("ARtag:0", "GRASP")
+    assert score < 1.0 + learner.config.lookahead
+    _, forced = _held_once(LearnerConfig())._policy._best_point("ARtag:0", "GRASP")
+    assert forced == 1.0 + LearnerConfig().lookahead
+
+
+def test_plan_rule_seek_missing_values_an_aspect_with_missing_orbit_edges():
+    plain, seek = (_held_once(LearnerConfig(seek_missing=b)) for b in (False, True))
+    for learner in (plain, seek):  # consume the value of ARtag:1's one edge
+        for step in range(4, 8):
+            learner.update("ARtag:1", "ORBIT", [-1.5], "ARtag:0", step)
+    # ARtag:1 has one ORBIT edge of the two visual aspects known: still missing one.
+    assert seek._policy._v("ARtag:1") == 1.0
+    assert plain._policy._v("ARtag:1") < 1.0
+
+
+def test_grasp_discovery_and_seek_missing_are_validated():
+    with pytest.raises(ValueError, match="grasp_discovery"):
+        LearnerConfig(grasp_discovery="fail")
+    with pytest.raises(ValueError, match="seek_missing"):
+        LearnerConfig(seek_missing=1)
