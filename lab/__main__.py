@@ -7,13 +7,29 @@ import sys
 from collections.abc import Sequence
 
 from atglab.errors import cli_main
-from lab import aspect_survey, compare, forward_limits, grasp_map, offline_study, rules
+from lab import (
+    aspect_survey,
+    compare,
+    completeness,
+    forward_limits,
+    grasp_map,
+    offline_study,
+    rules,
+)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lab", description=__doc__.split("\n")[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (compare, offline_study, forward_limits, rules, aspect_survey, grasp_map):
+    for module in (
+        compare,
+        offline_study,
+        forward_limits,
+        rules,
+        aspect_survey,
+        grasp_map,
+        completeness,
+    ):
         module.add_command(subparsers)
     args = parser.parse_args(argv)
     return cli_main(f"lab {args.command}", lambda _: args.run(args))
