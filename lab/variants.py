@@ -56,6 +56,8 @@ VARIANTS: dict[str, Variant] = {
         LearnerConfig(lhs_batch=8, late_batch=16, late_after=32)
     ),
     "plan, batch 16 (previous default)": Variant(LearnerConfig(**_B16)),
+    "plan, 8 then 32 after 128": Variant(LearnerConfig(late_after=128)),
+    "plan, 8 then 64 after 128": Variant(LearnerConfig(late_batch=64, late_after=128)),
     "plan, grasp discovery held (previous default)": Variant(LearnerConfig(grasp_discovery="held")),
     "plan, 12 grasp tries": Variant(LearnerConfig(grasp_tries=12)),
     "plan, grasp discovery held, seek missing": Variant(
