@@ -18,6 +18,7 @@ from analyze import (
     ground_truth,
     identify,
     identify_report,
+    library_heldout,
     objects_report,
     offline_world,
     seeds,
@@ -39,6 +40,7 @@ _COMMANDS = (
     seeds,
     identify,
     identify_report,
+    library_heldout,
     objects_report,
 )
 

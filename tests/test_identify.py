@@ -123,6 +123,31 @@ def test_runs_of_one_object_pool_into_one_model_like_one_long_run(tmp_path, run_
     assert table.column("n").to_pylist() == [e.n for e in pooled.edges]
 
 
+def test_heldout_scores_a_run_best_under_its_own_objects_model(
+    tmp_path, run_manifest, capsys
+) -> None:
+    from analyze.__main__ import main as analyze_main
+
+    other = [
+        ("a", "ORBIT", [-2.0], "c"),
+        ("c", "ORBIT", [2.0], "a"),
+        ("a", "ORBIT", [-2.1], "c"),
+    ]
+    box = _run(run_manifest, tmp_path / "runs", "box", "ARbox")
+    cube = _run(run_manifest, tmp_path / "runs", "cube", "ARcube", other)
+    fresh = _run(run_manifest, tmp_path / "runs", "fresh", "ARbox")  # the box's rows again
+    out = tmp_path / "models"
+    assert learn_main(["library", str(box), str(cube), "--out", str(out)]) == 0
+    capsys.readouterr()
+    for counts in ("plugin", "dirichlet"):
+        argv = ["library-heldout", str(fresh), "--models", str(out), "--counts", counts]
+        assert analyze_main(argv) == 0
+        lines = [line.split("\t") for line in capsys.readouterr().out.splitlines()[1:]]
+        orbit = {m: float(v) for _, _, m, a, _, v in lines if a == "ORBIT"}
+        assert orbit["ARbox"] > orbit["ARcube"] and all(v <= 0 for v in orbit.values())
+    assert analyze_main(["library-heldout", str(tmp_path / "nope"), "--models", str(out)]) == 2
+
+
 def test_library_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, run_manifest) -> None:
     a = _run(run_manifest, tmp_path / "runs", "a", "ARbox")
     wide = _run(
