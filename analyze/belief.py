@@ -169,6 +169,25 @@ def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray,
     return correct(b, lib, z, cfg)
 
 
+def outcomes(
+    lib: Library, obj: int, aspect: str, action: str, rho: Sequence[float], cfg: BeliefConfig
+) -> np.ndarray:
+    """p_obj(s' | aspect, action, rho) over the vocabulary, under the belief's predictive."""
+    return predict(
+        lib.out[obj].get((aspect, action), ()),
+        rho,
+        lib.vocab,
+        cfg.floor,
+        cfg.min_std,
+        cfg.predictive,
+        lib.prior,
+        cfg.counts,
+        cfg.concentration,
+        cfg.base_density,
+        lib.support[obj],
+    )
+
+
 def transition(
     lib: Library, obj: int, action: str, rho: Sequence[float], cfg: BeliefConfig
 ) -> np.ndarray:
@@ -177,23 +196,7 @@ def transition(
     key = (obj, action, tuple(float(v) for v in rho), cfg)
     t = lib.cache.get(key)
     if t is None:
-        k = len(lib.vocab)
-        t = np.empty((k, k))
-        for s in range(k):
-            edges = lib.out[obj].get((lib.vocab[s], action), ())
-            t[s] = predict(
-                edges,
-                rho,
-                lib.vocab,
-                cfg.floor,
-                cfg.min_std,
-                cfg.predictive,
-                lib.prior,
-                cfg.counts,
-                cfg.concentration,
-                cfg.base_density,
-                lib.support[obj],
-            )
+        t = np.array([outcomes(lib, obj, s, action, rho, cfg) for s in lib.vocab])
         t.setflags(write=False)
         lib.cache[key] = t
     return t

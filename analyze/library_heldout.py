@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from analyze.belief import BeliefConfig, Library
+from analyze.belief import BeliefConfig, Library, outcomes
 from atglab.errors import AtgError, one_line
-from learn.forward import COUNTS, PREDICTIVES, predict
+from learn.forward import COUNTS, PREDICTIVES
 
 
 @dataclass(frozen=True)
@@ -42,20 +42,7 @@ def transition_log_p(
     UNKNOWN, as in identification."""
     out = []
     for s, action, rho, s2 in rows:
-        edges = lib.out[obj].get((lib.vocab[lib.index(s)], action), ())
-        p = predict(
-            edges,
-            tuple(rho),
-            lib.vocab,
-            cfg.floor,
-            cfg.min_std,
-            cfg.predictive,
-            lib.prior,
-            cfg.counts,
-            cfg.concentration,
-            cfg.base_density,
-            lib.support[obj],
-        )
+        p = outcomes(lib, obj, lib.vocab[lib.index(s)], action, tuple(rho), cfg)
         out.append(math.log(float(p[lib.index(s2)])))
     return out
 
