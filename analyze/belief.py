@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -101,7 +102,7 @@ class Library:
     # set is fixed, so an episode asks for the same few hundred over and over.
     cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
-    @property
+    @cached_property  # asked for in every prediction; the library never changes
     def support(self) -> tuple[tuple[str, ...], ...]:
         """Per object, the outcomes its "dirichlet" counts spread their prior over: its own
         aspects and UNKNOWN (a model can meet a view it never saw, not another object's)."""
