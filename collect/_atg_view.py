@@ -423,10 +423,7 @@ def _edge_geometry(nodes: tuple[str, ...], keys: tuple[tuple[str, str, str], ...
         t = np.linspace(0, 2 * math.pi, 25)
         r = LOOP_RADIUS * (1 + 0.6 * len(same))
         loop_lines.append(centre + r * np.column_stack([np.cos(t), np.sin(t)]))
-    return _EdgeGeometry(
-        tuple(arrow_edges),
-        np.asarray(origins).reshape(-1, 2),
-        np.asarray(vectors).reshape(-1, 2),
-        tuple(loops),
-        tuple(loop_lines),
-    )
+    arrays = [np.asarray(origins).reshape(-1, 2), np.asarray(vectors).reshape(-1, 2), *loop_lines]
+    for array in arrays:
+        array.setflags(write=False)  # cached: every later drawing of this edge set shares them
+    return _EdgeGeometry(tuple(arrow_edges), arrays[0], arrays[1], tuple(loops), tuple(arrays[2:]))
