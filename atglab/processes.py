@@ -10,8 +10,8 @@
 SIGKILL, not a clean exit: the process may be inside a file write, and a killed writer is exactly
 the case the run folders are built to survive (atomic parts and recordings, `--resume`). Used by
 the sweep pool's workers (analyze/executors.py) and the collector's recording writer
-(collect/recorder.py). `process_table()` and `descendants()` read the process tree from /proc
-(the Ray watchdog in analyze/lifeline.py, the benchmarks and the tests).
+(collect/recorder.py). `process_stats()`, `process_table()` and `descendants()` read the process
+tree from /proc (the Ray watchdog in analyze/lifeline.py, the benchmarks and the tests).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -66,9 +67,9 @@ def _kill_self() -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def process_table() -> dict[int, tuple[int, int]]:
-    """pid -> (parent pid, start time in clock ticks) of every process, from /proc."""
-    table = {}
+def process_stats() -> Iterator[tuple[int, list[str]]]:
+    """(pid, the fields of /proc/PID/stat after the command name) of every process: field 0 is
+    the state, 1 the parent pid, 3 the session id, 19 the start time in clock ticks."""
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -77,9 +78,12 @@ def process_table() -> dict[int, tuple[int, int]]:
         except OSError:
             continue  # gone meanwhile
         # Fields after the command name, which may hold spaces and parentheses.
-        fields = stat[stat.rindex(")") + 2 :].split()
-        table[int(entry.name)] = (int(fields[1]), int(fields[19]))
-    return table
+        yield int(entry.name), stat[stat.rindex(")") + 2 :].split()
+
+
+def process_table() -> dict[int, tuple[int, int]]:
+    """pid -> (parent pid, start time in clock ticks) of every process, from /proc."""
+    return {pid: (int(fields[1]), int(fields[19])) for pid, fields in process_stats()}
 
 
 def descendants(pid: int, table: dict[int, tuple[int, int]]) -> set[tuple[int, int]]:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from atglab.processes import process_stats
+
 # A command whose two tasks write a heartbeat forever, as trials write parts: after the command
 # is killed, nothing may write any more. BEAT is the task; each driver maps it on an executor.
 BEAT = """
@@ -37,18 +39,7 @@ if __name__ == "__main__":
 
 def _session(sid: int) -> list[int]:
     """Pids of the live (not zombie) processes in session `sid`."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2 :].split()
-        if int(fields[3]) == sid and fields[0] != "Z":
-            found.append(int(entry.name))
-    return found
+    return [pid for pid, fields in process_stats() if int(fields[3]) == sid and fields[0] != "Z"]
 
 
 def _start_driver(tmp_path: Path, source: str) -> tuple[subprocess.Popen, Path]:
