@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from analyze import ring_belief
 from analyze.belief import (
     BeliefConfig,
     Library,
@@ -57,6 +58,7 @@ from atglab.views import DEFAULT_DB
 from learn.forward import COUNTS, PREDICTIVES
 
 POLICIES = ("infogain", "random")
+STATES = ("aspect", "ring")
 DETECTORS = ("cusum", "run")
 GRASP_CANDIDATES = ("grid", "learned", "both")
 DEFAULT_ROOT = Path("data/identify")
@@ -131,8 +133,23 @@ class IdentifyConfig:
     surprise_p: float = 0.05
     surprise_run: int = 2
     belief: BeliefConfig = field(default_factory=BeliefConfig)
+    # The hidden state each object's filter tracks: "aspect" (analyze.belief: Markov in the
+    # aspect) or "ring" (analyze.ring_belief: the bearing phi on the object's aspect ring, where
+    # the library has one; the aspect filter for objects without).
+    state: str = "aspect"
+    # Ring state only: the weight of the expected information about each object's bearing in
+    # the info gain (analyze.ring_belief.expected_info_gain); 0.3 chosen on a hand-made ring pair
+    # (tests/test_ring.py) and root seed 0.
+    localise: float = 0.3
+    # Ring state only: rad of bearing spread per action beyond the measured execution noise
+    # (analyze.ring_belief.RingLibrary.extra).
+    ring_noise: float = 0.0
 
     def __post_init__(self) -> None:
+        if not self.localise >= 0.0 or not self.ring_noise >= 0.0:
+            raise ValueError("localise and ring_noise must be >= 0")
+        if self.state not in STATES:
+            raise ValueError(f"state must be one of {', '.join(STATES)}, got {self.state!r}")
         if self.policy not in POLICIES:
             raise ValueError(f"policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
         if self.budget < 1 or self.monitor < 0:
@@ -274,6 +291,79 @@ class _Robot:
         self.world.close()
 
 
+class _AspectState:
+    """analyze.belief's joint (object, aspect) belief, with per-object filters for the monitor."""
+
+    def __init__(self, lib: Library, z: str, cfg: BeliefConfig) -> None:
+        self.lib, self.cfg = lib, cfg
+        self.b, _ = initial_belief(lib, z, cfg)
+        self.filters = object_filters(lib, z, cfg)
+
+    def marginal(self) -> np.ndarray:
+        return object_marginal(self.b)
+
+    def choose(self, cands, decided: int | None) -> tuple[int, list[float]]:
+        belief = self.b if decided is None else monitor_belief(self.filters, decided)
+        return choose(belief, self.lib, cands, self.cfg)
+
+    def update(self, action, rho, z, obj: int) -> tuple[float, np.ndarray]:
+        """-log p(z) under object `obj` (before the update), and log p_o(z) per object."""
+        surp = surprise(self.b, self.lib, obj, action, rho, z, self.cfg)
+        pred = predict_belief(self.b, self.lib, action, rho, self.cfg)
+        self.b, _ = correct(pred, self.lib, z, self.cfg)
+        self.filters, log_ev = filter_step(self.filters, self.lib, action, rho, z, self.cfg)
+        return surp, log_ev
+
+
+class _RingState:
+    """analyze.ring_belief's per-object bearing (or aspect) filters and object weights."""
+
+    def __init__(
+        self, rl: ring_belief.RingLibrary, z: str, cfg: BeliefConfig, localise: float
+    ) -> None:
+        self.rl, self.cfg, self.localise = rl, cfg, localise
+        self.b, _ = ring_belief.initial(rl, z, cfg)
+        # GRASP rhos tried since the last ORBIT: from the same place a grasp's outcome repeats
+        # (the bearing, not a fresh draw in the aspect, decides it), so a repeat is no new
+        # evidence and no candidate; the models' edges would count it again as independent.
+        self.tried: set[tuple[float, ...]] = set()
+        self.repeat = False
+
+    def marginal(self) -> np.ndarray:
+        return self.b.weights
+
+    def choose(self, cands, decided: int | None) -> tuple[int, list[float]]:
+        weights = None
+        if decided is not None:
+            weights = ring_belief.monitor_weights(len(self.b.filters), decided)
+        fresh = [i for i, (a, rho) in enumerate(cands) if not (a == "GRASP" and rho in self.tried)]
+        fresh = fresh or list(range(len(cands)))
+        best, gains = ring_belief.choose(
+            self.rl, self.b, [cands[i] for i in fresh], self.cfg, weights, self.localise
+        )
+        every = [0.0] * len(cands)
+        for i, g in zip(fresh, gains, strict=True):
+            every[i] = g
+        return fresh[best], every
+
+    def update(self, action, rho, z, obj: int) -> tuple[float, np.ndarray]:
+        if action == "ORBIT":
+            self.tried.clear()
+            self.repeat = False
+        elif action == "GRASP":
+            self.repeat = tuple(rho) in self.tried
+            self.tried.add(tuple(rho))
+        evidence = not self.repeat  # a repeated GRASP and its RELEASE
+        self.b, log_ev = ring_belief.step(
+            self.rl, self.b, action, rho, z, self.cfg, evidence=evidence
+        )
+        if action == "RELEASE":
+            self.repeat = False
+        if not evidence:  # nor evidence for the swap monitor's CUSUM
+            log_ev = np.zeros_like(log_ev)
+        return -float(log_ev[obj]), log_ev
+
+
 @dataclass
 class EpisodeResult:
     episode: dict
@@ -289,22 +379,30 @@ def run_episode(
     hidden: str,
     swap_to: str | None,
     keep_frames: bool = False,
+    rings: ring_belief.RingLibrary | None = None,
 ) -> EpisodeResult:
-    """One identification episode on the simulator (plus its monitor phase)."""
+    """One identification episode on the simulator (plus its monitor phase). `rings` (the
+    library's aspect rings) is needed with cfg.state "ring"."""
     from collect.config import WorldConfig
 
+    if cfg.state == "ring" and rings is None:
+        raise ValueError("the ring state needs the library's rings")
+    if cfg.state == "aspect":
+        rings = None
     box = WorldConfig()
     cands = candidates(cfg, box.grasp_low, box.grasp_high, lib)
     rng = make_rng(seed, Stream.IDENTIFY)
     robot = _Robot(hidden, seed)
     bcfg = cfg.belief
-    b, _ = initial_belief(lib, robot.aspect, bcfg)
-    filters = object_filters(lib, robot.aspect, bcfg)
+    if rings is not None:
+        state: _AspectState | _RingState = _RingState(rings, robot.aspect, bcfg, cfg.localise)
+    else:
+        state = _AspectState(lib, robot.aspect, bcfg)
     trace: list[dict] = []
     frames: list[tuple[int, np.ndarray, str, list[float]]] = []
 
     def record(t, phase, action, rho, before, gain, surp, true_obj, cusum=None):
-        p = object_marginal(b)
+        p = state.marginal()
         trace.append(
             {
                 "episode": episode,
@@ -337,34 +435,30 @@ def run_episode(
             action, rho = of_kind[int(rng.integers(len(of_kind)))]
             return action, rho, None
         # Identifying: the joint belief; monitoring: the decided object against the others,
-        # each in the aspect its own filter believes.
-        belief = b if decided is None else monitor_belief(filters, decided)
-        best, gains = choose(belief, lib, cands, bcfg)
+        # each in the aspect (or bearing) its own filter believes.
+        best, gains = state.choose(cands, decided)
         return cands[best][0], cands[best][1], float(gains[best])
 
     record(0, "start", None, (), None, None, None, hidden)
     started = time.perf_counter()
     t = 0
-    while t < cfg.budget and object_marginal(b).max() < cfg.threshold:
+    while t < cfg.budget and state.marginal().max() < cfg.threshold:
         action, rho, gain = pick(cfg.policy)
         before = robot.aspect
-        map_obj = int(np.argmax(object_marginal(b)))
+        map_obj = int(np.argmax(state.marginal()))
         robot.act(action, rho)
-        surp = surprise(b, lib, map_obj, action, rho, robot.aspect, bcfg)
-        b, _ = correct(predict_belief(b, lib, action, rho, bcfg), lib, robot.aspect, bcfg)
-        filters, _ = filter_step(filters, lib, action, rho, robot.aspect, bcfg)
+        surp, _ = state.update(action, rho, robot.aspect, map_obj)
         t += 1
         record(t, "identify", action, rho, before, gain, surp, hidden)
     # A held object is released before the verdict is acted on (and before any swap).
     while robot.world.grasping:
         before = robot.aspect
         robot.act("RELEASE", ())
-        b, _ = correct(predict_belief(b, lib, "RELEASE", (), bcfg), lib, robot.aspect, bcfg)
-        filters, _ = filter_step(filters, lib, "RELEASE", (), robot.aspect, bcfg)
+        state.update("RELEASE", (), robot.aspect, int(np.argmax(state.marginal())))
         t += 1
         record(t, "identify", "RELEASE", (), before, None, None, hidden)
     identify_actions = t
-    p = object_marginal(b)
+    p = state.marginal()
     decision = int(np.argmax(p))
     current = hidden
     if swap_to is not None:
@@ -377,9 +471,7 @@ def run_episode(
         action, rho, _ = pick(cfg.monitor_policy, decision)
         before = robot.aspect
         robot.act(action, rho)
-        surp = surprise(b, lib, decision, action, rho, robot.aspect, bcfg)
-        b, _ = correct(predict_belief(b, lib, action, rho, bcfg), lib, robot.aspect, bcfg)
-        filters, log_ev = filter_step(filters, lib, action, rho, robot.aspect, bcfg)
+        surp, log_ev = state.update(action, rho, robot.aspect, decision)
         stat = cusum_update(stat, log_ev, decision)
         t += 1
         record(t, "monitor", action, rho, before, None, surp, current, float(stat.max()))
@@ -464,6 +556,9 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "grasp_candidates": cfg.grasp_candidates,
         "monitor": cfg.monitor,
         "monitor_policy": cfg.monitor_policy,
+        "state": cfg.state,
+        "localise": cfg.localise,
+        "ring_noise": cfg.ring_noise,
     }
     if cfg.monitor:
         swapped = [r for r in rows if r["swap_to"] is not None]
@@ -566,6 +661,25 @@ def add_command(subparsers) -> None:
         help="the monitor's actions: random, or infogain (decided object against the others)",
     )
     parser.add_argument(
+        "--state",
+        choices=STATES,
+        default=defaults.state,
+        help="each object's filter: aspect (Markov in the aspect) or ring (the bearing on the "
+        "object's learned aspect ring, where it has one)",
+    )
+    parser.add_argument(
+        "--localise",
+        type=float,
+        default=defaults.localise,
+        help="ring state: weight of the information about the bearing in the info gain",
+    )
+    parser.add_argument(
+        "--ring-noise",
+        type=float,
+        default=defaults.ring_noise,
+        help="ring state: rad of bearing spread per action beyond the execution noise",
+    )
+    parser.add_argument(
         "--detector", choices=DETECTORS, default=defaults.detector, help="swap detector"
     )
     parser.add_argument(
@@ -607,6 +721,9 @@ def _run(args) -> int:
             monitor_policy=args.monitor_policy,
             detector=args.detector,
             cusum_h=args.cusum_threshold,
+            state=args.state,
+            localise=args.localise,
+            ring_noise=args.ring_noise,
             belief=BeliefConfig(
                 predictive=args.predictive,
                 counts=args.counts,
@@ -625,11 +742,19 @@ def _run(args) -> int:
     if args.swap and len(models) < 2:
         raise AtgError("--swap needs at least two objects")
     lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
+    rings = ring_belief.RingLibrary(
+        lib, tuple(models[o].ring for o in lib.objects), extra=cfg.ring_noise
+    )
+    if not args.quiet:
+        for o in lib.objects:
+            print(f"{o}: {models[o].ring_note}")
     out = args.out or DEFAULT_ROOT / cfg.policy
     plan = episode_plan(lib.objects, args.episodes, args.seed, cfg.swap)
     results = []
     for episode, seed, hidden, swap_to in plan:
-        result = run_episode(lib, cfg, episode, seed, hidden, swap_to, keep_frames=args.recording)
+        result = run_episode(
+            lib, cfg, episode, seed, hidden, swap_to, keep_frames=args.recording, rings=rings
+        )
         results.append(result)
         if args.recording:
             from analyze.identify_recording import write_episode_recording

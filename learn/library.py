@@ -6,6 +6,7 @@ first --budget actions, with the run's own reward and learner config) and writes
     OUT/OBJECT/model_nodes/part-00000.parquet   aspect, visits
     OUT/OBJECT/model_edges/part-00000.parquet   aspect_from, action, aspect_to, n, mu, sigma
     OUT/OBJECT/model.json                       provenance of every run + the same nodes and edges
+    OUT/OBJECT/ring.json                        the aspect ring fitted to its ORBITs (learn.ring)
 
 Several runs of one object are pooled into one model: every rho each run's replayed ATG stored on
 an edge is pushed, run by run (in run-id order), into one fresh ATG, so a pooled edge is the
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,7 +42,8 @@ from atglab.version import code_version
 from learn._atg import ATG
 from learn._replay import ReplayError, replay, validate
 from learn._run import load_config
-from learn.forward import ModelEdge
+from learn.forward import ModelEdge, predict
+from learn.ring import Ring, RingError, fit_ring
 
 MODEL_NODES = pa.schema([("object", pa.string()), ("aspect", pa.string()), ("visits", pa.int64())])
 MODEL_EDGES = pa.schema([("object", pa.string()), *EDGE_FIELDS])
@@ -73,6 +76,10 @@ class ObjectModel:
     runs: tuple[Provenance, ...]
     aspects: tuple[tuple[str, int], ...]  # (aspect, visits), sorted by aspect
     edges: tuple[ModelEdge, ...]  # sorted by (aspect_from, action, aspect_to)
+    # The aspect ring fitted to the model's ORBIT samples (learn.ring), None when no ring fits
+    # better than the ATG itself (ring_note says why): identification's bearing filter.
+    ring: Ring | None = None
+    ring_note: str = ""
 
     def __post_init__(self) -> None:
         if not self.runs or len({p.object for p in self.runs}) != 1:
@@ -184,7 +191,49 @@ def _model(runs: tuple[Provenance, ...], atg: ATG) -> ObjectModel:
         for k, e in sorted(atg.edges.items())
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
-    return ObjectModel(runs, aspects, edges)
+    ring, note = _ring(atg, edges, [a for a, _ in aspects])
+    return ObjectModel(runs, aspects, edges, ring, note)
+
+
+def _ring(atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str]) -> tuple[Ring | None, str]:
+    """The ring fitted to every ORBIT sample the ATG stored, kept only if it explains them
+    better than the ATG's own edges do (Akaike's criterion: mean log-likelihood less the
+    parameters per sample): a cube whose bare sides look alike
+    (one aspect on two arcs) has no ring of distinct arcs, and its ATG is the better model."""
+    samples = [
+        (s, float(rho[0]), s2)
+        for (s, action, s2), e in atg.edges.items()
+        if action == "ORBIT"
+        for rho in e.rhos
+    ]
+    try:
+        ring = fit_ring(samples)
+    except RingError as exc:
+        return None, f"no ring: {exc}"
+    table: dict[str, list[ModelEdge]] = {}
+    for e in edges:
+        if e.action == "ORBIT":
+            table.setdefault(e.aspect_from, []).append(e)
+    arcs = set(ring.labels)
+    outcomes = [*vocab, "?"]
+    logs = []
+    for s, theta, s2 in samples:
+        if s in arcs and s2 in arcs:
+            p = predict(table.get(s, ()), (theta,), outcomes)
+            logs.append(math.log(max(float(p[outcomes.index(s2)]), 1e-300)))
+    atg_ll = float(np.mean(logs))
+    # Akaike's penalty (parameters per experience): in-sample, the ATG's ~3 parameters per
+    # ORBIT edge (mean, width, count share) fit its own samples better than the ring's K.
+    n = len(logs)
+    k_atg = 3 * sum(len(v) for v in table.values())
+    ring_aic, atg_aic = ring.loglik - len(ring.labels) / n, atg_ll - k_atg / n
+    verdict = (
+        f"ring {ring.loglik:.3f} - {len(ring.labels)}/{n} vs ATG {atg_ll:.3f} - {k_atg}/{n} "
+        f"nats per ORBIT (AIC, in-sample)"
+    )
+    if ring_aic <= atg_aic:
+        return None, f"no ring: {verdict}"
+    return ring, verdict
 
 
 def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
@@ -252,7 +301,15 @@ def write_model(out: Path, model: ObjectModel) -> list[Path]:
         write_part(folder, "model_edges", 0, edges, meta, schema=MODEL_EDGES),
     ]
     write_bytes_atomic(folder / "model.json", model_json(model).encode())
-    return [*written, folder / "model.json"]
+    ring = {
+        "object": model.object,
+        "runs": [p.run_id for p in model.runs],
+        "code_version": model.runs[0].code_version,
+        "ring": None if model.ring is None else model.ring.to_dict(),
+        "note": model.ring_note,
+    }
+    write_bytes_atomic(folder / "ring.json", (json.dumps(ring, indent=2) + "\n").encode())
+    return [*written, folder / "model.json", folder / "ring.json"]
 
 
 def build_library(runs: list[Path], out: Path, budget: int | None = None) -> list[ObjectModel]:
@@ -289,7 +346,16 @@ def load_model(folder: Path) -> ObjectModel:
         )
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise LibraryError(f"{path}: not a usable model ({exc})") from exc
-    return ObjectModel(runs, aspects, edges)
+    ring, note = None, "no ring.json (a library built before rings)"
+    ring_path = Path(folder) / "ring.json"
+    if ring_path.exists():
+        try:
+            data = json.loads(ring_path.read_text())
+            ring = None if data["ring"] is None else Ring.from_dict(data["ring"])
+            note = str(data.get("note", ""))
+        except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise LibraryError(f"{ring_path}: not a usable ring ({exc})") from exc
+    return ObjectModel(runs, aspects, edges, ring, note)
 
 
 def load_library(root: Path, objects: list[str] | None = None) -> dict[str, ObjectModel]:
@@ -339,6 +405,6 @@ def _run_command(args: argparse.Namespace) -> int:
         )
         print(
             f"{m.object}: {len(m.aspects)} aspects, {len(m.edges)} edges from {runs} "
-            f"-> {args.out / m.object}"
+            f"-> {args.out / m.object}; {m.ring_note}"
         )
     return 0

@@ -5,16 +5,19 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pytest
 
 from analyze.belief import Library
 from analyze.identify import IdentifyConfig, candidates, episode_plan, run_episode
+from analyze.ring_belief import RingLibrary
 from atglab.parts import read_table, write_part
 from learn import LearnerConfig
 from learn.__main__ import main as learn_main
 from learn.forward import ModelEdge
 from learn.library import MODEL_EDGES, LibraryError, build_library, load_library
+from learn.ring import Ring
 
 ROWS = [
     ("a", "ORBIT", [0.5], "b"),
@@ -208,6 +211,29 @@ def test_a_real_episode_tells_the_cube_from_its_mirror_image() -> None:
         assert row["decided"] and row["correct"], row
         assert 0 <= row["actions"] <= 6
         assert result.trace[-1]["belief"][lib.objects.index(hidden)] >= 0.95
+
+
+def _cycle_ring(sides: list[int]) -> Ring:
+    """The ring of _cycle_model's views: single faces 38 deg wide, face pairs 52."""
+    views = _cycle_model(sides)[0]
+    widths = np.radians([38.0, 52.0] * 4)
+    starts = np.concatenate([[0.0], np.cumsum(widths)[:-1]])
+    return Ring(views, tuple(float(v) for v in starts), math.radians(1.0))
+
+
+@pytest.mark.slow
+def test_a_real_episode_with_the_ring_state_tells_the_cube_from_its_mirror_image() -> None:
+    sides = {"ARcube": [0, 1, 2, 3], "ARcube-mirror": [0, 3, 2, 1]}
+    lib = Library.build({o: _cycle_model(v) for o, v in sides.items()})
+    rings = RingLibrary(lib, tuple(_cycle_ring(sides[o]) for o in lib.objects))
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, state="ring", orbit_candidates=72)
+    for episode, hidden in enumerate(lib.objects):
+        result = run_episode(lib, cfg, episode, seed=11, hidden=hidden, swap_to=None, rings=rings)
+        row = result.episode
+        assert row["decided"] and row["correct"], row
+        assert result.trace[-1]["belief"][lib.objects.index(hidden)] >= 0.95
+    with pytest.raises(ValueError, match="needs the library's rings"):
+        run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to=None)
 
 
 def test_confusion_and_accuracy_curve_from_episodes() -> None:

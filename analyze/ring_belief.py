@@ -1,0 +1,261 @@
+"""Belief over (object, bearing phi) with each object's aspect ring (design §6). Pure logic.
+
+analyze.belief keeps a belief over (object, aspect): Markov in the aspect, so every ORBIT from
+aspect A is taken to start at a fresh random point of A, consecutive ORBITs count as independent
+evidence and where the arcs' boundaries lie is never used. Here each object o keeps its own
+filter, and the joint belief is those filters weighted by the objects' evidence:
+
+- an object with a ring (learn.ring) filters its bearing phi on a grid of cells: ORBIT(theta)
+  moves the belief by theta with the execution noise (learn.ring.orbit_kernel), GRASP and
+  RELEASE leave phi where it was (with a small spread: the measured bearing change of a grasp,
+  0.01-0.02 rad, and of a release, 0.04-0.06 rad), and the observed aspect z corrects it by
+      after ORBIT, RELEASE or a first look:  p(z | phi) = sum_A r_A(phi) L(z | A)
+      after GRASP(rho):  p(z | phi) = sum_A r_A(phi) sum_s' p_o(s' | A, GRASP, rho) L(z | s')
+  (r the ring's arc membership, p_o the object's learned GRASP edges, L perception's error);
+- an object without a ring keeps the aspect filter of analyze.belief (its learned ATG).
+
+The evidence p_o(z | history) of each step multiplies the object's weight; expected information
+gain and the swap monitor's CUSUM work on these filters exactly as on analyze.belief's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from analyze.belief import BeliefConfig, Library, _likelihood, entropy, initial_belief, transition
+from learn.ring import DEFAULT_CELLS, Ring, membership, orbit_kernel
+
+GRASP_SPREAD = 0.02  # rad: bearing change of a GRASP (measured: std 0.007-0.024 rad per run)
+RELEASE_SPREAD = 0.05  # rad: of a RELEASE (std 0.04-0.06 rad)
+
+
+@dataclass(frozen=True)
+class RingLibrary:
+    """The aspect library plus, per object, its ring (None: that object keeps its ATG filter)."""
+
+    lib: Library
+    rings: tuple[Ring | None, ...]
+    cells: int = DEFAULT_CELLS
+    # rad: spread added to every action's bearing change beyond the measured execution noise,
+    # for what the ring does not model (the orbit centre the robot perceives is off the true
+    # one for a box that is not the cube it assumes; the heading error moves where a tag is
+    # first seen).
+    extra: float = 0.0
+    cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if len(self.rings) != len(self.lib.objects):
+            raise ValueError("one ring (or None) per library object")
+
+    def arcs(self, o: int) -> tuple[np.ndarray, np.ndarray]:
+        """(membership cells x arcs, vocabulary index of each arc)."""
+        key = ("arcs", o)
+        if key not in self.cache:
+            ring = self.rings[o]
+            assert ring is not None
+            self.cache[key] = (
+                membership(ring, self.cells),
+                np.array([self.lib.index(a) for a in ring.labels]),
+            )
+        return self.cache[key]
+
+    def observation(
+        self, o: int, action: str | None, rho: Sequence[float], cfg: BeliefConfig
+    ) -> np.ndarray:
+        """M[j, z] = p(z | phi = cell j) after `action` (None: a plain look)."""
+        kind = "GRASP" if action == "GRASP" else "look"
+        key = ("obs", o, kind, tuple(float(v) for v in rho) if kind == "GRASP" else (), cfg)
+        m = self.cache.get(key)
+        if m is None:
+            r, idx = self.arcs(o)
+            k = len(self.lib.vocab)
+            lmat = np.array([_likelihood(self.lib, z, cfg) for z in range(k)])  # [z, s']
+            if kind == "GRASP":
+                t = transition(self.lib, o, "GRASP", rho, cfg)[idx]  # arcs x s'
+                m = r @ (t @ lmat.T)
+            else:
+                m = r @ lmat.T[idx]
+            m.setflags(write=False)
+            self.cache[key] = m
+        return m
+
+    def row_entropy(
+        self, o: int, action: str | None, rho: Sequence[float], cfg: BeliefConfig
+    ) -> np.ndarray:
+        """H(z | phi = cell j) after `action`: what is left unknown even knowing phi."""
+        m = self.observation(o, action, rho, cfg)
+        key = ("rowent", id(m))
+        h = self.cache.get(key)
+        if h is None:
+            h = -(m * np.log(np.clip(m, 1e-300, None))).sum(axis=1)
+            self.cache[key] = (h, m)  # m kept alive so its id stays unique
+            return h
+        return h[0]
+
+    def kernel_fft(self, action: str, rho: Sequence[float]) -> np.ndarray:
+        key = ("kernel", action, tuple(float(v) for v in rho))
+        k = self.cache.get(key)
+        if k is None:
+            if action == "ORBIT":
+                kern = orbit_kernel(float(rho[0]), self.cells, extra=self.extra)
+            else:
+                spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
+                kern = orbit_kernel(0.0, self.cells, extra=math.hypot(spread, self.extra))
+            k = np.fft.fft(kern)
+            self.cache[key] = k
+        return k
+
+
+@dataclass(frozen=True)
+class RingBelief:
+    """Per object its filter (over cells, or over the vocabulary) and the object marginal."""
+
+    filters: tuple[np.ndarray, ...]
+    weights: np.ndarray  # p(o | history), sums to one
+
+
+def _floor(p: np.ndarray, cfg: BeliefConfig) -> np.ndarray:
+    # As analyze.belief: nothing underflows to exactly zero, so a belief can always recover.
+    return (1.0 - cfg.belief_floor) * p + cfg.belief_floor / p.size
+
+
+def initial(rl: RingLibrary, z: str, cfg: BeliefConfig) -> tuple[RingBelief, np.ndarray]:
+    """Uniform over objects and over phi (or the object's views), corrected by the first view;
+    also the log evidence of z per object."""
+    aspect_b, _ = initial_belief(rl.lib, z, cfg)  # rows: the aspect filters, corrected by z
+    prior_rows = _prior_rows(rl.lib, cfg)
+    zi = rl.lib.index(z)
+    filters, log_ev = [], []
+    for o in range(len(rl.lib.objects)):
+        if rl.rings[o] is None:
+            filters.append(aspect_b[o] / aspect_b[o].sum())
+            ev = float((prior_rows[o] * _likelihood(rl.lib, zi, cfg)).sum())
+            log_ev.append(math.log(max(ev, 1e-300)))
+        else:
+            m = rl.observation(o, None, (), cfg)[:, zi]
+            f = np.full(rl.cells, 1.0 / rl.cells) * m
+            ev = float(f.sum())
+            filters.append(_floor(f / ev, cfg))
+            log_ev.append(math.log(max(ev, 1e-300)))
+    lev = np.array(log_ev)
+    w = np.exp(lev - lev.max())
+    return RingBelief(tuple(filters), _floor(w / w.sum(), cfg)), lev
+
+
+def _prior_rows(lib: Library, cfg: BeliefConfig) -> np.ndarray:
+    """analyze.belief.initial_belief's prior before correction, one row per object (sums 1)."""
+    b = np.zeros((len(lib.objects), len(lib.vocab)))
+    for i, aspects in enumerate(lib.aspects):
+        views = [lib.vocab.index(a) for a in aspects if "grasp" not in a]
+        if views:
+            b[i, views] = 1.0 / len(views)
+        else:
+            b[i, :] = 1.0 / len(lib.vocab)
+    b = (1.0 - cfg.floor) * b + cfg.floor / len(lib.vocab)
+    return b / b.sum(axis=1, keepdims=True)
+
+
+def predict(
+    rl: RingLibrary, f: np.ndarray, o: int, action: str, rho: Sequence[float], cfg: BeliefConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """(predicted filter, p_o(z | history, action) over the vocabulary) for object o."""
+    if rl.rings[o] is None:
+        pred = f @ transition(rl.lib, o, action, rho, cfg)
+        k = len(rl.lib.vocab)
+        zdist = (1.0 - cfg.obs_error) * pred + (cfg.obs_error / k) * pred.sum()
+        return pred, zdist
+    pred = np.real(np.fft.ifft(np.fft.fft(f) * rl.kernel_fft(action, rho)))
+    pred = np.clip(pred, 0.0, None)
+    pred /= pred.sum()
+    return pred, pred @ rl.observation(o, action, rho, cfg)
+
+
+def step(
+    rl: RingLibrary,
+    b: RingBelief,
+    action: str,
+    rho: Sequence[float],
+    z: str,
+    cfg: BeliefConfig,
+    evidence: bool = True,
+) -> tuple[RingBelief, np.ndarray]:
+    """The belief after (action, rho) and the observed aspect z; also log p_o(z | history).
+
+    With evidence=False the filters move but the object weights stay: for a GRASP repeated
+    from where the robot already tried it (and its RELEASE), whose outcome the first try all
+    but fixed, so counting it again would be the same evidence twice."""
+    zi = rl.lib.index(z)
+    filters, log_ev = [], []
+    for o, f in enumerate(b.filters):
+        pred, zdist = predict(rl, f, o, action, rho, cfg)
+        if rl.rings[o] is None:
+            post = pred * _likelihood(rl.lib, zi, cfg)
+        else:
+            post = pred * rl.observation(o, action, rho, cfg)[:, zi]
+        ev = float(post.sum())
+        log_ev.append(math.log(max(ev, 1e-300)))
+        post = post / ev if ev > 0 else np.full(post.size, 1.0 / post.size)
+        filters.append(_floor(post, cfg))
+    lev = np.array(log_ev)
+    if not evidence:
+        return RingBelief(tuple(filters), b.weights), lev
+    logw = np.log(b.weights) + lev
+    w = np.exp(logw - logw.max())
+    return RingBelief(tuple(filters), _floor(w / w.sum(), cfg)), lev
+
+
+def expected_info_gain(
+    rl: RingLibrary,
+    b: RingBelief,
+    action: str,
+    rho: Sequence[float],
+    cfg: BeliefConfig,
+    weights: np.ndarray | None = None,
+    localise: float = 0.0,
+) -> float:
+    """H(O) - E_z[H(O | z)] in nats after (action, rho), plus `localise` times the expected
+    information about each object's bearing, I(z; phi | O) (so that the robot also finds where
+    it stands, which a myopic gain about the object alone does not value: it is what makes the
+    next ORBIT's outcome telling). `weights` replaces the object marginal (the monitor's
+    half-on-the-decided-object weighting)."""
+    w = b.weights if weights is None else weights
+    w = w / w.sum()
+    zd = []
+    about_phi = 0.0
+    for o, f in enumerate(b.filters):
+        pred, zdist = predict(rl, f, o, action, rho, cfg)
+        zd.append(zdist)
+        if localise and rl.rings[o] is not None:
+            about_phi += w[o] * (entropy(zdist) - float(pred @ rl.row_entropy(o, action, rho, cfg)))
+    joint = w[:, None] * np.array(zd)
+    pz = joint.sum(axis=0)
+    h_post = 0.0
+    for z in np.flatnonzero(pz > 1e-15):
+        h_post += pz[z] * entropy(joint[:, z] / pz[z])
+    return max(0.0, entropy(w) - h_post) + localise * max(0.0, about_phi)
+
+
+def choose(
+    rl: RingLibrary,
+    b: RingBelief,
+    candidates: Sequence[tuple[str, tuple[float, ...]]],
+    cfg: BeliefConfig,
+    weights: np.ndarray | None = None,
+    localise: float = 0.0,
+) -> tuple[int, list[float]]:
+    """The candidate with the largest expected information gain (the first of ties), and all."""
+    gains = [expected_info_gain(rl, b, a, rho, cfg, weights, localise) for a, rho in candidates]
+    return int(np.argmax(np.round(gains, 12))), gains
+
+
+def monitor_weights(n: int, decided: int) -> np.ndarray:
+    """Half the mass on the decided object, half over the others (analyze.belief.monitor_belief)."""
+    if n < 2:
+        return np.ones(n)
+    w = np.full(n, 0.5 / (n - 1))
+    w[decided] = 0.5
+    return w

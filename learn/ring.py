@@ -1,0 +1,246 @@
+"""An object's aspect ring: where its visual aspects lie on the circle of bearings (design §6).
+
+The hidden state behind an ORBIT is the robot's continuous bearing phi around the object, and
+the visual aspects it sees are arcs of that circle. A learned ATG keeps only which aspect follows
+which and the Gaussian of the thetas that did it, so it treats every ORBIT from aspect A as if it
+started at a fresh random point of A. The ring keeps what those thetas say about the arcs
+themselves: their order and their *widths*, which is where objects with the same views differ
+(a 0.40 m box's one-face arcs are ~44 deg against the cube's ~39).
+
+A ring is fitted from a model's ORBIT experiences <A, theta, B> alone (no ground truth, no poses):
+
+- the order: angular synchronisation (Singer 2011) of the aspects' centres c, the phases of the
+  leading eigenvector of H[B, A] = sum over A -> B of e^{i theta} (A != B), so c_B - c_A ~ theta;
+- the widths and a boundary softness s by maximum likelihood, with the start uniform in the
+  observed arc (its soft membership r_A(phi)) and the executed turn theta + N(0, sigma(theta)^2):
+
+      p(B | A, theta) = (1 - eps) sum_phi r_A(phi) (k_theta * r_B)(phi) / sum_phi r_A(phi)
+                        + eps / K,
+
+  on a grid of `cells` bearings. The likelihood does not depend on where the circle starts, so
+  the first arc starts at 0 (bearings are relative to an unknown origin).
+
+sigma(theta) = max(orbit_slip_min, orbit_slip_per_rad |theta|) is the simulator's execution noise
+(collect.config.NoiseConfig: 0.01 rad, 0.02 / rad), measured against the poses of the library's
+runs (docs/objects.md). Pure logic: numpy and scipy.optimize.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.special import ndtr
+
+DEFAULT_CELLS = 360  # 1 deg: the triple's boundaries differ by a few degrees
+SLIP_MIN = 0.01  # rad, ORBIT execution noise floor (NoiseConfig.orbit_slip_min)
+SLIP_PER_RAD = 0.02  # rad per rad travelled (NoiseConfig.orbit_slip_per_rad)
+FIT_EPS = 0.02  # share of outcomes the ring does not explain (perception errors, pushes)
+MIN_SHARE = 0.02  # an aspect starting fewer of the ORBITs than this is not an arc of the ring
+MIN_SOFTNESS = math.radians(0.5)
+
+
+class RingError(ValueError):
+    """No ring can be fitted (too few aspects or experiences)."""
+
+
+@dataclass(frozen=True)
+class Ring:
+    """Arcs in order of increasing bearing: arc i is [starts[i], starts[i + 1]) (cyclic)."""
+
+    labels: tuple[str, ...]
+    starts: tuple[float, ...]  # rad, starts[0] == 0, increasing, < 2 pi
+    softness: float  # rad: the std of a boundary's position (perception flicker near it)
+    experiences: int = 0  # ORBIT experiences the fit used
+    loglik: float = 0.0  # their mean log-likelihood under the fitted ring (nats)
+
+    def __post_init__(self) -> None:
+        if len(self.labels) < 2 or len(self.labels) != len(self.starts):
+            raise RingError("a ring needs >= 2 arcs and one start per label")
+        if len(set(self.labels)) != len(self.labels):
+            raise RingError("a ring's labels must be distinct")
+        s = np.asarray(self.starts)
+        if abs(s[0]) > 1e-9 or np.any(np.diff(s) <= 0) or s[-1] >= 2 * math.pi:
+            raise RingError("ring starts must begin at 0, increase and stay below 2 pi")
+        if not self.softness > 0:
+            raise RingError("ring softness must be > 0")
+
+    @property
+    def widths(self) -> np.ndarray:
+        s = np.asarray(self.starts)
+        return np.diff(np.append(s, 2 * math.pi))
+
+    def to_dict(self) -> dict:
+        return {
+            "labels": list(self.labels),
+            "starts": list(self.starts),
+            "softness": self.softness,
+            "experiences": self.experiences,
+            "loglik": self.loglik,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Ring:
+        return cls(
+            tuple(str(v) for v in d["labels"]),
+            tuple(float(v) for v in d["starts"]),
+            float(d["softness"]),
+            int(d.get("experiences", 0)),
+            float(d.get("loglik", 0.0)),
+        )
+
+
+def grid(cells: int = DEFAULT_CELLS) -> np.ndarray:
+    """Cell centres in [0, 2 pi)."""
+    return (np.arange(cells) + 0.5) * (2 * math.pi / cells)
+
+
+def _membership(starts: np.ndarray, softness: float, phi: np.ndarray) -> np.ndarray:
+    """r[j, i]: the share of cell j that arc i holds (rows sum to one)."""
+    widths = np.diff(np.append(starts, 2 * math.pi))
+    centres = starts + widths / 2
+    x = np.mod(phi[:, None] - centres[None, :] + math.pi, 2 * math.pi) - math.pi
+    r = ndtr((x + widths / 2) / softness) - ndtr((x - widths / 2) / softness)
+    r = np.clip(r, 0.0, None) + 1e-12
+    return r / r.sum(axis=1, keepdims=True)
+
+
+def membership(ring: Ring, cells: int = DEFAULT_CELLS) -> np.ndarray:
+    """p(aspect = labels[i] | phi = cell j), rows summing to one."""
+    return _membership(np.asarray(ring.starts), ring.softness, grid(cells))
+
+
+def slip(theta: float | np.ndarray) -> np.ndarray:
+    """The std of the executed turn for a commanded theta (rad)."""
+    return np.maximum(SLIP_MIN, SLIP_PER_RAD * np.abs(theta))
+
+
+def orbit_kernel(theta: float, cells: int = DEFAULT_CELLS, extra: float = 0.0) -> np.ndarray:
+    """k[d]: probability that ORBIT(theta) moves phi by d cells (circular, sums to one), the
+    executed turn theta + N(0, slip(theta)^2 + extra^2)."""
+    step = 2 * math.pi / cells
+    d = np.arange(cells) * step
+    sd = math.hypot(float(slip(theta)), extra)
+    x = np.mod(d - theta + math.pi, 2 * math.pi) - math.pi
+    # Cell-integrated Gaussian: a turn smaller than a cell still moves mass in proportion.
+    k = ndtr((x + step / 2) / sd) - ndtr((x - step / 2) / sd)
+    return k / k.sum()
+
+
+def shift(f: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """(k * f)[j] = sum_d f[j - d] k[d]: a belief over phi moved by the kernel (circular)."""
+    return np.real(np.fft.ifft(np.fft.fft(f) * np.fft.fft(kernel)))
+
+
+def order(labels: Sequence[str], data: Sequence[tuple[int, float, int]]) -> np.ndarray:
+    """Estimated arc centres (rad) by angular synchronisation of c_B - c_A ~ theta."""
+    k = len(labels)
+    h = np.zeros((k, k), complex)
+    for a, theta, b in data:
+        if a != b:
+            h[b, a] += np.exp(1j * theta)
+            h[a, b] += np.exp(-1j * theta)
+    _, vecs = np.linalg.eigh(h)
+    return np.mod(np.angle(vecs[:, -1]), 2 * math.pi)
+
+
+def _kernels(thetas: np.ndarray, cells: int) -> np.ndarray:
+    return np.array([orbit_kernel(float(t), cells) for t in thetas])
+
+
+def _loglik(starts, softness, a, b, kern, phi, eps) -> np.ndarray:
+    r = _membership(starts, softness, phi)  # cells x K
+    f = np.fft.fft(r, axis=0)
+    # c[lag, A, B] = sum_j r_A(j) r_B(j + lag): start in A, land lag cells on, in B.
+    c = np.real(np.fft.ifft(np.conj(f)[:, :, None] * f[:, None, :], axis=0))
+    size = r.sum(axis=0)
+    p = np.einsum("nl,nl->n", kern, c[:, a, b].T) / size[a]
+    k = r.shape[1]
+    return np.log((1 - eps) * np.clip(p, 0.0, 1.0) + eps / (k + 1))
+
+
+def fit_ring(
+    experiences: Sequence[tuple[str, float, str]],
+    cells: int = DEFAULT_CELLS,
+    eps: float = FIT_EPS,
+    min_share: float = MIN_SHARE,
+) -> Ring:
+    """The maximum-likelihood ring of ORBIT experiences (aspect_before, theta, aspect_after).
+
+    Only visual aspects that start at least `min_share` of the ORBITs are arcs; experiences from
+    or to any other aspect are left out of the fit."""
+    starts_count: dict[str, int] = {}
+    for s, _, _ in experiences:
+        starts_count[s] = starts_count.get(s, 0) + 1
+    total = sum(starts_count.values())
+    labels = sorted(a for a, n in starts_count.items() if n >= min_share * total and a)
+    if len(labels) < 2:
+        raise RingError(f"a ring needs >= 2 aspects with >= {min_share:.0%} of the ORBITs")
+    index = {a: i for i, a in enumerate(labels)}
+    data = [
+        (index[s], float(t), index[s2]) for s, t, s2 in experiences if s in index and s2 in index
+    ]
+    if len(data) < 2 * len(labels):
+        raise RingError(f"too few ORBIT experiences between ring aspects ({len(data)})")
+    centres = order(labels, data)
+    perm = np.argsort(centres, kind="stable")
+    labels = [labels[i] for i in perm]
+    centres = centres[perm]
+    remap = {int(old): new for new, old in enumerate(perm)}
+    a = np.array([remap[d[0]] for d in data])
+    b = np.array([remap[d[2]] for d in data])
+    thetas = np.array([d[1] for d in data])
+    # Initial boundaries halfway between consecutive centres, rotated so the first is at 0.
+    nxt = np.roll(centres, -1)
+    gaps = np.mod(nxt - centres, 2 * math.pi)
+    bounds = np.mod(centres + gaps / 2, 2 * math.pi)  # end of arc i = start of arc i + 1
+    start = np.roll(bounds, 1)
+    widths0 = np.mod(np.roll(start, -1) - start, 2 * math.pi)
+    widths0 = np.where(widths0 <= 0, 2 * math.pi / len(labels), widths0)
+    widths0 = widths0 / widths0.sum() * 2 * math.pi
+    phi = grid(cells)
+    kern = _kernels(thetas, cells)
+
+    def unpack(x: np.ndarray) -> tuple[np.ndarray, float]:
+        z = np.concatenate([[0.0], x[:-1]])
+        w = np.exp(z - z.max())
+        w = w / w.sum() * 2 * math.pi
+        st = np.concatenate([[0.0], np.cumsum(w)[:-1]])
+        return st, MIN_SOFTNESS + math.exp(x[-1])
+
+    def objective(x: np.ndarray) -> float:
+        st, soft = unpack(x)
+        return -float(_loglik(st, soft, a, b, kern, phi, eps).sum())
+
+    logw = np.log(widths0)
+    x0 = np.concatenate([logw[1:] - logw[0], [math.log(math.radians(2.0))]])
+    res = minimize(objective, x0, method="L-BFGS-B")
+    st, soft = unpack(res.x)
+    return Ring(
+        tuple(labels),
+        tuple(float(v) for v in st),
+        float(soft),
+        len(data),
+        -float(res.fun) / len(data),
+    )
+
+
+def ring_loglik(
+    ring: Ring,
+    experiences: Sequence[tuple[str, float, str]],
+    cells: int = DEFAULT_CELLS,
+    eps: float = FIT_EPS,
+) -> float:
+    """Mean log-likelihood of ORBIT experiences between the ring's aspects (others left out)."""
+    index = {a: i for i, a in enumerate(ring.labels)}
+    data = [(index[s], t, index[s2]) for s, t, s2 in experiences if s in index and s2 in index]
+    if not data:
+        raise RingError("no experience between the ring's aspects")
+    a = np.array([d[0] for d in data])
+    b = np.array([d[2] for d in data])
+    kern = _kernels(np.array([d[1] for d in data]), cells)
+    ll = _loglik(np.asarray(ring.starts), ring.softness, a, b, kern, grid(cells), eps)
+    return float(ll.mean())

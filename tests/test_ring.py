@@ -1,0 +1,227 @@
+"""Aspect rings (learn.ring) and the belief over (object, bearing) on hand-made rings."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from analyze import ring_belief as rb
+from analyze.belief import BeliefConfig, Library
+from atglab.seeding import Stream, make_rng
+from learn.forward import ModelEdge
+from learn.library import load_model
+from learn.ring import (
+    Ring,
+    RingError,
+    fit_ring,
+    grid,
+    membership,
+    orbit_kernel,
+    ring_loglik,
+    shift,
+    slip,
+)
+
+CFG = BeliefConfig()
+DEG = math.pi / 180
+
+
+def _ring(widths_deg: list[float], labels: list[str] | None = None, soft: float = 0.5) -> Ring:
+    w = np.radians(widths_deg)
+    assert abs(w.sum() - 2 * math.pi) < 1e-9
+    labels = labels or [f"v{i}" for i in range(len(w))]
+    starts = np.concatenate([[0.0], np.cumsum(w)[:-1]])
+    return Ring(tuple(labels), tuple(float(s) for s in starts), soft * DEG)
+
+
+def _label_at(ring: Ring, phi: float) -> str:
+    phi = phi % (2 * math.pi)
+    i = int(np.searchsorted(np.asarray(ring.starts), phi, side="right")) - 1
+    return ring.labels[i]
+
+
+def _experiences(ring: Ring, n: int, seed: int) -> list[tuple[str, float, str]]:
+    """A robot wandering around the ring with random ORBITs, seeing the arc it is in."""
+    rng = make_rng(seed, Stream.IDENTIFY, 99)
+    phi, out = float(rng.uniform(0, 2 * math.pi)), []
+    for _ in range(n):
+        theta = float(rng.uniform(-math.pi, math.pi))
+        before = _label_at(ring, phi)
+        phi += theta + float(rng.normal(0.0, slip(theta)))
+        out.append((before, theta, _label_at(ring, phi)))
+    return out
+
+
+# The cube's and the box's rings: the same 8 views in the same order, other widths.
+CUBE = _ring([52, 38, 52, 38, 52, 38, 52, 38])
+BOX = _ring([46, 44, 46, 44, 46, 44, 46, 44])
+
+
+def test_membership_is_a_partition_and_wraps_round_the_circle() -> None:
+    ring = _ring([100, 120, 140])
+    r = membership(ring, 360)
+    np.testing.assert_allclose(r.sum(axis=1), 1.0)
+    phi = grid(360)
+    # Cells deep inside an arc belong to it; the last arc runs up to 2 pi, next to the first.
+    assert r[np.argmin(abs(phi - 50 * DEG)), 0] > 0.999
+    assert r[np.argmin(abs(phi - 357.5 * DEG)), 2] > 0.999
+    # Half a degree either side of the boundary at 0 = 2 pi (one softness): 84 % each way.
+    assert r[np.argmin(abs(phi - 359.5 * DEG)), 2] == pytest.approx(0.841, abs=0.01)
+    assert r[np.argmin(abs(phi - 0.5 * DEG)), 0] == pytest.approx(0.841, abs=0.01)
+    # A ring that starts elsewhere is refused (starts[0] is the origin), as are repeats.
+    with pytest.raises(RingError):
+        Ring(("a", "b"), (0.1, 1.0), 0.01)
+    with pytest.raises(RingError):
+        Ring(("a", "a"), (0.0, 1.0), 0.01)
+
+
+def test_orbit_kernel_moves_mass_and_wraps_at_pi() -> None:
+    f = np.zeros(360)
+    f[350] = 1.0  # at 350.5 deg
+    moved = shift(f, orbit_kernel(math.radians(20), 360))
+    assert moved.sum() == pytest.approx(1.0)
+    assert int(np.argmax(moved)) == 10  # 370.5 deg wraps to 10.5
+    back = shift(moved, orbit_kernel(-math.radians(20), 360))
+    assert int(np.argmax(back)) == 350
+    # A half turn either way lands in the same place (-pi and pi are one bearing).
+    a = shift(f, orbit_kernel(math.pi, 360))
+    b = shift(f, orbit_kernel(-math.pi, 360))
+    np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def test_fit_recovers_order_and_widths_from_experiences_alone() -> None:
+    for truth in (CUBE, BOX):
+        ex = _experiences(truth, 1000, seed=1)
+        ring = fit_ring(ex)
+        # Same cyclic order (the fit's origin is its own: compare by rotation).
+        k = ring.labels.index(truth.labels[0])
+        assert ring.labels[k:] + ring.labels[:k] == truth.labels
+        widths = np.roll(ring.widths, -k)
+        np.testing.assert_allclose(np.degrees(widths), np.degrees(truth.widths), atol=2.5)
+        assert ring.loglik == pytest.approx(ring_loglik(ring, ex), abs=1e-9)
+        # The box's experiences are likelier under the box's ring than under the cube's.
+    # (by little per ORBIT when each starts anywhere in its arc: the rings differ at the edges)
+    ex_box = _experiences(BOX, 1000, seed=2)
+    assert ring_loglik(BOX, ex_box) > ring_loglik(CUBE, ex_box) + 0.01
+
+
+def test_fit_refuses_too_little() -> None:
+    with pytest.raises(RingError):
+        fit_ring([("a", 0.1, "a")] * 10)
+    with pytest.raises(RingError):
+        fit_ring([("a", 1.0, "b"), ("b", 1.0, "a")])
+
+
+def test_ring_round_trips_through_json_and_old_libraries_load_without(tmp_path) -> None:
+    assert Ring.from_dict(json.loads(json.dumps(BOX.to_dict()))) == BOX
+    folder = tmp_path / "ARcube"
+    folder.mkdir()
+    model = {
+        "runs": [
+            {
+                "run_id": "r",
+                "object": "ARcube",
+                "policy": "imsl",
+                "reward": "meanvar",
+                "rule": "plan",
+                "seed": 0,
+                "budget": 1,
+                "run_code_version": "x",
+                "code_version": "x",
+            }
+        ],
+        "aspects": [{"aspect": "v0", "visits": 1}],
+        "edges": [],
+    }
+    (folder / "model.json").write_text(json.dumps(model))
+    assert load_model(folder).ring is None  # a library built before rings
+    (folder / "ring.json").write_text(json.dumps({"ring": BOX.to_dict(), "note": "fitted"}))
+    assert load_model(folder).ring == BOX
+
+
+def _library(rings: dict[str, Ring], grasp: dict[str, list[ModelEdge]] | None = None):
+    models = {o: (tuple(r.labels), tuple((grasp or {}).get(o, []))) for o, r in rings.items()}
+    lib = Library.build(models)
+    return rb.RingLibrary(lib, tuple(rings[o] for o in lib.objects))
+
+
+def _at(rl: rb.RingLibrary, phi_deg: float) -> np.ndarray:
+    f = np.full(rl.cells, 1e-12)
+    f[int(phi_deg) % rl.cells] = 1.0
+    return f / f.sum()
+
+
+def test_a_certain_transition_moves_all_mass_and_an_impossible_one_removes_it() -> None:
+    rl = _library({"cube": CUBE, "box": BOX})
+    o = rl.lib.objects.index("cube")
+    # Certainly at 10 deg (inside v0, 0-52): ORBIT 60 deg lands at 70, inside v1 (52-90).
+    _, zdist = rb.predict(rl, _at(rl, 10), o, "ORBIT", (math.radians(60),), CFG)
+    assert zdist.sum() == pytest.approx(1.0)
+    assert zdist[rl.lib.index("v1")] > 1 - CFG.obs_error
+    # Both objects known at 30 deg: ORBIT +20 lands at 50.5: v0 for the cube, v1 for the box.
+    b = rb.RingBelief((_at(rl, 30), _at(rl, 30)), np.array([0.5, 0.5]))
+    after, log_ev = rb.step(rl, b, "ORBIT", (math.radians(20),), "v1", CFG)
+    assert after.weights.sum() == pytest.approx(1.0)
+    assert after.weights[rl.lib.objects.index("box")] > 0.95
+    assert log_ev[o] < log_ev[rl.lib.objects.index("box")] - 2.0
+    for f in after.filters:
+        assert f.sum() == pytest.approx(1.0) and np.all(f > 0)
+
+
+def test_floors_keep_the_belief_finite_under_contradiction() -> None:
+    rl = _library({"cube": CUBE, "box": BOX})
+    b, _ = rb.initial(rl, "v0", CFG)
+    for k in range(200):  # an observation no ring predicts after any move, over and over
+        b, log_ev = rb.step(rl, b, "ORBIT", (0.3,), rl.lib.vocab[-1] if k % 2 else "v3", CFG)
+        assert np.all(np.isfinite(log_ev))
+    assert np.all(np.isfinite(b.weights)) and np.all(b.weights > 0)
+    assert b.weights.sum() == pytest.approx(1.0)
+    for f in b.filters:
+        assert np.all(np.isfinite(f)) and f.sum() == pytest.approx(1.0)
+
+
+def test_grasp_edges_are_read_at_the_bearing_belief_and_leave_phi_in_place() -> None:
+    held = {
+        "cube": [ModelEdge("v0", "GRASP", "v0 | grasp", 10, (0.0, 0.0, 0.0), (1e-4,) * 9)],
+        "box": [ModelEdge("v0", "GRASP", "v0", 10, (0.0, 0.0, 0.0), (1e-4,) * 9)],
+    }
+    rl = _library({"cube": CUBE, "box": BOX}, held)
+    b = rb.RingBelief((_at(rl, 20), _at(rl, 20)), np.array([0.5, 0.5]))
+    after, _ = rb.step(rl, b, "GRASP", (0.0, 0.0, 0.0), "v0 | grasp", CFG)
+    assert after.weights[rl.lib.objects.index("cube")] > 0.9
+    # The bearing did not move (only the grasp's small spread).
+    assert abs(int(np.argmax(after.filters[0])) - 20) <= 1
+
+
+def test_info_gain_picks_the_telling_theta_and_orbits_alone_tell_the_widths_apart() -> None:
+    rl = _library({"cube": CUBE, "box": BOX})
+    cands = [("ORBIT", (math.radians(d),)) for d in range(-180, 180, 5)]
+    # Both known at 3.5 deg (inside v0): the cube's v0 ends at 52, the box's at 46 (and
+    # its v7 starts at 316, the cube's at 322), so a theta landing where the two rings show
+    # different views is the one that tells; most thetas land in the same view on both.
+    b = rb.RingBelief((_at(rl, 3), _at(rl, 3)), np.array([0.5, 0.5]))
+    best, gains = rb.choose(rl, b, cands, CFG)
+    landing = math.radians(3.5) + cands[best][1][0]
+    assert _label_at(CUBE, landing) != _label_at(BOX, landing)
+    assert gains[best] > 0.5
+    assert sorted(gains)[len(gains) // 2] < 0.05
+    # Episodes on the toy pair: the true ring, a random start, ORBITs chosen by info gain,
+    # which also values finding the bearing (localise): about the object alone, the greedy
+    # robot sweeps a boundary both rings share in 5 deg steps and decides nothing in 12.
+    for truth_name, truth in (("cube", CUBE), ("box", BOX)):
+        for seed in range(3):
+            rng = make_rng(seed, Stream.IDENTIFY, 7)
+            phi = float(rng.uniform(0, 2 * math.pi))
+            b, _ = rb.initial(rl, _label_at(truth, phi), CFG)
+            for _ in range(12):
+                if b.weights.max() >= 0.95:
+                    break
+                best, _ = rb.choose(rl, b, cands, CFG, localise=0.3)
+                theta = cands[best][1][0]
+                phi += theta + float(rng.normal(0.0, slip(theta)))
+                b, _ = rb.step(rl, b, "ORBIT", (theta,), _label_at(truth, phi), CFG)
+            assert rl.lib.objects[int(np.argmax(b.weights))] == truth_name
+            assert b.weights.max() >= 0.95
