@@ -108,7 +108,9 @@ class IdentifyConfig:
     budget: int = 12  # identification actions at most (RELEASE included)
     threshold: float = 0.95
     actions: tuple[str, ...] = ("ORBIT", "GRASP")
-    orbit_candidates: int = 16  # thetas evenly over [-pi, pi)
+    # thetas evenly over [-pi, pi): 72 (5 deg) since the ring state, whose bearing filter can
+    # aim an ORBIT at a boundary a few degrees wide (16 before; 72 did not help the aspect state)
+    orbit_candidates: int = 72
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
     # Which GRASP rhos are candidates: the fixed grid over the box, the means of the library's
     # learned GRASP edges seen >= learned_min_n times (where some model has data; merged within
@@ -133,16 +135,18 @@ class IdentifyConfig:
     surprise_p: float = 0.05
     surprise_run: int = 2
     belief: BeliefConfig = field(default_factory=BeliefConfig)
-    # The hidden state each object's filter tracks: "aspect" (analyze.belief: Markov in the
-    # aspect) or "ring" (analyze.ring_belief: the bearing phi on the object's aspect ring, where
-    # the library has one; the aspect filter for objects without).
-    state: str = "aspect"
+    # The hidden state each object's filter tracks: "ring" (analyze.ring_belief: the bearing phi
+    # on the object's aspect ring, where the library has one; the aspect filter for objects
+    # without) or "aspect" (analyze.belief: Markov in the aspect, the earlier belief). Chosen on
+    # root seed 0: 0.94 against 0.64 (docs/objects.md, session 12).
+    state: str = "ring"
     # Ring state only: the weight of the expected information about each object's bearing in
     # the info gain (analyze.ring_belief.expected_info_gain); 0.3 chosen on a hand-made ring pair
     # (tests/test_ring.py) and root seed 0.
     localise: float = 0.3
     # Ring state only: rad of bearing spread per action beyond the measured execution noise
-    # (analyze.ring_belief.RingLibrary.extra).
+    # (analyze.ring_belief.RingLibrary.extra); 0 chosen on root seed 0 (0.015 and 0.035 rad
+    # were no better: fewer swaps found, no more right decisions).
     ring_noise: float = 0.0
 
     def __post_init__(self) -> None:

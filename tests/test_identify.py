@@ -170,7 +170,7 @@ def test_library_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, run_mani
 
 
 def test_candidates_and_plan_are_fixed_and_seeded() -> None:
-    cfg = IdentifyConfig()
+    cfg = IdentifyConfig(orbit_candidates=16)
     cands = candidates(cfg, (-0.1, -0.05, -0.08), (0.1, 0.05, 0.2))
     assert len(cands) == 16 + 9 and cands[0] == ("ORBIT", (-math.pi,))
     grasps = [rho for action, rho in cands if action == "GRASP"]
@@ -204,7 +204,7 @@ def test_a_real_episode_tells_the_cube_from_its_mirror_image() -> None:
     lib = Library.build(
         {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
     )
-    cfg = IdentifyConfig(actions=("ORBIT",), budget=6)
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, state="aspect", orbit_candidates=16)
     for episode, hidden in enumerate(lib.objects):
         result = run_episode(lib, cfg, episode, seed=11, hidden=hidden, swap_to=None)
         row = result.episode
@@ -226,7 +226,7 @@ def test_a_real_episode_with_the_ring_state_tells_the_cube_from_its_mirror_image
     sides = {"ARcube": [0, 1, 2, 3], "ARcube-mirror": [0, 3, 2, 1]}
     lib = Library.build({o: _cycle_model(v) for o, v in sides.items()})
     rings = RingLibrary(lib, tuple(_cycle_ring(sides[o]) for o in lib.objects))
-    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, state="ring", orbit_candidates=72)
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6)  # the ring state, 72 thetas
     for episode, hidden in enumerate(lib.objects):
         result = run_episode(lib, cfg, episode, seed=11, hidden=hidden, swap_to=None, rings=rings)
         row = result.episode
@@ -312,11 +312,17 @@ def test_a_real_swap_to_the_mirror_image_is_flagged_by_the_cusum_monitor() -> No
     lib = Library.build(
         {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
     )
-    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, swap=True)
+    aspect = {"state": "aspect", "orbit_candidates": 16}
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, swap=True, **aspect)
     swapped = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARcube-mirror").episode
     assert swapped["correct"] and swapped["flagged"] and 1 <= swapped["flag_delay"] <= 3
     plain = run_episode(
-        lib, IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3), 1, 11, "ARcube", None
+        lib,
+        IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, **aspect),
+        1,
+        11,
+        "ARcube",
+        None,
     )
     assert plain.episode["correct"] and not plain.episode["flagged"]
     monitor = [row["cusum"] for row in plain.trace if row["phase"] == "monitor"]
@@ -344,7 +350,7 @@ def test_learned_grasp_candidates_come_from_the_library_edges() -> None:
         (0.10, 0.0, -0.02),  # clipped into the GRASP box
     ]
     both = candidates(IdentifyConfig(grasp_candidates="both"), low, high, lib)
-    assert len(both) == 16 + 9 + 2
+    assert len(both) == IdentifyConfig().orbit_candidates + 9 + 2
     with pytest.raises(ValueError, match="library"):
         candidates(IdentifyConfig(grasp_candidates="learned"), low, high)
 
