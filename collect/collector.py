@@ -119,6 +119,35 @@ def atg_snapshot(learner: Learner, step: int, current: str) -> AtgSnapshot:
     return AtgSnapshot(step, tuple(atg.nodes), edges, visits, current)
 
 
+class GraphSnapshots:
+    """`atg_snapshot` after every step, at the cost of the edges that changed.
+
+    A step changes one edge (its count, mean and value: `Model.update`), yet a snapshot lists
+    every edge, and rebuilding each one's record (its mean is recomputed from the running fit)
+    was most of the main thread's bookkeeping on a grown graph. An edge's record is kept until
+    its count or value differs (or the learner's model, after a resume, is another): its mean
+    changes only with its count. The snapshots are equal to
+    `atg_snapshot`'s (tested), records shared between them."""
+
+    def __init__(self, learner: Learner) -> None:
+        self._learner = learner
+        # Per edge key: the learner's edge object, its count and value, and its record.
+        self._edges: dict[tuple[str, str, str], tuple[object, int, float, AtgEdge]] = {}
+
+    def take(self, step: int, current: str) -> AtgSnapshot:
+        atg, f = self._learner.model.atg, self._learner.model.q.f
+        cache, edges = self._edges, []
+        for key, edge in atg.edges.items():
+            n, value = edge.n, f.get(key, 0.0)
+            kept = cache.get(key)
+            if kept is None or kept[0] is not edge or kept[1] != n or kept[2] != value:
+                kept = (edge, n, value, AtgEdge(*key, n, tuple(edge.mu.tolist()), value))
+                cache[key] = kept
+            edges.append(kept[3])
+        visits = tuple(node.visits for node in atg.nodes.values())
+        return AtgSnapshot(step, tuple(atg.nodes), tuple(edges), visits, current)
+
+
 def _to_tables(rows: StepRows) -> dict[str, pa.Table]:
     return {
         name: pa.Table.from_pylist(getattr(rows, name), schema=TABLES[name]) for name in RAW_TABLES
@@ -215,6 +244,7 @@ class SegmentLog:
         self._metadata = _metadata(manifest)
         self._pending = StepRows()
         self._graphs: list[AtgSnapshot] = []  # the graph after each pending step
+        self._snapshots = GraphSnapshots(learner)
         self._commits: list[Future] = []
         self._failed: list[bool] = []  # set by the worker when a commit fails
 
@@ -235,7 +265,7 @@ class SegmentLog:
             # Every step changes the graph (an edge's count, mean and value at least), so the
             # recording gets it after every step, taken now that the learner has the step.
             last = rows.experiences[-1]
-            self._graphs.append(atg_snapshot(self._learner, last["step"], last["aspect_after"]))
+            self._graphs.append(self._snapshots.take(last["step"], last["aspect_after"]))
         if len(self._pending.experiences) >= self._commit_every:
             self._commit(self._pending)
             self._pending = StepRows()
@@ -250,8 +280,9 @@ class SegmentLog:
         self._commits = []
 
     def _commit(self, rows: StepRows) -> None:
-        # The world state is taken now, on this thread; the I/O runs behind.
-        checkpoint = state_to_json(self._world.get_state())
+        # The world state is taken now, on this thread (get_state copies it); its conversion to
+        # JSON values and the I/O run behind.
+        state = self._world.get_state()
         snapshots, self._graphs = tuple(self._graphs), []
         run, metadata = self.run, self._metadata
         recorder, failed = self._recorder, self._failed
@@ -266,6 +297,7 @@ class SegmentLog:
                 raise
 
         def _write() -> None:
+            checkpoint = state_to_json(state)
             tables = _to_tables(rows.resolve())
             with self._manifest_lock:  # the worker's commits run one at a time, in order
                 manifest = self._manifest
@@ -405,9 +437,10 @@ def _loop(
                 interrupted = True
                 break
             log.add(rollout.step(step))
-            bar.update(1)
-            atg = learner.model.atg
-            bar.set_postfix(aspects=len(atg.nodes), edges=len(atg.edges), refresh=False)
+            if request.progress:  # a disabled bar still formats its postfix
+                bar.update(1)
+                atg = learner.model.atg
+                bar.set_postfix(aspects=len(atg.nodes), edges=len(atg.edges), refresh=False)
             if request.policy == "imsl" and learner.converged():
                 break  # Algorithm 1: no value left anywhere (the baseline runs its budget)
         log.flush()

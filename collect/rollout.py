@@ -50,20 +50,25 @@ class StepRows:
 
 
 def _wrench_row(run_id: str, step: int, sim_time: float, w: Wrench, observed: bool) -> dict:
+    # tolist() gives the floats float(w.force[i]) would, without indexing numpy nine times
+    # (a GRASP logs dozens of samples of both hands: ~30 rows an action on average).
+    fx, fy, fz = w.force.tolist()
+    tx, ty, tz = w.torque.tolist()
+    px, py, pz = w.position.tolist()
     return {
         "run_id": run_id,
         "step": step,
         "sim_time": sim_time,
         "hand": w.hand,
-        "fx": float(w.force[0]),
-        "fy": float(w.force[1]),
-        "fz": float(w.force[2]),
-        "tx": float(w.torque[0]),
-        "ty": float(w.torque[1]),
-        "tz": float(w.torque[2]),
-        "px": float(w.position[0]),
-        "py": float(w.position[1]),
-        "pz": float(w.position[2]),
+        "fx": fx,
+        "fy": fy,
+        "fz": fz,
+        "tx": tx,
+        "ty": ty,
+        "tz": tz,
+        "px": px,
+        "py": py,
+        "pz": pz,
         "observed": observed,
     }
 

@@ -1,0 +1,118 @@
+"""The collector's main-thread CPU per action: `python -m bench.main_thread [--steps N] [--seed S]`.
+
+The main thread is the collector's critical path (docs/collector.md, Speed): whatever it spends
+beyond the World calls (physics, rendering, the sensor noise, which a simulate-only replay pays
+as well) adds to the wall time one for one. This bench runs one collect in process (ORBIT+GRASP,
+imsl, recordings on unless `--no-recording`) and measures the main thread with
+`time.thread_time`, which counts only that thread's own CPU: robust while other jobs load the
+machine, unlike a wall time. The World calls are timed by wrapping the World's methods (the tag
+detection that runs inside `World.observe`, through its `on_rgb` callback, is the collector's
+work and is counted as such, not as World).
+
+- `main_thread_cpu_ms_per_action`: the main thread's CPU in the loop less its CPU inside the World
+  calls, per action (perception, the learner, the rows, the recording's graph snapshots, the
+  segment commits' hand-over, the progress bar).
+- `main_thread_detect_ms_per_action` (the tag detection, cv2.aruco),
+  `main_thread_perception_ms_per_action` (the rest of `Perception.observe`: plane fits, filters,
+  aspect), `main_thread_learner_ms_per_action` (select + update),
+  `main_thread_log_ms_per_action` (SegmentLog.add: graph snapshots and commits) and
+  `main_thread_rest_ms_per_action` (the rest: rows, the loop, the progress bar): its parts.
+- `main_thread_world_ms_per_action`: the main thread's CPU inside the World calls (not overhead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from collect import collector
+from collect.collector import RunRequest, SegmentLog, collect_run
+from collect.settings import ACTION_SETS, load_config
+from collect.world import World
+from learn import Learner
+from transform import Perception
+
+
+class _Clock:
+    """Main-thread CPU seconds spent inside wrapped calls, by bucket (nested calls of another
+    bucket are moved to theirs: the detection inside World.observe counts as perception)."""
+
+    def __init__(self) -> None:
+        self.spent: dict[str, float] = {}
+        self._stack: list[list[Any]] = []  # [bucket, start, time taken by nested buckets]
+
+    def wrap(self, owner: type, name: str, bucket: str) -> Callable[[], None]:
+        original = getattr(owner, name)
+
+        @functools.wraps(original)
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            self._stack.append([bucket, time.thread_time(), 0.0])
+            try:
+                return original(*args, **kwargs)
+            finally:
+                _, start, nested = self._stack.pop()
+                total = time.thread_time() - start
+                self.spent[bucket] = self.spent.get(bucket, 0.0) + total - nested
+                if self._stack:
+                    self._stack[-1][2] += total
+
+        setattr(owner, name, timed)
+        return lambda: setattr(owner, name, original)
+
+
+def measure(steps: int, seed: int, recording: bool) -> dict[str, float]:
+    """Main-thread CPU seconds by bucket over one collect's loop, and the actions it ran."""
+    clock = _Clock()
+    restore = [
+        *(clock.wrap(World, name, "world") for name in ("orbit", "grasp", "release", "observe")),
+        clock.wrap(Perception, "detect", "detect"),
+        clock.wrap(Perception, "observe", "perception"),
+        clock.wrap(Learner, "select", "learner"),
+        clock.wrap(Learner, "update", "learner"),
+        clock.wrap(SegmentLog, "add", "log"),
+        clock.wrap(collector, "_loop", "loop"),
+    ]
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            request = RunRequest(
+                out=Path(tmp) / "bench",
+                steps=steps,
+                seed=seed,
+                policy="imsl",
+                actions=ACTION_SETS["orbit,grasp"],
+                config=load_config(None),
+                recording=recording,
+                progress=False,
+            )
+            outcome = collect_run(request)
+    finally:
+        for undo in restore:
+            undo()
+    return {**clock.spent, "actions": outcome.manifest.steps_committed}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.main_thread")
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-recording", dest="recording", action="store_false")
+    args = parser.parse_args()
+    spent = measure(args.steps, args.seed, args.recording)
+    n = spent.pop("actions")
+    per = {name: seconds / n * 1e3 for name, seconds in spent.items()}
+    own = sum(v for k, v in per.items() if k != "world")
+    print(f"main_thread_cpu_ms_per_action: {own:.2f} ms")
+    for name in ("detect", "perception", "learner", "log"):
+        print(f"main_thread_{name}_ms_per_action: {per.get(name, 0.0):.2f} ms")
+    print(f"main_thread_rest_ms_per_action: {per.get('loop', 0.0):.2f} ms")
+    print(f"main_thread_world_ms_per_action: {per.get('world', 0.0):.2f} ms")
+    print(f"main_thread_actions: {n:.0f} actions")
+
+
+if __name__ == "__main__":
+    main()
