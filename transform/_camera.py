@@ -52,7 +52,15 @@ class Camera:
     def rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """(N, 3) OpenCV-frame rays with unit z through pixels (u, v)."""
         u, v = np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64)
-        return np.stack([(u - self.cx) / self.fx, (v - self.cy) / self.fy, np.ones_like(u)], -1)
+        # Filled in place: the same values as stacking the three columns, without the temporaries
+        # (perception casts several of these small batches per tag and frame).
+        out = np.empty((*u.shape, 3))
+        np.subtract(u, self.cx, out=out[..., 0])
+        out[..., 0] /= self.fx
+        np.subtract(v, self.cy, out=out[..., 1])
+        out[..., 1] /= self.fy
+        out[..., 2] = 1.0
+        return out
 
     def to_world(self, points_cv: np.ndarray) -> np.ndarray:
         return np.asarray(points_cv) @ self.cv_to_world.T + self.position

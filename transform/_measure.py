@@ -93,10 +93,8 @@ def measure_tag(
     if fit is None:
         return None
     centroid, normal, count = fit
-    rays = camera.rays(
-        np.append(detection.corners[:, 0], detection.centre[0]),
-        np.append(detection.corners[:, 1], detection.centre[1]),
-    )
+    ends = np.vstack((detection.corners, detection.centre))  # the four corners and the centre
+    rays = camera.rays(ends[:, 0], ends[:, 1])
     on_plane = _on_plane(rays, centroid, normal)
     if on_plane is None:
         return None
@@ -122,26 +120,27 @@ def _fit_plane(
     points: np.ndarray, sampling: PlaneSampling, depth_std: Callable[[float], float]
 ) -> tuple[np.ndarray, np.ndarray, int] | None:
     """Least-squares plane (centroid, unit normal towards the camera, samples used)."""
-    centroid, normal = _plane(points)
-    residual = np.abs((points - centroid) @ normal)
+    centroid, normal, centred = _plane(points)
+    residual = np.abs(centred @ normal)
     limit = sampling.outlier_sigmas * depth_std(float(centroid[2])) + sampling.outlier_floor
     keep = residual <= limit
     if not keep.all():
         if int(keep.sum()) < sampling.min_samples:
             return None
         points = points[keep]
-        centroid, normal = _plane(points)
+        centroid, normal, _ = _plane(points)
     if normal @ centroid > 0:  # the camera is at the origin: face the normal towards it
         normal = -normal
     return centroid, normal, len(points)
 
 
-def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centroid and the scatter matrix's least eigenvector (the plane normal)."""
+def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid, the scatter matrix's least eigenvector (the plane normal) and the centred
+    points (the residuals' input)."""
     centroid = points.mean(axis=0)
     centred = points - centroid
     _, vectors = np.linalg.eigh(centred.T @ centred)
-    return centroid, vectors[:, 0]
+    return centroid, vectors[:, 0], centred
 
 
 def _on_plane(rays: np.ndarray, centroid: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
