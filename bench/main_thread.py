@@ -4,10 +4,12 @@ The main thread is the collector's critical path (docs/collector.md, Speed): wha
 beyond the World calls (physics, rendering, the sensor noise, which a simulate-only replay pays
 as well) adds to the wall time one for one. This bench runs one collect in process (ORBIT+GRASP,
 imsl, recordings on unless `--no-recording`) and measures the main thread with
-`time.thread_time`, which counts only that thread's own CPU: robust while other jobs load the
-machine, unlike a wall time. The World calls are timed by wrapping the World's methods (the tag
-detection that runs inside `World.observe`, through its `on_rgb` callback, is the collector's
-work and is counted as such, not as World).
+`time.thread_time`, which counts only that thread's own CPU, not its waits for a core or the
+GIL: far less sensitive to other jobs than a wall time, though on a loaded VM it still grows
+(shared caches, the hypervisor: the World's part, the same code, moved by a quarter between runs
+of session 12), so compare side by side, or by `main_thread_own_per_world`. The World calls
+are timed by wrapping the World's methods (the tag detection that runs inside `World.observe`,
+through its `on_rgb` callback, is the collector's work and is counted as such, not as World).
 
 - `main_thread_cpu_ms_per_action`: the main thread's CPU in the loop less its CPU inside the World
   calls, per action (perception, the learner, the rows, the recording's graph snapshots, the
@@ -18,6 +20,7 @@ work and is counted as such, not as World).
   `main_thread_log_ms_per_action` (SegmentLog.add: graph snapshots and commits) and
   `main_thread_rest_ms_per_action` (the rest: rows, the loop, the progress bar): its parts.
 - `main_thread_world_ms_per_action`: the main thread's CPU inside the World calls (not overhead).
+- `main_thread_own_per_world`: the first figure over the last, which load moves much less.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ class _Clock:
         self.spent: dict[str, float] = {}
         self._stack: list[list[Any]] = []  # [bucket, start, time taken by nested buckets]
 
-    def wrap(self, owner: type, name: str, bucket: str) -> Callable[[], None]:
+    def wrap(self, owner: object, name: str, bucket: str) -> Callable[[], None]:
         original = getattr(owner, name)
 
         @functools.wraps(original)
@@ -98,7 +101,7 @@ def measure(steps: int, seed: int, recording: bool) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.main_thread")
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-recording", dest="recording", action="store_false")
     args = parser.parse_args()
@@ -110,7 +113,9 @@ def main() -> None:
     for name in ("detect", "perception", "learner", "log"):
         print(f"main_thread_{name}_ms_per_action: {per.get(name, 0.0):.2f} ms")
     print(f"main_thread_rest_ms_per_action: {per.get('loop', 0.0):.2f} ms")
-    print(f"main_thread_world_ms_per_action: {per.get('world', 0.0):.2f} ms")
+    world = per.get("world", 0.0)
+    print(f"main_thread_world_ms_per_action: {world:.2f} ms")
+    print(f"main_thread_own_per_world: {own / world:.3f}")
     print(f"main_thread_actions: {n:.0f} actions")
 
 
