@@ -10,10 +10,17 @@ geometric stand-in (lab.standin), so that a selection rule runs on 100 seeds in 
 - a trial starts at a seeded uniform phi (the simulator's cube yaw is uniform);
 - ORBIT(theta) moves phi by theta plus the simulator's odometry slip, N(0, max(slip_min,
   slip_per_rad |theta|)) from collect.config.NoiseConfig, and the aspect is the map's at phi;
-- GRASP(rho) answers with the measured outcome of the grid grasp nearest to (phi, rho): among the
-  grid's start poses of the current aspect the one nearest in phi, then the rho nearest in the
-  box-normalised metric; a valid grasp holds until RELEASE, which answers with the measured
-  release outcome of that same grasp.
+- GRASP(rho), `grasp="angle"` (the default): holds or not by the continuous view angle off
+  face-on and rho, with the boundaries the simulator showed (`GraspModel`, measured by
+  `python -m lab grasp-map`, docs/world.md): face-on within ~9.5 degrees below the cube's top,
+  corner-on within ~1 degree and ~1 cm of the centre in x; a hold is the view's grasp aspect and
+  its RELEASE gives the view back (as every grid grasp that held did). `grasp="grid"` (the rule
+  before): the measured outcome of the grid grasp nearest to (phi, rho): among the grid's start
+  poses of the current aspect the one nearest in phi, then the rho nearest in the box-normalised
+  metric; a valid grasp holds until RELEASE, which answers with the measured release outcome of
+  that same grasp. The grid has three start poses per view, 12-13 degrees apart, so it could not
+  place the face-on boundary or the corner-on sliver (88 % agreement against the angle model's,
+  docs/learner.md).
 
 Nothing here is used by the product; every claim in the README comes from the simulator. How well
 it predicts the simulator is measured by `python -m analyze offline-agreement`.
@@ -34,6 +41,8 @@ from atglab.parts import write_bytes_atomic
 from atglab.seeding import Stream, make_rng
 
 GRASP_TAG = "| grasp"
+GRASP_WORLDS = ("angle", "grid")
+RARE_HOLD = 0.1  # a view whose grid grasps hold less often than this has a "rare" hold
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,50 @@ class WorldData:
 
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class GraspModel:
+    """Whether a GRASP holds, from the view angle off face-on and rho (x, y, z).
+
+    Each boundary is the midpoint between the last value that held and the first that failed in
+    `python -m lab grasp-map` (noise off, true centre, world seed 0; docs/world.md, measured
+    19:30 UTC session 12 over delta 0-13 and 42.5-45 degrees, x -0.08..0.08, z -0.08..0.20):
+    face-on every x held up to 9 degrees and z 0.15, failed from 10 degrees (4 of 30 held) or
+    z 0.16; corner-on |x| <= 0.01 held at 44.5 degrees up to z 0.12, failed at 43.5 degrees
+    (1 of 28), at |x| 0.015 and at z 0.16. y never mattered.
+    """
+
+    face_deg: float = 9.5
+    face_top: float = 0.155
+    corner_deg: float = 1.0
+    corner_x: float = 0.0125
+    corner_top: float = 0.14
+
+    def holds(self, off_deg: float, rho: np.ndarray) -> bool:
+        """`off_deg`: the view angle off the nearest face-on, degrees (0 face-on, 45 corner-on)."""
+        x, z = abs(float(rho[0])), float(rho[2])
+        off = abs(off_deg)
+        if off <= self.face_deg:
+            return z <= self.face_top
+        return off >= 45.0 - self.corner_deg and x <= self.corner_x and z <= self.corner_top
+
+
+def face_on(data: WorldData) -> float:
+    """The angle (map frame, rad) square to one face, from the measurements alone: the views
+    where the grid's grasps held at least RARE_HOLD of the time face one side square, so their
+    centres are face-on; the cube's four faces are 90 degrees apart (circular mean of 4 phi)."""
+    tried: dict[str, int] = {}
+    held: dict[str, int] = {}
+    for g in data.grasps:
+        tried[g.aspect_from] = tried.get(g.aspect_from, 0) + 1
+        held[g.aspect_from] = held.get(g.aspect_from, 0) + (g.aspect_to != g.aspect_from)
+    faces = [a for a, n in tried.items() if held[a] >= RARE_HOLD * n]
+    if not faces:
+        raise ValueError("offline world: no view whose grid grasps hold, so no face-on angle")
+    aspects = np.asarray(data.aspects)
+    centres = [np.angle(np.exp(1j * data.phi[aspects == a]).mean()) for a in faces]
+    return float(np.angle(np.exp(4j * np.asarray(centres)).mean()) / 4.0)
 
 
 def load(truth_dir: Path) -> WorldData:
@@ -105,8 +158,15 @@ class OfflineWorld:
         slip_per_rad: float = 0.02,
         slip_min: float = 0.01,
         noise: bool = True,
+        grasp: str = "angle",
+        grasp_model: GraspModel = GraspModel(),
     ) -> None:
+        if grasp not in GRASP_WORLDS:
+            raise ValueError(f"offline world: grasp must be one of {', '.join(GRASP_WORLDS)}")
         self.data = data
+        self.grasp, self.grasp_model = grasp, grasp_model
+        # Face-on is only needed (and only defined) where the angle model decides grasps.
+        self._face = face_on(data) if grasp == "angle" and data.grasps else 0.0
         self._rng = make_rng(seed, Stream.OFFLINE)
         self.slip_per_rad, self.slip_min, self.noise = slip_per_rad, slip_min, noise
         self.phi = 0.0
@@ -148,8 +208,21 @@ class OfflineWorld:
         end = _wrap(phi + theta + slip)
         return end, self.aspect_at(end)
 
+    def off_face_deg(self, phi: float) -> float:
+        """The view angle off the nearest face-on, degrees, in [-45, 45)."""
+        quarter = math.pi / 2.0
+        return math.degrees((phi - self._face + quarter / 2.0) % quarter - quarter / 2.0)
+
     def grasp_record(self, aspect: str, phi: float, rho: np.ndarray) -> GraspRecord | None:
-        """The measured grid grasp nearest to (phi, rho) among those started from `aspect`."""
+        """What a GRASP(rho) from `aspect` at phi does: by the angle model, or (grid) the
+        measured grid grasp nearest to (phi, rho) among those started from `aspect`."""
+        if self.grasp == "angle":
+            if aspect not in self._grasps:
+                return None  # a view the ground truth never grasped from
+            rho = np.asarray(rho, dtype=float)
+            if self.grasp_model.holds(self.off_face_deg(phi), rho):
+                return GraspRecord(phi, aspect, tuple(rho), f"{aspect} {GRASP_TAG}", aspect)
+            return GraspRecord(phi, aspect, tuple(rho), aspect, "")
         found = self._grasps.get(aspect)
         if found is None:
             return None
@@ -244,9 +317,11 @@ def simulate_draw(
     return out
 
 
-def score(data: WorldData, seed: int, measured: dict[str, list[dict]]) -> Agreement:
+def score(
+    data: WorldData, seed: int, measured: dict[str, list[dict]], grasp: str = "angle"
+) -> Agreement:
     """How often the offline world's noise-free prediction matches what the simulator did."""
-    offline = OfflineWorld(data, seed, noise=False)
+    offline = OfflineWorld(data, seed, noise=False, grasp=grasp)
     orbits, grasps = measured["orbits"], measured["grasps"]
     hit = sum(o["seen"] == offline.aspect_at(o["phi"] + o["theta"]) for o in orbits)
     hit_actual = sum(o["seen"] == offline.aspect_at(o["reached"]) for o in orbits)
@@ -270,11 +345,17 @@ def score(data: WorldData, seed: int, measured: dict[str, list[dict]]) -> Agreem
 
 
 def agreement(
-    truth_dir: Path, seed: int, orbits: int, grasps: int, progress: bool = False, draw: int = 0
+    truth_dir: Path,
+    seed: int,
+    orbits: int,
+    grasps: int,
+    progress: bool = False,
+    draw: int = 0,
+    grasp: str = "angle",
 ) -> Agreement:
     """`simulate_draw` scored against the offline world of `truth_dir`."""
     data = load(truth_dir)
-    return score(data, seed, simulate_draw(seed, orbits, grasps, progress, draw))
+    return score(data, seed, simulate_draw(seed, orbits, grasps, progress, draw), grasp)
 
 
 def add_command(subparsers) -> None:
@@ -304,6 +385,13 @@ def add_command(subparsers) -> None:
         default=None,
         help="score outcomes written by --record instead of running the simulator",
     )
+    parser.add_argument(
+        "--grasp-world",
+        choices=GRASP_WORLDS,
+        default="angle",
+        help="how the offline world decides a GRASP: the view angle model (default) or the "
+        "nearest grid grasp",
+    )
     parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(run=_run_agreement)
 
@@ -326,6 +414,6 @@ def _run_agreement(args) -> int:
         measured = simulate_draw(args.seed, args.orbits, args.grasps, not args.quiet, args.draw)
         if args.record is not None:
             write_bytes_atomic(args.record, (json.dumps(measured) + "\n").encode())
-    result = score(data, args.seed, measured)
+    result = score(data, args.seed, measured, args.grasp_world)
     print(json.dumps(dataclasses.asdict(result), indent=2))
     return 0

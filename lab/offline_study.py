@@ -32,7 +32,7 @@ from analyze.forward_model import orbit_queries
 from analyze.forward_model import score as forward_score
 from analyze.ground_truth import DEFAULT_DIR, read_truth
 from analyze.model_error import model_error
-from analyze.offline_world import GRASP_TAG, OfflineWorld, load
+from analyze.offline_world import GRASP_TAG, GRASP_WORLDS, RARE_HOLD, OfflineWorld, load
 from atglab.errors import AtgError
 from lab.variants import OFFLINE_VARIANTS, pick
 from learn import Learner, closed_loop
@@ -44,7 +44,6 @@ STOP_BUDGET = 1000
 GRASP_BUDGET = 400
 FORWARD_EVERY = 50  # the forward model is scored every 50 actions, as in the error trace
 FORWARD_CHECKPOINTS = (250, 500)
-RARE_HOLD = 0.1  # a view whose grid grasps hold less often than this has a "rare" hold
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,8 +90,8 @@ class GraspOutcome:
     orbit_error: float  # ORBIT model error at the budget
 
 
-def run_grasp(data, truth, config, reward, seed) -> GraspOutcome:
-    env = OfflineWorld(data, seed)
+def run_grasp(data, truth, config, reward, seed, grasp_world="angle") -> GraspOutcome:
+    env = OfflineWorld(data, seed, grasp=grasp_world)
     aspect = env.reset()
     learner = Learner(config, reward=reward, actions=("ORBIT", "GRASP"), seed=seed)
     for _ in closed_loop(learner, env, aspect, GRASP_BUDGET):
@@ -143,10 +142,10 @@ def _orbit_job(job) -> Outcome:
 
 
 def _grasp_job(job) -> GraspOutcome:
-    truth_dir, config, reward, seed = job
+    truth_dir, config, reward, seed, grasp_world = job
     if not _WORKER:
         _load(truth_dir)
-    return run_grasp(_WORKER["data"], _WORKER["truth"], config, reward, seed)
+    return run_grasp(_WORKER["data"], _WORKER["truth"], config, reward, seed, grasp_world)
 
 
 def study(
@@ -158,6 +157,7 @@ def study(
     predictive: str = "plugin",
     first_seed: int = 0,
     orbit: bool = True,
+    grasp_world: str = "angle",
 ) -> str:
     data, truth = load(truth_dir), read_truth(truth_dir)
     truth_edges = _truth_edges(truth)
@@ -178,7 +178,10 @@ def study(
             if orbit
         }
         got_grasp = {
-            name: list(run(_grasp_job, [(truth_dir, v.config, v.reward, s) for s in seed_list]))
+            name: list(run(
+                    _grasp_job,
+                    [(truth_dir, v.config, v.reward, s, grasp_world) for s in seed_list],
+                ))
             for name, v in variants.items()
             if grasp
         }
@@ -192,6 +195,7 @@ def study(
         tables.append(_orbit_table(results))
         text += f"; log-likelihoods under the {predictive} edge density"
     if grasp:
+        text += f"; GRASP world: {grasp_world}"
         tables.append(_grasp_table(got_grasp, rare_holds(data, truth_edges), len(truth_edges)))
     return text + ".\n\n" + "\n\n".join(tables) + "\n"
 
@@ -276,6 +280,12 @@ def add_command(subparsers) -> None:
     )
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.add_argument(
+        "--grasp-world",
+        choices=GRASP_WORLDS,
+        default="angle",
+        help="how the offline world decides a GRASP (analyze.offline_world; default angle)",
+    )
+    parser.add_argument(
         "--predictive",
         choices=PREDICTIVES,
         default="plugin",
@@ -305,6 +315,7 @@ def _main(args) -> int:
         args.predictive,
         args.first_seed,
         not args.no_orbit,
+        args.grasp_world,
     )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
