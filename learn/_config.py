@@ -44,6 +44,10 @@ class LearnerConfig:
     grasp, the view itself), each within the same grasp_tries. seek_missing: for "plan", an
     aspect that still has fewer ORBIT edges than there are known visual aspects is worth the top
     value (1) to the lookahead, as one never acted from is, so ORBITs travel there.
+    discovery_batch (0: off): for "plan" with Sobol, while an aspect still has fewer ORBIT edges
+    than there are known visual aspects, its current ORBIT batch is drawn on to the next multiple
+    of this (a power of 2 at least every batch), so the most-unknown picks can take several
+    points of the unexplored stratum in a row while the block stays stratified.
     grasp_box: GRASP's (low, high) per x, y, z.
     """
 
@@ -66,6 +70,7 @@ class LearnerConfig:
     grasp_tries: int = 24
     grasp_discovery: str = "both"  # measured: docs/learner.md, failed grasps found too
     seek_missing: bool = False
+    discovery_batch: int = 0  # off: measured offline, docs/learner.md (session 12)
     grasp_box: tuple[tuple[float, float], ...] = DEFAULT_GRASP_BOX
 
     def __post_init__(self) -> None:
@@ -139,6 +144,21 @@ class LearnerConfig:
                 f"grasp_discovery must be one of {', '.join(GRASP_DISCOVERY)}",
             ),
             (isinstance(self.seek_missing, bool), "seek_missing must be true or false"),
+            (
+                self.discovery_batch == 0
+                or (
+                    isinstance(self.discovery_batch, int)
+                    and self.coverage == "sobol"
+                    and self.discovery_batch > 0
+                    and not (self.discovery_batch & (self.discovery_batch - 1))
+                    and all(
+                        self.discovery_batch >= b
+                        for b in (self.lhs_batch, self.orbit_batch, self.late_batch)
+                    )
+                ),
+                "discovery_batch must be 0 or, with coverage = sobol, a power of 2 at least "
+                "every batch",
+            ),
             (len(self.grasp_box) == 3, "grasp_box needs (low, high) for x, y, z"),
         ]
         for ok, message in checks:

@@ -115,6 +115,23 @@ class Coverage:
             cube.drawn += size
         return cube.points[cube.next :]
 
+    def extend(self, aspect: str, action: str, block: int) -> None:
+        """Draw the current batch of (aspect, action) on to the next multiple of `block` points.
+
+        With Sobol and `block` a power of 2 at least every batch, the points already handed out
+        and the whole extended batch together form an aligned block of the one sequence, so
+        spending the rest in any order still leaves every `block` points stratified (the
+        strata of the smaller batches inside it are given up while it is being spent).
+        """
+        self.remaining(aspect, action)  # a current batch, drawn if the last one was spent
+        cube = self._cubes[(aspect, action)]
+        extra = -cube.drawn % block
+        if extra:
+            space = self._spaces[action]
+            more = space.project(space.from_unit(cube.engine.random(extra)))
+            cube.points = np.concatenate([cube.points, more])
+            cube.drawn += extra
+
     def take(self, aspect: str, action: str, index: int) -> np.ndarray:
         """Hand out the `index`-th remaining point of the batch (0: the next in order).
 

@@ -161,6 +161,11 @@ class ImslPolicy:
         """The index of the best remaining coverage point of (aspect, action) and its score."""
         model, atg = self._model, self._model.atg
         edges = out_edges(atg, aspect, action)
+        visual = sum(1 for a in atg.nodes if not is_grasping(a))
+        discovering = action == "ORBIT" and len(edges) < visual
+        if discovering and self._config.discovery_batch:
+            # Several points of the unexplored stratum may come next, the block kept whole.
+            self._coverage.extend(aspect, action, self._config.discovery_batch)
         candidates = self._coverage.remaining(aspect, action)
         top = 1.0 + self._config.lookahead  # no point can score more
         if not edges:
@@ -195,8 +200,7 @@ class ImslPolicy:
             for e in edges
         ]
         scores = np.array([*values, 1.0]) @ weights
-        visual = sum(1 for a in atg.nodes if not is_grasping(a))
-        if action == "ORBIT" and len(edges) < visual:
+        if discovering:
             i = int(np.argmax(weights[-1]))  # discovering: the least explored stratum
         else:
             i = int(np.argmax(scores))

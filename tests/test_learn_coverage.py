@@ -74,3 +74,23 @@ def test_a_late_batch_must_stay_aligned():
         Coverage(0, SPACES, 8, "sobol", late_batch=16, late_after=24)
     with pytest.raises(ValueError, match="power of 2"):
         Coverage(0, SPACES, 8, "sobol", late_batch=12, late_after=48)
+
+
+def test_extending_a_batch_keeps_the_sequence_and_strata_of_the_aligned_block():
+    space = SPACES["ORBIT"]
+    plain = Coverage(7, SPACES, 8, "sobol")
+    grown = Coverage(7, SPACES, 8, "sobol")
+    points = [grown.take("ARtag:0", "ORBIT", 0) for _ in range(3)]
+    grown.extend("ARtag:0", "ORBIT", 32)
+    assert len(grown.remaining("ARtag:0", "ORBIT")) == 29  # drawn on to 32, none lost
+    points += [grown.take("ARtag:0", "ORBIT", 28 - i) for i in range(29)]  # any order
+    assert len(grown.remaining("ARtag:0", "ORBIT")) == 8  # spent: a fresh batch of 8 ...
+    grown.extend("ARtag:0", "ORBIT", 32)
+    assert len(grown.remaining("ARtag:0", "ORBIT")) == 32  # ... drawn on to the next block
+    strata = np.floor(space.to_unit(np.array(points)) * 32).astype(int)
+    assert sorted(strata[:, 0]) == list(range(32))
+    same = [plain.next("ARtag:0", "ORBIT") for _ in range(32)]
+    assert sorted(map(float, np.array(points)[:, 0])) == sorted(map(float, np.array(same)[:, 0]))
+    aligned = Coverage(7, SPACES, 32, "sobol")
+    aligned.extend("ARtag:0", "ORBIT", 32)  # a batch that is already a whole block
+    assert len(aligned.remaining("ARtag:0", "ORBIT")) == 32

@@ -81,6 +81,7 @@ def test_same_seed_same_selections_other_seed_other_selections():
         ("imsl", "plan", "sobol", {"lhs_batch": 8, "late_batch": 16, "late_after": 16}),
         ("imsl", "plan", "lhs", {}),
         ("imsl", "plan", "sobol", {"grasp_discovery": "held", "seek_missing": True}),
+        ("imsl", "plan", "sobol", {"discovery_batch": 32}),
         ("random", "value", "lhs", {}),
     ],
 )
@@ -243,8 +244,29 @@ def test_plan_rule_seek_missing_values_an_aspect_with_missing_orbit_edges():
     assert plain._policy._v("ARtag:1") < 1.0
 
 
+def test_plan_rule_with_a_discovery_batch_spends_aligned_blocks_whole():
+    config = LearnerConfig(discovery_batch=32)
+    rows = _trace(Learner(config, seed=3), 300).to_pylist()
+    by_aspect: dict[str, list[float]] = {}
+    for r in rows:
+        by_aspect.setdefault(r["aspect_before"], []).append(r["rho"][0])
+    full = [t[:32] for t in by_aspect.values() if len(t) >= 32]
+    assert full  # every aspect starts discovering: its first batch is drawn on to 32
+    for thetas in full:
+        strata = np.floor((np.array(thetas) + math.pi) / (2 * math.pi) * 32).astype(int)
+        assert sorted(strata) == list(range(32))
+    # Off (the default), the first ORBITs at an aspect are batches of 8: other points.
+    plain = _trace(Learner(LearnerConfig(), seed=3), 300).to_pylist()
+    assert [r["rho"] for r in plain] != [r["rho"] for r in rows]
+
+
 def test_grasp_discovery_and_seek_missing_are_validated():
     with pytest.raises(ValueError, match="grasp_discovery"):
         LearnerConfig(grasp_discovery="fail")
     with pytest.raises(ValueError, match="seek_missing"):
         LearnerConfig(seek_missing=1)
+    for bad in ({"discovery_batch": 16}, {"discovery_batch": 48}, {"discovery_batch": -32}):
+        with pytest.raises(ValueError, match="discovery_batch"):
+            LearnerConfig(**bad)  # below the late batch of 32, not a power of 2, negative
+    with pytest.raises(ValueError, match="discovery_batch"):
+        LearnerConfig(coverage="lhs", discovery_batch=32)
