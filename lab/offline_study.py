@@ -178,10 +178,12 @@ def study(
             if orbit
         }
         got_grasp = {
-            name: list(run(
+            name: list(
+                run(
                     _grasp_job,
                     [(truth_dir, v.config, v.reward, s, grasp_world) for s in seed_list],
-                ))
+                )
+            )
             for name, v in variants.items()
             if grasp
         }

@@ -64,6 +64,7 @@ VARIANTS: dict[str, Variant] = {
         LearnerConfig(grasp_discovery="held", seek_missing=True)
     ),
     "plan, seek missing": Variant(LearnerConfig(seek_missing=True)),
+    "plan, discovery batch 16": Variant(LearnerConfig(discovery_batch=16)),
     "plan, discovery batch 32": Variant(LearnerConfig(discovery_batch=32)),
     "plan, discovery batch 64": Variant(LearnerConfig(discovery_batch=64)),
     "plan (default)": Variant(LearnerConfig()),

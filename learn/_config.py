@@ -46,7 +46,7 @@ class LearnerConfig:
     value (1) to the lookahead, as one never acted from is, so ORBITs travel there.
     discovery_batch (0: off): for "plan" with Sobol, while an aspect still has fewer ORBIT edges
     than there are known visual aspects, its current ORBIT batch is drawn on to the next multiple
-    of this (a power of 2 at least every batch), so the most-unknown picks can take several
+    of this (a power of 2 at least every early batch), so the most-unknown picks can take several
     points of the unexplored stratum in a row while the block stays stratified.
     grasp_box: GRASP's (low, high) per x, y, z.
     """
@@ -151,13 +151,12 @@ class LearnerConfig:
                     and self.coverage == "sobol"
                     and self.discovery_batch > 0
                     and not (self.discovery_batch & (self.discovery_batch - 1))
-                    and all(
-                        self.discovery_batch >= b
-                        for b in (self.lhs_batch, self.orbit_batch, self.late_batch)
-                    )
+                    # late_after is a multiple of the (power-of-2) late batch, so a smaller
+                    # discovery block never runs past it: the late batches stay aligned.
+                    and all(self.discovery_batch >= b for b in (self.lhs_batch, self.orbit_batch))
                 ),
                 "discovery_batch must be 0 or, with coverage = sobol, a power of 2 at least "
-                "every batch",
+                "every early batch",
             ),
             (len(self.grasp_box) == 3, "grasp_box needs (low, high) for x, y, z"),
         ]

@@ -265,8 +265,13 @@ def test_grasp_discovery_and_seek_missing_are_validated():
         LearnerConfig(grasp_discovery="fail")
     with pytest.raises(ValueError, match="seek_missing"):
         LearnerConfig(seek_missing=1)
-    for bad in ({"discovery_batch": 16}, {"discovery_batch": 48}, {"discovery_batch": -32}):
+    for bad in (
+        {"discovery_batch": 4},  # below the early ORBIT batch of 8
+        {"discovery_batch": 48},  # not a power of 2
+        {"discovery_batch": -32},
+    ):
         with pytest.raises(ValueError, match="discovery_batch"):
-            LearnerConfig(**bad)  # below the late batch of 32, not a power of 2, negative
+            LearnerConfig(**bad)
+    assert LearnerConfig(discovery_batch=16).discovery_batch == 16  # below the late batch: fine
     with pytest.raises(ValueError, match="discovery_batch"):
         LearnerConfig(coverage="lhs", discovery_batch=32)
