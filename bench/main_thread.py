@@ -21,6 +21,10 @@ through its `on_rgb` callback, is the collector's work and is counted as such, n
   `main_thread_rest_ms_per_action` (the rest: rows, the loop, the progress bar): its parts.
 - `main_thread_world_ms_per_action`: the main thread's CPU inside the World calls (not overhead).
 - `main_thread_own_per_world`: the first figure over the last, which load moves much less.
+- `main_thread_wait_world_ms_per_action`, `main_thread_wait_own_ms_per_action`: the main
+  thread's wall time less its CPU inside the World calls and outside them (waiting for a core,
+  the GIL, the renderer's threads): wall-clock figures, for a quiet machine only. The final
+  flush, which waits for the last commits, is left out of every figure.
 """
 
 from __future__ import annotations
@@ -42,34 +46,41 @@ from transform import Perception
 
 
 class _Clock:
-    """Main-thread CPU seconds spent inside wrapped calls, by bucket (nested calls of another
-    bucket are moved to theirs: the detection inside World.observe counts as perception)."""
+    """Main-thread CPU seconds (and wall seconds) spent inside wrapped calls, by bucket (nested
+    calls of another bucket are moved to theirs: the detection inside World.observe counts as
+    detection)."""
 
     def __init__(self) -> None:
         self.spent: dict[str, float] = {}
-        self._stack: list[list[Any]] = []  # [bucket, start, time taken by nested buckets]
+        self.wall: dict[str, float] = {}
+        # [bucket, CPU start, wall start, CPU and wall taken by nested buckets]
+        self._stack: list[list[Any]] = []
 
     def wrap(self, owner: object, name: str, bucket: str) -> Callable[[], None]:
         original = getattr(owner, name)
 
         @functools.wraps(original)
         def timed(*args: Any, **kwargs: Any) -> Any:
-            self._stack.append([bucket, time.thread_time(), 0.0])
+            self._stack.append([bucket, time.thread_time(), time.perf_counter(), 0.0, 0.0])
             try:
                 return original(*args, **kwargs)
             finally:
-                _, start, nested = self._stack.pop()
+                _, start, wall_start, nested, nested_wall = self._stack.pop()
                 total = time.thread_time() - start
+                wall = time.perf_counter() - wall_start
                 self.spent[bucket] = self.spent.get(bucket, 0.0) + total - nested
+                self.wall[bucket] = self.wall.get(bucket, 0.0) + wall - nested_wall
                 if self._stack:
-                    self._stack[-1][2] += total
+                    self._stack[-1][3] += total
+                    self._stack[-1][4] += wall
 
         setattr(owner, name, timed)
         return lambda: setattr(owner, name, original)
 
 
-def measure(steps: int, seed: int, recording: bool) -> dict[str, float]:
-    """Main-thread CPU seconds by bucket over one collect's loop, and the actions it ran."""
+def measure(steps: int, seed: int, recording: bool) -> tuple[dict[str, float], dict[str, float]]:
+    """Main-thread CPU and wall seconds by bucket over one collect's loop (the CPU's dict also
+    holds the actions it ran)."""
     clock = _Clock()
     restore = [
         *(clock.wrap(World, name, "world") for name in ("orbit", "grasp", "release", "observe")),
@@ -78,6 +89,7 @@ def measure(steps: int, seed: int, recording: bool) -> dict[str, float]:
         clock.wrap(Learner, "select", "learner"),
         clock.wrap(Learner, "update", "learner"),
         clock.wrap(SegmentLog, "add", "log"),
+        clock.wrap(SegmentLog, "flush", "flush"),  # the end: waits for the last commits
         clock.wrap(collector, "_loop", "loop"),
     ]
     try:
@@ -96,7 +108,7 @@ def measure(steps: int, seed: int, recording: bool) -> dict[str, float]:
     finally:
         for undo in restore:
             undo()
-    return {**clock.spent, "actions": outcome.manifest.steps_committed}
+    return {**clock.spent, "actions": outcome.manifest.steps_committed}, clock.wall
 
 
 def main() -> None:
@@ -105,10 +117,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-recording", dest="recording", action="store_false")
     args = parser.parse_args()
-    spent = measure(args.steps, args.seed, args.recording)
+    spent, wall = measure(args.steps, args.seed, args.recording)
     n = spent.pop("actions")
     per = {name: seconds / n * 1e3 for name, seconds in spent.items()}
-    own = sum(v for k, v in per.items() if k != "world")
+    own = sum(v for k, v in per.items() if k not in ("world", "flush"))
     print(f"main_thread_cpu_ms_per_action: {own:.2f} ms")
     for name in ("detect", "perception", "learner", "log"):
         print(f"main_thread_{name}_ms_per_action: {per.get(name, 0.0):.2f} ms")
@@ -116,6 +128,12 @@ def main() -> None:
     world = per.get("world", 0.0)
     print(f"main_thread_world_ms_per_action: {world:.2f} ms")
     print(f"main_thread_own_per_world: {own / world:.3f}")
+    # Wall time less CPU: the main thread waiting (for a core, the GIL, the renderer's threads).
+    # A wall-clock figure: meaningful on a quiet machine only.
+    waits = {name: (wall[name] - spent[name]) / n * 1e3 for name in wall}
+    own_wait = sum(v for k, v in waits.items() if k not in ("world", "flush"))
+    print(f"main_thread_wait_world_ms_per_action: {waits.get('world', 0.0):.2f} ms")
+    print(f"main_thread_wait_own_ms_per_action: {own_wait:.2f} ms")
     print(f"main_thread_actions: {n:.0f} actions")
 
 
