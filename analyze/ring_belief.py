@@ -6,7 +6,8 @@ evidence and where the arcs' boundaries lie is never used. Here each object o ke
 filter, and the joint belief is those filters weighted by the objects' evidence:
 
 - an object with a ring (learn.ring) filters its bearing phi on a grid of cells: ORBIT(theta)
-  moves the belief by theta with the execution noise (learn.ring.orbit_kernel), GRASP and
+  moves the belief by theta - kappa sin(theta) (the ring's warp) with the execution noise
+  (learn.ring.orbit_kernel), GRASP and
   RELEASE leave phi where it was (with a small spread: the measured bearing change of a grasp,
   0.01-0.02 rad, and of a release, 0.04-0.06 rad), and the observed aspect z corrects it by
       after ORBIT, RELEASE or a first look:  p(z | phi) = sum_A r_A(phi) L(z | A)
@@ -96,12 +97,15 @@ class RingLibrary:
             return h
         return h[0]
 
-    def kernel_fft(self, action: str, rho: Sequence[float]) -> np.ndarray:
-        key = ("kernel", action, tuple(float(v) for v in rho))
+    def kernel_fft(self, action: str, rho: Sequence[float], o: int) -> np.ndarray:
+        """The FFT of object o's bearing kernel for (action, rho): ORBIT with o's warp kappa."""
+        ring = self.rings[o]
+        kappa = 0.0 if ring is None or action != "ORBIT" else ring.kappa
+        key = ("kernel", action, tuple(float(v) for v in rho), kappa)
         k = self.cache.get(key)
         if k is None:
             if action == "ORBIT":
-                kern = orbit_kernel(float(rho[0]), self.cells, extra=self.extra)
+                kern = orbit_kernel(float(rho[0]), self.cells, extra=self.extra, kappa=kappa)
             else:
                 spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
                 kern = orbit_kernel(0.0, self.cells, extra=math.hypot(spread, self.extra))
@@ -168,7 +172,7 @@ def predict(
         k = len(rl.lib.vocab)
         zdist = (1.0 - cfg.obs_error) * pred + (cfg.obs_error / k) * pred.sum()
         return pred, zdist
-    pred = np.real(np.fft.ifft(np.fft.fft(f) * rl.kernel_fft(action, rho)))
+    pred = np.real(np.fft.ifft(np.fft.fft(f) * rl.kernel_fft(action, rho, o)))
     pred = np.clip(pred, 0.0, None)
     pred /= pred.sum()
     return pred, pred @ rl.observation(o, action, rho, cfg)

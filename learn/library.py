@@ -178,7 +178,7 @@ def _pool(replayed: list[_Replayed]) -> ATG:
     return pooled
 
 
-def _model(runs: tuple[Provenance, ...], atg: ATG) -> ObjectModel:
+def _model(runs: tuple[Provenance, ...], atg: ATG, ring_warp: bool = False) -> ObjectModel:
     edges = tuple(
         ModelEdge(
             k[0],
@@ -191,15 +191,19 @@ def _model(runs: tuple[Provenance, ...], atg: ATG) -> ObjectModel:
         for k, e in sorted(atg.edges.items())
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
-    ring, note = _ring(atg, edges, [a for a, _ in aspects])
+    ring, note = _ring(atg, edges, [a for a, _ in aspects], ring_warp)
     return ObjectModel(runs, aspects, edges, ring, note)
 
 
-def _ring(atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str]) -> tuple[Ring | None, str]:
+def _ring(
+    atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str], warp: bool = False
+) -> tuple[Ring | None, str]:
     """The ring fitted to every ORBIT sample the ATG stored, kept only if it explains them
     better than the ATG's own edges do (Akaike's criterion: mean log-likelihood less the
     parameters per sample): a cube whose bare sides look alike
-    (one aspect on two arcs) has no ring of distinct arcs, and its ATG is the better model."""
+    (one aspect on two arcs) has no ring of distinct arcs, and its ATG is the better model.
+    With `warp` the ring's orbit warp kappa is fitted too (learn.ring; off by default: it did
+    not help identification on root seed 0, docs/objects.md)."""
     samples = [
         (s, float(rho[0]), s2)
         for (s, action, s2), e in atg.edges.items()
@@ -207,7 +211,7 @@ def _ring(atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str]) -> tuple[Rin
         for rho in e.rhos
     ]
     try:
-        ring = fit_ring(samples)
+        ring = fit_ring(samples, warp=warp)
     except RingError as exc:
         return None, f"no ring: {exc}"
     table: dict[str, list[ModelEdge]] = {}
@@ -226,9 +230,12 @@ def _ring(atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str]) -> tuple[Rin
     # ORBIT edge (mean, width, count share) fit its own samples better than the ring's K.
     n = len(logs)
     k_atg = 3 * sum(len(v) for v in table.values())
-    ring_aic, atg_aic = ring.loglik - len(ring.labels) / n, atg_ll - k_atg / n
+    # The ring's K: K - 1 widths and the softness, plus the warp kappa when fitted.
+    k_ring = len(ring.labels) + int(warp)
+    ring_aic, atg_aic = ring.loglik - k_ring / n, atg_ll - k_atg / n
+    warped = f" (kappa {ring.kappa:+.4f})" if warp else ""
     verdict = (
-        f"ring {ring.loglik:.3f} - {len(ring.labels)}/{n} vs ATG {atg_ll:.3f} - {k_atg}/{n} "
+        f"ring {ring.loglik:.3f} - {k_ring}/{n}{warped} vs ATG {atg_ll:.3f} - {k_atg}/{n} "
         f"nats per ORBIT (AIC, in-sample)"
     )
     if ring_aic <= atg_aic:
@@ -242,7 +249,7 @@ def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
     return _model((r.provenance,), r.atg)
 
 
-def _pooled(replayed: list[_Replayed]) -> ObjectModel:
+def _pooled(replayed: list[_Replayed], ring_warp: bool = False) -> ObjectModel:
     """One object's model from its replayed runs (one or more), in run-id order."""
     replayed = sorted(replayed, key=lambda r: r.provenance.run_id)
     runs = tuple(r.provenance for r in replayed)
@@ -253,13 +260,13 @@ def _pooled(replayed: list[_Replayed]) -> ObjectModel:
     if twice:
         raise LibraryError(f"run {twice[0]!r} given twice for object {runs[0].object!r}")
     if len(replayed) == 1:
-        return _model(runs, replayed[0].atg)
+        return _model(runs, replayed[0].atg, ring_warp)
     if len({_settings(r) for r in replayed}) != 1:
         raise LibraryError(
             f"runs of {runs[0].object!r} differ in their ATG settings (action boxes or prior "
             f"width) and cannot be pooled: {', '.join(ids)}"
         )
-    return _model(runs, _pool(replayed))
+    return _model(runs, _pool(replayed), ring_warp)
 
 
 def pooled_model(run_dirs: list[Path], budget: int | None = None) -> ObjectModel:
@@ -312,13 +319,16 @@ def write_model(out: Path, model: ObjectModel) -> list[Path]:
     return [*written, folder / "model.json", folder / "ring.json"]
 
 
-def build_library(runs: list[Path], out: Path, budget: int | None = None) -> list[ObjectModel]:
-    """One model per object, pooled from all its runs; all built before any file is written."""
+def build_library(
+    runs: list[Path], out: Path, budget: int | None = None, ring_warp: bool = False
+) -> list[ObjectModel]:
+    """One model per object, pooled from all its runs; all built before any file is written.
+    `ring_warp` fits each ring's orbit warp kappa (learn.ring)."""
     by_object: dict[str, list[_Replayed]] = {}
     for run in runs:
         r = _replay_run(run, budget)
         by_object.setdefault(r.provenance.object, []).append(r)
-    models = [_pooled(v) for v in by_object.values()]
+    models = [_pooled(v, ring_warp) for v in by_object.values()]
     for m in models:
         write_model(out, m)
     return models
@@ -392,12 +402,18 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="replay only the first N actions (default: all)",
     )
+    parser.add_argument(
+        "--ring-warp",
+        action="store_true",
+        help="fit each ring's orbit warp kappa too (ORBIT(theta) turns theta - kappa sin theta "
+        "about the object; off by default)",
+    )
     parser.set_defaults(run=_run_command)
 
 
 def _run_command(args: argparse.Namespace) -> int:
     # A LibraryError is an AtgError: the dispatcher's cli_main makes it one line and exit 2.
-    models = build_library(args.run_dirs, args.out, args.budget)
+    models = build_library(args.run_dirs, args.out, args.budget, args.ring_warp)
     for m in models:
         runs = ", ".join(
             f"{p.run_id} ({p.policy}, {p.reward}, rule {p.rule}, seed {p.seed}, {p.budget} actions)"

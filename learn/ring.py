@@ -12,7 +12,8 @@ A ring is fitted from a model's ORBIT experiences <A, theta, B> alone (no ground
 - the order: angular synchronisation (Singer 2011) of the aspects' centres c, the phases of the
   leading eigenvector of H[B, A] = sum over A -> B of e^{i theta} (A != B), so c_B - c_A ~ theta;
 - the widths and a boundary softness s by maximum likelihood, with the start uniform in the
-  observed arc (its soft membership r_A(phi)) and the executed turn theta + N(0, sigma(theta)^2):
+  observed arc (its soft membership r_A(phi)) and the executed turn
+  theta - kappa sin(theta) + N(0, sigma(theta)^2):
 
       p(B | A, theta) = (1 - eps) sum_phi r_A(phi) (k_theta * r_B)(phi) / sum_phi r_A(phi)
                         + eps / K,
@@ -22,7 +23,12 @@ A ring is fitted from a model's ORBIT experiences <A, theta, B> alone (no ground
 
 sigma(theta) = max(orbit_slip_min, orbit_slip_per_rad |theta|) is the simulator's execution noise
 (collect.config.NoiseConfig: 0.01 rad, 0.02 / rad), measured against the poses of the library's
-runs (docs/objects.md). Pure logic: numpy and scipy.optimize.
+runs (docs/objects.md). kappa is the warp of an orbit about the centre the robot *perceives*: it
+assumes a cube, so for a deeper object that centre lies a depth offset d nearer the robot, and a
+turn theta about it turns the bearing about the true centre by atan2(sin theta, cos theta + d/R)
+~ theta - (d/R) sin theta (R the orbit radius). kappa is fitted with the arcs (one per object,
+within +-KAPPA_MAX), from the same ORBIT samples, when asked (`warp`). Pure logic: numpy and
+scipy.optimize.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ SLIP_PER_RAD = 0.02  # rad per rad travelled (NoiseConfig.orbit_slip_per_rad)
 FIT_EPS = 0.02  # share of outcomes the ring does not explain (perception errors, pushes)
 MIN_SHARE = 0.02  # an aspect starting fewer of the ORBITs than this is not an arc of the ring
 MIN_SOFTNESS = math.radians(0.5)
+KAPPA_MAX = 0.1  # |d / R|: a perceived centre off by 0.1 of the orbit radius (measured <= 0.02)
 
 
 class RingError(ValueError):
@@ -56,6 +63,7 @@ class Ring:
     softness: float  # rad: the std of a boundary's position (perception flicker near it)
     experiences: int = 0  # ORBIT experiences the fit used
     loglik: float = 0.0  # their mean log-likelihood under the fitted ring (nats)
+    kappa: float = 0.0  # the orbit warp: ORBIT(theta) turns the bearing by theta - kappa sin theta
 
     def __post_init__(self) -> None:
         if len(self.labels) < 2 or len(self.labels) != len(self.starts):
@@ -67,6 +75,8 @@ class Ring:
             raise RingError("ring starts must begin at 0, increase and stay below 2 pi")
         if not self.softness > 0:
             raise RingError("ring softness must be > 0")
+        if not abs(self.kappa) <= KAPPA_MAX:
+            raise RingError(f"ring kappa must be within +-{KAPPA_MAX}, got {self.kappa!r}")
 
     @property
     def widths(self) -> np.ndarray:
@@ -80,6 +90,7 @@ class Ring:
             "softness": self.softness,
             "experiences": self.experiences,
             "loglik": self.loglik,
+            "kappa": self.kappa,
         }
 
     @classmethod
@@ -90,6 +101,7 @@ class Ring:
             float(d["softness"]),
             int(d.get("experiences", 0)),
             float(d.get("loglik", 0.0)),
+            float(d.get("kappa", 0.0)),  # rings fitted before the warp: none
         )
 
 
@@ -118,16 +130,29 @@ def slip(theta: float | np.ndarray) -> np.ndarray:
     return np.maximum(SLIP_MIN, SLIP_PER_RAD * np.abs(theta))
 
 
-def orbit_kernel(theta: float, cells: int = DEFAULT_CELLS, extra: float = 0.0) -> np.ndarray:
+def turn(theta: float | np.ndarray, kappa: float = 0.0) -> np.ndarray:
+    """The mean bearing change of ORBIT(theta) about the object (the warp, first order)."""
+    return theta - kappa * np.sin(theta)
+
+
+def orbit_kernel(
+    theta: float, cells: int = DEFAULT_CELLS, extra: float = 0.0, kappa: float = 0.0
+) -> np.ndarray:
     """k[d]: probability that ORBIT(theta) moves phi by d cells (circular, sums to one), the
-    executed turn theta + N(0, slip(theta)^2 + extra^2)."""
+    executed turn theta - kappa sin(theta) + N(0, slip(theta)^2 + extra^2)."""
+    return _kernels(np.array([theta]), cells, kappa, extra)[0]
+
+
+def _kernels(thetas: np.ndarray, cells: int, kappa: float = 0.0, extra: float = 0.0) -> np.ndarray:
+    """orbit_kernel for many thetas at once (rows), vectorised: the fit recomputes them for
+    every kappa it tries."""
     step = 2 * math.pi / cells
     d = np.arange(cells) * step
-    sd = math.hypot(float(slip(theta)), extra)
-    x = np.mod(d - theta + math.pi, 2 * math.pi) - math.pi
+    sd = np.hypot(slip(thetas), extra)[:, None]
+    x = np.mod(d[None, :] - turn(thetas, kappa)[:, None] + math.pi, 2 * math.pi) - math.pi
     # Cell-integrated Gaussian: a turn smaller than a cell still moves mass in proportion.
     k = ndtr((x + step / 2) / sd) - ndtr((x - step / 2) / sd)
-    return k / k.sum()
+    return k / k.sum(axis=1, keepdims=True)
 
 
 def shift(f: np.ndarray, kernel: np.ndarray) -> np.ndarray:
@@ -147,10 +172,6 @@ def order(labels: Sequence[str], data: Sequence[tuple[int, float, int]]) -> np.n
     return np.mod(np.angle(vecs[:, -1]), 2 * math.pi)
 
 
-def _kernels(thetas: np.ndarray, cells: int) -> np.ndarray:
-    return np.array([orbit_kernel(float(t), cells) for t in thetas])
-
-
 def _loglik(starts, softness, a, b, kern, phi, eps) -> np.ndarray:
     r = _membership(starts, softness, phi)  # cells x K
     f = np.fft.fft(r, axis=0)
@@ -167,11 +188,14 @@ def fit_ring(
     cells: int = DEFAULT_CELLS,
     eps: float = FIT_EPS,
     min_share: float = MIN_SHARE,
+    warp: bool = False,
 ) -> Ring:
     """The maximum-likelihood ring of ORBIT experiences (aspect_before, theta, aspect_after).
 
     Only visual aspects that start at least `min_share` of the ORBITs are arcs; experiences from
-    or to any other aspect are left out of the fit."""
+    or to any other aspect are left out of the fit. With `warp` the orbit warp kappa is fitted
+    with the arcs (else 0; off by default, see learn.library): the arcs' widths sum to 2 pi, so
+    a turn systematically shorter or longer than commanded is told from wider or narrower arcs."""
     starts_count: dict[str, int] = {}
     for s, _, _ in experiences:
         starts_count[s] = starts_count.get(s, 0) + 1
@@ -202,29 +226,38 @@ def fit_ring(
     widths0 = np.where(widths0 <= 0, 2 * math.pi / len(labels), widths0)
     widths0 = widths0 / widths0.sum() * 2 * math.pi
     phi = grid(cells)
-    kern = _kernels(thetas, cells)
+    nk = len(labels) - 1  # free log-widths
 
-    def unpack(x: np.ndarray) -> tuple[np.ndarray, float]:
-        z = np.concatenate([[0.0], x[:-1]])
+    def unpack(x: np.ndarray) -> tuple[np.ndarray, float, float]:
+        z = np.concatenate([[0.0], x[:nk]])
         w = np.exp(z - z.max())
         w = w / w.sum() * 2 * math.pi
         st = np.concatenate([[0.0], np.cumsum(w)[:-1]])
-        return st, MIN_SOFTNESS + math.exp(x[-1])
+        kappa = float(x[nk + 1]) if warp else 0.0
+        return st, MIN_SOFTNESS + math.exp(x[nk]), kappa
+
+    kern0 = _kernels(thetas, cells)
 
     def objective(x: np.ndarray) -> float:
-        st, soft = unpack(x)
+        st, soft, kappa = unpack(x)
+        kern = _kernels(thetas, cells, kappa) if warp else kern0
         return -float(_loglik(st, soft, a, b, kern, phi, eps).sum())
 
     logw = np.log(widths0)
     x0 = np.concatenate([logw[1:] - logw[0], [math.log(math.radians(2.0))]])
-    res = minimize(objective, x0, method="L-BFGS-B")
-    st, soft = unpack(res.x)
+    bounds: list[tuple[float | None, float | None]] = [(None, None)] * len(x0)
+    if warp:
+        x0 = np.append(x0, 0.0)
+        bounds.append((-KAPPA_MAX, KAPPA_MAX))
+    res = minimize(objective, x0, method="L-BFGS-B", bounds=bounds)
+    st, soft, kappa = unpack(res.x)
     return Ring(
         tuple(labels),
         tuple(float(v) for v in st),
         float(soft),
         len(data),
         -float(res.fun) / len(data),
+        kappa,
     )
 
 
@@ -241,6 +274,6 @@ def ring_loglik(
         raise RingError("no experience between the ring's aspects")
     a = np.array([d[0] for d in data])
     b = np.array([d[2] for d in data])
-    kern = _kernels(np.array([d[1] for d in data]), cells)
+    kern = _kernels(np.array([d[1] for d in data]), cells, ring.kappa)
     ll = _loglik(np.asarray(ring.starts), ring.softness, a, b, kern, grid(cells), eps)
     return float(ll.mean())

@@ -23,6 +23,7 @@ from learn.ring import (
     ring_loglik,
     shift,
     slip,
+    turn,
 )
 
 CFG = BeliefConfig()
@@ -43,14 +44,15 @@ def _label_at(ring: Ring, phi: float) -> str:
     return ring.labels[i]
 
 
-def _experiences(ring: Ring, n: int, seed: int) -> list[tuple[str, float, str]]:
-    """A robot wandering around the ring with random ORBITs, seeing the arc it is in."""
+def _experiences(ring: Ring, n: int, seed: int, kappa: float = 0.0) -> list[tuple[str, float, str]]:
+    """A robot wandering around the ring with random ORBITs, seeing the arc it is in; its turns
+    warped by kappa (an orbit about a centre off the object's)."""
     rng = make_rng(seed, Stream.IDENTIFY, 99)
     phi, out = float(rng.uniform(0, 2 * math.pi)), []
     for _ in range(n):
         theta = float(rng.uniform(-math.pi, math.pi))
         before = _label_at(ring, phi)
-        phi += theta + float(rng.normal(0.0, slip(theta)))
+        phi += float(turn(theta, kappa)) + float(rng.normal(0.0, slip(theta)))
         out.append((before, theta, _label_at(ring, phi)))
     return out
 
@@ -106,6 +108,40 @@ def test_fit_recovers_order_and_widths_from_experiences_alone() -> None:
     # (by little per ORBIT when each starts anywhere in its arc: the rings differ at the edges)
     ex_box = _experiences(BOX, 1000, seed=2)
     assert ring_loglik(BOX, ex_box) > ring_loglik(CUBE, ex_box) + 0.01
+
+
+def test_warped_kernel_moves_by_the_warped_turn_and_kappa_round_trips() -> None:
+    # From 0.5 deg, 90 deg less 0.06 rad (3.44 deg) lands at 87.1, -90 deg at -86.1 (odd warp).
+    f = np.zeros(360)
+    f[0] = 1.0  # at 0.5 deg
+    assert int(np.argmax(shift(f, orbit_kernel(math.pi / 2, 360, kappa=0.06)))) == 87
+    assert int(np.argmax(shift(f, orbit_kernel(-math.pi / 2, 360, kappa=0.06)))) == 273
+    assert float(turn(math.pi, 0.06)) == pytest.approx(math.pi)
+    warped = Ring(BOX.labels, BOX.starts, BOX.softness, kappa=0.02)
+    assert Ring.from_dict(json.loads(json.dumps(warped.to_dict()))) == warped
+    old = BOX.to_dict()
+    del old["kappa"]  # a ring.json written before the warp
+    assert Ring.from_dict(old).kappa == 0.0
+    with pytest.raises(RingError):
+        Ring(("a", "b"), (0.0, 1.0), 0.01, kappa=0.5)
+
+
+@pytest.mark.slow  # three ML fits with the warp: ~10-25 s on the shared machine
+def test_fit_recovers_the_orbit_warp_and_the_widths_under_it() -> None:
+    # The box-like ring seen through turns shortened by 0.06 sin(theta) (3.4 deg at 90 deg):
+    # the fit finds kappa, where a fit without the warp bends the widths to explain it.
+    ex = _experiences(BOX, 1000, seed=3, kappa=0.06)
+    ring = fit_ring(ex, warp=True)
+    plain = fit_ring(ex)
+    assert plain.kappa == 0.0
+    assert ring.kappa == pytest.approx(0.06, abs=0.015)
+    assert ring.loglik > plain.loglik + 0.005
+    k = ring.labels.index(BOX.labels[0])
+    widths = np.roll(ring.widths, -k)
+    # (within the sampling spread of 1000 ORBITs: sd 1.8-3.9 deg per arc in the library's runs)
+    np.testing.assert_allclose(np.degrees(widths), np.degrees(BOX.widths), atol=3.5)
+    # Unwarped turns give a kappa near zero (the same seed's wander).
+    assert abs(fit_ring(_experiences(BOX, 1000, seed=3), warp=True).kappa) < 0.015
 
 
 def test_fit_refuses_too_little() -> None:
