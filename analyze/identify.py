@@ -6,9 +6,10 @@ forward models (analyze.belief), picks each action by expected information gain 
 candidate set of (action, rho), or at random among them for the baseline, and stops when one
 object reaches the threshold probability (0.95) or at the action budget.
 
-After the decision the robot carries on for --monitor actions (random candidates: it has other
-work to do) while a monitor asks whether another object now explains what it sees better than
-the decided one: every object keeps its own aspect filter (analyze.belief.object_filters), and
+After the decision the robot carries on for --monitor actions (by default chosen to test the
+decision: --monitor-policy test, infogain or random) while a monitor asks whether another object
+now explains what it sees better than the decided one: every object keeps its own filter
+(analyze.belief.object_filters; the ring state's bearing filters), and
 Page's CUSUM of log p_o(z) - log p_decided(z) flags a swap when it passes `cusum_h` for some
 object o (default 4.0, chosen on root seed 0). The older detector (`--detector run`) flags
 `surprise_run` transitions in a row with p < `surprise_p` under the decided model alone; both
@@ -58,6 +59,9 @@ from atglab.views import DEFAULT_DB
 from learn.forward import COUNTS, PREDICTIVES
 
 POLICIES = ("infogain", "random")
+# The monitor's: also "test" (ring state): the candidate with the largest expected CUSUM step
+# were the object another one (analyze.ring_belief.expected_llr).
+MONITOR_POLICIES = (*POLICIES, "test")
 STATES = ("aspect", "ring")
 DETECTORS = ("cusum", "run")
 GRASP_CANDIDATES = ("grid", "learned", "both")
@@ -122,8 +126,13 @@ class IdentifyConfig:
     # How the monitor's actions are chosen: "infogain" (it checks: the candidate that best tells
     # the decided object from the others, given each object's aspect filter;
     # analyze.belief.monitor_belief) or "random" (the earlier monitor: it has other work to do).
-    # Chosen on root seed 0: swaps within 3 21/30 vs 16/30, false alarms 2/50 vs 4/50 at h = 4.
-    monitor_policy: str = "infogain"
+    # Chosen on root seed 0 (session 10): swaps within 3 21/30 vs 16/30, false alarms 2/50 vs
+    # 4/50 at h = 4. "test" (ring state only; the default since session 12b): the candidate
+    # with the largest expected CUSUM step were another object o now in front of the robot,
+    # KL(p_o || p_decided) averaged over the others (analyze.ring_belief.expected_llr); on root
+    # seed 0 swaps within 3 27/30 vs 25/30 and false alarms 2/50 vs 5/50 against "infogain".
+    # The aspect state needs "infogain" or "random".
+    monitor_policy: str = "test"
     swap: bool = False
     # The swap detector: "cusum" flags when another object's CUSUM log-likelihood ratio against
     # the decided one (analyze.belief.cusum_update) passes cusum_h: that object explains the
@@ -179,9 +188,15 @@ class IdentifyConfig:
             )
         if self.learned_min_n < 1 or not self.learned_merge >= 0.0:
             raise ValueError("learned_min_n must be >= 1 and learned_merge >= 0")
-        if self.monitor_policy not in POLICIES:
+        if self.monitor_policy not in MONITOR_POLICIES:
             raise ValueError(
-                f"monitor_policy must be one of {', '.join(POLICIES)}, got {self.monitor_policy!r}"
+                f"monitor_policy must be one of {', '.join(MONITOR_POLICIES)}, "
+                f"got {self.monitor_policy!r}"
+            )
+        if self.monitor and self.monitor_policy == "test" and self.state != "ring":
+            raise ValueError(
+                "monitor_policy 'test' needs state 'ring' (its bearing filters): with state "
+                "'aspect' give --monitor-policy infogain or random"
             )
 
 
@@ -336,15 +351,20 @@ class _RingState:
     def marginal(self) -> np.ndarray:
         return self.b.weights
 
-    def choose(self, cands, decided: int | None) -> tuple[int, list[float]]:
+    def choose(self, cands, decided: int | None, test: bool = False) -> tuple[int, list[float]]:
         weights = None
         if decided is not None:
             weights = ring_belief.monitor_weights(len(self.b.filters), decided)
         fresh = [i for i, (a, rho) in enumerate(cands) if not (a == "GRASP" and rho in self.tried)]
         fresh = fresh or list(range(len(cands)))
-        best, gains = ring_belief.choose(
-            self.rl, self.b, [cands[i] for i in fresh], self.cfg, weights, self.localise
-        )
+        if test and decided is not None:
+            best, gains = ring_belief.choose_test(
+                self.rl, self.b, [cands[i] for i in fresh], self.cfg, decided
+            )
+        else:
+            best, gains = ring_belief.choose(
+                self.rl, self.b, [cands[i] for i in fresh], self.cfg, weights, self.localise
+            )
         every = [0.0] * len(cands)
         for i, g in zip(fresh, gains, strict=True):
             every[i] = g
@@ -440,7 +460,11 @@ def run_episode(
             return action, rho, None
         # Identifying: the joint belief; monitoring: the decided object against the others,
         # each in the aspect (or bearing) its own filter believes.
-        best, gains = state.choose(cands, decided)
+        if policy == "test":
+            assert isinstance(state, _RingState)
+            best, gains = state.choose(cands, decided, test=True)
+        else:
+            best, gains = state.choose(cands, decided)
         return cands[best][0], cands[best][1], float(gains[best])
 
     record(0, "start", None, (), None, None, None, hidden)
@@ -660,9 +684,10 @@ def add_command(subparsers) -> None:
     )
     parser.add_argument(
         "--monitor-policy",
-        choices=POLICIES,
+        choices=MONITOR_POLICIES,
         default=defaults.monitor_policy,
-        help="the monitor's actions: random, or infogain (decided object against the others)",
+        help="the monitor's actions: random, infogain (decided object against the others), or "
+        "test (the largest expected CUSUM step were the object another one; ring state)",
     )
     parser.add_argument(
         "--state",

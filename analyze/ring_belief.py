@@ -32,6 +32,7 @@ from learn.ring import DEFAULT_CELLS, Ring, membership, orbit_kernel
 
 GRASP_SPREAD = 0.02  # rad: bearing change of a GRASP (measured: std 0.007-0.024 rad per run)
 RELEASE_SPREAD = 0.05  # rad: of a RELEASE (std 0.04-0.06 rad)
+MONITOR_UNIFORM = 0.5  # the test monitor's uniform share over the other objects (expected_llr)
 
 
 @dataclass(frozen=True)
@@ -254,6 +255,53 @@ def choose(
     """The candidate with the largest expected information gain (the first of ties), and all."""
     gains = [expected_info_gain(rl, b, a, rho, cfg, weights, localise) for a, rho in candidates]
     return int(np.argmax(np.round(gains, 12))), gains
+
+
+def expected_llr(
+    rl: RingLibrary,
+    b: RingBelief,
+    action: str,
+    rho: Sequence[float],
+    cfg: BeliefConfig,
+    decided: int,
+    uniform: float = MONITOR_UNIFORM,
+) -> float:
+    """The swap monitor's expected CUSUM step if the object were now another one: the mean over
+    the other objects o of KL(p_o(z) || p_decided(z)) after (action, rho), each predicted from
+    its own filter (nats), weighted half by the others' current weights (renormalised: the
+    look-alikes the history has not ruled out) and half uniformly (a swap may bring any of them,
+    also one ruled out before the decision); `uniform` sets the uniform share (0.5 chosen on
+    root seed 0 between 0, which missed swaps to ruled-out objects, and 1, which missed those
+    within the look-alike triple: docs/objects.md). The CUSUM of o grows
+    by log p_o(z) - log p_decided(z) per step, whose expectation when o is in front of the
+    robot is that KL, and whose expectation when the decided object still is,
+    -KL(p_decided || p_o), pulls the statistic back down."""
+    zd = []
+    for o, f in enumerate(b.filters):
+        _, zdist = predict(rl, f, o, action, rho, cfg)
+        zd.append(np.clip(zdist / zdist.sum(), 1e-300, None))
+    others = [o for o in range(len(zd)) if o != decided]
+    if not others:
+        return 0.0
+    q = zd[decided]
+    kl = np.array([float(zd[o] @ (np.log(zd[o]) - np.log(q))) for o in others])
+    post = b.weights[others] / b.weights[others].sum()
+    w = (1.0 - uniform) * post + uniform / len(others)
+    return float(w @ kl)
+
+
+def choose_test(
+    rl: RingLibrary,
+    b: RingBelief,
+    candidates: Sequence[tuple[str, tuple[float, ...]]],
+    cfg: BeliefConfig,
+    decided: int,
+    uniform: float = MONITOR_UNIFORM,
+) -> tuple[int, list[float]]:
+    """The candidate that best tests the decided object against the others (expected_llr; the
+    first of ties), and all scores."""
+    scores = [expected_llr(rl, b, a, rho, cfg, decided, uniform) for a, rho in candidates]
+    return int(np.argmax(np.round(scores, 12))), scores
 
 
 def monitor_weights(n: int, decided: int) -> np.ndarray:

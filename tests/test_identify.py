@@ -312,7 +312,7 @@ def test_a_real_swap_to_the_mirror_image_is_flagged_by_the_cusum_monitor() -> No
     lib = Library.build(
         {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
     )
-    aspect = {"state": "aspect", "orbit_candidates": 16}
+    aspect = {"state": "aspect", "orbit_candidates": 16, "monitor_policy": "infogain"}
     cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, swap=True, **aspect)
     swapped = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARcube-mirror").episode
     assert swapped["correct"] and swapped["flagged"] and 1 <= swapped["flag_delay"] <= 3
@@ -389,3 +389,7 @@ def test_identify_config_refuses_bad_detector_settings() -> None:
         IdentifyConfig(grasp_candidates="everywhere")
     with pytest.raises(ValueError, match="monitor_policy"):
         IdentifyConfig(monitor_policy="always")
+    assert IdentifyConfig().monitor_policy == "test"  # the ring state's bearing filters
+    with pytest.raises(ValueError, match="monitor_policy 'test' needs state 'ring'"):
+        IdentifyConfig(monitor_policy="test", state="aspect", monitor=4)
+    IdentifyConfig(state="aspect")  # no monitor: its policy does not matter

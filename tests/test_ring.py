@@ -261,3 +261,65 @@ def test_info_gain_picks_the_telling_theta_and_orbits_alone_tell_the_widths_apar
                 b, _ = rb.step(rl, b, "ORBIT", (theta,), _label_at(truth, phi), CFG)
             assert rl.lib.objects[int(np.argmax(b.weights))] == truth_name
             assert b.weights.max() >= 0.95
+
+
+def test_the_test_monitor_aims_where_the_decided_ring_and_the_others_disagree() -> None:
+    from analyze.belief import cusum_update
+
+    rl = _library({"cube": CUBE, "box": BOX})
+    cube, box = rl.lib.objects.index("cube"), rl.lib.objects.index("box")
+    cands = [("ORBIT", (math.radians(d),)) for d in range(-180, 180, 5)]
+    b = rb.RingBelief((_at(rl, 3), _at(rl, 3)), np.array([0.02, 0.98]))
+    best, scores = rb.choose_test(rl, b, cands, CFG, decided=cube)
+    landing = math.radians(3.5) + cands[best][1][0]
+    assert _label_at(CUBE, landing) != _label_at(BOX, landing)
+    # The score is KL(p_box || p_cube) of the predicted views, and ~0 where both rings agree.
+    _, p_cube = rb.predict(rl, b.filters[cube], cube, *cands[best], CFG)
+    _, p_box = rb.predict(rl, b.filters[box], box, *cands[best], CFG)
+    assert scores[best] == pytest.approx(float(p_box @ np.log(p_box / p_cube)), rel=1e-6)
+    assert scores[best] > 1.0
+    assert sorted(scores)[len(scores) // 2] < 0.05
+    # Decided "cube" but the box is in front, the bearing known: three test actions push the
+    # box's CUSUM to >= 3 nats each time (h = 4 needs a fourth now and then: the perception
+    # error caps one step's ratio), random thetas from the same bearings to far less.
+    for seed in range(3):
+        sums = {}
+        for policy in ("test", "random"):
+            rng = make_rng(seed, Stream.IDENTIFY, 8)
+            phi = math.radians(float(rng.uniform(0, 360)))
+            cell = math.degrees(phi)
+            bb = rb.RingBelief((_at(rl, cell), _at(rl, cell)), np.array([0.02, 0.98]))
+            stat = np.zeros(2)
+            for _ in range(3):
+                if policy == "test":
+                    best, _ = rb.choose_test(rl, bb, cands, CFG, decided=cube)
+                else:
+                    best = int(rng.integers(len(cands)))
+                theta = cands[best][1][0]
+                phi += theta + float(rng.normal(0.0, slip(theta)))
+                bb, log_ev = rb.step(rl, bb, "ORBIT", (theta,), _label_at(BOX, phi), CFG)
+                stat = cusum_update(stat, log_ev, cube)
+            sums[policy] = float(stat[box])
+        assert sums["test"] > 3.0
+        assert sums["test"] > sums["random"] + 1.5
+
+
+def test_the_test_monitor_weighs_the_others_half_by_their_weights_half_alike() -> None:
+    far = _ring([90, 90, 90, 90])  # its views v0-v3 at other bearings than the cube's
+    rl = _library({"cube": CUBE, "box": BOX, "far": far})
+    cube, box, f = (rl.lib.objects.index(o) for o in ("cube", "box", "far"))
+    filters = [_at(rl, 3)] * 3
+    w = np.zeros(3)
+    w[[box, cube, f]] = (0.09, 0.9, 0.01)
+    b = rb.RingBelief(tuple(filters), w)
+    act = ("ORBIT", (math.radians(45),))
+    kl = {}
+    for o in (box, f):
+        _, p_o = rb.predict(rl, filters[o], o, *act, CFG)
+        _, p_d = rb.predict(rl, filters[cube], cube, *act, CFG)
+        kl[o] = float(p_o @ np.log(p_o / p_d))
+    both = rb.expected_llr(rl, b, *act, CFG, decided=cube)
+    assert both == pytest.approx(0.5 * (0.9 * kl[box] + 0.1 * kl[f]) + 0.25 * (kl[box] + kl[f]))
+    assert rb.expected_llr(rl, b, *act, CFG, decided=cube, uniform=1.0) == pytest.approx(
+        (kl[box] + kl[f]) / 2
+    )
