@@ -245,11 +245,11 @@ def fit_ring(
 
     logw = np.log(widths0)
     x0 = np.concatenate([logw[1:] - logw[0], [math.log(math.radians(2.0))]])
-    bounds: list[tuple[float | None, float | None]] = [(None, None)] * len(x0)
+    limits: list[tuple[float | None, float | None]] = [(None, None)] * len(x0)
     if warp:
         x0 = np.append(x0, 0.0)
-        bounds.append((-KAPPA_MAX, KAPPA_MAX))
-    res = minimize(objective, x0, method="L-BFGS-B", bounds=bounds)
+        limits.append((-KAPPA_MAX, KAPPA_MAX))
+    res = minimize(objective, x0, method="L-BFGS-B", bounds=limits)
     st, soft, kappa = unpack(res.x)
     return Ring(
         tuple(labels),
