@@ -27,9 +27,10 @@ _OLD: dict[str, Any] = dict(
     stop_visits=0,
     orbit_batch=0,
     late_batch=0,
+    discovery_batch=0,
 )
 # Coverage batches of 16 throughout: the `plan` default before the widening schedule.
-_B16: dict[str, Any] = dict(orbit_batch=0, late_batch=0)
+_B16: dict[str, Any] = dict(orbit_batch=0, late_batch=0, discovery_batch=0)
 
 VARIANTS: dict[str, Variant] = {
     "random": Variant(LearnerConfig(policy="random")),
@@ -64,8 +65,8 @@ VARIANTS: dict[str, Variant] = {
         LearnerConfig(grasp_discovery="held", seek_missing=True)
     ),
     "plan, seek missing": Variant(LearnerConfig(seek_missing=True)),
+    "plan, no discovery batch (previous default)": Variant(LearnerConfig(discovery_batch=0)),
     "plan, discovery batch 16": Variant(LearnerConfig(discovery_batch=16)),
-    "plan, discovery batch 32": Variant(LearnerConfig(discovery_batch=32)),
     "plan, discovery batch 64": Variant(LearnerConfig(discovery_batch=64)),
     "plan (default)": Variant(LearnerConfig()),
 }

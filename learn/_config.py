@@ -44,10 +44,10 @@ class LearnerConfig:
     grasp, the view itself), each within the same grasp_tries. seek_missing: for "plan", an
     aspect that still has fewer ORBIT edges than there are known visual aspects is worth the top
     value (1) to the lookahead, as one never acted from is, so ORBITs travel there.
-    discovery_batch (0: off): for "plan" with Sobol, while an aspect still has fewer ORBIT edges
-    than there are known visual aspects, its current ORBIT batch is drawn on to the next multiple
-    of this (a power of 2 at least every early batch), so the most-unknown picks can take several
-    points of the unexplored stratum in a row while the block stays stratified.
+    discovery_batch (0: off; default 32; a power of 2): for "plan" with Sobol coverage (ignored
+    with LHS), while an aspect still has fewer ORBIT edges than there are known visual aspects,
+    its current ORBIT batch is drawn on to the next multiple of this, so the most-unknown picks
+    can take several points of the unexplored stratum in a row while the block stays stratified.
     grasp_box: GRASP's (low, high) per x, y, z.
     """
 
@@ -70,7 +70,7 @@ class LearnerConfig:
     grasp_tries: int = 24
     grasp_discovery: str = "both"  # measured: docs/learner.md, failed grasps found too
     seek_missing: bool = False
-    discovery_batch: int = 0  # off: measured offline, docs/learner.md (session 12)
+    discovery_batch: int = 32  # measured: docs/learner.md, discovery batches (session 12)
     grasp_box: tuple[tuple[float, float], ...] = DEFAULT_GRASP_BOX
 
     def __post_init__(self) -> None:
@@ -145,18 +145,12 @@ class LearnerConfig:
             ),
             (isinstance(self.seek_missing, bool), "seek_missing must be true or false"),
             (
-                self.discovery_batch == 0
-                or (
-                    isinstance(self.discovery_batch, int)
-                    and self.coverage == "sobol"
-                    and self.discovery_batch > 0
-                    and not (self.discovery_batch & (self.discovery_batch - 1))
-                    # late_after is a multiple of the (power-of-2) late batch, so a smaller
-                    # discovery block never runs past it: the late batches stay aligned.
-                    and all(self.discovery_batch >= b for b in (self.lhs_batch, self.orbit_batch))
-                ),
-                "discovery_batch must be 0 or, with coverage = sobol, a power of 2 at least "
-                "every early batch",
+                isinstance(self.discovery_batch, int)
+                and self.discovery_batch >= 0
+                and not (self.discovery_batch & (self.discovery_batch - 1)),
+                # A block no larger than a batch never extends it; late_after is a multiple of
+                # the (power-of-2) late batch, so a smaller block never runs past it.
+                "discovery_batch must be 0 or a power of 2",
             ),
             (len(self.grasp_box) == 3, "grasp_box needs (low, high) for x, y, z"),
         ]

@@ -163,7 +163,7 @@ class ImslPolicy:
         edges = out_edges(atg, aspect, action)
         visual = sum(1 for a in atg.nodes if not is_grasping(a))
         discovering = action == "ORBIT" and len(edges) < visual
-        if discovering and self._config.discovery_batch:
+        if discovering and self._config.discovery_batch and self._config.coverage == "sobol":
             # Several points of the unexplored stratum may come next, the block kept whole.
             self._coverage.extend(aspect, action, self._config.discovery_batch)
         candidates = self._coverage.remaining(aspect, action)

@@ -81,7 +81,7 @@ def test_same_seed_same_selections_other_seed_other_selections():
         ("imsl", "plan", "sobol", {"lhs_batch": 8, "late_batch": 16, "late_after": 16}),
         ("imsl", "plan", "lhs", {}),
         ("imsl", "plan", "sobol", {"grasp_discovery": "held", "seek_missing": True}),
-        ("imsl", "plan", "sobol", {"discovery_batch": 32}),
+        ("imsl", "plan", "sobol", {"discovery_batch": 0}),
         ("random", "value", "lhs", {}),
     ],
 )
@@ -113,7 +113,10 @@ def test_plan_rule_is_deterministic_tries_each_type_and_spends_whole_batches():
     assert set(a.column("selection").to_pylist()) == {"coverage"}
     rows = a.to_pylist()
     assert {"ORBIT", "GRASP", "RELEASE"} <= {r["action"] for r in rows}
-    assert _check_orbit_strata(rows, config) >= (4, 0)
+    # Batches of 8 (discovery blocks off; the default's blocks of 32: the test below).
+    plain = LearnerConfig(discovery_batch=0)
+    rows = _trace(Learner(plain, actions=BOTH, seed=21), 200).to_pylist()
+    assert _check_orbit_strata(rows, plain) >= (4, 0)
 
 
 def _check_orbit_strata(rows, config) -> tuple[int, int]:
@@ -140,7 +143,7 @@ def _check_orbit_strata(rows, config) -> tuple[int, int]:
 
 
 def test_plan_rule_spends_its_widened_late_batches_whole_too():
-    config = LearnerConfig(orbit_batch=4, late_batch=16, late_after=16)
+    config = LearnerConfig(orbit_batch=4, late_batch=16, late_after=16, discovery_batch=0)
     rows = _trace(Learner(config, seed=3), 300).to_pylist()
     early, late = _check_orbit_strata(rows, config)
     assert early >= 8 and late >= 4
@@ -245,7 +248,7 @@ def test_plan_rule_seek_missing_values_an_aspect_with_missing_orbit_edges():
 
 
 def test_plan_rule_with_a_discovery_batch_spends_aligned_blocks_whole():
-    config = LearnerConfig(discovery_batch=32)
+    config = LearnerConfig()  # the default: discovery blocks of 32
     rows = _trace(Learner(config, seed=3), 300).to_pylist()
     by_aspect: dict[str, list[float]] = {}
     for r in rows:
@@ -255,8 +258,8 @@ def test_plan_rule_with_a_discovery_batch_spends_aligned_blocks_whole():
     for thetas in full:
         strata = np.floor((np.array(thetas) + math.pi) / (2 * math.pi) * 32).astype(int)
         assert sorted(strata) == list(range(32))
-    # Off (the default), the first ORBITs at an aspect are batches of 8: other points.
-    plain = _trace(Learner(LearnerConfig(), seed=3), 300).to_pylist()
+    # Off, the first ORBITs at an aspect are batches of 8: other points.
+    plain = _trace(Learner(LearnerConfig(discovery_batch=0), seed=3), 300).to_pylist()
     assert [r["rho"] for r in plain] != [r["rho"] for r in rows]
 
 
@@ -265,13 +268,8 @@ def test_grasp_discovery_and_seek_missing_are_validated():
         LearnerConfig(grasp_discovery="fail")
     with pytest.raises(ValueError, match="seek_missing"):
         LearnerConfig(seek_missing=1)
-    for bad in (
-        {"discovery_batch": 4},  # below the early ORBIT batch of 8
-        {"discovery_batch": 48},  # not a power of 2
-        {"discovery_batch": -32},
-    ):
+    for bad in ({"discovery_batch": 48}, {"discovery_batch": -32}, {"discovery_batch": 1.5}):
         with pytest.raises(ValueError, match="discovery_batch"):
             LearnerConfig(**bad)
-    assert LearnerConfig(discovery_batch=16).discovery_batch == 16  # below the late batch: fine
-    with pytest.raises(ValueError, match="discovery_batch"):
-        LearnerConfig(coverage="lhs", discovery_batch=32)
+    assert LearnerConfig(discovery_batch=4).discovery_batch == 4  # below a batch: a no-op
+    assert LearnerConfig(coverage="lhs").discovery_batch == 32  # ignored with LHS
