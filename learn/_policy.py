@@ -27,6 +27,8 @@ has samples yet). Then
   the value of the edge it is predicted to sample and of the aspect it travels to;
 - while s has fewer ORBIT edges than there are known visual aspects (some s -> s' must still be
   missing), ORBIT's point is instead the one with the most unknown mass: the unexplored strata;
+  its batch is first drawn on to an aligned Sobol block of `discovery_batch` points (Coverage.
+  extend), so several points of a narrow gap's stratum can come in a row, the block kept whole;
 - at an aspect where no GRASP has held yet, GRASP scores the top (1 + lookahead) until
   `grasp_tries` GRASPs were made there, at most GRASP_STREAK in a row (a failed GRASP leaves the
   robot where it was, and whether a grasp holds depends on the pose as well as on rho, so the
