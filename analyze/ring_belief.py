@@ -28,10 +28,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analyze.belief import BeliefConfig, Library, _likelihood, entropy, initial_belief, transition
-from learn.ring import DEFAULT_CELLS, Ring, membership, orbit_kernel
+from learn.ring import (  # the spreads: the ring's sequence fit moves the bearing alike
+    DEFAULT_CELLS,
+    GRASP_SPREAD,
+    RELEASE_SPREAD,
+    Ring,
+    membership,
+    orbit_kernel,
+)
 
-GRASP_SPREAD = 0.02  # rad: bearing change of a GRASP (measured: std 0.007-0.024 rad per run)
-RELEASE_SPREAD = 0.05  # rad: of a RELEASE (std 0.04-0.06 rad)
 MONITOR_UNIFORM = 0.5  # the test monitor's uniform share over the other objects (expected_llr)
 
 

@@ -23,6 +23,7 @@ settings, a budget past a run's end) writes nothing.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -43,7 +44,7 @@ from learn._atg import ATG
 from learn._replay import ReplayError, replay, validate
 from learn._run import load_config
 from learn.forward import ModelEdge, predict
-from learn.ring import Ring, RingError, fit_ring
+from learn.ring import Ring, RingError, fit_ring, fit_ring_sequence, ring_loglik, sequence_loglik
 
 MODEL_NODES = pa.schema([("object", pa.string()), ("aspect", pa.string()), ("visits", pa.int64())])
 MODEL_EDGES = pa.schema([("object", pa.string()), *EDGE_FIELDS])
@@ -117,6 +118,9 @@ class _Replayed:
     provenance: Provenance
     atg: ATG
     prior_width: float
+    # The run's actions in order (first aspect; action, ORBIT theta or 0, aspect after): what
+    # the sequence ring fit tracks the bearing along (learn.ring.fit_ring_sequence).
+    sequence: tuple[str, tuple[tuple[str, float, str], ...]] = ("", ())
 
 
 def _replay_run(run_dir: Path, budget: int | None = None) -> _Replayed:
@@ -156,7 +160,15 @@ def _replay_run(run_dir: Path, budget: int | None = None) -> _Replayed:
         run_code_version=manifest.code_version,
         code_version=code_version(),
     )
-    return _Replayed(provenance, result.model.atg, config.prior_width)
+    rows = table.select(["action", "rho", "aspect_before", "aspect_after"]).to_pylist()
+    sequence = (
+        str(rows[0]["aspect_before"]),
+        tuple(
+            (r["action"], float(r["rho"][0]) if r["action"] == "ORBIT" else 0.0, r["aspect_after"])
+            for r in rows
+        ),
+    )
+    return _Replayed(provenance, result.model.atg, config.prior_width, sequence)
 
 
 def _settings(r: _Replayed) -> str:
@@ -178,7 +190,19 @@ def _pool(replayed: list[_Replayed]) -> ATG:
     return pooled
 
 
-def _model(runs: tuple[Provenance, ...], atg: ATG, ring_warp: bool = False) -> ObjectModel:
+RING_FITS = ("sequence", "experiences")
+# The sequence fit is the default: on root seed 0 it identified 48/50 against the experience
+# fit's 47/50, and its widths lie nearer those the poses show (docs/objects.md, session 12c).
+DEFAULT_RING_FIT = "sequence"
+
+
+def _model(
+    runs: tuple[Provenance, ...],
+    atg: ATG,
+    ring_warp: bool = False,
+    sequences: tuple = (),
+    ring_fit: str = DEFAULT_RING_FIT,
+) -> ObjectModel:
     edges = tuple(
         ModelEdge(
             k[0],
@@ -191,19 +215,27 @@ def _model(runs: tuple[Provenance, ...], atg: ATG, ring_warp: bool = False) -> O
         for k, e in sorted(atg.edges.items())
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
-    ring, note = _ring(atg, edges, [a for a, _ in aspects], ring_warp)
+    ring, note = _ring(atg, edges, [a for a, _ in aspects], ring_warp, sequences, ring_fit)
     return ObjectModel(runs, aspects, edges, ring, note)
 
 
 def _ring(
-    atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str], warp: bool = False
+    atg: ATG,
+    edges: tuple[ModelEdge, ...],
+    vocab: list[str],
+    warp: bool = False,
+    sequences: tuple = (),
+    ring_fit: str = DEFAULT_RING_FIT,
 ) -> tuple[Ring | None, str]:
     """The ring fitted to every ORBIT sample the ATG stored, kept only if it explains them
     better than the ATG's own edges do (Akaike's criterion: mean log-likelihood less the
     parameters per sample): a cube whose bare sides look alike
     (one aspect on two arcs) has no ring of distinct arcs, and its ATG is the better model.
     With `warp` the ring's orbit warp kappa is fitted too (learn.ring; off by default: it did
-    not help identification on root seed 0, docs/objects.md)."""
+    not help identification on root seed 0, docs/objects.md). With `ring_fit` "sequence" the
+    widths and softness are then refitted to the runs' whole action sequences (learn.ring.
+    fit_ring_sequence, from the experience fit); the AIC test scores it on the same ORBIT
+    samples."""
     samples = [
         (s, float(rho[0]), s2)
         for (s, action, s2), e in atg.edges.items()
@@ -212,6 +244,11 @@ def _ring(
     ]
     try:
         ring = fit_ring(samples, warp=warp)
+        seq_note = ""
+        if ring_fit == "sequence" and sequences:
+            ring = fit_ring_sequence(sequences, ring)
+            seq_note = f"; sequence fit {sequence_loglik(ring, sequences):.1f} nats over the runs"
+            ring = dataclasses.replace(ring, loglik=ring_loglik(ring, samples))
     except RingError as exc:
         return None, f"no ring: {exc}"
     table: dict[str, list[ModelEdge]] = {}
@@ -236,7 +273,7 @@ def _ring(
     warped = f" (kappa {ring.kappa:+.4f})" if warp else ""
     verdict = (
         f"ring {ring.loglik:.3f} - {k_ring}/{n}{warped} vs ATG {atg_ll:.3f} - {k_atg}/{n} "
-        f"nats per ORBIT (AIC, in-sample)"
+        f"nats per ORBIT (AIC, in-sample){seq_note}"
     )
     if ring_aic <= atg_aic:
         return None, f"no ring: {verdict}"
@@ -246,10 +283,12 @@ def _ring(
 def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
     """Replay the first `budget` actions of RUN_DIR (all if None) into an ObjectModel."""
     r = _replay_run(run_dir, budget)
-    return _model((r.provenance,), r.atg)
+    return _model((r.provenance,), r.atg, sequences=(r.sequence,))
 
 
-def _pooled(replayed: list[_Replayed], ring_warp: bool = False) -> ObjectModel:
+def _pooled(
+    replayed: list[_Replayed], ring_warp: bool = False, ring_fit: str = DEFAULT_RING_FIT
+) -> ObjectModel:
     """One object's model from its replayed runs (one or more), in run-id order."""
     replayed = sorted(replayed, key=lambda r: r.provenance.run_id)
     runs = tuple(r.provenance for r in replayed)
@@ -259,14 +298,15 @@ def _pooled(replayed: list[_Replayed], ring_warp: bool = False) -> ObjectModel:
     twice = sorted({i for i in ids if ids.count(i) > 1})
     if twice:
         raise LibraryError(f"run {twice[0]!r} given twice for object {runs[0].object!r}")
+    sequences = tuple(r.sequence for r in replayed)
     if len(replayed) == 1:
-        return _model(runs, replayed[0].atg, ring_warp)
+        return _model(runs, replayed[0].atg, ring_warp, sequences, ring_fit)
     if len({_settings(r) for r in replayed}) != 1:
         raise LibraryError(
             f"runs of {runs[0].object!r} differ in their ATG settings (action boxes or prior "
             f"width) and cannot be pooled: {', '.join(ids)}"
         )
-    return _model(runs, _pool(replayed), ring_warp)
+    return _model(runs, _pool(replayed), ring_warp, sequences, ring_fit)
 
 
 def pooled_model(run_dirs: list[Path], budget: int | None = None) -> ObjectModel:
@@ -320,15 +360,22 @@ def write_model(out: Path, model: ObjectModel) -> list[Path]:
 
 
 def build_library(
-    runs: list[Path], out: Path, budget: int | None = None, ring_warp: bool = False
+    runs: list[Path],
+    out: Path,
+    budget: int | None = None,
+    ring_warp: bool = False,
+    ring_fit: str = DEFAULT_RING_FIT,
 ) -> list[ObjectModel]:
     """One model per object, pooled from all its runs; all built before any file is written.
-    `ring_warp` fits each ring's orbit warp kappa (learn.ring)."""
+    `ring_warp` fits each ring's orbit warp kappa (learn.ring); `ring_fit` "sequence" refits
+    the rings to the runs' whole action sequences (learn.ring.fit_ring_sequence)."""
+    if ring_fit not in RING_FITS:
+        raise LibraryError(f"ring fit must be one of {', '.join(RING_FITS)}, got {ring_fit!r}")
     by_object: dict[str, list[_Replayed]] = {}
     for run in runs:
         r = _replay_run(run, budget)
         by_object.setdefault(r.provenance.object, []).append(r)
-    models = [_pooled(v, ring_warp) for v in by_object.values()]
+    models = [_pooled(v, ring_warp, ring_fit) for v in by_object.values()]
     for m in models:
         write_model(out, m)
     return models
@@ -408,12 +455,20 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         help="fit each ring's orbit warp kappa too (ORBIT(theta) turns theta - kappa sin theta "
         "about the object; off by default)",
     )
+    parser.add_argument(
+        "--ring-fit",
+        choices=RING_FITS,
+        default=DEFAULT_RING_FIT,
+        help="fit the rings' widths to the runs' whole action sequences, tracking the bearing "
+        "(sequence, the default) or to each ORBIT experience with its start uniform in the arc "
+        "(experiences, sessions 12-12b)",
+    )
     parser.set_defaults(run=_run_command)
 
 
 def _run_command(args: argparse.Namespace) -> int:
     # A LibraryError is an AtgError: the dispatcher's cli_main makes it one line and exit 2.
-    models = build_library(args.run_dirs, args.out, args.budget, args.ring_warp)
+    models = build_library(args.run_dirs, args.out, args.budget, args.ring_warp, args.ring_fit)
     for m in models:
         runs = ", ".join(
             f"{p.run_id} ({p.policy}, {p.reward}, rule {p.rule}, seed {p.seed}, {p.budget} actions)"

@@ -277,3 +277,117 @@ def ring_loglik(
     kern = _kernels(np.array([d[1] for d in data]), cells, ring.kappa)
     ll = _loglik(np.asarray(ring.starts), ring.softness, a, b, kern, grid(cells), eps)
     return float(ll.mean())
+
+
+# ------------------------------------------------------------ the sequence fit (session 12c)
+GRASP_SPREAD = 0.02  # rad: bearing change of a GRASP (measured: std 0.007-0.024 rad per run)
+RELEASE_SPREAD = 0.05  # rad: of a RELEASE (std 0.04-0.06 rad)
+SEQ_RESET = 1e-3  # per-step share of the filter reset to uniform: a push the kernels miss
+
+# One run as the learner lived it: its first aspect, then per action (action, theta for an
+# ORBIT else 0, the aspect seen after it).
+Sequence_ = tuple[str, Sequence[tuple[str, float, str]]]
+
+
+def _step_kernels(steps: Sequence[tuple[str, float, str]], cells: int, kappa: float) -> np.ndarray:
+    """rfft of each action's bearing kernel: ORBIT's execution noise, GRASP/RELEASE a spread."""
+    kern = np.empty((len(steps), cells))
+    orbit = np.array([i for i, s in enumerate(steps) if s[0] == "ORBIT"], int)
+    if orbit.size:
+        kern[orbit] = _kernels(np.array([steps[i][1] for i in orbit]), cells, kappa)
+    for i, (action, _, _) in enumerate(steps):
+        if action != "ORBIT":
+            spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
+            kern[i] = orbit_kernel(0.0, cells, extra=spread)
+    return np.fft.rfft(kern, axis=1)
+
+
+def _prepare(seqs: Sequence[Sequence_], labels: Sequence[str], cells: int, kappa: float):
+    index = {a: i for i, a in enumerate(labels)}
+    out = []
+    for first, steps in seqs:
+        obs = np.array([index.get(first, -1), *(index.get(s[2], -1) for s in steps)], int)
+        out.append((obs, _step_kernels(steps, cells, kappa)))
+    return out
+
+
+def _sequence_loglik(starts, softness, prepared, cells: int, eps: float) -> float:
+    r = _membership(starts, softness, grid(cells))
+    k = r.shape[1]
+    lik = (1 - eps) * r + eps / (k + 1)  # p(z | phi) for a ring aspect z, with the floor
+    total = 0.0
+    for obs, kf in prepared:
+        f = np.full(cells, 1.0 / cells)
+        for t in range(len(obs)):
+            if t:  # the action before observation t moves the bearing
+                f = np.fft.irfft(np.fft.rfft(f) * kf[t - 1], n=cells)
+                f = (1 - SEQ_RESET) * np.clip(f, 0.0, None) + SEQ_RESET / cells
+            z = obs[t]
+            if z < 0:  # not a ring arc (a grasp aspect, a rare view): uninformative
+                continue
+            f = f * lik[:, z]
+            s = float(f.sum())
+            total += math.log(s)
+            f /= s
+    return total
+
+
+def sequence_loglik(
+    ring: Ring, seqs: Sequence[Sequence_], cells: int = DEFAULT_CELLS, eps: float = FIT_EPS
+) -> float:
+    """Log-likelihood of whole runs' aspect sequences under the ring (a forward filter over
+    the bearing along each run; sum of the log normalisers)."""
+    prepared = _prepare(seqs, ring.labels, cells, ring.kappa)
+    return _sequence_loglik(np.asarray(ring.starts), ring.softness, prepared, cells, eps)
+
+
+def fit_ring_sequence(
+    seqs: Sequence[Sequence_],
+    init: Ring,
+    cells: int = DEFAULT_CELLS,
+    eps: float = FIT_EPS,
+    maxiter: int = 60,
+) -> Ring:
+    """The ring maximising the likelihood of the runs' whole action sequences, from `init`
+    (the experience fit: its labels and order stay).
+
+    fit_ring takes every ORBIT to start uniformly inside the arc it was seen from; in a
+    learning run it does not (after a small crossing ORBIT the robot stands near a boundary,
+    and the learner's thetas are placed), and a placed start biases the widths. Here the
+    bearing is tracked along each run instead: phi moves by each ORBIT's executed turn (its
+    execution noise), by a small spread for GRASP / RELEASE, and each ring aspect seen
+    corrects it through the soft arcs with the floor eps (other aspects say nothing). Only the
+    experiences log: the aspects and the commanded rho."""
+    labels = list(init.labels)
+    nk = len(labels) - 1
+    prepared = _prepare(seqs, labels, cells, init.kappa)
+    n_obs = sum(int((obs >= 0).sum()) for obs, _ in prepared)
+    if n_obs < 2 * len(labels):
+        raise RingError(f"too few ring aspects in the sequences ({n_obs})")
+    # The first arc's start stays the origin: the likelihood only sees relative bearings, but
+    # a rotation is not free here as in fit_ring: phi starts uniform, so the origin is any.
+    w0 = init.widths
+
+    def unpack(x: np.ndarray) -> tuple[np.ndarray, float]:
+        z = np.concatenate([[0.0], x[:nk]])
+        w = np.exp(z - z.max())
+        w = w / w.sum() * 2 * math.pi
+        return np.concatenate([[0.0], np.cumsum(w)[:-1]]), MIN_SOFTNESS + math.exp(x[nk])
+
+    def objective(x: np.ndarray) -> float:
+        st, soft = unpack(x)
+        return -_sequence_loglik(st, soft, prepared, cells, eps)
+
+    logw = np.log(w0)
+    soft0 = max(init.softness - MIN_SOFTNESS, math.radians(0.2))
+    x0 = np.concatenate([logw[1:] - logw[0], [math.log(soft0)]])
+    res = minimize(objective, x0, method="L-BFGS-B", options={"maxiter": maxiter})
+    st, soft = unpack(res.x)
+    return Ring(
+        tuple(labels),
+        tuple(float(v) for v in st),
+        float(soft),
+        init.experiences,
+        -float(res.fun) / n_obs,
+        init.kappa,
+    )

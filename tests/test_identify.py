@@ -126,6 +126,17 @@ def test_runs_of_one_object_pool_into_one_model_like_one_long_run(tmp_path, run_
     assert table.column("n").to_pylist() == [e.n for e in pooled.edges]
 
 
+def test_library_ring_fit_choice_is_checked_and_both_fits_build(tmp_path, run_manifest) -> None:
+    box = _run(run_manifest, tmp_path / "runs", "box", "ARbox")
+    with pytest.raises(LibraryError, match="ring fit must be one of sequence, experiences"):
+        build_library([box], tmp_path / "bad", ring_fit="bogus")
+    assert not (tmp_path / "bad").exists()  # nothing written
+    for fit in ("sequence", "experiences"):
+        out = tmp_path / fit
+        assert learn_main(["library", str(box), "--out", str(out), "--ring-fit", fit]) == 0
+        assert (out / "ARbox" / "ring.json").exists()
+
+
 def test_heldout_scores_a_run_best_under_its_own_objects_model(
     tmp_path, run_manifest, capsys
 ) -> None:

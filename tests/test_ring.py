@@ -17,10 +17,12 @@ from learn.ring import (
     Ring,
     RingError,
     fit_ring,
+    fit_ring_sequence,
     grid,
     membership,
     orbit_kernel,
     ring_loglik,
+    sequence_loglik,
     shift,
     slip,
     turn,
@@ -142,6 +144,68 @@ def test_fit_recovers_the_orbit_warp_and_the_widths_under_it() -> None:
     np.testing.assert_allclose(np.degrees(widths), np.degrees(BOX.widths), atol=3.5)
     # Unwarped turns give a kappa near zero (the same seed's wander).
     assert abs(fit_ring(_experiences(BOX, 1000, seed=3), warp=True).kappa) < 0.015
+
+
+def _learning_run(ring: Ring, n: int, seed: int) -> tuple[str, list[tuple[str, float, str]]]:
+    """A run whose ORBIT starts are placed, not uniform in their arcs, differently per arc (as a
+    learner's are): arriving in an even-numbered arc by a small ORBIT (|theta| < 0.6), it
+    retraces it (so it starts next to the boundary it just crossed); else a random theta. A
+    fifth of the actions are a GRASP (a grasp aspect, no arc) and its RELEASE."""
+    rng = make_rng(seed, Stream.IDENTIFY, 100)
+    phi = float(rng.uniform(0, 2 * math.pi))
+    first, steps, last = _label_at(ring, phi), [], 0.0
+    while len(steps) < n:
+        if rng.random() < 0.1:
+            phi += float(rng.normal(0.0, 0.02))
+            steps.append(("GRASP", 0.0, "v | grasp"))
+            phi += float(rng.normal(0.0, 0.05))
+            steps.append(("RELEASE", 0.0, _label_at(ring, phi)))
+            last = 0.0
+            continue
+        here = ring.labels.index(_label_at(ring, phi))
+        if here % 2 == 0 and 0 < abs(last) < 0.6:
+            theta = -last
+        else:
+            theta = float(rng.uniform(-math.pi, math.pi))
+            if rng.random() < 0.5:
+                theta *= 0.2
+        phi += theta + float(rng.normal(0.0, slip(theta)))
+        steps.append(("ORBIT", theta, _label_at(ring, phi)))
+        last = theta
+    return first, steps
+
+
+@pytest.mark.slow  # two ML fits over 1000 ORBITs, the sequence one a filter per evaluation: ~20 s
+def test_sequence_fit_recovers_widths_from_placed_starts_where_the_experience_fit_is_biased() -> (
+    None
+):
+    runs = [_learning_run(BOX, 600, seed) for seed in (0, 1)]
+    exps = []
+    for first, steps in runs:
+        before = first
+        for action, theta, after in steps:
+            if action == "ORBIT":
+                exps.append((before, theta, after))
+            before = after
+    exp_fit = fit_ring([e for e in exps if "grasp" not in e[0]])
+    seq_fit = fit_ring_sequence(runs, exp_fit)
+    assert seq_fit.labels == exp_fit.labels  # the experience fit's order, kept
+    # The fit's origin is its own: compare by rotation.
+    k = exp_fit.labels.index(BOX.labels[0])
+    assert exp_fit.labels[k:] + exp_fit.labels[:k] == BOX.labels
+    exp_err = np.degrees(np.roll(exp_fit.widths, -k) - BOX.widths)
+    seq_err = np.degrees(np.roll(seq_fit.widths, -k) - BOX.widths)
+    rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
+    bias = lambda e: float(e[::2].mean() - e[1::2].mean())  # noqa: E731  even arcs vs odd
+    # The experience fit turns the retraced crossings into a width difference between the even
+    # and the odd arcs (seen: +7.5 deg, rms 4.3 deg); the sequence fit, tracking the bearing,
+    # does not (seen: +2.6, rms 1.9).
+    assert bias(exp_err) > 4.0
+    assert abs(bias(seq_err)) < 0.5 * bias(exp_err)
+    assert rms(seq_err) < 0.6 * rms(exp_err)
+    assert np.abs(seq_err).max() < 4.0
+    # A maximum of the sequence likelihood: at least as likely as the truth itself.
+    assert sequence_loglik(seq_fit, runs) >= sequence_loglik(BOX, runs) - 0.5
 
 
 def test_fit_refuses_too_little() -> None:
