@@ -154,8 +154,8 @@ def _likelihood(lib: Library, z: int, cfg: BeliefConfig) -> np.ndarray:
     return out
 
 
-def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray, float]:
-    """Uniform over objects, uniform over each object's non-grasp aspects, corrected by z."""
+def view_prior(lib: Library) -> np.ndarray:
+    """One row per object, uniform over its non-grasp aspects (each row sums to one)."""
     b = np.zeros((len(lib.objects), len(lib.vocab)))
     for i, aspects in enumerate(lib.aspects):
         views = [lib.vocab.index(a) for a in aspects if "grasp" not in a]
@@ -163,7 +163,12 @@ def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray,
             b[i, views] = 1.0 / len(views)
         else:
             b[i, :] = 1.0 / len(lib.vocab)
-    b /= len(lib.objects)
+    return b
+
+
+def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray, float]:
+    """Uniform over objects, uniform over each object's non-grasp aspects, corrected by z."""
+    b = view_prior(lib) / len(lib.objects)
     # Every object keeps a floor share of prior mass on every view, so a first view no model
     # has seen (UNKNOWN) never zeroes the whole belief.
     b = (1.0 - cfg.floor) * b + cfg.floor / b.size

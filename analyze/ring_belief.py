@@ -27,7 +27,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analyze.belief import BeliefConfig, Library, _likelihood, entropy, initial_belief, transition
+from analyze.belief import (
+    BeliefConfig,
+    Library,
+    _likelihood,
+    entropy,
+    initial_belief,
+    transition,
+    view_prior,
+)
 from learn.ring import (  # the spreads: the ring's sequence fit moves the bearing alike
     DEFAULT_CELLS,
     GRASP_SPREAD,
@@ -158,14 +166,7 @@ def initial(rl: RingLibrary, z: str, cfg: BeliefConfig) -> tuple[RingBelief, np.
 
 def _prior_rows(lib: Library, cfg: BeliefConfig) -> np.ndarray:
     """analyze.belief.initial_belief's prior before correction, one row per object (sums 1)."""
-    b = np.zeros((len(lib.objects), len(lib.vocab)))
-    for i, aspects in enumerate(lib.aspects):
-        views = [lib.vocab.index(a) for a in aspects if "grasp" not in a]
-        if views:
-            b[i, views] = 1.0 / len(views)
-        else:
-            b[i, :] = 1.0 / len(lib.vocab)
-    b = (1.0 - cfg.floor) * b + cfg.floor / len(lib.vocab)
+    b = (1.0 - cfg.floor) * view_prior(lib) + cfg.floor / len(lib.vocab)
     return b / b.sum(axis=1, keepdims=True)
 
 
