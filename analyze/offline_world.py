@@ -104,16 +104,23 @@ class GraspModel:
         return off >= 45.0 - self.corner_deg and x <= self.corner_x and z <= self.corner_top
 
 
-def face_on(data: WorldData) -> float:
-    """The angle (map frame, rad) square to one face, from the measurements alone: the views
-    where the grid's grasps held at least RARE_HOLD of the time face one side square, so their
-    centres are face-on; the cube's four faces are 90 degrees apart (circular mean of 4 phi)."""
+def rare_hold_views(data: WorldData) -> set[str]:
+    """The views whose grid grasps held less than RARE_HOLD of the time (the two-face views)."""
     tried: dict[str, int] = {}
     held: dict[str, int] = {}
     for g in data.grasps:
         tried[g.aspect_from] = tried.get(g.aspect_from, 0) + 1
         held[g.aspect_from] = held.get(g.aspect_from, 0) + (g.aspect_to != g.aspect_from)
-    faces = [a for a, n in tried.items() if held[a] >= RARE_HOLD * n]
+    return {a for a, n in tried.items() if held[a] < RARE_HOLD * n}
+
+
+def face_on(data: WorldData) -> float:
+    """The angle (map frame, rad) square to one face, from the measurements alone: the views
+    where the grid's grasps held at least RARE_HOLD of the time face one side square, so their
+    centres are face-on; the cube's four faces are 90 degrees apart (circular mean of 4 phi)."""
+    rare = rare_hold_views(data)
+    views = dict.fromkeys(g.aspect_from for g in data.grasps)  # in the order first grasped
+    faces = [a for a in views if a not in rare]
     if not faces:
         raise ValueError("offline world: no view whose grid grasps hold, so no face-on angle")
     aspects = np.asarray(data.aspects)

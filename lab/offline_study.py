@@ -32,7 +32,13 @@ from analyze.forward_model import orbit_queries
 from analyze.forward_model import score as forward_score
 from analyze.ground_truth import DEFAULT_DIR, read_truth
 from analyze.model_error import model_error
-from analyze.offline_world import GRASP_TAG, GRASP_WORLDS, RARE_HOLD, OfflineWorld, load
+from analyze.offline_world import (
+    GRASP_TAG,
+    GRASP_WORLDS,
+    OfflineWorld,
+    load,
+    rare_hold_views,
+)
 from atglab.errors import AtgError
 from lab.variants import OFFLINE_VARIANTS, pick
 from learn import Learner, closed_loop
@@ -108,12 +114,7 @@ def _truth_edges(truth) -> list[tuple[str, str, str]]:
 def rare_holds(data, truth_edges) -> set[tuple[str, str, str]]:
     """The GRASPs into a grasp aspect from views where fewer than RARE_HOLD of the grid's grasps
     held, and the RELEASEs out of those grasp aspects: the world limit (docs/world.md)."""
-    tried: dict[str, int] = {}
-    held: dict[str, int] = {}
-    for g in data.grasps:
-        tried[g.aspect_from] = tried.get(g.aspect_from, 0) + 1
-        held[g.aspect_from] = held.get(g.aspect_from, 0) + (g.aspect_to != g.aspect_from)
-    rare = {a for a, n in tried.items() if held[a] < RARE_HOLD * n}
+    rare = rare_hold_views(data)
     out = set()
     for k in truth_edges:
         a, action, b = k
