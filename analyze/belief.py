@@ -224,8 +224,13 @@ def correct(b: np.ndarray, lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.
     evidence = float(joint.sum())
     if not evidence > 0.0:  # cannot happen with the floors; guard the invariant anyway
         raise ValueError("belief lost all mass")
-    post = (1.0 - cfg.belief_floor) * (joint / evidence) + cfg.belief_floor / joint.size
-    return post, evidence
+    return floored(joint / evidence, cfg), evidence
+
+
+def floored(p: np.ndarray, cfg: BeliefConfig) -> np.ndarray:
+    """p mixed with a belief_floor share of uniform: nothing underflows to exactly zero, so a
+    belief can always recover."""
+    return (1.0 - cfg.belief_floor) * p + cfg.belief_floor / p.size
 
 
 def object_marginal(b: np.ndarray) -> np.ndarray:
@@ -242,16 +247,30 @@ def expected_info_gain(
     b: np.ndarray, lib: Library, action: str, rho: Sequence[float], cfg: BeliefConfig
 ) -> float:
     """H(O) - E_z[H(O | z)] in nats, z over the vocabulary, after (action, rho)."""
-    pred = predict_belief(b, lib, action, rho, cfg)
-    k = len(lib.vocab)
-    # L[z, s'] = (1 - eta) [z = s'] + eta / K; joint[o, z] = sum_s' pred[o, s'] L[z, s'].
-    joint = (1.0 - cfg.obs_error) * pred + (cfg.obs_error / k) * pred.sum(axis=1, keepdims=True)
+    joint = observed(predict_belief(b, lib, action, rho, cfg), cfg)
+    return information(joint, entropy(object_marginal(b)))
+
+
+def observed(pred: np.ndarray, cfg: BeliefConfig) -> np.ndarray:
+    """The distribution of the reported aspect z from one of the true aspect s' (per row):
+    sum_s' pred[s'] L[z, s'] with L[z, s'] = (1 - eta) [z = s'] + eta / K."""
+    k = pred.shape[-1]
+    return (1.0 - cfg.obs_error) * pred + (cfg.obs_error / k) * pred.sum(axis=-1, keepdims=True)
+
+
+def information(joint: np.ndarray, h_prior: float) -> float:
+    """H(O) - E_z[H(O | z)] in nats from joint[o, z] = p(o, z) and H(O) (at least 0)."""
     pz = joint.sum(axis=0)
-    h_prior = entropy(object_marginal(b))
     h_post = 0.0
     for z in np.flatnonzero(pz > 1e-15):
         h_post += pz[z] * entropy(joint[:, z] / pz[z])
     return max(0.0, h_prior - h_post)
+
+
+def first_best(scores: Sequence[float]) -> int:
+    """The index of the largest score, the first of ties (rounding: ties broken by order, not by
+    floating-point noise)."""
+    return int(np.argmax(np.round(scores, 12)))
 
 
 def choose(
@@ -262,8 +281,7 @@ def choose(
 ) -> tuple[int, list[float]]:
     """The candidate with the largest expected information gain (the first of ties), and all."""
     gains = [expected_info_gain(b, lib, a, rho, cfg) for a, rho in candidates]
-    best = int(np.argmax(np.round(gains, 12)))  # rounding: ties broken by order, not by noise
-    return best, gains
+    return first_best(gains), gains
 
 
 def surprise(
@@ -299,7 +317,7 @@ def filter_step(
         ev = float(joint.sum())
         log_ev[o] = math.log(max(ev, 1e-300))
         row = joint / ev if ev > 0 else np.full(len(lib.vocab), 1.0 / len(lib.vocab))
-        out[o] = (1.0 - cfg.belief_floor) * row + cfg.belief_floor / row.size
+        out[o] = floored(row, cfg)
     return out, log_ev
 
 
@@ -308,12 +326,16 @@ def monitor_belief(filters: np.ndarray, decided: int) -> np.ndarray:
     half spread over the others, each object in its own filter's aspect belief. Its expected
     information gain is largest where the decided model and the others predict differently,
     which is what a swap would show."""
-    n = len(filters)
+    return monitor_weights(len(filters), decided)[:, None] * filters
+
+
+def monitor_weights(n: int, decided: int) -> np.ndarray:
+    """Half the mass on the decided object, half over the others (all on it when alone)."""
     if n < 2:
-        return filters.copy()
-    weights = np.full(n, 0.5 / (n - 1))
-    weights[decided] = 0.5
-    return weights[:, None] * filters
+        return np.ones(n)
+    w = np.full(n, 0.5 / (n - 1))
+    w[decided] = 0.5
+    return w
 
 
 def cusum_update(stat: np.ndarray, log_ev: np.ndarray, decided: int) -> np.ndarray:

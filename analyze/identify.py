@@ -46,6 +46,7 @@ from analyze.belief import (
     filter_step,
     initial_belief,
     monitor_belief,
+    monitor_weights,
     object_filters,
     object_marginal,
     predict_belief,
@@ -354,7 +355,7 @@ class _RingState:
     def choose(self, cands, decided: int | None, test: bool = False) -> tuple[int, list[float]]:
         weights = None
         if decided is not None:
-            weights = ring_belief.monitor_weights(len(self.b.filters), decided)
+            weights = monitor_weights(len(self.b.filters), decided)
         fresh = [i for i, (a, rho) in enumerate(cands) if not (a == "GRASP" and rho in self.tried)]
         fresh = fresh or list(range(len(cands)))
         if test and decided is not None:

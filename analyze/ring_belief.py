@@ -32,7 +32,11 @@ from analyze.belief import (
     Library,
     _likelihood,
     entropy,
+    first_best,
+    floored,
+    information,
     initial_belief,
+    observed,
     transition,
     view_prior,
 )
@@ -136,11 +140,6 @@ class RingBelief:
     weights: np.ndarray  # p(o | history), sums to one
 
 
-def _floor(p: np.ndarray, cfg: BeliefConfig) -> np.ndarray:
-    # As analyze.belief: nothing underflows to exactly zero, so a belief can always recover.
-    return (1.0 - cfg.belief_floor) * p + cfg.belief_floor / p.size
-
-
 def initial(rl: RingLibrary, z: str, cfg: BeliefConfig) -> tuple[RingBelief, np.ndarray]:
     """Uniform over objects and over phi (or the object's views), corrected by the first view;
     also the log evidence of z per object."""
@@ -157,11 +156,11 @@ def initial(rl: RingLibrary, z: str, cfg: BeliefConfig) -> tuple[RingBelief, np.
             m = rl.observation(o, None, (), cfg)[:, zi]
             f = np.full(rl.cells, 1.0 / rl.cells) * m
             ev = float(f.sum())
-            filters.append(_floor(f / ev, cfg))
+            filters.append(floored(f / ev, cfg))
             log_ev.append(math.log(max(ev, 1e-300)))
     lev = np.array(log_ev)
     w = np.exp(lev - lev.max())
-    return RingBelief(tuple(filters), _floor(w / w.sum(), cfg)), lev
+    return RingBelief(tuple(filters), floored(w / w.sum(), cfg)), lev
 
 
 def _prior_rows(lib: Library, cfg: BeliefConfig) -> np.ndarray:
@@ -176,9 +175,7 @@ def predict(
     """(predicted filter, p_o(z | history, action) over the vocabulary) for object o."""
     if rl.rings[o] is None:
         pred = f @ transition(rl.lib, o, action, rho, cfg)
-        k = len(rl.lib.vocab)
-        zdist = (1.0 - cfg.obs_error) * pred + (cfg.obs_error / k) * pred.sum()
-        return pred, zdist
+        return pred, observed(pred, cfg)
     pred = np.real(np.fft.ifft(np.fft.fft(f) * rl.kernel_fft(action, rho, o)))
     pred = np.clip(pred, 0.0, None)
     pred /= pred.sum()
@@ -210,13 +207,13 @@ def step(
         ev = float(post.sum())
         log_ev.append(math.log(max(ev, 1e-300)))
         post = post / ev if ev > 0 else np.full(post.size, 1.0 / post.size)
-        filters.append(_floor(post, cfg))
+        filters.append(floored(post, cfg))
     lev = np.array(log_ev)
     if not evidence:
         return RingBelief(tuple(filters), b.weights), lev
     logw = np.log(b.weights) + lev
     w = np.exp(logw - logw.max())
-    return RingBelief(tuple(filters), _floor(w / w.sum(), cfg)), lev
+    return RingBelief(tuple(filters), floored(w / w.sum(), cfg)), lev
 
 
 def expected_info_gain(
@@ -243,11 +240,7 @@ def expected_info_gain(
         if localise and rl.rings[o] is not None:
             about_phi += w[o] * (entropy(zdist) - float(pred @ rl.row_entropy(o, action, rho, cfg)))
     joint = w[:, None] * np.array(zd)
-    pz = joint.sum(axis=0)
-    h_post = 0.0
-    for z in np.flatnonzero(pz > 1e-15):
-        h_post += pz[z] * entropy(joint[:, z] / pz[z])
-    return max(0.0, entropy(w) - h_post) + localise * max(0.0, about_phi)
+    return information(joint, entropy(w)) + localise * max(0.0, about_phi)
 
 
 def choose(
@@ -260,7 +253,7 @@ def choose(
 ) -> tuple[int, list[float]]:
     """The candidate with the largest expected information gain (the first of ties), and all."""
     gains = [expected_info_gain(rl, b, a, rho, cfg, weights, localise) for a, rho in candidates]
-    return int(np.argmax(np.round(gains, 12))), gains
+    return first_best(gains), gains
 
 
 def expected_llr(
@@ -307,13 +300,4 @@ def choose_test(
     """The candidate that best tests the decided object against the others (expected_llr; the
     first of ties), and all scores."""
     scores = [expected_llr(rl, b, a, rho, cfg, decided, uniform) for a, rho in candidates]
-    return int(np.argmax(np.round(scores, 12))), scores
-
-
-def monitor_weights(n: int, decided: int) -> np.ndarray:
-    """Half the mass on the decided object, half over the others (analyze.belief.monitor_belief)."""
-    if n < 2:
-        return np.ones(n)
-    w = np.full(n, 0.5 / (n - 1))
-    w[decided] = 0.5
-    return w
+    return first_best(scores), scores
