@@ -40,11 +40,10 @@ from analyze.belief import (
     transition,
     view_prior,
 )
-from learn.ring import (  # the spreads: the ring's sequence fit moves the bearing alike
+from learn.ring import (  # hold_kernel: the ring's sequence fit moves the bearing alike
     DEFAULT_CELLS,
-    GRASP_SPREAD,
-    RELEASE_SPREAD,
     Ring,
+    hold_kernel,
     membership,
     orbit_kernel,
 )
@@ -125,8 +124,7 @@ class RingLibrary:
             if action == "ORBIT":
                 kern = orbit_kernel(float(rho[0]), self.cells, extra=self.extra, kappa=kappa)
             else:
-                spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
-                kern = orbit_kernel(0.0, self.cells, extra=math.hypot(spread, self.extra))
+                kern = hold_kernel(action, self.cells, self.extra)
             k = np.fft.fft(kern)
             self.cache[key] = k
         return k

@@ -229,12 +229,8 @@ def fit_ring(
     nk = len(labels) - 1  # free log-widths
 
     def unpack(x: np.ndarray) -> tuple[np.ndarray, float, float]:
-        z = np.concatenate([[0.0], x[:nk]])
-        w = np.exp(z - z.max())
-        w = w / w.sum() * 2 * math.pi
-        st = np.concatenate([[0.0], np.cumsum(w)[:-1]])
-        kappa = float(x[nk + 1]) if warp else 0.0
-        return st, MIN_SOFTNESS + math.exp(x[nk]), kappa
+        st, soft = _unpack_arcs(x, nk)
+        return st, soft, float(x[nk + 1]) if warp else 0.0
 
     kern0 = _kernels(thetas, cells)
 
@@ -243,8 +239,7 @@ def fit_ring(
         kern = _kernels(thetas, cells, kappa) if warp else kern0
         return -float(_loglik(st, soft, a, b, kern, phi, eps).sum())
 
-    logw = np.log(widths0)
-    x0 = np.concatenate([logw[1:] - logw[0], [math.log(math.radians(2.0))]])
+    x0 = _pack_arcs(widths0, math.radians(2.0))
     limits: list[tuple[float | None, float | None]] = [(None, None)] * len(x0)
     if warp:
         x0 = np.append(x0, 0.0)
@@ -259,6 +254,21 @@ def fit_ring(
         -float(res.fun) / len(data),
         kappa,
     )
+
+
+def _pack_arcs(widths: np.ndarray, softness_above_floor: float) -> np.ndarray:
+    """The optimiser's vector: K - 1 log-widths relative to the first, then the log softness
+    above MIN_SOFTNESS (widths are renormalised to 2 pi, so the first is not free)."""
+    logw = np.log(widths)
+    return np.concatenate([logw[1:] - logw[0], [math.log(softness_above_floor)]])
+
+
+def _unpack_arcs(x: np.ndarray, nk: int) -> tuple[np.ndarray, float]:
+    """(arc starts from 0, softness) from _pack_arcs' vector, nk = K - 1."""
+    z = np.concatenate([[0.0], x[:nk]])
+    w = np.exp(z - z.max())
+    w = w / w.sum() * 2 * math.pi
+    return np.concatenate([[0.0], np.cumsum(w)[:-1]]), MIN_SOFTNESS + math.exp(x[nk])
 
 
 def ring_loglik(
@@ -297,9 +307,15 @@ def _step_kernels(steps: Sequence[tuple[str, float, str]], cells: int, kappa: fl
         kern[orbit] = _kernels(np.array([steps[i][1] for i in orbit]), cells, kappa)
     for i, (action, _, _) in enumerate(steps):
         if action != "ORBIT":
-            spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
-            kern[i] = orbit_kernel(0.0, cells, extra=spread)
+            kern[i] = hold_kernel(action, cells)
     return np.fft.rfft(kern, axis=1)
+
+
+def hold_kernel(action: str, cells: int = DEFAULT_CELLS, extra: float = 0.0) -> np.ndarray:
+    """The bearing kernel of a GRASP or a RELEASE (the base stays, up to its measured spread),
+    with `extra` rad of spread beyond it."""
+    spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
+    return orbit_kernel(0.0, cells, extra=math.hypot(spread, extra))
 
 
 def _prepare(seqs: Sequence[Sequence_], labels: Sequence[str], cells: int, kappa: float):
@@ -366,23 +382,15 @@ def fit_ring_sequence(
         raise RingError(f"too few ring aspects in the sequences ({n_obs})")
     # The first arc's start stays the origin: the likelihood only sees relative bearings, but
     # a rotation is not free here as in fit_ring: phi starts uniform, so the origin is any.
-    w0 = init.widths
-
-    def unpack(x: np.ndarray) -> tuple[np.ndarray, float]:
-        z = np.concatenate([[0.0], x[:nk]])
-        w = np.exp(z - z.max())
-        w = w / w.sum() * 2 * math.pi
-        return np.concatenate([[0.0], np.cumsum(w)[:-1]]), MIN_SOFTNESS + math.exp(x[nk])
 
     def objective(x: np.ndarray) -> float:
-        st, soft = unpack(x)
+        st, soft = _unpack_arcs(x, nk)
         return -_sequence_loglik(st, soft, prepared, cells, eps)
 
-    logw = np.log(w0)
     soft0 = max(init.softness - MIN_SOFTNESS, math.radians(0.2))
-    x0 = np.concatenate([logw[1:] - logw[0], [math.log(soft0)]])
+    x0 = _pack_arcs(init.widths, soft0)
     res = minimize(objective, x0, method="L-BFGS-B", options={"maxiter": maxiter})
-    st, soft = unpack(res.x)
+    st, soft = _unpack_arcs(res.x, nk)
     return Ring(
         tuple(labels),
         tuple(float(v) for v in st),
