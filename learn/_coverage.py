@@ -38,6 +38,12 @@ class _Hypercube:
         self.next = 0
         self.drawn = 0  # points drawn from the sequence so far (every batch so far, whole)
 
+    def draw(self, n: int) -> np.ndarray:
+        """The sequence's next n points in the action's space, counted in `drawn`."""
+        self.drawn += n
+        # project guards the half-open end against rounding
+        return self.space.project(self.space.from_unit(self.engine.random(n)))
+
 
 SEQUENCES = ("lhs", "sobol")
 
@@ -103,16 +109,13 @@ class Coverage:
     def remaining(self, aspect: str, action: str) -> np.ndarray:
         """The points of the current batch of (aspect, action) not yet handed out, in order
         (a fresh batch is drawn when the last one is spent); (k, dim), k >= 1."""
-        space = self._spaces[action]
         cube = self._cube(aspect, action)
         if cube.next == len(cube.points):
-            # project guards the half-open end against rounding
             late_batch, late_after = self._late
             early = self._early[action]
             size = late_batch if late_batch and cube.drawn >= late_after else early
-            cube.points = space.project(space.from_unit(cube.engine.random(size)))
+            cube.points = cube.draw(size)
             cube.next = 0
-            cube.drawn += size
         return cube.points[cube.next :]
 
     def extend(self, aspect: str, action: str, block: int) -> None:
@@ -127,10 +130,7 @@ class Coverage:
         cube = self._cubes[(aspect, action)]
         extra = -cube.drawn % block
         if extra:
-            space = self._spaces[action]
-            more = space.project(space.from_unit(cube.engine.random(extra)))
-            cube.points = np.concatenate([cube.points, more])
-            cube.drawn += extra
+            cube.points = np.concatenate([cube.points, cube.draw(extra)])
 
     def take(self, aspect: str, action: str, index: int) -> np.ndarray:
         """Hand out the `index`-th remaining point of the batch (0: the next in order).
