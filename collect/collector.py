@@ -106,28 +106,16 @@ def manifest_for(request: RunRequest, learner: LearnerConfig | None = None) -> M
     )
 
 
-def atg_snapshot(learner: Learner, step: int, current: str) -> AtgSnapshot:
-    """The learner's graph after `step` for the recording: counts, means and values per edge."""
-    atg, f = learner.model.atg, learner.model.q.f
-    edges = tuple(
-        AtgEdge(
-            s, action, s2, edge.n, tuple(float(v) for v in edge.mu), f.get((s, action, s2), 0.0)
-        )
-        for (s, action, s2), edge in atg.edges.items()
-    )
-    visits = tuple(node.visits for node in atg.nodes.values())
-    return AtgSnapshot(step, tuple(atg.nodes), edges, visits, current)
-
-
 class GraphSnapshots:
-    """`atg_snapshot` after every step, at the cost of the edges that changed.
+    """The learner's graph after every step for the recording (counts, means and values per
+    edge), at the cost of the edges that changed.
 
     A step changes one edge (its count, mean and value: `Model.update`), yet a snapshot lists
     every edge, and rebuilding each one's record (its mean is recomputed from the running fit)
     was most of the main thread's bookkeeping on a grown graph. An edge's record is kept until
     its count or value differs (or the learner's model, after a resume, is another): its mean
-    changes only with its count. The snapshots are equal to
-    `atg_snapshot`'s (tested), records shared between them."""
+    changes only with its count. The snapshots are equal to ones built afresh
+    (tests/test_graph_snapshots.py), records shared between them."""
 
     def __init__(self, learner: Learner) -> None:
         self._learner = learner

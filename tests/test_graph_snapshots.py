@@ -2,12 +2,26 @@
 
 from __future__ import annotations
 
-from collect.collector import GraphSnapshots, atg_snapshot
+from collect.collector import GraphSnapshots
+from collect.recording import AtgEdge, AtgSnapshot
 from lab.compare import rollout
 from lab.standin import make_standin
 from learn import Learner, LearnerConfig, closed_loop
 
 BOTH = ("ORBIT", "GRASP")
+
+
+def atg_snapshot(learner: Learner, step: int, current: str) -> AtgSnapshot:
+    """The snapshot built afresh from every edge (the collector's before GraphSnapshots)."""
+    atg, f = learner.model.atg, learner.model.q.f
+    edges = tuple(
+        AtgEdge(
+            s, action, s2, edge.n, tuple(float(v) for v in edge.mu), f.get((s, action, s2), 0.0)
+        )
+        for (s, action, s2), edge in atg.edges.items()
+    )
+    visits = tuple(node.visits for node in atg.nodes.values())
+    return AtgSnapshot(step, tuple(atg.nodes), edges, visits, current)
 
 
 def test_cached_snapshots_equal_fresh_ones_after_every_step() -> None:
