@@ -14,6 +14,7 @@ from lab import (
     forward_limits,
     grasp_map,
     offline_study,
+    ring_widths,
     rules,
 )
 
@@ -29,6 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         aspect_survey,
         grasp_map,
         completeness,
+        ring_widths,
     ):
         module.add_command(subparsers)
     args = parser.parse_args(argv)

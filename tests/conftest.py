@@ -264,3 +264,37 @@ def _write_parts(run_dir: Path, table: str, rows: list[dict], parts: int) -> Non
 def record_run() -> Callable[..., RecordedRun]:
     """`record_run(run_dir, world, script, run_id="test-run", parts=2)`: see _record_run."""
     return _record_run
+
+
+# ------------------------------------------------------- a short real collector run
+def collect_imsl_orbit(out: Path, steps: int) -> Path:
+    """A real imsl ORBIT-only collector run (seed 3, no recording) of `steps` actions at OUT."""
+    from collect.collector import RunRequest, collect_run
+    from collect.settings import CollectConfig
+
+    outcome = collect_run(
+        RunRequest(
+            out=out,
+            steps=steps,
+            seed=3,
+            policy="imsl",
+            actions=("ORBIT",),
+            config=CollectConfig(),
+            recording=False,
+            progress=False,
+        )
+    )
+    assert outcome.manifest.status == "complete"
+    return out
+
+
+@pytest.fixture(scope="session")
+def short_orbit_run(tmp_path_factory) -> Path:
+    """A 20-action real imsl ORBIT run (seed 3), shared read-only by the tests that need one."""
+    return collect_imsl_orbit(tmp_path_factory.mktemp("runs") / "imsl-orbit-20", 20)
+
+
+@pytest.fixture(scope="session")
+def collect_orbit_run() -> Callable[[Path, int], Path]:
+    """`collect_orbit_run(out, steps)`: see collect_imsl_orbit."""
+    return collect_imsl_orbit

@@ -9,38 +9,19 @@ from pathlib import Path
 import pytest
 
 from atglab.parts import read_table
-from collect.collector import RunRequest, collect_run
-from collect.settings import CollectConfig
 from lab.aspect_survey import DOCUMENTED_ASPECTS
 from learn import Model
 from learn._run import load_config
 
 
-def _collect(out: Path, steps: int) -> Path:
-    outcome = collect_run(
-        RunRequest(
-            out=out,
-            steps=steps,
-            seed=3,
-            policy="imsl",
-            actions=("ORBIT",),
-            config=CollectConfig(),
-            recording=False,
-            progress=False,
-        )
-    )
-    assert outcome.manifest.status == "complete"
-    return out
+@pytest.fixture(scope="module")
+def short_run(short_orbit_run: Path) -> Path:
+    return short_orbit_run
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory) -> Path:
-    return _collect(tmp_path_factory.mktemp("runs") / "imsl-orbit-20", 20)
-
-
-@pytest.fixture(scope="module")
-def run(tmp_path_factory) -> Path:
-    return _collect(tmp_path_factory.mktemp("runs") / "imsl-orbit-300", 300)
+def run(tmp_path_factory, collect_orbit_run) -> Path:
+    return collect_orbit_run(tmp_path_factory.mktemp("runs") / "imsl-orbit-300", 300)
 
 
 def test_a_short_run_replays_exactly_and_sees_only_documented_aspects(short_run: Path) -> None:
