@@ -4,7 +4,8 @@
 offline world built from the ground truth), `forward-limits` (what sampling designs and edge
 estimators can do for the forward model, on the offline world), `rules` (rules on real simulator
 runs), `aspect-survey` (the aspects around the cube; its simulator-truth helpers serve the
-perception tests). Every study draws its variants from one registry (`lab.variants.VARIANTS`)
+perception tests), `ring-widths` (the aspect rings' arc widths against the runs' poses,
+docs/objects.md). Every study draws its variants from one registry (`lab.variants.VARIANTS`)
 and its p-values from `analyze.table_stats.welch_p`. This package sits above every stage: it may
 import any of them, and nothing in the product imports it.
 """
