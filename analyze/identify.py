@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from analyze import ring_belief
+from analyze import ring_belief, swap_filter
 from analyze.belief import (
     BeliefConfig,
     Library,
@@ -142,6 +142,12 @@ class IdentifyConfig:
     # flags `surprise_run` transitions in a row with p < surprise_p under the decided model.
     detector: str = "cusum"
     cusum_h: float = 4.0
+    # Ring state: what each other object's CUSUM alternative predicts with. "own": its own
+    # bearing filter, shaped by the whole pre-swap history of another object; "restart": a
+    # post-change filter started from the decided object's bearing belief mapped into its ring
+    # (the swap leaves the bearing where it was), restarted whenever its CUSUM is back at 0
+    # (analyze.swap_filter; objects without a ring or a map keep their own).
+    swap_filter: str = "own"
     surprise_p: float = 0.05
     surprise_run: int = 2
     belief: BeliefConfig = field(default_factory=BeliefConfig)
@@ -177,6 +183,11 @@ class IdentifyConfig:
         if self.detector not in DETECTORS:
             raise ValueError(
                 f"detector must be one of {', '.join(DETECTORS)}, got {self.detector!r}"
+            )
+        if self.swap_filter not in swap_filter.SWAP_FILTERS:
+            raise ValueError(
+                f"swap_filter must be one of {', '.join(swap_filter.SWAP_FILTERS)}, "
+                f"got {self.swap_filter!r}"
             )
         if not self.cusum_h > 0.0:
             raise ValueError(f"cusum_h must be > 0, got {self.cusum_h!r}")
@@ -348,6 +359,20 @@ class _RingState:
         # evidence and no candidate; the models' edges would count it again as independent.
         self.tried: set[tuple[float, ...]] = set()
         self.repeat = False
+        # The swap monitor's post-change filters (--swap-filter restart), from the decision on.
+        self.post: swap_filter.PostChange | None = None
+
+    def start_monitor(self, decided: int, every: bool) -> None:
+        self.post = swap_filter.start(self.rl, self.b, decided, self.cfg, every)
+
+    def monitor_stat(self, stat: np.ndarray) -> np.ndarray:
+        """The CUSUM with the mapped objects' entries from their post-change filters (then
+        their next change-time hypothesis, from the decided object's filter now)."""
+        if self.post is None:
+            return stat
+        stat = swap_filter.statistic(self.post, stat)
+        self.post = swap_filter.renew(self.post, self.b, self.cfg)
+        return stat
 
     def marginal(self) -> np.ndarray:
         return self.b.weights
@@ -359,8 +384,9 @@ class _RingState:
         fresh = [i for i, (a, rho) in enumerate(cands) if not (a == "GRASP" and rho in self.tried)]
         fresh = fresh or list(range(len(cands)))
         if test and decided is not None:
+            alt = None if self.post is None else self.post.filters
             best, gains = ring_belief.choose_test(
-                self.rl, self.b, [cands[i] for i in fresh], self.cfg, decided
+                self.rl, self.b, [cands[i] for i in fresh], self.cfg, decided, alternatives=alt
             )
         else:
             best, gains = ring_belief.choose(
@@ -386,6 +412,10 @@ class _RingState:
             self.repeat = False
         if not evidence:  # nor evidence for the swap monitor's CUSUM
             log_ev = np.zeros_like(log_ev)
+        if self.post is not None:  # the mapped objects' post-change filters (monitor_stat)
+            self.post = swap_filter.advance(
+                self.rl, self.post, action, rho, z, self.cfg, log_ev, evidence
+            )
         return -float(log_ev[obj]), log_ev
 
 
@@ -496,12 +526,16 @@ def run_episode(
     run, flag_delay = 0, None
     threshold = -math.log(cfg.surprise_p)
     stat = np.zeros(len(lib.objects))
+    if cfg.monitor and cfg.swap_filter != "own" and isinstance(state, _RingState):
+        state.start_monitor(decision, every=cfg.swap_filter == "glr")
     for m in range(1, cfg.monitor + 1):
         action, rho, _ = pick(cfg.monitor_policy, decision)
         before = robot.aspect
         robot.act(action, rho)
         surp, log_ev = state.update(action, rho, robot.aspect, decision)
         stat = cusum_update(stat, log_ev, decision)
+        if isinstance(state, _RingState):
+            stat = state.monitor_stat(stat)
         t += 1
         record(t, "monitor", action, rho, before, None, surp, current, float(stat.max()))
         run = run + 1 if surp > threshold else 0
@@ -576,6 +610,7 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "actions": list(cfg.actions),
         "detector": cfg.detector,
         "cusum_h": cfg.cusum_h,
+        "swap_filter": cfg.swap_filter,
         "surprise_p": cfg.surprise_p,
         "surprise_run": cfg.surprise_run,
         "predictive": cfg.belief.predictive,
@@ -718,6 +753,14 @@ def add_command(subparsers) -> None:
         default=defaults.cusum_h,
         help=f"CUSUM log-likelihood ratio that flags a swap (default {defaults.cusum_h})",
     )
+    parser.add_argument(
+        "--swap-filter",
+        choices=swap_filter.SWAP_FILTERS,
+        default=defaults.swap_filter,
+        help="ring state: each other object's CUSUM alternative predicts with its own filter, "
+        "or (restart) with one started from the decided object's bearing at the decision and "
+        "restarted whenever its CUSUM is back at 0",
+    )
     parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
     parser.add_argument("--db", type=Path, default=DEFAULT_DB)
     parser.add_argument("--no-recording", dest="recording", action="store_false")
@@ -751,6 +794,7 @@ def _run(args) -> int:
             monitor_policy=args.monitor_policy,
             detector=args.detector,
             cusum_h=args.cusum_threshold,
+            swap_filter=args.swap_filter,
             state=args.state,
             localise=args.localise,
             ring_noise=args.ring_noise,

@@ -180,6 +180,27 @@ def predict(
     return pred, pred @ rl.observation(o, action, rho, cfg)
 
 
+def filter_update(
+    rl: RingLibrary,
+    f: np.ndarray,
+    o: int,
+    action: str,
+    rho: Sequence[float],
+    zi: int,
+    cfg: BeliefConfig,
+) -> tuple[np.ndarray, float]:
+    """Object o's filter after (action, rho) and the observed aspect (vocabulary index zi),
+    and log p_o(z | that filter's history)."""
+    pred, _ = predict(rl, f, o, action, rho, cfg)
+    if rl.rings[o] is None:
+        post = pred * _likelihood(rl.lib, zi, cfg)
+    else:
+        post = pred * rl.observation(o, action, rho, cfg)[:, zi]
+    ev = float(post.sum())
+    post = post / ev if ev > 0 else np.full(post.size, 1.0 / post.size)
+    return floored(post, cfg), math.log(max(ev, 1e-300))
+
+
 def step(
     rl: RingLibrary,
     b: RingBelief,
@@ -197,15 +218,9 @@ def step(
     zi = rl.lib.index(z)
     filters, log_ev = [], []
     for o, f in enumerate(b.filters):
-        pred, zdist = predict(rl, f, o, action, rho, cfg)
-        if rl.rings[o] is None:
-            post = pred * _likelihood(rl.lib, zi, cfg)
-        else:
-            post = pred * rl.observation(o, action, rho, cfg)[:, zi]
-        ev = float(post.sum())
-        log_ev.append(math.log(max(ev, 1e-300)))
-        post = post / ev if ev > 0 else np.full(post.size, 1.0 / post.size)
-        filters.append(floored(post, cfg))
+        post, lev_o = filter_update(rl, f, o, action, rho, zi, cfg)
+        filters.append(post)
+        log_ev.append(lev_o)
     lev = np.array(log_ev)
     if not evidence:
         return RingBelief(tuple(filters), b.weights), lev
@@ -262,20 +277,23 @@ def expected_llr(
     cfg: BeliefConfig,
     decided: int,
     uniform: float = MONITOR_UNIFORM,
+    alternatives: Sequence[np.ndarray | None] | None = None,
 ) -> float:
     """The swap monitor's expected CUSUM step if the object were now another one: the mean over
-    the other objects o of KL(p_o(z) || p_decided(z)) after (action, rho), each predicted from
-    its own filter (nats), weighted half by the others' current weights (renormalised: the
-    look-alikes the history has not ruled out) and half uniformly (a swap may bring any of them,
-    also one ruled out before the decision); `uniform` sets the uniform share (0.5 chosen on
-    root seed 0 between 0, which missed swaps to ruled-out objects, and 1, which missed those
-    within the look-alike triple: docs/objects.md). The CUSUM of o grows
-    by log p_o(z) - log p_decided(z) per step, whose expectation when o is in front of the
-    robot is that KL, and whose expectation when the decided object still is,
+    the other objects o of KL(p_o(z) || p_decided(z)) after (action, rho) (nats), each
+    predicted from its own filter or, where `alternatives[o]` is given, from that one (the
+    monitor's post-change filter, analyze.swap_filter), weighted half by the others' current
+    weights (renormalised: the look-alikes the history has not ruled out) and half uniformly
+    (a swap may bring any of them, also one ruled out before the decision); `uniform` sets the
+    uniform share (0.5 chosen on root seed 0 between 0, which missed swaps to ruled-out
+    objects, and 1, which missed those within the look-alike triple: docs/objects.md). The
+    CUSUM of o grows by log p_o(z) - log p_decided(z) per step, whose expectation when o is
+    in front of the robot is that KL, and whose expectation when the decided object still is,
     -KL(p_decided || p_o), pulls the statistic back down."""
     zd = []
     for o, f in enumerate(b.filters):
-        _, zdist = predict(rl, f, o, action, rho, cfg)
+        alt = None if alternatives is None or o == decided else alternatives[o]
+        _, zdist = predict(rl, f if alt is None else alt, o, action, rho, cfg)
         zd.append(np.clip(zdist / zdist.sum(), 1e-300, None))
     others = [o for o in range(len(zd)) if o != decided]
     if not others:
@@ -294,8 +312,11 @@ def choose_test(
     cfg: BeliefConfig,
     decided: int,
     uniform: float = MONITOR_UNIFORM,
+    alternatives: Sequence[np.ndarray | None] | None = None,
 ) -> tuple[int, list[float]]:
     """The candidate that best tests the decided object against the others (expected_llr; the
     first of ties), and all scores."""
-    scores = [expected_llr(rl, b, a, rho, cfg, decided, uniform) for a, rho in candidates]
+    scores = [
+        expected_llr(rl, b, a, rho, cfg, decided, uniform, alternatives) for a, rho in candidates
+    ]
     return first_best(scores), scores
