@@ -404,3 +404,33 @@ def test_identify_config_refuses_bad_detector_settings() -> None:
     with pytest.raises(ValueError, match="monitor_policy 'test' needs state 'ring'"):
         IdentifyConfig(monitor_policy="test", state="aspect", monitor=4)
     IdentifyConfig(state="aspect")  # no monitor: its policy does not matter
+
+
+@pytest.mark.slow
+def test_a_real_swap_episode_with_the_post_change_filter_leaves_identification_alone() -> None:
+    # The ARcube and the ARbox: the same views (hand-made models), rings of other widths, so
+    # the monitor maps the cube's bearing into the box's ring (-restart) or keeps the box's own.
+    lib = Library.build({o: _cycle_model([0, 1, 2, 3]) for o in ("ARcube", "ARbox")})
+    views = _cycle_model([0, 1, 2, 3])[0]
+    box_w = np.radians([44.0, 46.0] * 4)
+    box = Ring(views, tuple(float(v) for v in np.concatenate([[0.0], np.cumsum(box_w)[:-1]])), 0.02)
+    rings = RingLibrary(
+        lib, tuple(box if o == "ARbox" else _cycle_ring([0, 1, 2, 3]) for o in lib.objects)
+    )
+    from analyze.swap_filter import offsets
+
+    cube = lib.objects.index("ARcube")
+    assert offsets(rings, cube)[1 - cube] is not None  # a map: the post-change filter is used
+    out = {}
+    for f in ("own", "restart", "glr"):
+        cfg = IdentifyConfig(actions=("ORBIT",), budget=4, monitor=3, swap=True, swap_filter=f)
+        r = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARbox", rings=rings)
+        out[f] = r
+        assert r.episode["monitor_actions"] == 3
+        assert sum(row["phase"] == "monitor" for row in r.trace) == 3
+    ident = {f: [row for row in r.trace if row["phase"] != "monitor"] for f, r in out.items()}
+    assert ident["restart"] == ident["own"] == ident["glr"]
+    assert out["restart"].episode["decision"] == out["own"].episode["decision"]
+    with pytest.raises(ValueError, match="swap_filter"):
+        IdentifyConfig(swap_filter="always")
+    assert IdentifyConfig().swap_filter == "own"
