@@ -7,9 +7,10 @@ candidate set of (action, rho), or at random among them for the baseline, and st
 object reaches the threshold probability (0.95) or at the action budget.
 
 After the decision the robot carries on for --monitor actions (by default chosen to test the
-decision: --monitor-policy test, infogain or random) while a monitor asks whether another object
-now explains what it sees better than the decided one: every object keeps its own filter
-(analyze.belief.object_filters; the ring state's bearing filters), and
+decision: --monitor-policy test with --test-utility posterior; infogain or random) while a
+monitor asks whether another object now explains what it sees better than the decided one:
+every object keeps its own filter (analyze.belief.object_filters; the ring state's bearing
+filters; --swap-filter glr, the default, maps the decided one's into the near twins' rings), and
 Page's CUSUM of log p_o(z) - log p_decided(z) flags a swap when it passes `cusum_h` for some
 object o (default 4.0, chosen on root seed 0). The older detector (`--detector run`) flags
 `surprise_run` transitions in a row with p < `surprise_p` under the decided model alone; both
@@ -145,9 +146,16 @@ class IdentifyConfig:
     # Ring state: what each other object's CUSUM alternative predicts with. "own": its own
     # bearing filter, shaped by the whole pre-swap history of another object; "restart": a
     # post-change filter started from the decided object's bearing belief mapped into its ring
-    # (the swap leaves the bearing where it was), restarted whenever its CUSUM is back at 0
-    # (analyze.swap_filter; objects without a ring or a map keep their own).
-    swap_filter: str = "own"
+    # (the swap leaves the bearing where it was), restarted whenever its CUSUM is back at 0;
+    # "glr": one such filter per change time since the decision, S_o the largest sum
+    # (analyze.swap_filter; objects without a ring or a map keep their own). "glr" is the
+    # default since session 13c, with test_utility "posterior" (chosen together on design
+    # seeds 20-23: swaps within 3 108/120 against own + linear's 102/120, docs/objects.md).
+    swap_filter: str = "glr"
+    # Ring state, --monitor-policy test: how an action's evidence against each other object is
+    # valued (analyze.ring_belief.TEST_UTILITIES, monitor_score): "posterior" since session
+    # 13c, "linear" before.
+    test_utility: str = "posterior"
     surprise_p: float = 0.05
     surprise_run: int = 2
     belief: BeliefConfig = field(default_factory=BeliefConfig)
@@ -188,6 +196,11 @@ class IdentifyConfig:
             raise ValueError(
                 f"swap_filter must be one of {', '.join(swap_filter.SWAP_FILTERS)}, "
                 f"got {self.swap_filter!r}"
+            )
+        if self.test_utility not in ring_belief.TEST_UTILITIES:
+            raise ValueError(
+                f"test_utility must be one of {', '.join(ring_belief.TEST_UTILITIES)}, "
+                f"got {self.test_utility!r}"
             )
         if not self.cusum_h > 0.0:
             raise ValueError(f"cusum_h must be > 0, got {self.cusum_h!r}")
@@ -350,9 +363,16 @@ class _RingState:
     """analyze.ring_belief's per-object bearing (or aspect) filters and object weights."""
 
     def __init__(
-        self, rl: ring_belief.RingLibrary, z: str, cfg: BeliefConfig, localise: float
+        self,
+        rl: ring_belief.RingLibrary,
+        z: str,
+        cfg: BeliefConfig,
+        localise: float,
+        utility: str = "linear",
+        h: float = 4.0,
     ) -> None:
         self.rl, self.cfg, self.localise = rl, cfg, localise
+        self.utility, self.h = utility, h
         self.b, _ = ring_belief.initial(rl, z, cfg)
         # GRASP rhos tried since the last ORBIT: from the same place a grasp's outcome repeats
         # (the bearing, not a fresh draw in the aspect, decides it), so a repeat is no new
@@ -377,7 +397,14 @@ class _RingState:
     def marginal(self) -> np.ndarray:
         return self.b.weights
 
-    def choose(self, cands, decided: int | None, test: bool = False) -> tuple[int, list[float]]:
+    def choose(
+        self,
+        cands,
+        decided: int | None,
+        test: bool = False,
+        stat: np.ndarray | None = None,
+        since: np.ndarray | None = None,
+    ) -> tuple[int, list[float]]:
         weights = None
         if decided is not None:
             weights = monitor_weights(len(self.b.filters), decided)
@@ -386,7 +413,16 @@ class _RingState:
         if test and decided is not None:
             alt = None if self.post is None else self.post.filters
             best, gains = ring_belief.choose_test(
-                self.rl, self.b, [cands[i] for i in fresh], self.cfg, decided, alternatives=alt
+                self.rl,
+                self.b,
+                [cands[i] for i in fresh],
+                self.cfg,
+                decided,
+                alternatives=alt,
+                utility=self.utility,
+                stat=stat,
+                h=self.h,
+                since=since,
             )
         else:
             best, gains = ring_belief.choose(
@@ -450,7 +486,9 @@ def run_episode(
     robot = _Robot(hidden, seed)
     bcfg = cfg.belief
     if rings is not None:
-        state: _AspectState | _RingState = _RingState(rings, robot.aspect, bcfg, cfg.localise)
+        state: _AspectState | _RingState = _RingState(
+            rings, robot.aspect, bcfg, cfg.localise, cfg.test_utility, cfg.cusum_h
+        )
     else:
         state = _AspectState(lib, robot.aspect, bcfg)
     trace: list[dict] = []
@@ -479,7 +517,10 @@ def run_episode(
             frames.append((t, robot.rgb, robot.aspect, p.tolist()))
 
     def pick(
-        policy: str, decided: int | None = None
+        policy: str,
+        decided: int | None = None,
+        stat: np.ndarray | None = None,
+        since: np.ndarray | None = None,
     ) -> tuple[str, tuple[float, ...], float | None]:
         if robot.world.grasping:
             return "RELEASE", (), None
@@ -493,7 +534,7 @@ def run_episode(
         # each in the aspect (or bearing) its own filter believes.
         if policy == "test":
             assert isinstance(state, _RingState)
-            best, gains = state.choose(cands, decided, test=True)
+            best, gains = state.choose(cands, decided, test=True, stat=stat, since=since)
         else:
             best, gains = state.choose(cands, decided)
         return cands[best][0], cands[best][1], float(gains[best])
@@ -526,14 +567,18 @@ def run_episode(
     run, flag_delay = 0, None
     threshold = -math.log(cfg.surprise_p)
     stat = np.zeros(len(lib.objects))
+    # The log-likelihood ratio of each object against the decided one since the decision (its
+    # own filter's), for the test monitor's "posterior" weights.
+    since = np.zeros(len(lib.objects))
     if cfg.monitor and cfg.swap_filter != "own" and isinstance(state, _RingState):
         state.start_monitor(decision, every=cfg.swap_filter == "glr")
     for m in range(1, cfg.monitor + 1):
-        action, rho, _ = pick(cfg.monitor_policy, decision)
+        action, rho, _ = pick(cfg.monitor_policy, decision, stat, since)
         before = robot.aspect
         robot.act(action, rho)
         surp, log_ev = state.update(action, rho, robot.aspect, decision)
         stat = cusum_update(stat, log_ev, decision)
+        since = since + log_ev - log_ev[decision]
         if isinstance(state, _RingState):
             stat = state.monitor_stat(stat)
         t += 1
@@ -611,6 +656,7 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "detector": cfg.detector,
         "cusum_h": cfg.cusum_h,
         "swap_filter": cfg.swap_filter,
+        "test_utility": cfg.test_utility,
         "surprise_p": cfg.surprise_p,
         "surprise_run": cfg.surprise_run,
         "predictive": cfg.belief.predictive,
@@ -758,8 +804,18 @@ def add_command(subparsers) -> None:
         choices=swap_filter.SWAP_FILTERS,
         default=defaults.swap_filter,
         help="ring state: each other object's CUSUM alternative predicts with its own filter, "
-        "or (restart) with one started from the decided object's bearing at the decision and "
-        "restarted whenever its CUSUM is back at 0",
+        "with one started from the decided object's bearing at the decision and restarted "
+        "whenever its CUSUM is back at 0 (restart), or with one per change time (glr, default)",
+    )
+    parser.add_argument(
+        "--test-utility",
+        choices=ring_belief.TEST_UTILITIES,
+        default=defaults.test_utility,
+        help="--monitor-policy test: each other object's KL weighted half by its weight, half "
+        "uniformly (linear), with the uniform half reweighted by its evidence since the "
+        "decision (posterior, default), its CUSUM's expected progress to the alarm (progress), "
+        "log(1 + KL) (log), the smallest KL (maxmin), or the expected step under a blurred "
+        "bearing (robust)",
     )
     parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
     parser.add_argument("--db", type=Path, default=DEFAULT_DB)
@@ -795,6 +851,7 @@ def _run(args) -> int:
             detector=args.detector,
             cusum_h=args.cusum_threshold,
             swap_filter=args.swap_filter,
+            test_utility=args.test_utility,
             state=args.state,
             localise=args.localise,
             ring_noise=args.ring_noise,

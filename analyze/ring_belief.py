@@ -49,6 +49,18 @@ from learn.ring import (  # hold_kernel: the ring's sequence fit moves the beari
 )
 
 MONITOR_UNIFORM = 0.5  # the test monitor's uniform share over the other objects (expected_llr)
+# How the test monitor values an action's evidence against each other object o (monitor_score):
+# "linear" the weighted mean of KL(p_o || p_decided) (expected_llr, the default until session
+# 13c); "progress" the expected progress of o's CUSUM towards its alarm, the log-likelihood
+# ratio clipped at 0 below and at h above (evidence beyond the alarm is worth nothing);
+# "log" the weighted mean of log(1 + KL); "maxmin" the smallest KL over the others (the
+# action that best tests the hardest alternative); "posterior" the linear mean with the
+# uniform share reweighted by each object's evidence since the decision (the default since
+# session 13c); "robust" the expected step when the truth's bearing is less sure than o's
+# filter (ROBUST_SPREAD). docs/objects.md, session 13c, measures them.
+TEST_UTILITIES = ("linear", "progress", "log", "maxmin", "posterior", "robust")
+# rad: "robust"'s spread of the truth's bearing about an alternative's own filter (monitor_score)
+ROBUST_SPREAD = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -305,6 +317,119 @@ def expected_llr(
     return float(w @ kl)
 
 
+def _predicted_views(
+    rl: RingLibrary,
+    b: RingBelief,
+    action: str,
+    rho: Sequence[float],
+    cfg: BeliefConfig,
+    alternatives: Sequence[np.ndarray | None] | None,
+    decided: int,
+) -> list[np.ndarray]:
+    """p_o(z) after (action, rho) per object, as expected_llr predicts them (clipped > 0)."""
+    zd = []
+    for o, f in enumerate(b.filters):
+        alt = None if alternatives is None or o == decided else alternatives[o]
+        _, zdist = predict(rl, f if alt is None else alt, o, action, rho, cfg)
+        zd.append(np.clip(zdist / zdist.sum(), 1e-300, None))
+    return zd
+
+
+def monitor_score(
+    rl: RingLibrary,
+    b: RingBelief,
+    action: str,
+    rho: Sequence[float],
+    cfg: BeliefConfig,
+    decided: int,
+    utility: str = "linear",
+    stat: np.ndarray | None = None,
+    h: float = 4.0,
+    uniform: float = MONITOR_UNIFORM,
+    alternatives: Sequence[np.ndarray | None] | None = None,
+    since: np.ndarray | None = None,
+) -> float:
+    """How well (action, rho) tests the decided object against the others, by `utility`
+    (TEST_UTILITIES). "linear" is expected_llr. The others keep its weights w_o (half their
+    current weights, half uniform) except in "maxmin", which weighs none (a swap may bring
+    any), and in "posterior".
+
+    Why not linear: a tag look-alike whose views come in another order has a KL of several nats
+    at nearly every action, a near twin (the same views, other arc widths) a fraction of a nat
+    at a few; the sum is then ruled by the look-alike's variation, though nearly any action
+    catches it, and the twin is left untested. "progress" scores, per o, what the CUSUM needs:
+    E_{z ~ p_o}[min(h, max(0, S_o + LLR_o(z)))] - min(S_o, h), with LLR_o(z) = log p_o(z) -
+    log p_decided(z) and S_o the CUSUM now (`stat`, zeros if None): an alternative whose ratio
+    passes the distance still to go at every view is saturated, so the actions are told apart
+    by what they do for the others (S_o >= h: the alarm is raised, o adds nothing).
+
+    "posterior" keeps the linear KL but weighs o by (1 - u) p(o | history) + u e^{L_o} / n,
+    L_o = `since`, the log-likelihood ratio of o against the decided object since the decision
+    (zeros if None: then it equals "linear"). The uniform share u / n is the prior of "a swap
+    at the decision brought o"; e^{L_o} is that hypothesis's likelihood ratio, so the share is
+    the posterior of "o was swapped in" and the mix the posterior of which object is in front.
+    A look-alike that one monitor action has ruled out (L ~ -6 nats) stops ruling the sum,
+    while "linear" keeps u / n on it whatever the evidence; a suspect whose ratio grows is
+    tested harder. It takes the change at the decision, where the swap experiment puts it: a
+    monitor that ran long would want a prior over change times.
+
+    "robust" scores E_{z ~ p~_o}[LLR_o(z)] = KL(p~_o || p_d) - KL(p~_o || p_o), the expected
+    CUSUM step if the truth were o with its bearing ROBUST_SPREAD less sure than o's filter
+    says (p~_o: o's filter blurred by that much): aiming at a boundary o's filter places
+    wrongly by a few degrees costs instead of paying."""
+    if utility == "linear":
+        return expected_llr(rl, b, action, rho, cfg, decided, uniform, alternatives)
+    if utility not in TEST_UTILITIES:
+        raise ValueError(f"test utility must be one of {', '.join(TEST_UTILITIES)}")
+    zd = _predicted_views(rl, b, action, rho, cfg, alternatives, decided)
+    others = [o for o in range(len(zd)) if o != decided]
+    if not others:
+        return 0.0
+    logq = np.log(zd[decided])
+    llr = [np.log(zd[o]) - logq for o in others]
+    kl = np.array([float(zd[o] @ r) for o, r in zip(others, llr, strict=True)])
+    if utility == "maxmin":
+        return float(kl.min())
+    if utility == "robust":
+        gain = []
+        for o, r in zip(others, llr, strict=True):
+            if rl.rings[o] is None:
+                gain.append(float(zd[o] @ r))
+                continue
+            key = ("blur", ROBUST_SPREAD)
+            kf = rl.cache.get(key)
+            if kf is None:
+                kf = rl.cache[key] = np.fft.fft(orbit_kernel(0.0, rl.cells, extra=ROBUST_SPREAD))
+            f = (
+                alternatives[o]
+                if alternatives is not None and alternatives[o] is not None
+                else None
+            )
+            f = b.filters[o] if f is None else f
+            wide = np.clip(np.real(np.fft.ifft(np.fft.fft(f) * kf)), 0.0, None)
+            _, pz = predict(rl, wide / wide.sum(), o, action, rho, cfg)
+            gain.append(float((pz / pz.sum()) @ r))
+        post = b.weights[others] / b.weights[others].sum()
+        w = (1.0 - uniform) * post + uniform / len(others)
+        return float(w @ np.array(gain))
+    post = b.weights[others] / b.weights[others].sum()
+    if utility == "posterior":
+        lr = np.zeros(len(zd)) if since is None else np.asarray(since, float)
+        w = (1.0 - uniform) * post + uniform * np.exp(np.clip(lr[others], -50.0, 50.0)) / len(
+            others
+        )
+        return float(w @ kl)
+    w = (1.0 - uniform) * post + uniform / len(others)
+    if utility == "log":
+        return float(w @ np.log1p(np.maximum(kl, 0.0)))
+    s = np.zeros(len(zd)) if stat is None else np.asarray(stat, float)
+    gain = []
+    for o, r in zip(others, llr, strict=True):
+        now = float(s[o])  # past h the alarm is raised: nothing more to gain
+        gain.append(float(zd[o] @ (np.clip(now + r, 0.0, h) - now)) if now < h else 0.0)
+    return float(w @ np.array(gain))
+
+
 def choose_test(
     rl: RingLibrary,
     b: RingBelief,
@@ -313,10 +438,15 @@ def choose_test(
     decided: int,
     uniform: float = MONITOR_UNIFORM,
     alternatives: Sequence[np.ndarray | None] | None = None,
+    utility: str = "linear",
+    stat: np.ndarray | None = None,
+    h: float = 4.0,
+    since: np.ndarray | None = None,
 ) -> tuple[int, list[float]]:
-    """The candidate that best tests the decided object against the others (expected_llr; the
+    """The candidate that best tests the decided object against the others (monitor_score; the
     first of ties), and all scores."""
     scores = [
-        expected_llr(rl, b, a, rho, cfg, decided, uniform, alternatives) for a, rho in candidates
+        monitor_score(rl, b, a, rho, cfg, decided, utility, stat, h, uniform, alternatives, since)
+        for a, rho in candidates
     ]
     return first_best(scores), scores

@@ -422,15 +422,22 @@ def test_a_real_swap_episode_with_the_post_change_filter_leaves_identification_a
     cube = lib.objects.index("ARcube")
     assert offsets(rings, cube)[1 - cube] is not None  # a map: the post-change filter is used
     out = {}
-    for f in ("own", "restart", "glr"):
-        cfg = IdentifyConfig(actions=("ORBIT",), budget=4, monitor=3, swap=True, swap_filter=f)
+    runs = [(f, "linear") for f in ("own", "restart", "glr")]
+    runs += [("glr", u) for u in ("posterior", "progress", "maxmin")]  # the test utilities too
+    for f, u in runs:
+        cfg = IdentifyConfig(
+            actions=("ORBIT",), budget=4, monitor=3, swap=True, swap_filter=f, test_utility=u
+        )
         r = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARbox", rings=rings)
-        out[f] = r
+        out[f if u == "linear" else u] = r
         assert r.episode["monitor_actions"] == 3
         assert sum(row["phase"] == "monitor" for row in r.trace) == 3
     ident = {f: [row for row in r.trace if row["phase"] != "monitor"] for f, r in out.items()}
-    assert ident["restart"] == ident["own"] == ident["glr"]
+    assert all(v == ident["own"] for v in ident.values())
     assert out["restart"].episode["decision"] == out["own"].episode["decision"]
     with pytest.raises(ValueError, match="swap_filter"):
         IdentifyConfig(swap_filter="always")
-    assert IdentifyConfig().swap_filter == "own"
+    assert IdentifyConfig().swap_filter == "glr"
+    with pytest.raises(ValueError, match="test_utility"):
+        IdentifyConfig(test_utility="quadratic")
+    assert IdentifyConfig().test_utility == "posterior"

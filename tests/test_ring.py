@@ -387,3 +387,89 @@ def test_the_test_monitor_weighs_the_others_half_by_their_weights_half_alike() -
     assert rb.expected_llr(rl, b, *act, CFG, decided=cube, uniform=1.0) == pytest.approx(
         (kl[box] + kl[f]) / 2
     )
+
+
+# A near twin of the cube: one boundary 2 deg off (50 instead of 52). A look-alike with the
+# cube's views at its first four arcs and the last four in another order: told apart from the
+# cube by ~6 nats wherever the robot lands on its second half, by nothing on its first.
+TWIN = _ring([50, 40, 52, 38, 52, 38, 52, 38])
+HALF = _ring([52, 38, 52, 38, 52, 38, 52, 38], ["v0", "v1", "v2", "v3", "v6", "v7", "v4", "v5"])
+
+
+def _blob(centre_deg: float, sd_deg: float, cells: int = 360) -> np.ndarray:
+    d = (np.arange(cells) + 0.5 - centre_deg + 180) % 360 - 180
+    p = np.exp(-0.5 * (d / sd_deg) ** 2)
+    return p / p.sum()
+
+
+def _twin_and_half(ruled_out: float):
+    """Decided cube, the bearing known to 2 deg at 20 deg; the twin and HALF left, HALF's
+    weight and evidence since the decision down by `ruled_out` nats."""
+    rl = _library({"cube": CUBE, "twin": TWIN, "half": HALF})
+    cube, twin, half = (rl.lib.objects.index(o) for o in ("cube", "twin", "half"))
+    w = np.zeros(3)
+    w[[cube, twin, half]] = (0.96, 0.02, 0.02 * math.exp(-ruled_out))
+    b = rb.RingBelief(tuple(_blob(20, 2) for _ in range(3)), w / w.sum())
+    since = np.zeros(3)
+    since[half] = -ruled_out
+    return rl, b, since, cube, twin, half
+
+
+def test_the_monitor_score_linear_is_the_expected_llr_and_others_are_what_they_say() -> None:
+    rl, b, since, cube, twin, half = _twin_and_half(0.0)
+    cands = [("ORBIT", (math.radians(d),)) for d in range(-180, 180, 15)]
+    h = 4.0
+    for act in cands:
+        lin = rb.expected_llr(rl, b, *act, CFG, cube)
+        assert rb.monitor_score(rl, b, *act, CFG, cube) == lin  # bit for bit
+        # posterior weights with no evidence since the decision: the linear score
+        assert rb.monitor_score(rl, b, *act, CFG, cube, "posterior", since=since) == lin
+        zd = rb._predicted_views(rl, b, *act, CFG, None, cube)
+        llr = {o: np.log(zd[o]) - np.log(zd[cube]) for o in (twin, half)}
+        kl = {o: float(zd[o] @ llr[o]) for o in (twin, half)}
+        assert rb.monitor_score(rl, b, *act, CFG, cube, "maxmin") == pytest.approx(min(kl.values()))
+        # progress: at S = 0 the clipped ratio; an alternative already past h adds nothing
+        stat = np.zeros(3)
+        stat[half] = 5.0
+        prog = rb.monitor_score(rl, b, *act, CFG, cube, "progress", stat=stat, h=h)
+        wt = 0.5 * b.weights[twin] / (1 - b.weights[cube]) + 0.25
+        assert prog == pytest.approx(wt * float(zd[twin] @ np.clip(llr[twin], 0, h)))
+        assert prog <= wt * h
+        # robust: the expected ratio when the truth's bearing is blurred by ROBUST_SPREAD
+        kern = orbit_kernel(0.0, rl.cells, extra=rb.ROBUST_SPREAD)
+        wide = {
+            o: np.clip(np.real(np.fft.ifft(np.fft.fft(b.filters[o]) * np.fft.fft(kern))), 0, None)
+            for o in (twin, half)
+        }
+        exp_step = []
+        for o in (twin, half):
+            _, pz = rb.predict(rl, wide[o] / wide[o].sum(), o, *act, CFG)
+            exp_step.append(float((pz / pz.sum()) @ llr[o]))
+        wts = 0.5 * b.weights[[twin, half]] / (1 - b.weights[cube]) + 0.25
+        assert rb.monitor_score(rl, b, *act, CFG, cube, "robust") == pytest.approx(
+            float(wts @ np.array(exp_step))
+        )
+    assert rb.choose_test(rl, b, cands, CFG, cube) == rb.choose_test(
+        rl, b, cands, CFG, cube, utility="linear"
+    )
+    with pytest.raises(ValueError, match="test utility"):
+        rb.monitor_score(rl, b, *cands[0], CFG, cube, "quadratic")
+
+
+def test_posterior_weights_test_the_near_twin_once_the_look_alike_is_ruled_out() -> None:
+    # The monitor's first action ruled HALF out (6 nats against it). The linear score keeps
+    # a quarter of its weight on HALF whatever the evidence (the uniform share) and aims where
+    # HALF's views differ, which tells the twin nothing; with the weights of the evidence since
+    # the decision it aims at the one boundary where the cube and the twin differ.
+    rl, b, since, cube, twin, half = _twin_and_half(6.0)
+    cands = [("ORBIT", (math.radians(d),)) for d in range(-180, 180, 5)]
+
+    def twin_kl(i: int) -> float:
+        zd = rb._predicted_views(rl, b, *cands[i], CFG, None, cube)
+        return float(zd[twin] @ np.log(zd[twin] / zd[cube]))
+
+    best_kl = max(twin_kl(i) for i in range(len(cands)))
+    lin, _ = rb.choose_test(rl, b, cands, CFG, cube)
+    post, _ = rb.choose_test(rl, b, cands, CFG, cube, utility="posterior", since=since)
+    assert twin_kl(lin) < 0.01 < 0.2 < twin_kl(post) == pytest.approx(best_kl)
+    assert 46 <= 20 + math.degrees(cands[post][1][0]) <= 54  # at the twin's 50-deg boundary
