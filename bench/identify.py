@@ -1,6 +1,8 @@
 """Identification action cost against a collect action, measured side by side.
 
-Run as `python -m bench.identify --models data/models [--steps 40] [--episodes 4]`. Times
+Run as `python -m bench.identify --models data/models [--steps 40] [--episodes 4]
+[--identify-args "--test-utility linear --swap-filter own"]` (extra identify options, to time
+another monitor side by side). Times
 `python -m collect --steps N --no-recording` and `python -m analyze identify --episodes E
 --monitor 4 --no-recording` (infogain) in turn, each less the interpreter start-up and imports,
 divided by the actions each executed; prints both and their ratio. Both use the real world and
@@ -11,6 +13,7 @@ of every candidate, the collector adds learning and the Parquet writes.
 from __future__ import annotations
 
 import argparse
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -33,6 +36,7 @@ def main() -> None:
     parser.add_argument("--models", type=Path, default=DEFAULT_LIBRARY)
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--identify-args", default="", help="extra `analyze identify` options")
     args = parser.parse_args()
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -52,6 +56,7 @@ def main() -> None:
             [py, "-m", "analyze", "identify", "--models", str(args.models)]
             + ["--episodes", str(args.episodes), "--monitor", "4", "--no-recording", "--quiet"]
             + ["--out", str(out), "--db", str(tmp / "bench.duckdb")]
+            + shlex.split(args.identify_args)
         )
         trace = read_table(out, "belief_trace", schema=_trace_schema())
         identify_actions = sum(1 for a in trace.column("action").to_pylist() if a is not None)
