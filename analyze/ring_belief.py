@@ -302,11 +302,7 @@ def expected_llr(
     CUSUM of o grows by log p_o(z) - log p_decided(z) per step, whose expectation when o is
     in front of the robot is that KL, and whose expectation when the decided object still is,
     -KL(p_decided || p_o), pulls the statistic back down."""
-    zd = []
-    for o, f in enumerate(b.filters):
-        alt = None if alternatives is None or o == decided else alternatives[o]
-        _, zdist = predict(rl, f if alt is None else alt, o, action, rho, cfg)
-        zd.append(np.clip(zdist / zdist.sum(), 1e-300, None))
+    zd = _predicted_views(rl, b, action, rho, cfg, alternatives, decided)
     others = [o for o in range(len(zd)) if o != decided]
     if not others:
         return 0.0
@@ -326,7 +322,8 @@ def _predicted_views(
     alternatives: Sequence[np.ndarray | None] | None,
     decided: int,
 ) -> list[np.ndarray]:
-    """p_o(z) after (action, rho) per object, as expected_llr predicts them (clipped > 0)."""
+    """p_o(z) after (action, rho) per object (clipped > 0): each from its own filter or, where
+    `alternatives[o]` is given (never for the decided object), from that one."""
     zd = []
     for o, f in enumerate(b.filters):
         alt = None if alternatives is None or o == decided else alternatives[o]
