@@ -62,7 +62,7 @@ from learn.forward import COUNTS, PREDICTIVES
 
 POLICIES = ("infogain", "random")
 # The monitor's: also "test" (ring state): the candidate with the largest expected CUSUM step
-# were the object another one (analyze.ring_belief.expected_llr).
+# were the object another one (analyze.ring_belief.monitor_score).
 MONITOR_POLICIES = (*POLICIES, "test")
 STATES = ("aspect", "ring")
 DETECTORS = ("cusum", "run")
@@ -379,7 +379,7 @@ class _RingState:
         # evidence and no candidate; the models' edges would count it again as independent.
         self.tried: set[tuple[float, ...]] = set()
         self.repeat = False
-        # The swap monitor's post-change filters (--swap-filter restart), from the decision on.
+        # The swap monitor's post-change filters (--swap-filter restart|glr), from the decision on.
         self.post: swap_filter.PostChange | None = None
 
     def start_monitor(self, decided: int, every: bool) -> None:

@@ -308,9 +308,26 @@ def expected_llr(
         return 0.0
     q = zd[decided]
     kl = np.array([float(zd[o] @ (np.log(zd[o]) - np.log(q))) for o in others])
+    return float(_others_weights(b, others, uniform) @ kl)
+
+
+def _others_weights(
+    b: RingBelief, others: Sequence[int], uniform: float, share: np.ndarray | float = 1.0
+) -> np.ndarray:
+    """The test monitor's weights of the other objects: (1 - uniform) times their current
+    weights (renormalised) plus the uniform share, each object's part of it scaled by `share`
+    ("posterior": its likelihood ratio since the decision)."""
     post = b.weights[others] / b.weights[others].sum()
-    w = (1.0 - uniform) * post + uniform / len(others)
-    return float(w @ kl)
+    return (1.0 - uniform) * post + uniform * share / len(others)
+
+
+def _filter_of(
+    b: RingBelief, o: int, alternatives: Sequence[np.ndarray | None] | None, decided: int
+) -> np.ndarray:
+    """Object o's bearing filter for a prediction: its own, or `alternatives[o]` where given
+    (the monitor's post-change filter; never for the decided object)."""
+    alt = None if alternatives is None or o == decided else alternatives[o]
+    return b.filters[o] if alt is None else alt
 
 
 def _predicted_views(
@@ -325,9 +342,8 @@ def _predicted_views(
     """p_o(z) after (action, rho) per object (clipped > 0): each from its own filter or, where
     `alternatives[o]` is given (never for the decided object), from that one."""
     zd = []
-    for o, f in enumerate(b.filters):
-        alt = None if alternatives is None or o == decided else alternatives[o]
-        _, zdist = predict(rl, f if alt is None else alt, o, action, rho, cfg)
+    for o in range(len(b.filters)):
+        _, zdist = predict(rl, _filter_of(b, o, alternatives, decided), o, action, rho, cfg)
         zd.append(np.clip(zdist / zdist.sum(), 1e-300, None))
     return zd
 
@@ -397,26 +413,16 @@ def monitor_score(
             kf = rl.cache.get(key)
             if kf is None:
                 kf = rl.cache[key] = np.fft.fft(orbit_kernel(0.0, rl.cells, extra=ROBUST_SPREAD))
-            f = (
-                alternatives[o]
-                if alternatives is not None and alternatives[o] is not None
-                else None
-            )
-            f = b.filters[o] if f is None else f
+            f = _filter_of(b, o, alternatives, decided)
             wide = np.clip(np.real(np.fft.ifft(np.fft.fft(f) * kf)), 0.0, None)
             _, pz = predict(rl, wide / wide.sum(), o, action, rho, cfg)
             gain.append(float((pz / pz.sum()) @ r))
-        post = b.weights[others] / b.weights[others].sum()
-        w = (1.0 - uniform) * post + uniform / len(others)
-        return float(w @ np.array(gain))
-    post = b.weights[others] / b.weights[others].sum()
+        return float(_others_weights(b, others, uniform) @ np.array(gain))
     if utility == "posterior":
         lr = np.zeros(len(zd)) if since is None else np.asarray(since, float)
-        w = (1.0 - uniform) * post + uniform * np.exp(np.clip(lr[others], -50.0, 50.0)) / len(
-            others
-        )
-        return float(w @ kl)
-    w = (1.0 - uniform) * post + uniform / len(others)
+        share = np.exp(np.clip(lr[others], -50.0, 50.0))
+        return float(_others_weights(b, others, uniform, share) @ kl)
+    w = _others_weights(b, others, uniform)
     if utility == "log":
         return float(w @ np.log1p(np.maximum(kl, 0.0)))
     s = np.zeros(len(zd)) if stat is None else np.asarray(stat, float)

@@ -31,6 +31,7 @@ import numpy as np
 
 from analyze.belief import BeliefConfig, floored
 from analyze.ring_belief import RingBelief, RingLibrary, filter_update
+from atglab.angles import circular_mean, wrap_scalar
 from learn.ring import Ring
 
 SWAP_FILTERS = ("own", "restart", "glr")
@@ -53,10 +54,6 @@ def one_face_centres(ring: Ring) -> dict[str, float]:
     return out
 
 
-def _wrap(x: float) -> float:
-    return float(np.mod(x + math.pi, 2 * math.pi) - math.pi)
-
-
 def ring_offset(src: Ring | None, dst: Ring | None, agree: float = AGREE) -> float | None:
     """The offset (rad, in [-pi, pi)) with phi_dst = phi_src + offset, from the one-face arcs
     the two rings share; None without a ring, a shared one-face arc or a majority."""
@@ -66,15 +63,15 @@ def ring_offset(src: Ring | None, dst: Ring | None, agree: float = AGREE) -> flo
     shared = [label for label in src.labels if label in a and label in b]
     if not shared:
         return None
-    diffs = [_wrap(b[label] - a[label]) for label in shared]
+    diffs = [wrap_scalar(b[label] - a[label]) for label in shared]
     best: list[float] = []
     for d in diffs:  # the largest group agreeing with one of them (the first of ties)
-        group = [e for e in diffs if abs(_wrap(e - d)) <= agree]
+        group = [e for e in diffs if abs(wrap_scalar(e - d)) <= agree]
         if len(group) > len(best):
             best = group
     if 2 * len(best) <= len(diffs):
         return None
-    return _wrap(math.atan2(sum(math.sin(e) for e in best), sum(math.cos(e) for e in best)))
+    return circular_mean(np.array(best))
 
 
 def map_bearing(f: np.ndarray, offset: float) -> np.ndarray:
