@@ -116,7 +116,11 @@ class PostChange:
             else:
                 s = np.array([h[1] for h in hyps])
                 w = np.exp(s - s.max())
-                out.append(sum(wk * h[0] for wk, h in zip(w / w.sum(), hyps, strict=True)))
+                # Summed term by term from zeros, as sum() does from 0: the same bits, typed.
+                mix = np.zeros_like(hyps[0][0])
+                for wk, h in zip(w / w.sum(), hyps, strict=True):
+                    mix = mix + wk * h[0]
+                out.append(mix)
         return tuple(out)
 
 
