@@ -1,6 +1,8 @@
 # The experiment end to end (docs/results.md): ground truth, every trial as its own run
 # (collect -> transform -> learn), then Table I and the figures. All numbers live in params.yaml.
-# `dvc repro` runs it offline with the local cache (.dvc/cache); `dvc repro --dry` lists it.
+# `dvc repro` runs it offline with the local cache (.dvc/cache). `dvc repro --dry --force` lists
+# every stage's command in a fresh clone (dvc 3.67's plain `--dry` hashes the dependencies that
+# earlier stages have not built yet, and fails on them); plain `--dry` works once the pipeline ran.
 #
 # A run folder data/runs/dvc-POLICY-ACTIONS-tK is shared by three stages, each owning its own
 # subfolders (dvc outputs must not overlap): collect the raw tables and the manifest, transform

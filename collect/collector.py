@@ -22,7 +22,7 @@ from atglab.objects import get_object
 from atglab.parts import part_path, read_part
 from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
-from collect.background import lower_priority
+from collect import background
 from collect.checks import check_config
 from collect.logbook import RAW_TABLES, RunDir, RunError, state_to_json
 from collect.recorder import RecordingWriter
@@ -263,8 +263,9 @@ class SegmentLog:
         if self._pending.experiences:
             self._commit(self._pending)
             self._pending = StepRows()
-        for future in self._commits:
-            future.result()
+        with background.waiting():
+            for future in self._commits:
+                future.result()
         self._commits = []
 
     def _commit(self, rows: StepRows) -> None:
@@ -315,7 +316,8 @@ class SegmentLog:
         # The worker runs at background priority; bound how far it may fall behind (each
         # segment in flight holds its frames' raw images) by waiting for the one before last.
         while len([f for f in self._commits if not f.done()]) >= MAX_SEGMENTS_IN_FLIGHT:
-            next(f for f in self._commits if not f.done()).result()
+            with background.waiting():
+                next(f for f in self._commits if not f.done()).result()
         self._commits.append(self._worker.submit(write))
 
 
@@ -325,6 +327,7 @@ def collect_run(request: RunRequest) -> RunOutcome:
     Everything is checked (config, folder, lock, a resumed run's parts) and the world and learner
     are built before the first write; SIGINT/SIGTERM from the start on end the run cleanly."""
     check_config(request.config)
+    background.policy()  # a bad ATGLAB_BACKGROUND fails here, before anything is written
     run = RunDir(request.out)
     with _StopFlag() as stop, run.lock(create=not request.resume):
         manifest, committed = check_run(request, run)
@@ -366,7 +369,7 @@ def _collect(
     # One worker thread, FIFO: it encodes each step's PNGs while the next action simulates, then
     # runs each segment's commit after that segment's encodings, so commits keep their order.
     worker = ThreadPoolExecutor(
-        max_workers=1, thread_name_prefix="collect-io", initializer=lower_priority
+        max_workers=1, thread_name_prefix="collect-io", initializer=background.lower_priority
     )
     recorder = RecordingWriter() if request.recording else None
     try:

@@ -30,7 +30,7 @@ from typing import Any, BinaryIO
 
 from atglab.errors import AtgError
 from atglab.processes import die_with
-from collect.background import lower_priority
+from collect import background
 
 _PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the child imports this very code
 
@@ -54,6 +54,7 @@ class RecordingWriter:
             stdout=subprocess.PIPE,
             env=env,
         )
+        background.register_process(self._child)  # boosted while the collector waits on it
         self._lock = threading.Lock()
 
     def write(self, path: Path, run_id: str, *args: Any, **kwargs: Any) -> None:
@@ -121,7 +122,7 @@ def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     die_with(int(sys.argv[1]))  # a writer of a dead collector could race its --resume
-    lower_priority()
+    background.lower_priority()
     # Replies go out on a copy of stdout; anything a library prints goes to stderr instead.
     replies = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
