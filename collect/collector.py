@@ -17,7 +17,7 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.config_io import differences, to_dict
-from atglab.manifest import Manifest
+from atglab.manifest import MANIFEST, Manifest
 from atglab.objects import get_object
 from atglab.parts import part_path, read_part
 from atglab.schemas import SCHEMA_VERSION, TABLES
@@ -168,11 +168,19 @@ def check_run(
     `committed` holds the committed `experiences` (the parts are verified one at a time)."""
     fresh = manifest_for(request, learner)
     if not request.resume:
-        if run.path.exists() and any(run.path.iterdir()) and not request.force:
-            raise RunError(
-                f"{run.path}: run exists; pass --resume to continue it or --force to overwrite it"
-            )
+        if run.holds_a_run():
+            if not request.force:
+                raise RunError(
+                    f"{run.path}: run exists; pass --resume to continue it or --force to "
+                    "overwrite it"
+                )
+            if not run.manifest_path.is_file():  # checked before anything is deleted
+                raise RunError(
+                    f"{run.path}: not a run folder (no {MANIFEST}); --force replaces only a run"
+                )
         return fresh, None
+    if not run.holds_a_run():
+        return fresh, None  # killed before its first manifest: nothing committed, start over
     manifest = run.read_manifest()
     diff = differences(manifest.identity(), fresh.identity())
     if diff:
@@ -191,14 +199,11 @@ def start_run(request: RunRequest, run: RunDir, manifest: Manifest) -> None:
             run.remove_orphans(manifest)
             run.remove_derived()
         return
-    if run.path.exists() and request.force:
-        _clear(run.path)
+    if run.holds_a_run():  # checked: a run, and --force
+        run.clear()
+    elif run.path.is_dir():
+        run.remove_temporaries()  # a first commit killed before its manifest's rename
     run.write_manifest(manifest)
-
-
-def _clear(path: Path) -> None:
-    for child in sorted(path.rglob("*"), reverse=True):
-        child.unlink() if child.is_file() or child.is_symlink() else child.rmdir()
 
 
 class SegmentLog:

@@ -18,6 +18,7 @@ import fcntl
 import json
 import os
 import re
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -41,7 +42,14 @@ from atglab.schemas import TABLES
 
 # Tables (and learn's graph folder) derived from the raw ones; a resumed run makes them stale.
 DERIVED = (*(t for t in TABLES if t not in RAW_TABLES), "atg")
-_INDEXED = re.compile(r"^(?:part|recording|state)-(\d{5})\.")
+# The files a commit writes (and their temporaries: a killed writer's leftovers); nothing else
+# in a run folder is the collector's, and nothing else is ever deleted.
+_INDEXED = re.compile(r"^(?:part-(\d{5})\.parquet|recording-(\d{5})\.rrd|state-(\d{5})\.json)$")
+_TEMPORARY = re.compile(
+    r"^\.(?:part-\d{5}\.parquet|recording-\d{5}\.rrd|state-\d{5}\.json|manifest\.json)\.tmp$"
+)
+# What the derivers (transform, learn replay) write into their folders.
+_DERIVED_FILE = re.compile(r"^\.?(?:part-\d{5}\.parquet|[a-z]+\.(?:json|dot))(?:\.tmp)?$")
 
 
 class RunError(AtgError, ValueError):
@@ -156,31 +164,62 @@ class RunDir:
 
     def remove_derived(self) -> list[Path]:
         """Delete the tables derived from this run (transform, learn replay): a resumed run
-        changes what they were derived from."""
+        changes what they were derived from. Only the derivers' own files go; a folder that is
+        a symlink loses the link, never what it points to; other files stay where they are."""
         removed = []
         for name in DERIVED:
             folder = self.path / name
-            if folder.is_dir():
-                for path in sorted(folder.rglob("*"), reverse=True):
-                    path.rmdir() if path.is_dir() else path.unlink()
-                    removed.append(path)
-                folder.rmdir()
+            if folder.is_symlink():
+                folder.unlink()
+                removed.append(folder)
+            elif folder.is_dir():
+                removed += _remove_matching(folder, _DERIVED_FILE)
         return removed
 
     def remove_orphans(self, manifest: Manifest) -> list[Path]:
-        """Delete what an interrupted commit left past the manifest's last segment."""
+        """Delete what an interrupted commit left past the manifest's last segment, and the
+        temporaries of killed writes; nothing else (a user's `part-00007.parquet.bak` stays)."""
         removed = []
         folders = [self.path / name for name in RAW_TABLES] + [self.path / "checkpoints", self.path]
         for folder in folders:
-            if not folder.is_dir():
+            if folder.is_symlink() or not folder.is_dir():
                 continue
             for path in folder.iterdir():
                 match = _INDEXED.match(path.name)
-                stale_tmp = path.name.startswith(".") and path.name.endswith(".tmp")
-                if stale_tmp or (match and int(match.group(1)) >= manifest.segments):
+                index = None if match is None else int(next(g for g in match.groups() if g))
+                if path.is_symlink() or not path.is_file():
+                    continue
+                orphan = index is not None and index >= manifest.segments
+                if orphan or _TEMPORARY.match(path.name):
                     path.unlink()
                     removed.append(path)
         return removed
+
+    def holds_a_run(self) -> bool:
+        """Whether the folder holds anything but the temporaries of a killed first commit
+        (a run folder whose first manifest never reached its name is still empty)."""
+        if not self.path.is_dir():
+            return False
+        return any(not _TEMPORARY.match(p.name) for p in self.path.iterdir())
+
+    def remove_temporaries(self) -> None:
+        """Delete the temporaries a killed write left in the folder itself."""
+        for path in self.path.iterdir():
+            if _TEMPORARY.match(path.name) and path.is_file() and not path.is_symlink():
+                path.unlink()
+
+    def clear(self) -> None:
+        """Empty a run folder (for --force): only a folder with a manifest is a run, and a
+        symlink inside it is removed, never followed."""
+        if not self.manifest_path.is_file():
+            raise RunError(
+                f"{self.path}: not a run folder (no {MANIFEST}); --force replaces only a run"
+            )
+        for child in self.path.iterdir():
+            if child.is_dir() and not child.is_symlink():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
 
     def read_checkpoint(self, segment: int) -> dict[str, Any]:
         path = self.checkpoint_path(segment)
@@ -196,3 +235,25 @@ def state_to_json(state: dict[str, Any]) -> dict[str, Any]:
     for key, value in state.items():
         out[key] = value.tolist() if isinstance(value, np.ndarray) else value
     return out
+
+
+def _remove_matching(folder: Path, pattern: re.Pattern[str]) -> list[Path]:
+    """Delete the files under `folder` whose names match, then the folders left empty; never
+    through a symlink."""
+    removed = []
+    for root, dirs, files in os.walk(folder, topdown=False, followlinks=False):
+        here = Path(root)
+        for name in files:
+            path = here / name
+            if pattern.match(name) and not path.is_symlink():
+                path.unlink()
+                removed.append(path)
+        for name in dirs:
+            path = here / name
+            if not path.is_symlink() and not any(path.iterdir()):
+                path.rmdir()
+                removed.append(path)
+    if not any(folder.iterdir()):
+        folder.rmdir()
+        removed.append(folder)
+    return removed
