@@ -11,15 +11,18 @@ read-only and gives DuckDB no file access outside the runs folder (`enable_exter
 from __future__ import annotations
 
 import argparse
+import errno
 import math
 import re
 import sys
+import tempfile
+import threading
 from pathlib import Path
 
 import duckdb
 import pyarrow as pa
 
-from atglab.argtypes import non_negative_int
+from atglab.argtypes import non_negative_int, positive_float
 from atglab.errors import AtgError
 from atglab.views import (
     DEFAULT_DB,
@@ -33,9 +36,21 @@ from atglab.views import (
     view_folders,
 )
 
-__all__ = ["SqlRefused", "add_views", "check_read_only", "format_table", "query", "refresh_views"]
+__all__ = [
+    "SqlRefused",
+    "SqlTimeout",
+    "add_views",
+    "check_read_only",
+    "format_table",
+    "query",
+    "refresh_views",
+]
 
 MAX_CELL = 48  # characters shown of one cell
+DEFAULT_TIMEOUT = (
+    300.0  # s: a cross join of every frame of every run is stopped, a real query is not
+)
+_READ_ONLY = {errno.EROFS, errno.EACCES, errno.EPERM}
 
 
 MAX_LIST = 6  # list items shown of one cell
@@ -49,6 +64,10 @@ _EXPLAIN = re.compile(r"^\s*EXPLAIN\s+(?:ANALYZE\s+)?(?P<inner>.*)$", re.IGNOREC
 
 class SqlRefused(AtgError):
     """The SQL is not one read-only query."""
+
+
+class SqlTimeout(AtgError):
+    """The query ran longer than its time limit and was interrupted."""
 
 
 def check_read_only(sql: str) -> None:
@@ -70,18 +89,57 @@ def check_read_only(sql: str) -> None:
         )
 
 
-def query(sql: str, db_path: Path = DEFAULT_DB) -> pa.Table:
+class Cancel:
+    """Interrupts a query from another thread (Ctrl-C) or after a time limit."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._con: duckdb.DuckDBPyConnection | None = None
+        self.cancelled = False
+
+    def attach(self, con: duckdb.DuckDBPyConnection | None) -> None:
+        with self._lock:
+            if self.cancelled and con is not None:
+                raise KeyboardInterrupt
+            self._con = con
+
+    def cancel(self) -> None:
+        with self._lock:
+            self.cancelled = True
+            if self._con is not None:
+                self._con.interrupt()
+
+
+def query(
+    sql: str, db_path: Path = DEFAULT_DB, timeout: float | None = None, cancel: Cancel | None = None
+) -> pa.Table:
     """The result of the read-only query `sql` against the database, as an Arrow table.
 
-    DuckDB may read files under the runs folder the views were built from, nothing else."""
+    DuckDB may read files under the runs folder the views were built from, nothing else. After
+    `timeout` seconds the query is interrupted (SqlTimeout); `cancel.cancel()` from another
+    thread interrupts it too (KeyboardInterrupt)."""
     check_read_only(sql)
     db_path = Path(db_path)
     if not db_path.exists():
         raise FileNotFoundError(f"{db_path}: no database; refresh_views() creates it")
+    cancel = cancel or Cancel()
     with connect(db_path, read_only=True) as con:
         _sandbox(con, _readable_folders(con))
-        relation = con.sql(sql)
-        return relation.to_arrow_table() if relation is not None else pa.table({})
+        timer = threading.Timer(timeout, cancel.cancel) if timeout is not None else None
+        cancel.attach(con)
+        try:
+            if timer is not None:
+                timer.start()
+            relation = con.sql(sql)
+            return relation.to_arrow_table() if relation is not None else pa.table({})
+        except duckdb.InterruptException:
+            if timer is not None and not timer.is_alive():
+                raise SqlTimeout(f"the query ran longer than {timeout:g} s (--timeout)") from None
+            raise KeyboardInterrupt from None
+        finally:
+            if timer is not None:
+                timer.cancel()
+            cancel.attach(None)
 
 
 def _readable_folders(con: duckdb.DuckDBPyConnection) -> list[str]:
@@ -141,21 +199,69 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--max-rows", type=non_negative_int, default=50, help="rows to print at most (>= 0)"
     )
+    parser.add_argument(
+        "--timeout",
+        type=positive_float,
+        default=DEFAULT_TIMEOUT,
+        help=f"seconds a query may run before it is interrupted (default {DEFAULT_TIMEOUT:g})",
+    )
     parser.set_defaults(run=_run_command)
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    # The refresh and the query run on a worker thread: this one stays free to answer Ctrl-C
+    # at once, which a thread inside a DuckDB call does not.
+    cancel = Cancel()
+    outcome: list[pa.Table | BaseException] = []
+    finished = threading.Event()  # not Thread.join: a join cut short by Ctrl-C returns early
+
+    def work() -> None:
+        try:
+            outcome.append(_refresh_and_query(args, cancel))
+        except BaseException as exc:  # handed to this thread
+            outcome.append(exc)
+        finally:
+            finished.set()
+
+    threading.Thread(target=work, name="analyze-sql", daemon=True).start()
+    try:
+        while not finished.wait(0.05):
+            pass
+    except KeyboardInterrupt:
+        cancel.cancel()
+        finished.wait()
+        # The interrupted query's DuckDB objects live on in its traceback; dropped now, they
+        # are freed before the interpreter exits.
+        outcome.clear()
+        raise
+    result = outcome[0]
+    if isinstance(result, BaseException):
+        raise result
+    print(format_table(result, args.max_rows))
+    return 0
+
+
+def _refresh_and_query(args: argparse.Namespace, cancel: Cancel) -> pa.Table:
+    def warn(message: str) -> None:
+        print(f"analyze sql: warning: {message}", file=sys.stderr)
+
     try:
         check_read_only(args.sql)  # refuse before touching anything
-        refresh_views(
-            args.db, args.runs, warn=lambda m: print(f"analyze sql: warning: {m}", file=sys.stderr)
-        )
-        result = query(args.sql, args.db)
+        try:
+            refresh_views(args.db, args.runs, warn=warn)
+        except OSError as exc:
+            if exc.errno not in _READ_ONLY:
+                raise
+            # A read-only archive: the views are built where they can be, and queried there.
+            warn(f"{args.db}: cannot be written ({exc.strerror}); the views are built elsewhere")
+            with tempfile.TemporaryDirectory() as scratch:
+                db = Path(scratch) / "atg.duckdb"
+                refresh_views(db, args.runs, warn=warn)
+                return query(args.sql, db, args.timeout, cancel)
+        return query(args.sql, args.db, args.timeout, cancel)
     except duckdb.Error as exc:
         # DuckDB messages span several lines (the SQL with a caret); the first says what failed.
         raise AtgError(str(exc).strip().splitlines()[0]) from exc
-    print(format_table(result, args.max_rows))
-    return 0
 
 
 def _is_numeric(type_: pa.DataType) -> bool:

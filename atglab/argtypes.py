@@ -1,8 +1,9 @@
-"""The argparse types every CLI shares: whole numbers in a range, naming what was wrong."""
+"""The argparse types every CLI shares: numbers in a range, naming what was wrong."""
 
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 
 
@@ -25,3 +26,14 @@ def int_in(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
 
 positive_int = int_in(1)
 non_negative_int = int_in(0)
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import duckdb
 
-from atglab.errors import one_line
+from atglab.errors import AtgError, one_line
 from atglab.manifest import MANIFEST
 from atglab.parts import RAW_TABLES, TableError, check_part, committed_parts, part_index
 from atglab.schemas import TABLES
@@ -45,6 +45,7 @@ DEFAULT_RUNS = Path("data/runs")
 STORAGE_VERSION = "v1.0.0"  # the oldest format DuckDB writes: any client since 1.0 reads it
 
 
+_DUCKDB_MAGIC = b"DUCK"  # bytes 8-11 of every DuckDB database file
 _LOCK_RETRIES = 50
 
 
@@ -112,6 +113,7 @@ def refresh_views(
     """Rewrite the database with one view per table that has at least one part; return their
     names. A view over no files fails when queried, so tables without parts get no view."""
     db_path = Path(db_path)
+    check_replaceable(db_path)
     catalog = scan_runs(runs_root)
     for message in catalog.skipped:
         warn(message)
@@ -119,6 +121,8 @@ def refresh_views(
     db_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = db_path.parent / f".{db_path.name}.{os.getpid()}.tmp"
     _remove_db(tmp)
+    tmp.touch()  # a folder that cannot be written fails here, as an OSError, before DuckDB
+    tmp.unlink()
     created = []
     try:
         con = duckdb.connect(str(tmp), config={"storage_compatibility_version": STORAGE_VERSION})
@@ -212,6 +216,24 @@ def has_macro(con: duckdb.DuckDBPyConnection, name: str) -> bool:
     ).fetchone()
     assert row is not None  # count(*) returns one row
     return bool(row[0])
+
+
+def check_replaceable(db_path: Path) -> None:
+    """Raise AtgError unless `db_path` is absent or a DuckDB database: a refresh replaces the
+    file, and must never replace anything else (a mistyped `--db notes.txt`)."""
+    if not db_path.exists() and not db_path.is_symlink():
+        return
+    if not db_path.is_file():
+        raise AtgError(f"{db_path}: exists and is not a database file; not replaced")
+    try:
+        with open(db_path, "rb") as fh:
+            header = fh.read(12)
+    except OSError as exc:
+        raise AtgError(
+            f"{db_path}: cannot read it to check it is a database ({exc.strerror})"
+        ) from exc
+    if header[8:12] != _DUCKDB_MAGIC:
+        raise AtgError(f"{db_path}: exists and is not a DuckDB database; not replaced")
 
 
 def _kept_from(db_path: Path, warn: Callable[[str], None]) -> tuple[dict[str, str], list[str]]:

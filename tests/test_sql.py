@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import duckdb
@@ -338,3 +341,84 @@ def test_views_of_other_modules_survive_a_refresh_and_read_their_folder(
     assert query("SELECT count(*) AS n FROM experiences", db).to_pylist() == [{"n": 5}]
     with pytest.raises(duckdb.PermissionException):  # still nothing outside those folders
         query("SELECT * FROM read_text('/etc/hostname')", db)
+
+
+# A read-only command never destroys a file, never hangs, and works on a read-only archive.
+
+
+def test_sql_never_replaces_a_file_that_is_not_a_database(tmp_path: Path, runs: Path, capsys):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("my notes\n" * 100)
+    code = main(["sql", "SELECT 1 AS one", "--db", str(notes), "--runs", str(runs)])
+    assert code == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"analyze sql: error: {notes}: exists and is not a DuckDB database; not replaced"
+    ]
+    assert notes.read_text() == "my notes\n" * 100
+
+
+def test_sql_interrupts_a_query_past_its_timeout(tmp_path: Path, runs: Path, capsys) -> None:
+    db = tmp_path / "atg.duckdb"
+    endless = "WITH RECURSIVE t(n) AS (SELECT 1 UNION ALL SELECT n + 1 FROM t) SELECT max(n) FROM t"
+    code = main(["sql", endless, "--db", str(db), "--runs", str(runs), "--timeout", "1"])
+    assert code == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "analyze sql: error: the query ran longer than 1 s (--timeout)"
+    ]
+    # the connection was interrupted, not left running: the database opens for writing at once
+    duckdb.connect(str(db)).close()
+
+
+def test_sql_ctrl_c_interrupts_a_running_query(tmp_path: Path, runs: Path) -> None:
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs)
+    before = db.stat().st_ino
+    endless = "WITH RECURSIVE t(n) AS (SELECT 1 UNION ALL SELECT n + 1 FROM t) SELECT max(n) FROM t"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "analyze", "sql", endless, "--db", str(db), "--runs", str(runs)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while db.stat().st_ino == before and time.monotonic() < deadline:
+        time.sleep(0.1)  # the command's own refresh replaces the file just before its query
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["analyze sql: interrupted"]
+
+
+@contextlib.contextmanager
+def _read_only(folder: Path):
+    """`folder` and everything in it unwritable, even for root (chattr +i where it is root)."""
+    paths = [folder, *folder.rglob("*")]
+    if os.geteuid() == 0:
+        if shutil.which("chattr") is None:
+            pytest.skip("root, and no chattr to make a folder immutable")
+        subprocess.run(["chattr", "+i", *map(str, paths)], check=True)
+        try:
+            yield
+        finally:
+            subprocess.run(["chattr", "-i", *map(str, paths)], check=True)
+        return
+    modes = {p: p.stat().st_mode for p in paths}
+    for p in paths:
+        p.chmod(p.stat().st_mode & ~0o222)
+    try:
+        yield
+    finally:
+        for p, mode in modes.items():
+            p.chmod(mode)
+
+
+def test_sql_queries_a_read_only_archive(tmp_path: Path, runs: Path, capsys) -> None:
+    db = runs.parent / "atg.duckdb"
+    refresh_views(db, runs)
+    with _read_only(runs.parent):
+        sql = "SELECT count(*) AS n FROM experiences"
+        code = main(["sql", sql, "--db", str(db), "--runs", str(runs)])
+        out, err = capsys.readouterr()
+    assert code == 0, err
+    assert out.splitlines()[2].split() == ["|", "5", "|"]
+    assert "cannot be written" in err
