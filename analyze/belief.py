@@ -1,37 +1,24 @@
-"""Belief over (object, aspect) with learned ATGs as forward models (design §6). Pure logic.
+"""The learned ATGs as forward models over aspects (design §6). Pure logic.
 
-The belief b(o, s) is an array over the objects of the library and a shared aspect vocabulary
-(every model's aspects plus UNKNOWN, which stands for any aspect no model has seen). An action
-(a, rho) predicts with each object's model (learn.forward.predict, with its floor):
+What analyze.ring_belief builds on: the library's shared aspect vocabulary (every model's
+aspects plus UNKNOWN, which stands for any aspect no model has seen), each object's transition
+matrices p_o(s' | s, a, rho) (learn.forward.predict with the posterior predictive, with its
+floor), perception's error L(z | s') = (1 - eta) [z = s'] + eta / K (its small chance of
+reporting another aspect), and the aspect filter b(o, s) of an object without a ring:
 
-    b'(o, s') = sum_s b(o, s) p_o(s' | s, a, rho)
+    b'(o, s') = sum_s b(o, s) p_o(s' | s, a, rho),   b''(o, s') ~ b'(o, s') L(z | s').
 
-and the observed aspect z corrects it: b''(o, s') ~ b'(o, s') L(z | s'), with
-L(z | s') = (1 - eta) [z = s'] + eta / K, perception's small chance of reporting another aspect.
-The evidence p(z) = sum b'(o, s') L(z | s') is what surprise is made of. Expected information
-gain of (a, rho) is H(O) - E_z[H(O | z)] under the predicted observation distribution.
+Also the information-gain arithmetic and the swap monitor's CUSUM.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
-from learn.forward import (
-    COUNTS,
-    DEFAULT_BASE_DENSITY,
-    DEFAULT_CONCENTRATION,
-    DEFAULT_FLOOR,
-    DEFAULT_MIN_STD,
-    PREDICTIVES,
-    ModelEdge,
-    pooled_prior,
-    predict,
-)
+from learn.forward import DEFAULT_FLOOR, DEFAULT_MIN_STD, ModelEdge, pooled_prior, predict
 
 UNKNOWN = "?"  # any aspect outside the library's vocabulary
 # The prior width of an action type none of whose edges was seen 3 times (hand-made libraries):
@@ -48,27 +35,8 @@ class BeliefConfig:
     belief_floor: float = 1e-9
     orbit_min_std: float = DEFAULT_MIN_STD["ORBIT"]  # rad, added to every ORBIT edge width
     grasp_min_std: float = DEFAULT_MIN_STD["GRASP"]  # m, added to every GRASP edge width
-    # How an edge's rho density is formed (learn.forward): "student" integrates the uncertainty
-    # of its fitted Gaussian (posterior predictive), "plugin" takes the fit as the truth.
-    predictive: str = "student"
-    # How an (aspect, action)'s outcome counts are weighed (learn.forward): "plugin" takes the
-    # ratios n_e / N as the outcome probabilities, "dirichlet" their posterior under a symmetric
-    # Dirichlet prior of total concentration `concentration` (flatter when N is small, with a
-    # share A / (N + A) left for outcomes never seen, whose rho density is uniform over the
-    # action's range: a full turn for ORBIT, the GRASP box's volume `grasp_volume` m^3).
-    counts: str = "plugin"
-    concentration: float = DEFAULT_CONCENTRATION
-    grasp_volume: float = 1.0 / DEFAULT_BASE_DENSITY["GRASP"]
 
     def __post_init__(self) -> None:
-        if self.counts not in COUNTS:
-            raise ValueError(f"counts must be one of {', '.join(COUNTS)}, got {self.counts!r}")
-        if not self.concentration > 0.0 or not self.grasp_volume > 0.0:
-            raise ValueError("concentration and grasp_volume must be > 0")
-        if self.predictive not in PREDICTIVES:
-            raise ValueError(
-                f"predictive must be one of {', '.join(PREDICTIVES)}, got {self.predictive!r}"
-            )
         if not 0.0 < self.floor <= 1.0:
             raise ValueError(f"floor must be in (0, 1], got {self.floor!r}")
         if not 0.0 < self.obs_error < 1.0:
@@ -81,10 +49,6 @@ class BeliefConfig:
     @property
     def min_std(self) -> dict[str, float]:
         return {"ORBIT": self.orbit_min_std, "GRASP": self.grasp_min_std}
-
-    @property
-    def base_density(self) -> dict[str, float]:
-        return {"ORBIT": DEFAULT_BASE_DENSITY["ORBIT"], "GRASP": 1.0 / self.grasp_volume}
 
 
 @dataclass(frozen=True)
@@ -101,14 +65,6 @@ class Library:
     # Transition matrices already computed, per (object, action, rho, config): the candidate
     # set is fixed, so an episode asks for the same few hundred over and over.
     cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
-
-    @cached_property  # asked for in every prediction; the library never changes
-    def support(self) -> tuple[tuple[str, ...], ...]:
-        """Per object, the outcomes its "dirichlet" counts spread their prior over: its own
-        aspects and UNKNOWN (a model can meet a view it never saw, not another object's)."""
-        return tuple(
-            tuple(a for a in self.vocab if a in mine or a == UNKNOWN) for mine in self.aspects
-        )
 
     @classmethod
     def build(cls, models: Mapping[str, tuple[Sequence[str], Sequence[ModelEdge]]]) -> Library:
@@ -178,19 +134,17 @@ def initial_belief(lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray,
 def outcomes(
     lib: Library, obj: int, aspect: str, action: str, rho: Sequence[float], cfg: BeliefConfig
 ) -> np.ndarray:
-    """p_obj(s' | aspect, action, rho) over the vocabulary, under the belief's predictive."""
+    """p_obj(s' | aspect, action, rho) over the vocabulary. Each edge's density is its
+    posterior predictive (learn.forward "student"): on root seed 0 it identified 0.60 against
+    the fitted Gaussian's 0.52 and scored held-out transitions better (docs/objects.md)."""
     return predict(
         lib.out[obj].get((aspect, action), ()),
         rho,
         lib.vocab,
         cfg.floor,
         cfg.min_std,
-        cfg.predictive,
+        "student",
         lib.prior,
-        cfg.counts,
-        cfg.concentration,
-        cfg.base_density,
-        lib.support[obj],
     )
 
 
@@ -208,16 +162,6 @@ def transition(
     return t
 
 
-def predict_belief(
-    b: np.ndarray, lib: Library, action: str, rho: Sequence[float], cfg: BeliefConfig
-) -> np.ndarray:
-    """b'(o, s') = sum_s b(o, s) p_o(s' | s, a, rho)."""
-    out = np.zeros_like(b)
-    for o in range(len(lib.objects)):
-        out[o] = b[o] @ transition(lib, o, action, rho, cfg)
-    return out
-
-
 def correct(b: np.ndarray, lib: Library, z: str, cfg: BeliefConfig) -> tuple[np.ndarray, float]:
     """The posterior after observing aspect z, and the evidence p(z) under the prior b."""
     joint = b * _likelihood(lib, lib.index(z), cfg)[None, :]
@@ -233,22 +177,9 @@ def floored(p: np.ndarray, cfg: BeliefConfig) -> np.ndarray:
     return (1.0 - cfg.belief_floor) * p + cfg.belief_floor / p.size
 
 
-def object_marginal(b: np.ndarray) -> np.ndarray:
-    m = b.sum(axis=1)
-    return m / m.sum()
-
-
 def entropy(p: np.ndarray) -> float:
     p = p[p > 0]
     return float(-(p * np.log(p)).sum())
-
-
-def expected_info_gain(
-    b: np.ndarray, lib: Library, action: str, rho: Sequence[float], cfg: BeliefConfig
-) -> float:
-    """H(O) - E_z[H(O | z)] in nats, z over the vocabulary, after (action, rho)."""
-    joint = observed(predict_belief(b, lib, action, rho, cfg), cfg)
-    return information(joint, entropy(object_marginal(b)))
 
 
 def observed(pred: np.ndarray, cfg: BeliefConfig) -> np.ndarray:
@@ -271,71 +202,6 @@ def first_best(scores: Sequence[float]) -> int:
     """The index of the largest score, the first of ties (rounding: ties broken by order, not by
     floating-point noise)."""
     return int(np.argmax(np.round(scores, 12)))
-
-
-def choose(
-    b: np.ndarray,
-    lib: Library,
-    candidates: Sequence[tuple[str, tuple[float, ...]]],
-    cfg: BeliefConfig,
-) -> tuple[int, list[float]]:
-    """The candidate with the largest expected information gain (the first of ties), and all."""
-    gains = [expected_info_gain(b, lib, a, rho, cfg) for a, rho in candidates]
-    return first_best(gains), gains
-
-
-def surprise(
-    b: np.ndarray, lib: Library, obj: int, action: str, rho: Sequence[float], z: str, cfg
-) -> float:
-    """-log p(z | history, a, rho) under object `obj`'s model alone (its slice of the belief)."""
-    row = b[obj] / b[obj].sum()
-    pred = row @ transition(lib, obj, action, rho, cfg)
-    p = float(pred @ _likelihood(lib, lib.index(z), cfg))
-    return -math.log(max(p, 1e-300))
-
-
-def object_filters(lib: Library, z: str, cfg: BeliefConfig) -> np.ndarray:
-    """One aspect filter per object (rows sum to one): p(s | history, object o).
-
-    The joint belief is these rows weighted by the objects' evidence; kept apart, an object the
-    joint belief has all but ruled out still tracks its aspect, which the swap monitor needs to
-    ask how well each other object explains what comes next.
-    """
-    b, _ = initial_belief(lib, z, cfg)
-    return b / b.sum(axis=1, keepdims=True)
-
-
-def filter_step(
-    f: np.ndarray, lib: Library, action: str, rho: Sequence[float], z: str, cfg: BeliefConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Advance every object's filter by (action, rho, z); also log p_o(z | history) per object."""
-    like = _likelihood(lib, lib.index(z), cfg)
-    out = np.empty_like(f)
-    log_ev = np.empty(len(lib.objects))
-    for o in range(len(lib.objects)):
-        joint = (f[o] @ transition(lib, o, action, rho, cfg)) * like
-        ev = float(joint.sum())
-        log_ev[o] = math.log(max(ev, 1e-300))
-        row = joint / ev if ev > 0 else np.full(len(lib.vocab), 1.0 / len(lib.vocab))
-        out[o] = floored(row, cfg)
-    return out, log_ev
-
-
-def monitor_belief(filters: np.ndarray, decided: int) -> np.ndarray:
-    """A joint belief for choosing the monitor's action: half the mass on the decided object,
-    half spread over the others, each object in its own filter's aspect belief. Its expected
-    information gain is largest where the decided model and the others predict differently,
-    which is what a swap would show."""
-    return monitor_weights(len(filters), decided)[:, None] * filters
-
-
-def monitor_weights(n: int, decided: int) -> np.ndarray:
-    """Half the mass on the decided object, half over the others (all on it when alone)."""
-    if n < 2:
-        return np.ones(n)
-    w = np.full(n, 0.5 / (n - 1))
-    w[decided] = 0.5
-    return w
 
 
 def cusum_update(stat: np.ndarray, log_ev: np.ndarray, decided: int) -> np.ndarray:

@@ -1,23 +1,21 @@
 """`python -m analyze identify`: which catalogue object is in front of the robot? (design §6)
 
 Each episode places a hidden object (seeded) in front of the robot and runs the real simulator
-and perception. The robot keeps a belief over (object, aspect) with the library's learned ATGs as
-forward models (analyze.belief), picks each action by expected information gain over a fixed
-candidate set of (action, rho), or at random among them for the baseline, and stops when one
-object reaches the threshold probability (0.95) or at the action budget.
+and perception. Every object keeps its own filter (analyze.ring_belief): over the robot's
+bearing on the object's learned aspect ring, or, for an object without a ring, over its aspects
+with its learned ATG as the forward model; the filters' evidence weighs the objects. The robot
+picks each action by expected information gain over a fixed candidate set of (action, rho), or
+at random among them for the baseline (--policy random), and stops when one object reaches the
+threshold probability (0.95) or at the action budget.
 
-After the decision the robot carries on for --monitor actions (by default chosen to test the
-decision: --monitor-policy test with --test-utility posterior; infogain or random) while a
-monitor asks whether another object now explains what it sees better than the decided one:
-every object keeps its own filter (analyze.belief.object_filters; the ring state's bearing
-filters; --swap-filter glr, the default, maps the decided one's into the near twins' rings), and
-Page's CUSUM of log p_o(z) - log p_decided(z) flags a swap when it passes `cusum_h` for some
-object o (default 4.0, chosen on root seed 0). The older detector (`--detector run`) flags
-`surprise_run` transitions in a row with p < `surprise_p` under the decided model alone; both
-are recorded (`surprise` and `cusum` in the trace).
-With --swap every episode swaps the object for another (seeded) at the decision; the detection
-delay is the number of actions after the swap until the flag. Episodes without a swap give the
-false-alarm rate.
+After the decision the robot carries on for --monitor actions, each chosen to test the decision
+(analyze.ring_belief.choose_test), while a monitor asks whether another object now explains
+what it sees better than the decided one: Page's CUSUM of log p_o(z) - log p_decided(z), with
+o's post-change filters mapped from the decided object's bearing (analyze.swap_filter), flags a
+swap when it passes `cusum_h` for some object o. The surprise -log p_decided(z) and the CUSUM
+are recorded in the trace. With --swap every episode swaps the object for another (seeded) at
+the decision; the detection delay is the number of actions after the swap until the flag.
+Episodes without a swap give the false-alarm rate.
 
 Outputs under --out: episodes/ and belief_trace/ (Parquet parts), summary.json, one Rerun
 recording per episode (camera image, aspect and belief bars), and DuckDB views
@@ -38,35 +36,14 @@ import numpy as np
 import pyarrow as pa
 
 from analyze import ring_belief, swap_filter
-from analyze.belief import (
-    BeliefConfig,
-    Library,
-    choose,
-    correct,
-    cusum_update,
-    filter_step,
-    initial_belief,
-    monitor_belief,
-    monitor_weights,
-    object_filters,
-    object_marginal,
-    predict_belief,
-    surprise,
-)
+from analyze.belief import BeliefConfig, Library, cusum_update
 from atglab.errors import AtgError, one_line
 from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 from atglab.version import code_version
 from atglab.views import DEFAULT_DB
-from learn.forward import COUNTS, PREDICTIVES
 
-POLICIES = ("infogain", "random")
-# The monitor's: also "test" (ring state): the candidate with the largest expected CUSUM step
-# were the object another one (analyze.ring_belief.monitor_score).
-MONITOR_POLICIES = (*POLICIES, "test")
-STATES = ("aspect", "ring")
-DETECTORS = ("cusum", "run")
-GRASP_CANDIDATES = ("grid", "learned", "both")
+POLICIES = ("infogain", "random")  # random: the baseline
 DEFAULT_ROOT = Path("data/identify")
 
 EPISODES = pa.schema(
@@ -114,70 +91,25 @@ class IdentifyConfig:
     budget: int = 12  # identification actions at most (RELEASE included)
     threshold: float = 0.95
     actions: tuple[str, ...] = ("ORBIT", "GRASP")
-    # thetas evenly over [-pi, pi): 72 (5 deg) since the ring state, whose bearing filter can
-    # aim an ORBIT at a boundary a few degrees wide (16 before; 72 did not help the aspect state)
+    # thetas evenly over [-pi, pi): 72 (5 deg), so the bearing filter can aim an ORBIT at a
+    # boundary a few degrees wide (on root seed 0, 0.94 against 0.78 with 16; docs/objects.md)
     orbit_candidates: int = 72
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
-    # Which GRASP rhos are candidates: the fixed grid over the box, the means of the library's
-    # learned GRASP edges seen >= learned_min_n times (where some model has data; merged within
-    # learned_merge m per axis), or both.
-    grasp_candidates: str = "grid"
-    learned_min_n: int = 2
-    learned_merge: float = 0.02
     monitor: int = 0  # actions after the decision, watched for a swap
-    # How the monitor's actions are chosen: "infogain" (it checks: the candidate that best tells
-    # the decided object from the others, given each object's aspect filter;
-    # analyze.belief.monitor_belief) or "random" (the earlier monitor: it has other work to do).
-    # Chosen on root seed 0 (session 10): swaps within 3 21/30 vs 16/30, false alarms 2/50 vs
-    # 4/50 at h = 4. "test" (ring state only; the default since session 12b): the candidate
-    # with the largest expected CUSUM step were another object o now in front of the robot,
-    # KL(p_o || p_decided) averaged over the others (analyze.ring_belief.expected_llr); on root
-    # seed 0 swaps within 3 27/30 vs 25/30 and false alarms 2/50 vs 5/50 against "infogain".
-    # The aspect state needs "infogain" or "random".
-    monitor_policy: str = "test"
     swap: bool = False
-    # The swap detector: "cusum" flags when another object's CUSUM log-likelihood ratio against
-    # the decided one (analyze.belief.cusum_update) passes cusum_h: that object explains the
-    # transitions since the decision e^4 ~ 55 times better. 4.0 was chosen on root seed 0's
-    # episodes (with and without swaps; docs/objects.md) and reported on another seed. "run"
-    # flags `surprise_run` transitions in a row with p < surprise_p under the decided model.
-    detector: str = "cusum"
+    # The CUSUM log-likelihood ratio against the decided object (analyze.belief.cusum_update)
+    # that flags a swap: that object explains the transitions since the decision e^4 ~ 55 times
+    # better. Chosen on root seed 0's episodes with and without swaps (docs/objects.md).
     cusum_h: float = 4.0
-    # Ring state: what each other object's CUSUM alternative predicts with. "own": its own
-    # bearing filter, shaped by the whole pre-swap history of another object; "restart": a
-    # post-change filter started from the decided object's bearing belief mapped into its ring
-    # (the swap leaves the bearing where it was), restarted whenever its CUSUM is back at 0;
-    # "glr": one such filter per change time since the decision, S_o the largest sum
-    # (analyze.swap_filter; objects without a ring or a map keep their own). "glr" is the
-    # default since session 13c, with test_utility "posterior" (chosen together on design
-    # seeds 20-23: swaps within 3 108/120 against own + linear's 102/120, docs/objects.md).
-    swap_filter: str = "glr"
-    # Ring state, --monitor-policy test: how an action's evidence against each other object is
-    # valued (analyze.ring_belief.TEST_UTILITIES, monitor_score): "posterior" since session
-    # 13c, "linear" before.
-    test_utility: str = "posterior"
-    surprise_p: float = 0.05
-    surprise_run: int = 2
     belief: BeliefConfig = field(default_factory=BeliefConfig)
-    # The hidden state each object's filter tracks: "ring" (analyze.ring_belief: the bearing phi
-    # on the object's aspect ring, where the library has one; the aspect filter for objects
-    # without) or "aspect" (analyze.belief: Markov in the aspect, the earlier belief). Chosen on
-    # root seed 0: 0.94 against 0.64 (docs/objects.md, session 12).
-    state: str = "ring"
-    # Ring state only: the weight of the expected information about each object's bearing in
-    # the info gain (analyze.ring_belief.expected_info_gain); 0.3 chosen on a hand-made ring pair
-    # (tests/test_ring.py) and root seed 0.
+    # The weight of the expected information about each object's bearing in the info gain
+    # (analyze.ring_belief.expected_info_gain); 0.3 chosen on a hand-made ring pair
+    # (tests/test_ring.py) and root seed 0 (0.94 against 0.84 without).
     localise: float = 0.3
-    # Ring state only: rad of bearing spread per action beyond the measured execution noise
-    # (analyze.ring_belief.RingLibrary.extra); 0 chosen on root seed 0 (0.015 and 0.035 rad
-    # were no better: fewer swaps found, no more right decisions).
-    ring_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        if not self.localise >= 0.0 or not self.ring_noise >= 0.0:
-            raise ValueError("localise and ring_noise must be >= 0")
-        if self.state not in STATES:
-            raise ValueError(f"state must be one of {', '.join(STATES)}, got {self.state!r}")
+        if not self.localise >= 0.0:
+            raise ValueError("localise must be >= 0")
         if self.policy not in POLICIES:
             raise ValueError(f"policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
         if self.budget < 1 or self.monitor < 0:
@@ -186,98 +118,33 @@ class IdentifyConfig:
             raise ValueError(f"threshold must be in (0.5, 1), got {self.threshold!r}")
         if self.swap and self.monitor < 1:
             raise ValueError("--swap needs --monitor >= 1 (the actions that watch for it)")
-        if not 0.0 < self.surprise_p < 1.0 or self.surprise_run < 1:
-            raise ValueError("surprise_p must be in (0, 1) and surprise_run >= 1")
-        if self.detector not in DETECTORS:
-            raise ValueError(
-                f"detector must be one of {', '.join(DETECTORS)}, got {self.detector!r}"
-            )
-        if self.swap_filter not in swap_filter.SWAP_FILTERS:
-            raise ValueError(
-                f"swap_filter must be one of {', '.join(swap_filter.SWAP_FILTERS)}, "
-                f"got {self.swap_filter!r}"
-            )
-        if self.test_utility not in ring_belief.TEST_UTILITIES:
-            raise ValueError(
-                f"test_utility must be one of {', '.join(ring_belief.TEST_UTILITIES)}, "
-                f"got {self.test_utility!r}"
-            )
         if not self.cusum_h > 0.0:
             raise ValueError(f"cusum_h must be > 0, got {self.cusum_h!r}")
         if self.orbit_candidates < 1:
             raise ValueError(f"orbit_candidates must be >= 1, got {self.orbit_candidates!r}")
-        if self.grasp_candidates not in GRASP_CANDIDATES:
-            raise ValueError(
-                f"grasp_candidates must be one of {', '.join(GRASP_CANDIDATES)}, "
-                f"got {self.grasp_candidates!r}"
-            )
-        if self.learned_min_n < 1 or not self.learned_merge >= 0.0:
-            raise ValueError("learned_min_n must be >= 1 and learned_merge >= 0")
-        if self.monitor_policy not in MONITOR_POLICIES:
-            raise ValueError(
-                f"monitor_policy must be one of {', '.join(MONITOR_POLICIES)}, "
-                f"got {self.monitor_policy!r}"
-            )
-        if self.monitor and self.monitor_policy == "test" and self.state != "ring":
-            raise ValueError(
-                "monitor_policy 'test' needs state 'ring' (its bearing filters): with state "
-                "'aspect' give --monitor-policy infogain or random"
-            )
-
-
-def learned_grasps(lib: Library, min_n: int, merge: float) -> list[tuple[float, ...]]:
-    """The means of the library's GRASP edges seen >= min_n times, most-seen first, each kept
-    only if no kept one lies within `merge` on every axis: the rhos at which some model has
-    evidence, so a candidate there is one the models can disagree about for a reason."""
-    edges = [
-        e
-        for out in lib.out
-        for edges in out.values()
-        for e in edges
-        if e.action == "GRASP" and e.n >= min_n
-    ]
-    edges.sort(key=lambda e: (-e.n, tuple(e.mu), e.aspect_from, e.aspect_to))
-    kept: list[tuple[float, ...]] = []
-    for e in edges:
-        rho = tuple(round(float(v), 4) for v in e.mu)
-        if not any(max(abs(a - b) for a, b in zip(rho, k, strict=True)) <= merge for k in kept):
-            kept.append(rho)
-    return kept
 
 
 def candidates(
-    cfg: IdentifyConfig,
-    grasp_low: Sequence[float],
-    grasp_high: Sequence[float],
-    lib: Library | None = None,
+    cfg: IdentifyConfig, grasp_low: Sequence[float], grasp_high: Sequence[float]
 ) -> list[tuple[str, tuple[float, ...]]]:
-    """The fixed candidate set of (action, rho) the policies choose among (not while grasping).
-
-    The learned GRASP candidates need the library (`lib`); they are clipped into the box."""
+    """The fixed candidate set of (action, rho) the policies choose among (not while grasping):
+    ORBIT thetas evenly over the turn, GRASP rhos on a grid over the box (on root seed 0 the
+    library's learned GRASP edge means as candidates changed nothing: docs/objects.md)."""
     out: list[tuple[str, tuple[float, ...]]] = []
     if "ORBIT" in cfg.actions:
         n = cfg.orbit_candidates
         out += [("ORBIT", (-math.pi + 2 * math.pi * k / n,)) for k in range(n)]
     if "GRASP" in cfg.actions:
-        if cfg.grasp_candidates in ("grid", "both"):
-            axes = [
-                np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
-                for lo, hi, k in zip(grasp_low, grasp_high, cfg.grasp_grid, strict=True)
-            ]
-            out += [
-                ("GRASP", (float(x), float(y), float(z)))
-                for x in axes[0]
-                for y in axes[1]
-                for z in axes[2]
-            ]
-        if cfg.grasp_candidates in ("learned", "both"):
-            if lib is None:
-                raise ValueError("learned GRASP candidates need the library")
-            lo, hi = np.asarray(grasp_low, float), np.asarray(grasp_high, float)
-            for rho in learned_grasps(lib, cfg.learned_min_n, cfg.learned_merge):
-                clipped = tuple(float(v) for v in np.clip(rho, lo, hi))
-                if ("GRASP", clipped) not in out:
-                    out.append(("GRASP", clipped))
+        axes = [
+            np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
+            for lo, hi, k in zip(grasp_low, grasp_high, cfg.grasp_grid, strict=True)
+        ]
+        out += [
+            ("GRASP", (float(x), float(y), float(z)))
+            for x in axes[0]
+            for y in axes[1]
+            for z in axes[2]
+        ]
     return out
 
 
@@ -335,55 +202,22 @@ class _Robot:
         self.world.close()
 
 
-class _AspectState:
-    """analyze.belief's joint (object, aspect) belief, with per-object filters for the monitor."""
-
-    def __init__(self, lib: Library, z: str, cfg: BeliefConfig) -> None:
-        self.lib, self.cfg = lib, cfg
-        self.b, _ = initial_belief(lib, z, cfg)
-        self.filters = object_filters(lib, z, cfg)
-
-    def marginal(self) -> np.ndarray:
-        return object_marginal(self.b)
-
-    def choose(self, cands, decided: int | None) -> tuple[int, list[float]]:
-        belief = self.b if decided is None else monitor_belief(self.filters, decided)
-        return choose(belief, self.lib, cands, self.cfg)
-
-    def update(self, action, rho, z, obj: int) -> tuple[float, np.ndarray]:
-        """-log p(z) under object `obj` (before the update), and log p_o(z) per object."""
-        surp = surprise(self.b, self.lib, obj, action, rho, z, self.cfg)
-        pred = predict_belief(self.b, self.lib, action, rho, self.cfg)
-        self.b, _ = correct(pred, self.lib, z, self.cfg)
-        self.filters, log_ev = filter_step(self.filters, self.lib, action, rho, z, self.cfg)
-        return surp, log_ev
-
-
-class _RingState:
+class _State:
     """analyze.ring_belief's per-object bearing (or aspect) filters and object weights."""
 
-    def __init__(
-        self,
-        rl: ring_belief.RingLibrary,
-        z: str,
-        cfg: BeliefConfig,
-        localise: float,
-        utility: str = "linear",
-        h: float = 4.0,
-    ) -> None:
+    def __init__(self, rl: ring_belief.RingLibrary, z: str, cfg: BeliefConfig, localise: float):
         self.rl, self.cfg, self.localise = rl, cfg, localise
-        self.utility, self.h = utility, h
         self.b, _ = ring_belief.initial(rl, z, cfg)
         # GRASP rhos tried since the last ORBIT: from the same place a grasp's outcome repeats
         # (the bearing, not a fresh draw in the aspect, decides it), so a repeat is no new
         # evidence and no candidate; the models' edges would count it again as independent.
         self.tried: set[tuple[float, ...]] = set()
         self.repeat = False
-        # The swap monitor's post-change filters (--swap-filter restart|glr), from the decision on.
+        # The swap monitor's post-change filters, from the decision on.
         self.post: swap_filter.PostChange | None = None
 
-    def start_monitor(self, decided: int, every: bool) -> None:
-        self.post = swap_filter.start(self.rl, self.b, decided, self.cfg, every)
+    def start_monitor(self, decided: int) -> None:
+        self.post = swap_filter.start(self.rl, self.b, decided, self.cfg)
 
     def monitor_stat(self, stat: np.ndarray) -> np.ndarray:
         """The CUSUM with the mapped objects' entries from their post-change filters (then
@@ -398,35 +232,21 @@ class _RingState:
         return self.b.weights
 
     def choose(
-        self,
-        cands,
-        decided: int | None,
-        test: bool = False,
-        stat: np.ndarray | None = None,
-        since: np.ndarray | None = None,
+        self, cands, decided: int | None = None, since: np.ndarray | None = None
     ) -> tuple[int, list[float]]:
-        weights = None
-        if decided is not None:
-            weights = monitor_weights(len(self.b.filters), decided)
+        """Identifying (`decided` None): the largest expected information gain; monitoring:
+        the candidate that best tests the decided object (`since`: each object's
+        log-likelihood ratio against it since the decision)."""
         fresh = [i for i, (a, rho) in enumerate(cands) if not (a == "GRASP" and rho in self.tried)]
         fresh = fresh or list(range(len(cands)))
-        if test and decided is not None:
+        if decided is not None:
             alt = None if self.post is None else self.post.filters
             best, gains = ring_belief.choose_test(
-                self.rl,
-                self.b,
-                [cands[i] for i in fresh],
-                self.cfg,
-                decided,
-                alternatives=alt,
-                utility=self.utility,
-                stat=stat,
-                h=self.h,
-                since=since,
+                self.rl, self.b, [cands[i] for i in fresh], self.cfg, decided, since, alt
             )
         else:
             best, gains = ring_belief.choose(
-                self.rl, self.b, [cands[i] for i in fresh], self.cfg, weights, self.localise
+                self.rl, self.b, [cands[i] for i in fresh], self.cfg, None, self.localise
             )
         every = [0.0] * len(cands)
         for i, g in zip(fresh, gains, strict=True):
@@ -463,34 +283,24 @@ class EpisodeResult:
 
 
 def run_episode(
-    lib: Library,
+    rings: ring_belief.RingLibrary,
     cfg: IdentifyConfig,
     episode: int,
     seed: int,
     hidden: str,
     swap_to: str | None,
     keep_frames: bool = False,
-    rings: ring_belief.RingLibrary | None = None,
 ) -> EpisodeResult:
-    """One identification episode on the simulator (plus its monitor phase). `rings` (the
-    library's aspect rings) is needed with cfg.state "ring"."""
+    """One identification episode on the simulator (plus its monitor phase), with the library
+    and its aspect rings (`rings.lib`; None for an object without a ring)."""
     from collect.config import WorldConfig
 
-    if cfg.state == "ring" and rings is None:
-        raise ValueError("the ring state needs the library's rings")
-    if cfg.state == "aspect":
-        rings = None
+    lib = rings.lib
     box = WorldConfig()
-    cands = candidates(cfg, box.grasp_low, box.grasp_high, lib)
+    cands = candidates(cfg, box.grasp_low, box.grasp_high)
     rng = make_rng(seed, Stream.IDENTIFY)
     robot = _Robot(hidden, seed)
-    bcfg = cfg.belief
-    if rings is not None:
-        state: _AspectState | _RingState = _RingState(
-            rings, robot.aspect, bcfg, cfg.localise, cfg.test_utility, cfg.cusum_h
-        )
-    else:
-        state = _AspectState(lib, robot.aspect, bcfg)
+    state = _State(rings, robot.aspect, cfg.belief, cfg.localise)
     trace: list[dict] = []
     frames: list[tuple[int, np.ndarray, str, list[float]]] = []
 
@@ -517,10 +327,7 @@ def run_episode(
             frames.append((t, robot.rgb, robot.aspect, p.tolist()))
 
     def pick(
-        policy: str,
-        decided: int | None = None,
-        stat: np.ndarray | None = None,
-        since: np.ndarray | None = None,
+        policy: str, decided: int | None = None, since: np.ndarray | None = None
     ) -> tuple[str, tuple[float, ...], float | None]:
         if robot.world.grasping:
             return "RELEASE", (), None
@@ -530,13 +337,9 @@ def run_episode(
             of_kind = [c for c in cands if c[0] == kind]
             action, rho = of_kind[int(rng.integers(len(of_kind)))]
             return action, rho, None
-        # Identifying: the joint belief; monitoring: the decided object against the others,
-        # each in the aspect (or bearing) its own filter believes.
-        if policy == "test":
-            assert isinstance(state, _RingState)
-            best, gains = state.choose(cands, decided, test=True, stat=stat, since=since)
-        else:
-            best, gains = state.choose(cands, decided)
+        # Identifying: information about the object (and its bearing); monitoring: the decided
+        # object against the others, each in the bearing (or aspect) its own filter believes.
+        best, gains = state.choose(cands, decided, since)
         return cands[best][0], cands[best][1], float(gains[best])
 
     record(0, "start", None, (), None, None, None, hidden)
@@ -564,28 +367,23 @@ def run_episode(
     if swap_to is not None:
         robot.swap(swap_to)
         current = swap_to
-    run, flag_delay = 0, None
-    threshold = -math.log(cfg.surprise_p)
+    flag_delay = None
     stat = np.zeros(len(lib.objects))
     # The log-likelihood ratio of each object against the decided one since the decision (its
-    # own filter's), for the test monitor's "posterior" weights.
+    # own filter's), for the test monitor's posterior weights.
     since = np.zeros(len(lib.objects))
-    if cfg.monitor and cfg.swap_filter != "own" and isinstance(state, _RingState):
-        state.start_monitor(decision, every=cfg.swap_filter == "glr")
+    if cfg.monitor:
+        state.start_monitor(decision)
     for m in range(1, cfg.monitor + 1):
-        action, rho, _ = pick(cfg.monitor_policy, decision, stat, since)
+        action, rho, _ = pick("test", decision, since)
         before = robot.aspect
         robot.act(action, rho)
         surp, log_ev = state.update(action, rho, robot.aspect, decision)
-        stat = cusum_update(stat, log_ev, decision)
+        stat = state.monitor_stat(cusum_update(stat, log_ev, decision))
         since = since + log_ev - log_ev[decision]
-        if isinstance(state, _RingState):
-            stat = state.monitor_stat(stat)
         t += 1
         record(t, "monitor", action, rho, before, None, surp, current, float(stat.max()))
-        run = run + 1 if surp > threshold else 0
-        alarm = stat.max() > cfg.cusum_h if cfg.detector == "cusum" else run >= cfg.surprise_run
-        if flag_delay is None and alarm:
+        if flag_delay is None and stat.max() > cfg.cusum_h:
             flag_delay = m
     wall = (time.perf_counter() - started) / max(t, 1)
     robot.close()
@@ -653,22 +451,10 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
         "threshold": cfg.threshold,
         "budget": cfg.budget,
         "actions": list(cfg.actions),
-        "detector": cfg.detector,
         "cusum_h": cfg.cusum_h,
-        "swap_filter": cfg.swap_filter,
-        "test_utility": cfg.test_utility,
-        "surprise_p": cfg.surprise_p,
-        "surprise_run": cfg.surprise_run,
-        "predictive": cfg.belief.predictive,
-        "counts": cfg.belief.counts,
-        "concentration": cfg.belief.concentration,
         "orbit_candidates": cfg.orbit_candidates,
-        "grasp_candidates": cfg.grasp_candidates,
         "monitor": cfg.monitor,
-        "monitor_policy": cfg.monitor_policy,
-        "state": cfg.state,
         "localise": cfg.localise,
-        "ring_noise": cfg.ring_noise,
     }
     if cfg.monitor:
         swapped = [r for r in rows if r["swap_to"] is not None]
@@ -713,123 +499,69 @@ def add_command(subparsers) -> None:
         help="identify hidden objects with the learned ATGs (belief space, info gain)",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--models", type=Path, default=DEFAULT_LIBRARY)
+    parser.add_argument(
+        "--models",
+        type=Path,
+        default=DEFAULT_LIBRARY,
+        help=f"the library (default: {DEFAULT_LIBRARY})",
+    )
     parser.add_argument(
         "--objects", nargs="+", default=None, help="objects to identify among (default: all)"
     )
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--policy", choices=POLICIES, default=defaults.policy)
-    parser.add_argument("--seed", type=int, default=0, help="root seed of the episode plan")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes (default: 10)")
     parser.add_argument(
-        "--budget", type=int, default=defaults.budget, help="identification actions at most"
-    )
-    parser.add_argument("--threshold", type=float, default=defaults.threshold)
-    parser.add_argument(
-        "--actions",
-        default=",".join(a.lower() for a in defaults.actions),
-        help="orbit or orbit,grasp",
+        "--policy",
+        choices=POLICIES,
+        default=defaults.policy,
+        help=f"expected information gain, or the random baseline (default: {defaults.policy})",
     )
     parser.add_argument(
-        "--monitor", type=int, default=defaults.monitor, help="actions watched after deciding"
-    )
-    parser.add_argument("--swap", action="store_true", help="swap the object at the decision")
-    parser.add_argument(
-        "--predictive",
-        choices=PREDICTIVES,
-        default=defaults.belief.predictive,
-        help="edge density: student (posterior predictive, default) or plugin (fitted Gaussian)",
+        "--seed", type=int, default=0, help="root seed of the episode plan (default: 0)"
     )
     parser.add_argument(
-        "--counts",
-        choices=COUNTS,
-        default=defaults.belief.counts,
-        help="outcome counts: plugin (ratios n/N) or dirichlet (their posterior, honest when N "
-        "is small)",
-    )
-    parser.add_argument(
-        "--concentration",
-        type=float,
-        default=defaults.belief.concentration,
-        help="total Dirichlet prior concentration over an (aspect, action)'s outcomes",
-    )
-    parser.add_argument(
-        "--orbit-candidates",
+        "--budget",
         type=int,
-        default=defaults.orbit_candidates,
-        help="ORBIT thetas evenly over [-pi, pi)",
+        default=defaults.budget,
+        help=f"identification actions at most (default: {defaults.budget})",
     )
     parser.add_argument(
-        "--grasp-candidates",
-        choices=GRASP_CANDIDATES,
-        default=defaults.grasp_candidates,
-        help="GRASP rhos: the fixed grid, the library's learned GRASP edge means, or both",
-    )
-    parser.add_argument(
-        "--monitor-policy",
-        choices=MONITOR_POLICIES,
-        default=defaults.monitor_policy,
-        help="the monitor's actions: random, infogain (decided object against the others), or "
-        "test (the largest expected CUSUM step were the object another one; ring state)",
-    )
-    parser.add_argument(
-        "--state",
-        choices=STATES,
-        default=defaults.state,
-        help="each object's filter: aspect (Markov in the aspect) or ring (the bearing on the "
-        "object's learned aspect ring, where it has one)",
-    )
-    parser.add_argument(
-        "--localise",
+        "--threshold",
         type=float,
-        default=defaults.localise,
-        help="ring state: weight of the information about the bearing in the info gain",
+        default=defaults.threshold,
+        help=f"object probability that decides (default: {defaults.threshold})",
+    )
+    actions = ",".join(a.lower() for a in defaults.actions)
+    parser.add_argument(
+        "--actions", default=actions, help=f"orbit or orbit,grasp (default: {actions})"
     )
     parser.add_argument(
-        "--ring-noise",
-        type=float,
-        default=defaults.ring_noise,
-        help="ring state: rad of bearing spread per action beyond the execution noise",
+        "--monitor",
+        type=int,
+        default=defaults.monitor,
+        help=f"actions watched for a swap after deciding (default: {defaults.monitor})",
     )
     parser.add_argument(
-        "--detector", choices=DETECTORS, default=defaults.detector, help="swap detector"
+        "--swap", action="store_true", help="swap the object at the decision (default: off)"
     )
     parser.add_argument(
-        "--cusum-threshold",
-        type=float,
-        default=defaults.cusum_h,
-        help=f"CUSUM log-likelihood ratio that flags a swap (default {defaults.cusum_h})",
+        "--out", type=Path, default=None, help=f"output folder (default: {DEFAULT_ROOT}/POLICY)"
     )
     parser.add_argument(
-        "--swap-filter",
-        choices=swap_filter.SWAP_FILTERS,
-        default=defaults.swap_filter,
-        help="ring state: each other object's CUSUM alternative predicts with its own filter, "
-        "with one started from the decided object's bearing at the decision and restarted "
-        "whenever its CUSUM is back at 0 (restart), or with one per change time (glr, default)",
+        "--db",
+        type=Path,
+        default=DEFAULT_DB,
+        help=f"DuckDB file for the views (default: {DEFAULT_DB})",
     )
     parser.add_argument(
-        "--test-utility",
-        choices=ring_belief.TEST_UTILITIES,
-        default=defaults.test_utility,
-        help="--monitor-policy test: each other object's KL weighted half by its weight, half "
-        "uniformly (linear), with the uniform half reweighted by its evidence since the "
-        "decision (posterior, default), its CUSUM's expected progress to the alarm (progress), "
-        "log(1 + KL) (log), the smallest KL (maxmin), or the expected step under a blurred "
-        "bearing (robust)",
+        "--no-recording",
+        dest="recording",
+        action="store_false",
+        help="skip the Rerun recordings (default: one per episode)",
     )
-    parser.add_argument("--out", type=Path, default=None, help=f"default {DEFAULT_ROOT}/POLICY")
-    parser.add_argument("--db", type=Path, default=DEFAULT_DB)
-    parser.add_argument("--no-recording", dest="recording", action="store_false")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no ring notes or episode lines (default: off)"
+    )
     parser.set_defaults(run=_run)
-
-
-def _grasp_volume() -> float:
-    """The GRASP box's volume (m^3), over which the "dirichlet" counts spread unseen outcomes."""
-    from collect.config import WorldConfig
-
-    box = WorldConfig()
-    return float(np.prod(np.subtract(box.grasp_high, box.grasp_low)))
 
 
 def _run(args) -> int:
@@ -845,22 +577,6 @@ def _run(args) -> int:
             actions=parse_actions(args.actions),
             monitor=args.monitor,
             swap=args.swap,
-            orbit_candidates=args.orbit_candidates,
-            grasp_candidates=args.grasp_candidates,
-            monitor_policy=args.monitor_policy,
-            detector=args.detector,
-            cusum_h=args.cusum_threshold,
-            swap_filter=args.swap_filter,
-            test_utility=args.test_utility,
-            state=args.state,
-            localise=args.localise,
-            ring_noise=args.ring_noise,
-            belief=BeliefConfig(
-                predictive=args.predictive,
-                counts=args.counts,
-                concentration=args.concentration,
-                grasp_volume=_grasp_volume(),
-            ),
         )
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None
@@ -873,9 +589,7 @@ def _run(args) -> int:
     if args.swap and len(models) < 2:
         raise AtgError("--swap needs at least two objects")
     lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
-    rings = ring_belief.RingLibrary(
-        lib, tuple(models[o].ring for o in lib.objects), extra=cfg.ring_noise
-    )
+    rings = ring_belief.RingLibrary(lib, tuple(models[o].ring for o in lib.objects))
     if not args.quiet:
         for o in lib.objects:
             print(f"{o}: {models[o].ring_note}")
@@ -883,9 +597,7 @@ def _run(args) -> int:
     plan = episode_plan(lib.objects, args.episodes, args.seed, cfg.swap)
     results = []
     for episode, seed, hidden, swap_to in plan:
-        result = run_episode(
-            lib, cfg, episode, seed, hidden, swap_to, keep_frames=args.recording, rings=rings
-        )
+        result = run_episode(rings, cfg, episode, seed, hidden, swap_to, keep_frames=args.recording)
         results.append(result)
         if args.recording:
             from analyze.identify_recording import write_episode_recording

@@ -1,11 +1,10 @@
 """`python -m analyze library-heldout`: the library's models scored on runs they never saw.
 
 For every transition <s, a, rho, s'> of each given run's experience table, the log-probability
-log p_o(s' | s, a, rho) under every object's model o, with the belief's forward model
-(analyze.belief.BeliefConfig: floor, predictive, counts). Printed per run and model as the mean
-per action type (nats, higher is better, 0 perfect): the held-out check of a forward-model
-choice, and of whether a run's own object's model predicts it better than the others' (which
-identification needs). Pure scoring: no simulator.
+log p_o(s' | s, a, rho) under every object's model o, with identification's forward model
+(analyze.belief.outcomes). Printed per run and model as the mean per action type (nats, higher
+is better, 0 perfect): whether a run's own object's model predicts it better than the others'
+(which identification needs). Pure scoring: no simulator.
 """
 
 from __future__ import annotations
@@ -19,7 +18,6 @@ import numpy as np
 
 from analyze.belief import BeliefConfig, Library, outcomes
 from atglab.errors import AtgError, one_line
-from learn.forward import COUNTS, PREDICTIVES
 
 
 @dataclass(frozen=True)
@@ -95,23 +93,19 @@ def add_command(subparsers) -> None:
         description=__doc__.split("\n")[0],
     )
     parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
-    parser.add_argument("--models", type=Path, default=DEFAULT_LIBRARY)
-    defaults = BeliefConfig()
-    parser.add_argument("--predictive", choices=PREDICTIVES, default=defaults.predictive)
-    parser.add_argument("--counts", choices=COUNTS, default=defaults.counts)
-    parser.add_argument("--concentration", type=float, default=defaults.concentration)
+    parser.add_argument(
+        "--models",
+        type=Path,
+        default=DEFAULT_LIBRARY,
+        help=f"the library (default: {DEFAULT_LIBRARY})",
+    )
     parser.set_defaults(run=_run)
 
 
 def _run(args) -> int:
     from learn.library import load_library
 
-    try:
-        cfg = BeliefConfig(
-            predictive=args.predictive, counts=args.counts, concentration=args.concentration
-        )
-    except ValueError as exc:
-        raise AtgError(one_line(exc)) from None
+    cfg = BeliefConfig()
     models = load_library(args.models)
     lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
     print("run_id\trun_object\tmodel\taction\ttransitions\tmean_log_p")

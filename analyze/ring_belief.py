@@ -1,13 +1,13 @@
 """Belief over (object, bearing phi) with each object's aspect ring (design §6). Pure logic.
 
-analyze.belief keeps a belief over (object, aspect): Markov in the aspect, so every ORBIT from
-aspect A is taken to start at a fresh random point of A, consecutive ORBITs count as independent
-evidence and where the arcs' boundaries lie is never used. Here each object o keeps its own
-filter, and the joint belief is those filters weighted by the objects' evidence:
+A filter over an object's aspects alone (analyze.belief) is Markov in the aspect: every ORBIT
+from aspect A is taken to start at a fresh random point of A, consecutive ORBITs count as
+independent evidence and where the arcs' boundaries lie is never used (on root seed 0 it
+identified 0.64 against the bearing filter's 0.94, docs/objects.md). Here each object o keeps
+its own filter, and the joint belief is those filters weighted by the objects' evidence:
 
 - an object with a ring (learn.ring) filters its bearing phi on a grid of cells: ORBIT(theta)
-  moves the belief by theta - kappa sin(theta) (the ring's warp) with the execution noise
-  (learn.ring.orbit_kernel), GRASP and
+  moves the belief by theta with the execution noise (learn.ring.orbit_kernel), GRASP and
   RELEASE leave phi where it was (with a small spread: the measured bearing change of a grasp,
   0.01-0.02 rad, and of a release, 0.04-0.06 rad), and the observed aspect z corrects it by
       after ORBIT, RELEASE or a first look:  p(z | phi) = sum_A r_A(phi) L(z | A)
@@ -16,7 +16,7 @@ filter, and the joint belief is those filters weighted by the objects' evidence:
 - an object without a ring keeps the aspect filter of analyze.belief (its learned ATG).
 
 The evidence p_o(z | history) of each step multiplies the object's weight; expected information
-gain and the swap monitor's CUSUM work on these filters exactly as on analyze.belief's.
+gain and the swap monitor's CUSUM work on these filters.
 """
 
 from __future__ import annotations
@@ -49,18 +49,6 @@ from learn.ring import (  # hold_kernel: the ring's sequence fit moves the beari
 )
 
 MONITOR_UNIFORM = 0.5  # the test monitor's uniform share over the other objects (expected_llr)
-# How the test monitor values an action's evidence against each other object o (monitor_score):
-# "linear" the weighted mean of KL(p_o || p_decided) (expected_llr, the default until session
-# 13c); "progress" the expected progress of o's CUSUM towards its alarm, the log-likelihood
-# ratio clipped at 0 below and at h above (evidence beyond the alarm is worth nothing);
-# "log" the weighted mean of log(1 + KL); "maxmin" the smallest KL over the others (the
-# action that best tests the hardest alternative); "posterior" the linear mean with the
-# uniform share reweighted by each object's evidence since the decision (the default since
-# session 13c); "robust" the expected step when the truth's bearing is less sure than o's
-# filter (ROBUST_SPREAD). docs/objects.md, session 13c, measures them.
-TEST_UTILITIES = ("linear", "progress", "log", "maxmin", "posterior", "robust")
-# rad: "robust"'s spread of the truth's bearing about an alternative's own filter (monitor_score)
-ROBUST_SPREAD = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -70,11 +58,6 @@ class RingLibrary:
     lib: Library
     rings: tuple[Ring | None, ...]
     cells: int = DEFAULT_CELLS
-    # rad: spread added to every action's bearing change beyond the measured execution noise,
-    # for what the ring does not model (the orbit centre the robot perceives is off the true
-    # one for a box that is not the cube it assumes; the heading error moves where a tag is
-    # first seen).
-    extra: float = 0.0
     cache: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -126,17 +109,15 @@ class RingLibrary:
             return h
         return h[0]
 
-    def kernel_fft(self, action: str, rho: Sequence[float], o: int) -> np.ndarray:
-        """The FFT of object o's bearing kernel for (action, rho): ORBIT with o's warp kappa."""
-        ring = self.rings[o]
-        kappa = 0.0 if ring is None or action != "ORBIT" else ring.kappa
-        key = ("kernel", action, tuple(float(v) for v in rho), kappa)
+    def kernel_fft(self, action: str, rho: Sequence[float]) -> np.ndarray:
+        """The FFT of the bearing kernel for (action, rho), the same for every ring."""
+        key = ("kernel", action, tuple(float(v) for v in rho))
         k = self.cache.get(key)
         if k is None:
             if action == "ORBIT":
-                kern = orbit_kernel(float(rho[0]), self.cells, extra=self.extra, kappa=kappa)
+                kern = orbit_kernel(float(rho[0]), self.cells)
             else:
-                kern = hold_kernel(action, self.cells, self.extra)
+                kern = hold_kernel(action, self.cells)
             k = np.fft.fft(kern)
             self.cache[key] = k
         return k
@@ -186,7 +167,7 @@ def predict(
     if rl.rings[o] is None:
         pred = f @ transition(rl.lib, o, action, rho, cfg)
         return pred, observed(pred, cfg)
-    pred = np.real(np.fft.ifft(np.fft.fft(f) * rl.kernel_fft(action, rho, o)))
+    pred = np.real(np.fft.ifft(np.fft.fft(f) * rl.kernel_fft(action, rho)))
     pred = np.clip(pred, 0.0, None)
     pred /= pred.sum()
     return pred, pred @ rl.observation(o, action, rho, cfg)
@@ -288,35 +269,46 @@ def expected_llr(
     rho: Sequence[float],
     cfg: BeliefConfig,
     decided: int,
-    uniform: float = MONITOR_UNIFORM,
+    since: np.ndarray | None = None,
     alternatives: Sequence[np.ndarray | None] | None = None,
+    uniform: float = MONITOR_UNIFORM,
 ) -> float:
     """The swap monitor's expected CUSUM step if the object were now another one: the mean over
     the other objects o of KL(p_o(z) || p_decided(z)) after (action, rho) (nats), each
     predicted from its own filter or, where `alternatives[o]` is given, from that one (the
-    monitor's post-change filter, analyze.swap_filter), weighted half by the others' current
-    weights (renormalised: the look-alikes the history has not ruled out) and half uniformly
-    (a swap may bring any of them, also one ruled out before the decision); `uniform` sets the
-    uniform share (0.5 chosen on root seed 0 between 0, which missed swaps to ruled-out
-    objects, and 1, which missed those within the look-alike triple: docs/objects.md). The
-    CUSUM of o grows by log p_o(z) - log p_decided(z) per step, whose expectation when o is
-    in front of the robot is that KL, and whose expectation when the decided object still is,
-    -KL(p_decided || p_o), pulls the statistic back down."""
+    monitor's post-change filter, analyze.swap_filter). The CUSUM of o grows by log p_o(z) -
+    log p_decided(z) per step, whose expectation when o is in front of the robot is that KL,
+    and whose expectation when the decided object still is, -KL(p_decided || p_o), pulls the
+    statistic back down.
+
+    The others are weighed (1 - u) p(o | history) + u e^{L_o} / n: their current weights
+    (renormalised: the look-alikes the history has not ruled out) and a uniform share u
+    (`uniform`, 0.5 chosen on root seed 0 between 0, which missed swaps to ruled-out objects,
+    and 1, which missed those within the look-alike triple) times e^{L_o}, L_o = `since` the
+    log-likelihood ratio of o against the decided object since the decision (zeros if None).
+    u / n is the prior of "a swap at the decision brought o" and e^{L_o} that hypothesis's
+    likelihood ratio, so the mix is the posterior of which object is in front: a look-alike
+    that one monitor action has ruled out (L ~ -6 nats) stops ruling the sum, and a suspect
+    whose ratio grows is tested harder (on identify seeds 20-23 with the glr filters, swaps
+    within 3 actions 108/120 against 105/120 with the plain uniform share, docs/objects.md).
+    """
     zd = _predicted_views(rl, b, action, rho, cfg, alternatives, decided)
     others = [o for o in range(len(zd)) if o != decided]
     if not others:
         return 0.0
-    q = zd[decided]
-    kl = np.array([float(zd[o] @ (np.log(zd[o]) - np.log(q))) for o in others])
-    return float(_others_weights(b, others, uniform) @ kl)
+    logq = np.log(zd[decided])
+    kl = np.array([float(zd[o] @ (np.log(zd[o]) - logq)) for o in others])
+    lr = np.zeros(len(zd)) if since is None else np.asarray(since, float)
+    share = np.exp(np.clip(lr[others], -50.0, 50.0))
+    return float(_others_weights(b, others, uniform, share) @ kl)
 
 
 def _others_weights(
-    b: RingBelief, others: Sequence[int], uniform: float, share: np.ndarray | float = 1.0
+    b: RingBelief, others: Sequence[int], uniform: float, share: np.ndarray
 ) -> np.ndarray:
     """The test monitor's weights of the other objects: (1 - uniform) times their current
     weights (renormalised) plus the uniform share, each object's part of it scaled by `share`
-    ("posterior": its likelihood ratio since the decision)."""
+    (its likelihood ratio since the decision)."""
     post = b.weights[others] / b.weights[others].sum()
     return (1.0 - uniform) * post + uniform * share / len(others)
 
@@ -348,108 +340,20 @@ def _predicted_views(
     return zd
 
 
-def monitor_score(
-    rl: RingLibrary,
-    b: RingBelief,
-    action: str,
-    rho: Sequence[float],
-    cfg: BeliefConfig,
-    decided: int,
-    utility: str = "linear",
-    stat: np.ndarray | None = None,
-    h: float = 4.0,
-    uniform: float = MONITOR_UNIFORM,
-    alternatives: Sequence[np.ndarray | None] | None = None,
-    since: np.ndarray | None = None,
-) -> float:
-    """How well (action, rho) tests the decided object against the others, by `utility`
-    (TEST_UTILITIES). "linear" is expected_llr. The others keep its weights w_o (half their
-    current weights, half uniform) except in "maxmin", which weighs none (a swap may bring
-    any), and in "posterior".
-
-    Why not linear: a tag look-alike whose views come in another order has a KL of several nats
-    at nearly every action, a near twin (the same views, other arc widths) a fraction of a nat
-    at a few; the sum is then ruled by the look-alike's variation, though nearly any action
-    catches it, and the twin is left untested. "progress" scores, per o, what the CUSUM needs:
-    E_{z ~ p_o}[min(h, max(0, S_o + LLR_o(z)))] - min(S_o, h), with LLR_o(z) = log p_o(z) -
-    log p_decided(z) and S_o the CUSUM now (`stat`, zeros if None): an alternative whose ratio
-    passes the distance still to go at every view is saturated, so the actions are told apart
-    by what they do for the others (S_o >= h: the alarm is raised, o adds nothing).
-
-    "posterior" keeps the linear KL but weighs o by (1 - u) p(o | history) + u e^{L_o} / n,
-    L_o = `since`, the log-likelihood ratio of o against the decided object since the decision
-    (zeros if None: then it equals "linear"). The uniform share u / n is the prior of "a swap
-    at the decision brought o"; e^{L_o} is that hypothesis's likelihood ratio, so the share is
-    the posterior of "o was swapped in" and the mix the posterior of which object is in front.
-    A look-alike that one monitor action has ruled out (L ~ -6 nats) stops ruling the sum,
-    while "linear" keeps u / n on it whatever the evidence; a suspect whose ratio grows is
-    tested harder. It takes the change at the decision, where the swap experiment puts it: a
-    monitor that ran long would want a prior over change times.
-
-    "robust" scores E_{z ~ p~_o}[LLR_o(z)] = KL(p~_o || p_d) - KL(p~_o || p_o), the expected
-    CUSUM step if the truth were o with its bearing ROBUST_SPREAD less sure than o's filter
-    says (p~_o: o's filter blurred by that much): aiming at a boundary o's filter places
-    wrongly by a few degrees costs instead of paying."""
-    if utility == "linear":
-        return expected_llr(rl, b, action, rho, cfg, decided, uniform, alternatives)
-    if utility not in TEST_UTILITIES:
-        raise ValueError(f"test utility must be one of {', '.join(TEST_UTILITIES)}")
-    zd = _predicted_views(rl, b, action, rho, cfg, alternatives, decided)
-    others = [o for o in range(len(zd)) if o != decided]
-    if not others:
-        return 0.0
-    logq = np.log(zd[decided])
-    llr = [np.log(zd[o]) - logq for o in others]
-    kl = np.array([float(zd[o] @ r) for o, r in zip(others, llr, strict=True)])
-    if utility == "maxmin":
-        return float(kl.min())
-    if utility == "robust":
-        gain = []
-        for o, r in zip(others, llr, strict=True):
-            if rl.rings[o] is None:
-                gain.append(float(zd[o] @ r))
-                continue
-            key = ("blur", ROBUST_SPREAD)
-            kf = rl.cache.get(key)
-            if kf is None:
-                kf = rl.cache[key] = np.fft.fft(orbit_kernel(0.0, rl.cells, extra=ROBUST_SPREAD))
-            f = _filter_of(b, o, alternatives, decided)
-            wide = np.clip(np.real(np.fft.ifft(np.fft.fft(f) * kf)), 0.0, None)
-            _, pz = predict(rl, wide / wide.sum(), o, action, rho, cfg)
-            gain.append(float((pz / pz.sum()) @ r))
-        return float(_others_weights(b, others, uniform) @ np.array(gain))
-    if utility == "posterior":
-        lr = np.zeros(len(zd)) if since is None else np.asarray(since, float)
-        share = np.exp(np.clip(lr[others], -50.0, 50.0))
-        return float(_others_weights(b, others, uniform, share) @ kl)
-    w = _others_weights(b, others, uniform)
-    if utility == "log":
-        return float(w @ np.log1p(np.maximum(kl, 0.0)))
-    s = np.zeros(len(zd)) if stat is None else np.asarray(stat, float)
-    gain = []
-    for o, r in zip(others, llr, strict=True):
-        now = float(s[o])  # past h the alarm is raised: nothing more to gain
-        gain.append(float(zd[o] @ (np.clip(now + r, 0.0, h) - now)) if now < h else 0.0)
-    return float(w @ np.array(gain))
-
-
 def choose_test(
     rl: RingLibrary,
     b: RingBelief,
     candidates: Sequence[tuple[str, tuple[float, ...]]],
     cfg: BeliefConfig,
     decided: int,
-    uniform: float = MONITOR_UNIFORM,
-    alternatives: Sequence[np.ndarray | None] | None = None,
-    utility: str = "linear",
-    stat: np.ndarray | None = None,
-    h: float = 4.0,
     since: np.ndarray | None = None,
+    alternatives: Sequence[np.ndarray | None] | None = None,
+    uniform: float = MONITOR_UNIFORM,
 ) -> tuple[int, list[float]]:
-    """The candidate that best tests the decided object against the others (monitor_score; the
+    """The candidate that best tests the decided object against the others (expected_llr; the
     first of ties), and all scores."""
     scores = [
-        monitor_score(rl, b, a, rho, cfg, decided, utility, stat, h, uniform, alternatives, since)
+        expected_llr(rl, b, a, rho, cfg, decided, since, alternatives, uniform)
         for a, rho in candidates
     ]
     return first_best(scores), scores

@@ -1,14 +1,15 @@
-"""The swap monitor's post-change bearing filters (docs/objects.md, session 13). Pure logic.
+"""The swap monitor's post-change bearing filters (docs/objects.md). Pure logic.
 
-Page's CUSUM for "object o has been in front of the robot since the last reset" needs o's
-prediction of what follows. The plain monitor (`own`) takes it from o's own bearing filter,
-shaped by the whole pre-decision history of another object: a history o explained badly, so its
-filter is broad or misplaced. But a swap leaves the physical bearing where it was (the new
-object is put in the old one's place, the robot and all), and the decided object's filter knows
-that bearing well. So `restart` starts, for each other object o, a filter from the decided
-object's bearing belief mapped into o's ring, moves it with o's ring from then on, and starts it
-again from the decided object's current belief whenever o's CUSUM falls back to 0 (the
-change-point estimate moves to now).
+Page's CUSUM for "object o has been in front of the robot since the change" needs o's
+prediction of what follows. o's own bearing filter is shaped by the whole pre-decision history
+of another object: a history o explained badly, so its filter is broad or misplaced. But a swap
+leaves the physical bearing where it was (the new object is put in the old one's place, the
+robot and all), and the decided object's filter knows that bearing well. So every change time
+since the decision gets, for each other object o, a filter started from the decided object's
+bearing belief of then, mapped into o's ring and moved with o's ring from then on, and the sum
+of log p_o(z) - log p_decided(z) since; S_o is the largest sum (the generalised likelihood ratio
+over change times). With the test monitor's posterior weights, swaps within 3 actions on
+identify seeds 20-23: 108/120, against 105/120 with o's own filter (docs/objects.md).
 
 Two rings share labels (the views) but each starts its first arc at an arbitrary 0, so the map
 between them is a circular offset, phi_o = phi_decided + offset. It is read off the one-face
@@ -34,7 +35,6 @@ from analyze.ring_belief import RingBelief, RingLibrary, filter_update
 from atglab.angles import circular_mean, wrap_scalar
 from learn.ring import Ring
 
-SWAP_FILTERS = ("own", "restart", "glr")
 AGREE = math.radians(15.0)  # shared one-face arcs within this of each other vote together
 
 
@@ -85,7 +85,7 @@ def map_bearing(f: np.ndarray, offset: float) -> np.ndarray:
     return g / g.sum()
 
 
-MAX_HYPOTHESES = 16  # glr: change times kept per object (the lowest sums dropped beyond)
+MAX_HYPOTHESES = 16  # change times kept per object (the lowest sums dropped beyond)
 
 
 @dataclass(frozen=True)
@@ -93,14 +93,11 @@ class PostChange:
     """Per object (None: the CUSUM uses its own filter, analyze.belief.cusum_update) its
     change-time hypotheses, each the post-change filter started at that time and the sum of
     log p_o(z) - log p_decided(z) since: the hypothesis that o replaced the decided object then.
-    With `every` (glr) every change time since the decision is kept and S_o is the largest sum
-    (the generalized likelihood ratio over change times); without (restart) only one, started
-    again when S_o is back at 0."""
+    S_o is the largest sum."""
 
     decided: int
     offsets: tuple[float | None, ...]  # phi_o = phi_decided + offset; None for the decided
     hypotheses: tuple[tuple[tuple[np.ndarray, float], ...] | None, ...]
-    every: bool = False
 
     @property
     def filters(self) -> tuple[np.ndarray | None, ...]:
@@ -132,9 +129,7 @@ def offsets(rl: RingLibrary, decided: int) -> tuple[float | None, ...]:
     )
 
 
-def start(
-    rl: RingLibrary, b: RingBelief, decided: int, cfg: BeliefConfig, every: bool = False
-) -> PostChange:
+def start(rl: RingLibrary, b: RingBelief, decided: int, cfg: BeliefConfig) -> PostChange:
     """At the decision: every mapped object's one hypothesis, the decided object's filter
     mapped into its ring (sum 0)."""
     offs = offsets(rl, decided)
@@ -143,7 +138,6 @@ def start(
         decided,
         offs,
         tuple(None if d is None else ((floored(map_bearing(f, d), cfg), 0.0),) for d in offs),
-        every,
     )
 
 
@@ -172,7 +166,7 @@ def advance(
             post, lev = filter_update(rl, g, o, action, rho, zi, cfg)
             moved.append((post, s + (lev - float(log_ev[pc.decided]) if evidence else 0.0)))
         out.append(tuple(moved))
-    return PostChange(pc.decided, pc.offsets, tuple(out), pc.every)
+    return PostChange(pc.decided, pc.offsets, tuple(out))
 
 
 def statistic(pc: PostChange, stat: np.ndarray) -> np.ndarray:
@@ -185,9 +179,8 @@ def statistic(pc: PostChange, stat: np.ndarray) -> np.ndarray:
 
 
 def renew(pc: PostChange, b: RingBelief, cfg: BeliefConfig) -> PostChange:
-    """A change after now, from the decided object's current filter: with `every` added to
-    each mapped object's hypotheses; else it replaces the one hypothesis whose sum is back at
-    or below 0 (Page's reset: the change-point estimate moves to now)."""
+    """A change after now, from the decided object's current filter, added to each mapped
+    object's hypotheses (beyond MAX_HYPOTHESES the lowest sums are dropped)."""
     f = b.filters[pc.decided]
     out: list[tuple[tuple[np.ndarray, float], ...] | None] = []
     for o, hyps in enumerate(pc.hypotheses):
@@ -197,13 +190,10 @@ def renew(pc: PostChange, b: RingBelief, cfg: BeliefConfig) -> PostChange:
         d = pc.offsets[o]
         assert d is not None
         fresh = (floored(map_bearing(f, d), cfg), 0.0)
-        if pc.every:
-            kept = (
-                sorted(hyps, key=lambda h: -h[1])[: MAX_HYPOTHESES - 1]
-                if len(hyps) >= MAX_HYPOTHESES
-                else list(hyps)
-            )
-            out.append((*kept, fresh))
-        else:
-            out.append(hyps if hyps[0][1] > 0.0 else (fresh,))
-    return PostChange(pc.decided, pc.offsets, tuple(out), pc.every)
+        kept = (
+            sorted(hyps, key=lambda h: -h[1])[: MAX_HYPOTHESES - 1]
+            if len(hyps) >= MAX_HYPOTHESES
+            else list(hyps)
+        )
+        out.append((*kept, fresh))
+    return PostChange(pc.decided, pc.offsets, tuple(out))

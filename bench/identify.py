@@ -1,8 +1,8 @@
 """Identification action cost against a collect action, measured side by side.
 
 Run as `python -m bench.identify --models data/models [--steps 40] [--episodes 4]
-[--identify-args "--test-utility linear --swap-filter own"]` (extra identify options, to time
-another monitor side by side). Times
+[--identify-args "--policy random"]` (extra identify options, to time another setting side by
+side). Times
 `python -m collect --steps N --no-recording` and `python -m analyze identify --episodes E
 --monitor 4 --no-recording` (infogain) in turn, each less the interpreter start-up and imports,
 divided by the actions each executed; prints both and their ratio. Both use the real world and

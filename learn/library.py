@@ -190,19 +190,7 @@ def _pool(replayed: list[_Replayed]) -> ATG:
     return pooled
 
 
-RING_FITS = ("sequence", "experiences")
-# The sequence fit is the default: on root seed 0 it identified 48/50 against the experience
-# fit's 47/50, and its widths lie nearer those the poses show (docs/objects.md, session 12c).
-DEFAULT_RING_FIT = "sequence"
-
-
-def _model(
-    runs: tuple[Provenance, ...],
-    atg: ATG,
-    ring_warp: bool = False,
-    sequences: tuple = (),
-    ring_fit: str = DEFAULT_RING_FIT,
-) -> ObjectModel:
+def _model(runs: tuple[Provenance, ...], atg: ATG, sequences: tuple = ()) -> ObjectModel:
     edges = tuple(
         ModelEdge(
             k[0],
@@ -215,27 +203,21 @@ def _model(
         for k, e in sorted(atg.edges.items())
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
-    ring, note = _ring(atg, edges, [a for a, _ in aspects], ring_warp, sequences, ring_fit)
+    ring, note = _ring(atg, edges, [a for a, _ in aspects], sequences)
     return ObjectModel(runs, aspects, edges, ring, note)
 
 
 def _ring(
-    atg: ATG,
-    edges: tuple[ModelEdge, ...],
-    vocab: list[str],
-    warp: bool = False,
-    sequences: tuple = (),
-    ring_fit: str = DEFAULT_RING_FIT,
+    atg: ATG, edges: tuple[ModelEdge, ...], vocab: list[str], sequences: tuple = ()
 ) -> tuple[Ring | None, str]:
     """The ring fitted to every ORBIT sample the ATG stored, kept only if it explains them
     better than the ATG's own edges do (Akaike's criterion: mean log-likelihood less the
     parameters per sample): a cube whose bare sides look alike
     (one aspect on two arcs) has no ring of distinct arcs, and its ATG is the better model.
-    With `warp` the ring's orbit warp kappa is fitted too (learn.ring; off by default: it did
-    not help identification on root seed 0, docs/objects.md). With `ring_fit` "sequence" the
-    widths and softness are then refitted to the runs' whole action sequences (learn.ring.
-    fit_ring_sequence, from the experience fit); the AIC test scores it on the same ORBIT
-    samples."""
+    With the runs' `sequences` the widths and softness are then refitted to their whole action
+    sequences (learn.ring.fit_ring_sequence, from the fit to the samples: on root seed 0 it
+    identified 48/50 against 47/50, its widths nearer the poses', docs/objects.md); the AIC test
+    scores it on the same ORBIT samples."""
     samples = [
         (s, float(rho[0]), s2)
         for (s, action, s2), e in atg.edges.items()
@@ -243,9 +225,9 @@ def _ring(
         for rho in e.rhos
     ]
     try:
-        ring = fit_ring(samples, warp=warp)
+        ring = fit_ring(samples)
         seq_note = ""
-        if ring_fit == "sequence" and sequences:
+        if sequences:
             ring = fit_ring_sequence(sequences, ring)
             seq_note = f"; sequence fit {sequence_loglik(ring, sequences):.1f} nats over the runs"
             ring = dataclasses.replace(ring, loglik=ring_loglik(ring, samples))
@@ -267,12 +249,10 @@ def _ring(
     # ORBIT edge (mean, width, count share) fit its own samples better than the ring's K.
     n = len(logs)
     k_atg = 3 * sum(len(v) for v in table.values())
-    # The ring's K: K - 1 widths and the softness, plus the warp kappa when fitted.
-    k_ring = len(ring.labels) + int(warp)
+    k_ring = len(ring.labels)  # K - 1 widths and the softness
     ring_aic, atg_aic = ring.loglik - k_ring / n, atg_ll - k_atg / n
-    warped = f" (kappa {ring.kappa:+.4f})" if warp else ""
     verdict = (
-        f"ring {ring.loglik:.3f} - {k_ring}/{n}{warped} vs ATG {atg_ll:.3f} - {k_atg}/{n} "
+        f"ring {ring.loglik:.3f} - {k_ring}/{n} vs ATG {atg_ll:.3f} - {k_atg}/{n} "
         f"nats per ORBIT (AIC, in-sample){seq_note}"
     )
     if ring_aic <= atg_aic:
@@ -286,9 +266,7 @@ def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
     return _model((r.provenance,), r.atg, sequences=(r.sequence,))
 
 
-def _pooled(
-    replayed: list[_Replayed], ring_warp: bool = False, ring_fit: str = DEFAULT_RING_FIT
-) -> ObjectModel:
+def _pooled(replayed: list[_Replayed]) -> ObjectModel:
     """One object's model from its replayed runs (one or more), in run-id order."""
     replayed = sorted(replayed, key=lambda r: r.provenance.run_id)
     runs = tuple(r.provenance for r in replayed)
@@ -300,13 +278,13 @@ def _pooled(
         raise LibraryError(f"run {twice[0]!r} given twice for object {runs[0].object!r}")
     sequences = tuple(r.sequence for r in replayed)
     if len(replayed) == 1:
-        return _model(runs, replayed[0].atg, ring_warp, sequences, ring_fit)
+        return _model(runs, replayed[0].atg, sequences)
     if len({_settings(r) for r in replayed}) != 1:
         raise LibraryError(
             f"runs of {runs[0].object!r} differ in their ATG settings (action boxes or prior "
             f"width) and cannot be pooled: {', '.join(ids)}"
         )
-    return _model(runs, _pool(replayed), ring_warp, sequences, ring_fit)
+    return _model(runs, _pool(replayed), sequences)
 
 
 def pooled_model(run_dirs: list[Path], budget: int | None = None) -> ObjectModel:
@@ -359,23 +337,13 @@ def write_model(out: Path, model: ObjectModel) -> list[Path]:
     return [*written, folder / "model.json", folder / "ring.json"]
 
 
-def build_library(
-    runs: list[Path],
-    out: Path,
-    budget: int | None = None,
-    ring_warp: bool = False,
-    ring_fit: str = DEFAULT_RING_FIT,
-) -> list[ObjectModel]:
-    """One model per object, pooled from all its runs; all built before any file is written.
-    `ring_warp` fits each ring's orbit warp kappa (learn.ring); `ring_fit` "sequence" refits
-    the rings to the runs' whole action sequences (learn.ring.fit_ring_sequence)."""
-    if ring_fit not in RING_FITS:
-        raise LibraryError(f"ring fit must be one of {', '.join(RING_FITS)}, got {ring_fit!r}")
+def build_library(runs: list[Path], out: Path, budget: int | None = None) -> list[ObjectModel]:
+    """One model per object, pooled from all its runs; all built before any file is written."""
     by_object: dict[str, list[_Replayed]] = {}
     for run in runs:
         r = _replay_run(run, budget)
         by_object.setdefault(r.provenance.object, []).append(r)
-    models = [_pooled(v, ring_warp, ring_fit) for v in by_object.values()]
+    models = [_pooled(v) for v in by_object.values()]
     for m in models:
         write_model(out, m)
     return models
@@ -442,33 +410,24 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         "provenance",
     )
     parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
-    parser.add_argument("--out", type=Path, default=DEFAULT_LIBRARY)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_LIBRARY,
+        help=f"library folder (default: {DEFAULT_LIBRARY})",
+    )
     parser.add_argument(
         "--budget",
         type=positive_int,
         default=None,
         help="replay only the first N actions (default: all)",
     )
-    parser.add_argument(
-        "--ring-warp",
-        action="store_true",
-        help="fit each ring's orbit warp kappa too (ORBIT(theta) turns theta - kappa sin theta "
-        "about the object; off by default)",
-    )
-    parser.add_argument(
-        "--ring-fit",
-        choices=RING_FITS,
-        default=DEFAULT_RING_FIT,
-        help="fit the rings' widths to the runs' whole action sequences, tracking the bearing "
-        "(sequence, the default) or to each ORBIT experience with its start uniform in the arc "
-        "(experiences, sessions 12-12b)",
-    )
     parser.set_defaults(run=_run_command)
 
 
 def _run_command(args: argparse.Namespace) -> int:
     # A LibraryError is an AtgError: the dispatcher's cli_main makes it one line and exit 2.
-    models = build_library(args.run_dirs, args.out, args.budget, args.ring_warp, args.ring_fit)
+    models = build_library(args.run_dirs, args.out, args.budget)
     for m in models:
         runs = ", ".join(
             f"{p.run_id} ({p.policy}, {p.reward}, rule {p.rule}, seed {p.seed}, {p.budget} actions)"

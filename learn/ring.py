@@ -12,8 +12,7 @@ A ring is fitted from a model's ORBIT experiences <A, theta, B> alone (no ground
 - the order: angular synchronisation (Singer 2011) of the aspects' centres c, the phases of the
   leading eigenvector of H[B, A] = sum over A -> B of e^{i theta} (A != B), so c_B - c_A ~ theta;
 - the widths and a boundary softness s by maximum likelihood, with the start uniform in the
-  observed arc (its soft membership r_A(phi)) and the executed turn
-  theta - kappa sin(theta) + N(0, sigma(theta)^2):
+  observed arc (its soft membership r_A(phi)) and the executed turn theta + N(0, sigma(theta)^2):
 
       p(B | A, theta) = (1 - eps) sum_phi r_A(phi) (k_theta * r_B)(phi) / sum_phi r_A(phi)
                         + eps / K,
@@ -23,12 +22,8 @@ A ring is fitted from a model's ORBIT experiences <A, theta, B> alone (no ground
 
 sigma(theta) = max(orbit_slip_min, orbit_slip_per_rad |theta|) is the simulator's execution noise
 (collect.config.NoiseConfig: 0.01 rad, 0.02 / rad), measured against the poses of the library's
-runs (docs/objects.md). kappa is the warp of an orbit about the centre the robot *perceives*: it
-assumes a cube, so for a deeper object that centre lies a depth offset d nearer the robot, and a
-turn theta about it turns the bearing about the true centre by atan2(sin theta, cos theta + d/R)
-~ theta - (d/R) sin theta (R the orbit radius). kappa is fitted with the arcs (one per object,
-within +-KAPPA_MAX), from the same ORBIT samples, when asked (`warp`). Pure logic: numpy and
-scipy.optimize.
+runs (docs/objects.md). The library then refits the widths to the runs' whole action sequences
+(fit_ring_sequence). Pure logic: numpy and scipy.optimize.
 """
 
 from __future__ import annotations
@@ -47,7 +42,6 @@ SLIP_PER_RAD = 0.02  # rad per rad travelled (NoiseConfig.orbit_slip_per_rad)
 FIT_EPS = 0.02  # share of outcomes the ring does not explain (perception errors, pushes)
 MIN_SHARE = 0.02  # an aspect starting fewer of the ORBITs than this is not an arc of the ring
 MIN_SOFTNESS = math.radians(0.5)
-KAPPA_MAX = 0.1  # |d / R|: a perceived centre off by 0.1 of the orbit radius (measured <= 0.02)
 
 
 class RingError(ValueError):
@@ -63,7 +57,6 @@ class Ring:
     softness: float  # rad: the std of a boundary's position (perception flicker near it)
     experiences: int = 0  # ORBIT experiences the fit used
     loglik: float = 0.0  # their mean log-likelihood under the fitted ring (nats)
-    kappa: float = 0.0  # the orbit warp: ORBIT(theta) turns the bearing by theta - kappa sin theta
 
     def __post_init__(self) -> None:
         if len(self.labels) < 2 or len(self.labels) != len(self.starts):
@@ -75,8 +68,6 @@ class Ring:
             raise RingError("ring starts must begin at 0, increase and stay below 2 pi")
         if not self.softness > 0:
             raise RingError("ring softness must be > 0")
-        if not abs(self.kappa) <= KAPPA_MAX:
-            raise RingError(f"ring kappa must be within +-{KAPPA_MAX}, got {self.kappa!r}")
 
     @property
     def widths(self) -> np.ndarray:
@@ -90,18 +81,20 @@ class Ring:
             "softness": self.softness,
             "experiences": self.experiences,
             "loglik": self.loglik,
-            "kappa": self.kappa,
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> Ring:
+        # A ring with an orbit warp (ORBIT(theta) turning theta - kappa sin theta) would be
+        # filtered without it: refused rather than read as another ring.
+        if float(d.get("kappa", 0.0)) != 0.0:
+            raise RingError(f"a ring with an orbit warp (kappa {d['kappa']}): rebuild the library")
         return cls(
             tuple(str(v) for v in d["labels"]),
             tuple(float(v) for v in d["starts"]),
             float(d["softness"]),
             int(d.get("experiences", 0)),
             float(d.get("loglik", 0.0)),
-            float(d.get("kappa", 0.0)),  # rings fitted before the warp: none
         )
 
 
@@ -130,26 +123,18 @@ def slip(theta: float | np.ndarray) -> np.ndarray:
     return np.maximum(SLIP_MIN, SLIP_PER_RAD * np.abs(theta))
 
 
-def turn(theta: float | np.ndarray, kappa: float = 0.0) -> np.ndarray:
-    """The mean bearing change of ORBIT(theta) about the object (the warp, first order)."""
-    return theta - kappa * np.sin(theta)
-
-
-def orbit_kernel(
-    theta: float, cells: int = DEFAULT_CELLS, extra: float = 0.0, kappa: float = 0.0
-) -> np.ndarray:
+def orbit_kernel(theta: float, cells: int = DEFAULT_CELLS, extra: float = 0.0) -> np.ndarray:
     """k[d]: probability that ORBIT(theta) moves phi by d cells (circular, sums to one), the
-    executed turn theta - kappa sin(theta) + N(0, slip(theta)^2 + extra^2)."""
-    return _kernels(np.array([theta]), cells, kappa, extra)[0]
+    executed turn theta + N(0, slip(theta)^2 + extra^2)."""
+    return _kernels(np.array([theta]), cells, extra)[0]
 
 
-def _kernels(thetas: np.ndarray, cells: int, kappa: float = 0.0, extra: float = 0.0) -> np.ndarray:
-    """orbit_kernel for many thetas at once (rows), vectorised: the fit recomputes them for
-    every kappa it tries."""
+def _kernels(thetas: np.ndarray, cells: int, extra: float = 0.0) -> np.ndarray:
+    """orbit_kernel for many thetas at once (rows), vectorised."""
     step = 2 * math.pi / cells
     d = np.arange(cells) * step
     sd = np.hypot(slip(thetas), extra)[:, None]
-    x = np.mod(d[None, :] - turn(thetas, kappa)[:, None] + math.pi, 2 * math.pi) - math.pi
+    x = np.mod(d[None, :] - thetas[:, None] + math.pi, 2 * math.pi) - math.pi
     # Cell-integrated Gaussian: a turn smaller than a cell still moves mass in proportion.
     k = ndtr((x + step / 2) / sd) - ndtr((x - step / 2) / sd)
     return k / k.sum(axis=1, keepdims=True)
@@ -188,14 +173,11 @@ def fit_ring(
     cells: int = DEFAULT_CELLS,
     eps: float = FIT_EPS,
     min_share: float = MIN_SHARE,
-    warp: bool = False,
 ) -> Ring:
     """The maximum-likelihood ring of ORBIT experiences (aspect_before, theta, aspect_after).
 
     Only visual aspects that start at least `min_share` of the ORBITs are arcs; experiences from
-    or to any other aspect are left out of the fit. With `warp` the orbit warp kappa is fitted
-    with the arcs (else 0; off by default, see learn.library): the arcs' widths sum to 2 pi, so
-    a turn systematically shorter or longer than commanded is told from wider or narrower arcs."""
+    or to any other aspect are left out of the fit."""
     starts_count: dict[str, int] = {}
     for s, _, _ in experiences:
         starts_count[s] = starts_count.get(s, 0) + 1
@@ -227,32 +209,22 @@ def fit_ring(
     widths0 = widths0 / widths0.sum() * 2 * math.pi
     phi = grid(cells)
     nk = len(labels) - 1  # free log-widths
-
-    def unpack(x: np.ndarray) -> tuple[np.ndarray, float, float]:
-        st, soft = _unpack_arcs(x, nk)
-        return st, soft, float(x[nk + 1]) if warp else 0.0
-
-    kern0 = _kernels(thetas, cells)
+    kern = _kernels(thetas, cells)
 
     def objective(x: np.ndarray) -> float:
-        st, soft, kappa = unpack(x)
-        kern = _kernels(thetas, cells, kappa) if warp else kern0
+        st, soft = _unpack_arcs(x, nk)
         return -float(_loglik(st, soft, a, b, kern, phi, eps).sum())
 
     x0 = _pack_arcs(widths0, math.radians(2.0))
     limits: list[tuple[float | None, float | None]] = [(None, None)] * len(x0)
-    if warp:
-        x0 = np.append(x0, 0.0)
-        limits.append((-KAPPA_MAX, KAPPA_MAX))
     res = minimize(objective, x0, method="L-BFGS-B", bounds=limits)
-    st, soft, kappa = unpack(res.x)
+    st, soft = _unpack_arcs(res.x, nk)
     return Ring(
         tuple(labels),
         tuple(float(v) for v in st),
         float(soft),
         len(data),
         -float(res.fun) / len(data),
-        kappa,
     )
 
 
@@ -284,12 +256,12 @@ def ring_loglik(
         raise RingError("no experience between the ring's aspects")
     a = np.array([d[0] for d in data])
     b = np.array([d[2] for d in data])
-    kern = _kernels(np.array([d[1] for d in data]), cells, ring.kappa)
+    kern = _kernels(np.array([d[1] for d in data]), cells)
     ll = _loglik(np.asarray(ring.starts), ring.softness, a, b, kern, grid(cells), eps)
     return float(ll.mean())
 
 
-# ------------------------------------------------------------ the sequence fit (session 12c)
+# ------------------------------------------------------------------------ the sequence fit
 GRASP_SPREAD = 0.02  # rad: bearing change of a GRASP (measured: std 0.007-0.024 rad per run)
 RELEASE_SPREAD = 0.05  # rad: of a RELEASE (std 0.04-0.06 rad)
 SEQ_RESET = 1e-3  # per-step share of the filter reset to uniform: a push the kernels miss
@@ -299,31 +271,30 @@ SEQ_RESET = 1e-3  # per-step share of the filter reset to uniform: a push the ke
 Sequence_ = tuple[str, Sequence[tuple[str, float, str]]]
 
 
-def _step_kernels(steps: Sequence[tuple[str, float, str]], cells: int, kappa: float) -> np.ndarray:
+def _step_kernels(steps: Sequence[tuple[str, float, str]], cells: int) -> np.ndarray:
     """rfft of each action's bearing kernel: ORBIT's execution noise, GRASP/RELEASE a spread."""
     kern = np.empty((len(steps), cells))
     orbit = np.array([i for i, s in enumerate(steps) if s[0] == "ORBIT"], int)
     if orbit.size:
-        kern[orbit] = _kernels(np.array([steps[i][1] for i in orbit]), cells, kappa)
+        kern[orbit] = _kernels(np.array([steps[i][1] for i in orbit]), cells)
     for i, (action, _, _) in enumerate(steps):
         if action != "ORBIT":
             kern[i] = hold_kernel(action, cells)
     return np.fft.rfft(kern, axis=1)
 
 
-def hold_kernel(action: str, cells: int = DEFAULT_CELLS, extra: float = 0.0) -> np.ndarray:
-    """The bearing kernel of a GRASP or a RELEASE (the base stays, up to its measured spread),
-    with `extra` rad of spread beyond it."""
+def hold_kernel(action: str, cells: int = DEFAULT_CELLS) -> np.ndarray:
+    """The bearing kernel of a GRASP or a RELEASE (the base stays, up to its measured spread)."""
     spread = GRASP_SPREAD if action == "GRASP" else RELEASE_SPREAD
-    return orbit_kernel(0.0, cells, extra=math.hypot(spread, extra))
+    return orbit_kernel(0.0, cells, extra=spread)
 
 
-def _prepare(seqs: Sequence[Sequence_], labels: Sequence[str], cells: int, kappa: float):
+def _prepare(seqs: Sequence[Sequence_], labels: Sequence[str], cells: int):
     index = {a: i for i, a in enumerate(labels)}
     out = []
     for first, steps in seqs:
         obs = np.array([index.get(first, -1), *(index.get(s[2], -1) for s in steps)], int)
-        out.append((obs, _step_kernels(steps, cells, kappa)))
+        out.append((obs, _step_kernels(steps, cells)))
     return out
 
 
@@ -353,7 +324,7 @@ def sequence_loglik(
 ) -> float:
     """Log-likelihood of whole runs' aspect sequences under the ring (a forward filter over
     the bearing along each run; sum of the log normalisers)."""
-    prepared = _prepare(seqs, ring.labels, cells, ring.kappa)
+    prepared = _prepare(seqs, ring.labels, cells)
     return _sequence_loglik(np.asarray(ring.starts), ring.softness, prepared, cells, eps)
 
 
@@ -376,7 +347,7 @@ def fit_ring_sequence(
     experiences log: the aspects and the commanded rho."""
     labels = list(init.labels)
     nk = len(labels) - 1
-    prepared = _prepare(seqs, labels, cells, init.kappa)
+    prepared = _prepare(seqs, labels, cells)
     n_obs = sum(int((obs >= 0).sum()) for obs, _ in prepared)
     if n_obs < 2 * len(labels):
         raise RingError(f"too few ring aspects in the sequences ({n_obs})")
@@ -397,5 +368,4 @@ def fit_ring_sequence(
         float(soft),
         init.experiences,
         -float(res.fun) / n_obs,
-        init.kappa,
     )

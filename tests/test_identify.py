@@ -126,17 +126,6 @@ def test_runs_of_one_object_pool_into_one_model_like_one_long_run(tmp_path, run_
     assert table.column("n").to_pylist() == [e.n for e in pooled.edges]
 
 
-def test_library_ring_fit_choice_is_checked_and_both_fits_build(tmp_path, run_manifest) -> None:
-    box = _run(run_manifest, tmp_path / "runs", "box", "ARbox")
-    with pytest.raises(LibraryError, match="ring fit must be one of sequence, experiences"):
-        build_library([box], tmp_path / "bad", ring_fit="bogus")
-    assert not (tmp_path / "bad").exists()  # nothing written
-    for fit in ("sequence", "experiences"):
-        out = tmp_path / fit
-        assert learn_main(["library", str(box), "--out", str(out), "--ring-fit", fit]) == 0
-        assert (out / "ARbox" / "ring.json").exists()
-
-
 def test_heldout_scores_a_run_best_under_its_own_objects_model(
     tmp_path, run_manifest, capsys
 ) -> None:
@@ -153,12 +142,10 @@ def test_heldout_scores_a_run_best_under_its_own_objects_model(
     out = tmp_path / "models"
     assert learn_main(["library", str(box), str(cube), "--out", str(out)]) == 0
     capsys.readouterr()
-    for counts in ("plugin", "dirichlet"):
-        argv = ["library-heldout", str(fresh), "--models", str(out), "--counts", counts]
-        assert analyze_main(argv) == 0
-        lines = [line.split("\t") for line in capsys.readouterr().out.splitlines()[1:]]
-        orbit = {m: float(v) for _, _, m, a, _, v in lines if a == "ORBIT"}
-        assert orbit["ARbox"] > orbit["ARcube"] and all(v <= 0 for v in orbit.values())
+    assert analyze_main(["library-heldout", str(fresh), "--models", str(out)]) == 0
+    lines = [line.split("\t") for line in capsys.readouterr().out.splitlines()[1:]]
+    orbit = {m: float(v) for _, _, m, a, _, v in lines if a == "ORBIT"}
+    assert orbit["ARbox"] > orbit["ARcube"] and all(v <= 0 for v in orbit.values())
     assert analyze_main(["library-heldout", str(tmp_path / "nope"), "--models", str(out)]) == 2
 
 
@@ -211,13 +198,15 @@ def _cycle_model(sides: list[int]) -> tuple[tuple[str, ...], tuple[ModelEdge, ..
 
 
 @pytest.mark.slow
-def test_a_real_episode_tells_the_cube_from_its_mirror_image() -> None:
+def test_a_real_episode_tells_the_cube_from_its_mirror_image_by_their_atgs_alone() -> None:
+    # Neither has a ring: each object's filter is over its aspects (as for the sparse cube).
     lib = Library.build(
         {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
     )
-    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, state="aspect", orbit_candidates=16)
+    rings = RingLibrary(lib, (None, None))
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, orbit_candidates=16)
     for episode, hidden in enumerate(lib.objects):
-        result = run_episode(lib, cfg, episode, seed=11, hidden=hidden, swap_to=None)
+        result = run_episode(rings, cfg, episode, seed=11, hidden=hidden, swap_to=None)
         row = result.episode
         assert row["decided"] and row["correct"], row
         assert 0 <= row["actions"] <= 6
@@ -237,14 +226,12 @@ def test_a_real_episode_with_the_ring_state_tells_the_cube_from_its_mirror_image
     sides = {"ARcube": [0, 1, 2, 3], "ARcube-mirror": [0, 3, 2, 1]}
     lib = Library.build({o: _cycle_model(v) for o, v in sides.items()})
     rings = RingLibrary(lib, tuple(_cycle_ring(sides[o]) for o in lib.objects))
-    cfg = IdentifyConfig(actions=("ORBIT",), budget=6)  # the ring state, 72 thetas
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6)  # 72 thetas
     for episode, hidden in enumerate(lib.objects):
-        result = run_episode(lib, cfg, episode, seed=11, hidden=hidden, swap_to=None, rings=rings)
+        result = run_episode(rings, cfg, episode, seed=11, hidden=hidden, swap_to=None)
         row = result.episode
         assert row["decided"] and row["correct"], row
         assert result.trace[-1]["belief"][lib.objects.index(hidden)] >= 0.95
-    with pytest.raises(ValueError, match="needs the library's rings"):
-        run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to=None)
 
 
 def test_confusion_and_accuracy_curve_from_episodes() -> None:
@@ -320,96 +307,50 @@ def test_outputs_are_parquet_with_duckdb_views(tmp_path) -> None:
 
 @pytest.mark.slow
 def test_a_real_swap_to_the_mirror_image_is_flagged_by_the_cusum_monitor() -> None:
-    lib = Library.build(
-        {"ARcube": _cycle_model([0, 1, 2, 3]), "ARcube-mirror": _cycle_model([0, 3, 2, 1])}
-    )
-    aspect = {"state": "aspect", "orbit_candidates": 16, "monitor_policy": "infogain"}
-    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, swap=True, **aspect)
-    swapped = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARcube-mirror").episode
+    sides = {"ARcube": [0, 1, 2, 3], "ARcube-mirror": [0, 3, 2, 1]}
+    lib = Library.build({o: _cycle_model(v) for o, v in sides.items()})
+    rings = RingLibrary(lib, tuple(_cycle_ring(sides[o]) for o in lib.objects))
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, swap=True)
+    swapped = run_episode(rings, cfg, 0, seed=11, hidden="ARcube", swap_to="ARcube-mirror").episode
     assert swapped["correct"] and swapped["flagged"] and 1 <= swapped["flag_delay"] <= 3
-    plain = run_episode(
-        lib,
-        IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3, **aspect),
-        1,
-        11,
-        "ARcube",
-        None,
-    )
+    plain_cfg = IdentifyConfig(actions=("ORBIT",), budget=6, monitor=3)
+    plain = run_episode(rings, plain_cfg, 1, 11, "ARcube", None)
     assert plain.episode["correct"] and not plain.episode["flagged"]
     monitor = [row["cusum"] for row in plain.trace if row["phase"] == "monitor"]
     assert len(monitor) == 3 and max(monitor) <= cfg.cusum_h
 
 
-def test_learned_grasp_candidates_come_from_the_library_edges() -> None:
-    from analyze.identify import learned_grasps
-
-    def grasp(s: str, s2: str, n: int, mu: tuple[float, float, float]) -> ModelEdge:
-        return ModelEdge(s, "GRASP", s2, n, mu, (1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4))
-
-    a = (("a", "a | grasp"), (grasp("a", "a | grasp", 9, (0.0, 0.0, 0.05)),
-                              grasp("a", "a", 1, (0.09, 0.0, 0.19))))  # fmt: skip
-    b = (("a", "a | grasp"), (grasp("a", "a | grasp", 4, (0.01, 0.0, 0.055)),
-                              grasp("a", "a", 3, (0.15, 0.0, -0.02))))  # fmt: skip
-    lib = Library.build({"A": a, "B": b})
-    # n = 1 is left out, B's (0.01, 0, 0.055) merges into A's more-seen one.
-    assert learned_grasps(lib, 2, 0.02) == [(0.0, 0.0, 0.05), (0.15, 0.0, -0.02)]
-    assert learned_grasps(lib, 2, 0.0) == [(0.0, 0.0, 0.05), (0.01, 0.0, 0.055), (0.15, 0.0, -0.02)]
-    low, high = (-0.10, -0.05, -0.08), (0.10, 0.05, 0.20)
-    learned = candidates(IdentifyConfig(grasp_candidates="learned"), low, high, lib)
-    assert [rho for action, rho in learned if action == "GRASP"] == [
-        (0.0, 0.0, 0.05),
-        (0.10, 0.0, -0.02),  # clipped into the GRASP box
-    ]
-    both = candidates(IdentifyConfig(grasp_candidates="both"), low, high, lib)
-    assert len(both) == IdentifyConfig().orbit_candidates + 9 + 2
-    with pytest.raises(ValueError, match="library"):
-        candidates(IdentifyConfig(grasp_candidates="learned"), low, high)
-
-
-def test_monitor_belief_weighs_the_decided_object_against_the_rest() -> None:
-    import numpy as np
-
-    from analyze.belief import BeliefConfig, choose, monitor_belief, object_filters
-
-    lib = Library.build(
-        {
-            "A": _cycle_model([0, 1, 2, 3]),
-            "B": _cycle_model([0, 3, 2, 1]),
-            "C": _cycle_model([0, 1, 2, 3]),
-        }  # fmt: skip
-    )
-    f = object_filters(lib, "ARtag:0 ARtag:4", BeliefConfig())
-    b = monitor_belief(f, 0)
-    np.testing.assert_allclose(b.sum(axis=1), [0.5, 0.25, 0.25])
-    # From a single-face view a quarter turn is where A (= C) and its mirror B differ; a half
-    # turn lands on the same opposite face for all of them.
-    cands = [("ORBIT", (math.pi,)), ("ORBIT", (math.pi / 4,))]
-    best, gains = choose(b, lib, cands, BeliefConfig())
-    assert best == 1 and gains[1] > gains[0] + 0.1
-
-
-def test_identify_config_refuses_bad_detector_settings() -> None:
-    with pytest.raises(ValueError, match="detector"):
-        IdentifyConfig(detector="bogus")
+def test_identify_config_refuses_bad_settings() -> None:
     with pytest.raises(ValueError, match="cusum_h"):
         IdentifyConfig(cusum_h=0.0)
     with pytest.raises(ValueError, match="orbit_candidates"):
         IdentifyConfig(orbit_candidates=0)
+    with pytest.raises(ValueError, match="policy"):
+        IdentifyConfig(policy="test")  # the monitor's choice, not an identification policy
+    with pytest.raises(ValueError, match="--swap needs --monitor"):
+        IdentifyConfig(swap=True)
     assert len(candidates(IdentifyConfig(orbit_candidates=32), (0, 0, 0), (1, 1, 1))) == 32 + 9
-    with pytest.raises(ValueError, match="grasp_candidates"):
-        IdentifyConfig(grasp_candidates="everywhere")
-    with pytest.raises(ValueError, match="monitor_policy"):
-        IdentifyConfig(monitor_policy="always")
-    assert IdentifyConfig().monitor_policy == "test"  # the ring state's bearing filters
-    with pytest.raises(ValueError, match="monitor_policy 'test' needs state 'ring'"):
-        IdentifyConfig(monitor_policy="test", state="aspect", monitor=4)
-    IdentifyConfig(state="aspect")  # no monitor: its policy does not matter
+
+
+def test_identify_help_lists_only_the_products_options_each_with_its_default(capsys) -> None:
+    from analyze.__main__ import main as analyze_main
+
+    with pytest.raises(SystemExit):
+        analyze_main(["identify", "--help"])
+    text = capsys.readouterr().out
+    options = sorted({w for w in text.split() if w.startswith("--") and w.strip("-[]")})
+    assert options == sorted(
+        ["--models", "--objects", "--episodes", "--policy", "--seed", "--budget", "--threshold",
+         "--actions", "--monitor", "--swap", "--out", "--db", "--no-recording", "--quiet",
+         "--help"]
+    )  # fmt: skip
+    assert text.count("(default:") == len(options) - 1  # all but --help
 
 
 @pytest.mark.slow
 def test_a_real_swap_episode_with_the_post_change_filter_leaves_identification_alone() -> None:
     # The ARcube and the ARbox: the same views (hand-made models), rings of other widths, so
-    # the monitor maps the cube's bearing into the box's ring (-restart) or keeps the box's own.
+    # the monitor maps the cube's bearing into the box's ring.
     lib = Library.build({o: _cycle_model([0, 1, 2, 3]) for o in ("ARcube", "ARbox")})
     views = _cycle_model([0, 1, 2, 3])[0]
     box_w = np.radians([44.0, 46.0] * 4)
@@ -421,23 +362,10 @@ def test_a_real_swap_episode_with_the_post_change_filter_leaves_identification_a
 
     cube = lib.objects.index("ARcube")
     assert offsets(rings, cube)[1 - cube] is not None  # a map: the post-change filter is used
-    out = {}
-    runs = [(f, "linear") for f in ("own", "restart", "glr")]
-    runs += [("glr", u) for u in ("posterior", "progress", "maxmin")]  # the test utilities too
-    for f, u in runs:
-        cfg = IdentifyConfig(
-            actions=("ORBIT",), budget=4, monitor=3, swap=True, swap_filter=f, test_utility=u
-        )
-        r = run_episode(lib, cfg, 0, seed=11, hidden="ARcube", swap_to="ARbox", rings=rings)
-        out[f if u == "linear" else u] = r
-        assert r.episode["monitor_actions"] == 3
-        assert sum(row["phase"] == "monitor" for row in r.trace) == 3
-    ident = {f: [row for row in r.trace if row["phase"] != "monitor"] for f, r in out.items()}
-    assert all(v == ident["own"] for v in ident.values())
-    assert out["restart"].episode["decision"] == out["own"].episode["decision"]
-    with pytest.raises(ValueError, match="swap_filter"):
-        IdentifyConfig(swap_filter="always")
-    assert IdentifyConfig().swap_filter == "glr"
-    with pytest.raises(ValueError, match="test_utility"):
-        IdentifyConfig(test_utility="quadratic")
-    assert IdentifyConfig().test_utility == "posterior"
+    cfg = IdentifyConfig(actions=("ORBIT",), budget=4, monitor=3, swap=True)
+    swapped = run_episode(rings, cfg, 0, seed=11, hidden="ARcube", swap_to="ARbox")
+    assert swapped.episode["monitor_actions"] == 3
+    assert sum(row["phase"] == "monitor" for row in swapped.trace) == 3
+    alone = run_episode(rings, IdentifyConfig(actions=("ORBIT",), budget=4), 0, 11, "ARcube", None)
+    assert [row for row in swapped.trace if row["phase"] != "monitor"] == alone.trace
+    assert swapped.episode["decision"] == alone.episode["decision"]

@@ -25,7 +25,6 @@ from learn.ring import (
     sequence_loglik,
     shift,
     slip,
-    turn,
 )
 
 CFG = BeliefConfig()
@@ -46,15 +45,14 @@ def _label_at(ring: Ring, phi: float) -> str:
     return ring.labels[i]
 
 
-def _experiences(ring: Ring, n: int, seed: int, kappa: float = 0.0) -> list[tuple[str, float, str]]:
-    """A robot wandering around the ring with random ORBITs, seeing the arc it is in; its turns
-    warped by kappa (an orbit about a centre off the object's)."""
+def _experiences(ring: Ring, n: int, seed: int) -> list[tuple[str, float, str]]:
+    """A robot wandering around the ring with random ORBITs, seeing the arc it is in."""
     rng = make_rng(seed, Stream.IDENTIFY, 99)
     phi, out = float(rng.uniform(0, 2 * math.pi)), []
     for _ in range(n):
         theta = float(rng.uniform(-math.pi, math.pi))
         before = _label_at(ring, phi)
-        phi += float(turn(theta, kappa)) + float(rng.normal(0.0, slip(theta)))
+        phi += theta + float(rng.normal(0.0, slip(theta)))
         out.append((before, theta, _label_at(ring, phi)))
     return out
 
@@ -110,40 +108,6 @@ def test_fit_recovers_order_and_widths_from_experiences_alone() -> None:
     # (by little per ORBIT when each starts anywhere in its arc: the rings differ at the edges)
     ex_box = _experiences(BOX, 1000, seed=2)
     assert ring_loglik(BOX, ex_box) > ring_loglik(CUBE, ex_box) + 0.01
-
-
-def test_warped_kernel_moves_by_the_warped_turn_and_kappa_round_trips() -> None:
-    # From 0.5 deg, 90 deg less 0.06 rad (3.44 deg) lands at 87.1, -90 deg at -86.1 (odd warp).
-    f = np.zeros(360)
-    f[0] = 1.0  # at 0.5 deg
-    assert int(np.argmax(shift(f, orbit_kernel(math.pi / 2, 360, kappa=0.06)))) == 87
-    assert int(np.argmax(shift(f, orbit_kernel(-math.pi / 2, 360, kappa=0.06)))) == 273
-    assert float(turn(math.pi, 0.06)) == pytest.approx(math.pi)
-    warped = Ring(BOX.labels, BOX.starts, BOX.softness, kappa=0.02)
-    assert Ring.from_dict(json.loads(json.dumps(warped.to_dict()))) == warped
-    old = BOX.to_dict()
-    del old["kappa"]  # a ring.json written before the warp
-    assert Ring.from_dict(old).kappa == 0.0
-    with pytest.raises(RingError):
-        Ring(("a", "b"), (0.0, 1.0), 0.01, kappa=0.5)
-
-
-@pytest.mark.slow  # three ML fits with the warp: ~10-25 s on the shared machine
-def test_fit_recovers_the_orbit_warp_and_the_widths_under_it() -> None:
-    # The box-like ring seen through turns shortened by 0.06 sin(theta) (3.4 deg at 90 deg):
-    # the fit finds kappa, where a fit without the warp bends the widths to explain it.
-    ex = _experiences(BOX, 1000, seed=3, kappa=0.06)
-    ring = fit_ring(ex, warp=True)
-    plain = fit_ring(ex)
-    assert plain.kappa == 0.0
-    assert ring.kappa == pytest.approx(0.06, abs=0.015)
-    assert ring.loglik > plain.loglik + 0.005
-    k = ring.labels.index(BOX.labels[0])
-    widths = np.roll(ring.widths, -k)
-    # (within the sampling spread of 1000 ORBITs: sd 1.8-3.9 deg per arc in the library's runs)
-    np.testing.assert_allclose(np.degrees(widths), np.degrees(BOX.widths), atol=3.5)
-    # Unwarped turns give a kappa near zero (the same seed's wander).
-    assert abs(fit_ring(_experiences(BOX, 1000, seed=3), warp=True).kappa) < 0.015
 
 
 def _learning_run(ring: Ring, n: int, seed: int) -> tuple[str, list[tuple[str, float, str]]]:
@@ -217,6 +181,10 @@ def test_fit_refuses_too_little() -> None:
 
 def test_ring_round_trips_through_json_and_old_libraries_load_without(tmp_path) -> None:
     assert Ring.from_dict(json.loads(json.dumps(BOX.to_dict()))) == BOX
+    # A ring.json with the orbit warp's kappa: read when it is 0, refused otherwise.
+    assert Ring.from_dict({**BOX.to_dict(), "kappa": 0.0}) == BOX
+    with pytest.raises(RingError, match="orbit warp"):
+        Ring.from_dict({**BOX.to_dict(), "kappa": 0.02})
     folder = tmp_path / "ARcube"
     folder.mkdir()
     model = {
@@ -387,6 +355,12 @@ def test_the_test_monitor_weighs_the_others_half_by_their_weights_half_alike() -
     assert rb.expected_llr(rl, b, *act, CFG, decided=cube, uniform=1.0) == pytest.approx(
         (kl[box] + kl[f]) / 2
     )
+    # Evidence since the decision scales each one's uniform share by its likelihood ratio.
+    since = np.zeros(3)
+    since[f] = math.log(4.0)
+    assert rb.expected_llr(rl, b, *act, CFG, decided=cube, since=since) == pytest.approx(
+        0.5 * (0.9 * kl[box] + 0.1 * kl[f]) + 0.25 * (kl[box] + 4.0 * kl[f])
+    )
 
 
 # A near twin of the cube: one boundary 2 deg off (50 instead of 52). A look-alike with the
@@ -415,52 +389,11 @@ def _twin_and_half(ruled_out: float):
     return rl, b, since, cube, twin, half
 
 
-def test_the_monitor_score_linear_is_the_expected_llr_and_others_are_what_they_say() -> None:
-    rl, b, since, cube, twin, half = _twin_and_half(0.0)
-    cands = [("ORBIT", (math.radians(d),)) for d in range(-180, 180, 15)]
-    h = 4.0
-    for act in cands:
-        lin = rb.expected_llr(rl, b, *act, CFG, cube)
-        assert rb.monitor_score(rl, b, *act, CFG, cube) == lin  # bit for bit
-        # posterior weights with no evidence since the decision: the linear score
-        assert rb.monitor_score(rl, b, *act, CFG, cube, "posterior", since=since) == lin
-        zd = rb._predicted_views(rl, b, *act, CFG, None, cube)
-        llr = {o: np.log(zd[o]) - np.log(zd[cube]) for o in (twin, half)}
-        kl = {o: float(zd[o] @ llr[o]) for o in (twin, half)}
-        assert rb.monitor_score(rl, b, *act, CFG, cube, "maxmin") == pytest.approx(min(kl.values()))
-        # progress: at S = 0 the clipped ratio; an alternative already past h adds nothing
-        stat = np.zeros(3)
-        stat[half] = 5.0
-        prog = rb.monitor_score(rl, b, *act, CFG, cube, "progress", stat=stat, h=h)
-        wt = 0.5 * b.weights[twin] / (1 - b.weights[cube]) + 0.25
-        assert prog == pytest.approx(wt * float(zd[twin] @ np.clip(llr[twin], 0, h)))
-        assert prog <= wt * h
-        # robust: the expected ratio when the truth's bearing is blurred by ROBUST_SPREAD
-        kern = orbit_kernel(0.0, rl.cells, extra=rb.ROBUST_SPREAD)
-        wide = {
-            o: np.clip(np.real(np.fft.ifft(np.fft.fft(b.filters[o]) * np.fft.fft(kern))), 0, None)
-            for o in (twin, half)
-        }
-        exp_step = []
-        for o in (twin, half):
-            _, pz = rb.predict(rl, wide[o] / wide[o].sum(), o, *act, CFG)
-            exp_step.append(float((pz / pz.sum()) @ llr[o]))
-        wts = 0.5 * b.weights[[twin, half]] / (1 - b.weights[cube]) + 0.25
-        assert rb.monitor_score(rl, b, *act, CFG, cube, "robust") == pytest.approx(
-            float(wts @ np.array(exp_step))
-        )
-    assert rb.choose_test(rl, b, cands, CFG, cube) == rb.choose_test(
-        rl, b, cands, CFG, cube, utility="linear"
-    )
-    with pytest.raises(ValueError, match="test utility"):
-        rb.monitor_score(rl, b, *cands[0], CFG, cube, "quadratic")
-
-
 def test_posterior_weights_test_the_near_twin_once_the_look_alike_is_ruled_out() -> None:
-    # The monitor's first action ruled HALF out (6 nats against it). The linear score keeps
-    # a quarter of its weight on HALF whatever the evidence (the uniform share) and aims where
-    # HALF's views differ, which tells the twin nothing; with the weights of the evidence since
-    # the decision it aims at the one boundary where the cube and the twin differ.
+    # The monitor's first action ruled HALF out (6 nats against it). Without that evidence the
+    # score keeps a quarter of its weight on HALF (the uniform share) and aims where HALF's
+    # views differ, which tells the twin nothing; with the weights of the evidence since the
+    # decision it aims at the one boundary where the cube and the twin differ.
     rl, b, since, cube, twin, half = _twin_and_half(6.0)
     cands = [("ORBIT", (math.radians(d),)) for d in range(-180, 180, 5)]
 
@@ -470,6 +403,6 @@ def test_posterior_weights_test_the_near_twin_once_the_look_alike_is_ruled_out()
 
     best_kl = max(twin_kl(i) for i in range(len(cands)))
     lin, _ = rb.choose_test(rl, b, cands, CFG, cube)
-    post, _ = rb.choose_test(rl, b, cands, CFG, cube, utility="posterior", since=since)
+    post, _ = rb.choose_test(rl, b, cands, CFG, cube, since=since)
     assert twin_kl(lin) < 0.01 < 0.2 < twin_kl(post) == pytest.approx(best_kl)
     assert 46 <= 20 + math.degrees(cands[post][1][0]) <= 54  # at the twin's 50-deg boundary

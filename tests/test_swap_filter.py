@@ -103,11 +103,11 @@ def test_map_bearing_moves_a_belief_round_the_circle() -> None:
 
 
 def _swap_episode(
-    mode: str, seed: int, own_box: np.ndarray | None
+    post_change: bool, seed: int, own_box: np.ndarray | None
 ) -> tuple[list[float], rb.RingBelief]:
     """The cube decided, known within a degree; the box in its place since the decision;
-    three test-monitor ORBITs. `own_box`: the box's own filter at the decision (as the
-    pre-swap history of another object left it)."""
+    three test-monitor ORBITs, with the post-change filters or the box's own alone. `own_box`:
+    the box's own filter at the decision (as the pre-swap history of another object left it)."""
     rl = _library({"cube": CUBE, "box": BOX})
     cube, box = rl.lib.objects.index("cube"), rl.lib.objects.index("box")
     off = sf.ring_offset(CUBE, BOX)
@@ -118,7 +118,7 @@ def _swap_episode(
     filters[cube] = _at(rl.cells, math.degrees(phi) + float(rng.normal(0, 1.0)))
     filters[box] = own_box if own_box is not None else sf.map_bearing(filters[cube], off)
     b = rb.RingBelief(tuple(filters), np.array([0.02, 0.98]) if cube else np.array([0.98, 0.02]))
-    pc = None if mode == "own" else sf.start(rl, b, cube, CFG, every=mode == "glr")
+    pc = sf.start(rl, b, cube, CFG) if post_change else None
     stat, trace = np.zeros(2), []
     for _ in range(3):
         alt = None if pc is None else pc.filters
@@ -144,51 +144,54 @@ def test_a_swap_is_flagged_sooner_from_the_decided_bearing_than_from_a_lost_own_
     # at most 1. (The eighth, seed 0, starts a degree from a boundary that the face-centre map
     # places 3 deg off: the widths differ, so only the face normals line up.)
     uniform = np.full(360, 1 / 360)
-    flagged = {"own": 0, "restart": 0, "glr": 0}
+    flagged = {"own": 0, "post": 0}
     for seed in range(8):
-        own, _ = _swap_episode("own", seed, uniform)
+        own, _ = _swap_episode(False, seed, uniform)
+        post, _ = _swap_episode(True, seed, uniform)
         flagged["own"] += max(own) > 4.0
-        for mode in ("restart", "glr"):
-            post, _ = _swap_episode(mode, seed, uniform)
-            flagged[mode] += max(post) > 4.0
-            assert max(post) >= max(own) - 1e-9, (seed, mode, post, own)
-    assert flagged["own"] <= 1 and flagged["restart"] >= 7 and flagged["glr"] >= 7, flagged
+        flagged["post"] += max(post) > 4.0
+        assert max(post) >= max(own) - 1e-9, (seed, post, own)
+    assert flagged["own"] <= 1 and flagged["post"] >= 7, flagged
 
 
-def test_the_restart_and_glr_statistics_are_pages_cusum_of_their_hypotheses() -> None:
+def test_the_statistic_is_the_largest_sum_over_change_times() -> None:
     rl = _library({"cube": CUBE, "box": BOX})
     cube, box = rl.lib.objects.index("cube"), rl.lib.objects.index("box")
     f = _at(rl.cells, 30.0)
     b = rb.RingBelief((f, f), np.array([0.5, 0.5]))
     zi = rl.lib.index("b t")
-    for every in (False, True):
-        pc = sf.start(rl, b, cube, CFG, every)
-        hyps = pc.hypotheses[box]
-        assert pc.hypotheses[cube] is None and hyps is not None and len(hyps) == 1
-        assert np.argmax(hyps[0][0]) == np.argmax(sf.map_bearing(f, -93 * DEG))
-        # A step whose evidence favours the box raises S_box by exactly its LLR.
-        log_ev = np.zeros(2)
-        log_ev[cube] = -2.0
-        pc2 = sf.advance(rl, pc, "ORBIT", (0.5,), "b t", CFG, log_ev)
-        _, lev_box = rb.filter_update(rl, hyps[0][0], box, "ORBIT", (0.5,), zi, CFG)
-        s = sf.statistic(pc2, np.zeros(2))
-        assert s[box] == pytest.approx(max(0.0, lev_box + 2.0)) and s[box] > 0
-        assert s[cube] == 0.0
-        renewed = sf.renew(pc2, b, CFG).hypotheses[box]
-        # restart keeps a hypothesis still above 0; glr adds the change-after-now one to it
-        assert renewed is not None and len(renewed) == (2 if every else 1)
-        assert renewed[-1][1] == (0.0 if every else s[box])
-        # Without evidence (a repeated GRASP) nothing is added.
-        quiet = sf.advance(rl, pc, "ORBIT", (0.5,), "b t", CFG, log_ev, evidence=False)
-        assert sf.statistic(quiet, np.zeros(2))[box] == 0.0
-    # restart: a hypothesis whose sum fell to <= 0 is replaced by a fresh one from now (Page's
-    # reset); glr keeps it (it may yet be the best change time).
-    for every, kept in ((False, 1), (True, 2)):
-        pc = sf.start(rl, b, cube, CFG, every)
-        g = pc.filters[box]
-        hyps_neg = tuple(None if o == cube else ((g, -1.0),) for o in range(2))
-        out = sf.renew(sf.PostChange(cube, pc.offsets, hyps_neg, every), b, CFG).hypotheses[box]
-        assert out is not None and len(out) == kept and out[-1][1] == 0.0
+    pc = sf.start(rl, b, cube, CFG)
+    hyps = pc.hypotheses[box]
+    assert pc.hypotheses[cube] is None and hyps is not None and len(hyps) == 1
+    assert np.argmax(hyps[0][0]) == np.argmax(sf.map_bearing(f, -93 * DEG))
+    # A step whose evidence favours the box raises S_box by exactly its LLR.
+    log_ev = np.zeros(2)
+    log_ev[cube] = -2.0
+    pc2 = sf.advance(rl, pc, "ORBIT", (0.5,), "b t", CFG, log_ev)
+    _, lev_box = rb.filter_update(rl, hyps[0][0], box, "ORBIT", (0.5,), zi, CFG)
+    s = sf.statistic(pc2, np.zeros(2))
+    assert s[box] == pytest.approx(max(0.0, lev_box + 2.0)) and s[box] > 0
+    assert s[cube] == 0.0
+    # Renewing adds the change-after-now hypothesis to the kept one.
+    renewed = sf.renew(pc2, b, CFG).hypotheses[box]
+    assert renewed is not None and len(renewed) == 2 and renewed[-1][1] == 0.0
+    # Without evidence (a repeated GRASP) nothing is added.
+    quiet = sf.advance(rl, pc, "ORBIT", (0.5,), "b t", CFG, log_ev, evidence=False)
+    assert sf.statistic(quiet, np.zeros(2))[box] == 0.0
+    # A hypothesis whose sum fell below 0 is kept (it may yet be the best change time), and
+    # past MAX_HYPOTHESES the lowest sums are dropped.
+    g = pc.filters[box]
+    hyps_neg = tuple(None if o == cube else ((g, -1.0),) for o in range(2))
+    out = sf.renew(sf.PostChange(cube, pc.offsets, hyps_neg), b, CFG).hypotheses[box]
+    assert out is not None and [h[1] for h in out] == [-1.0, 0.0]
+    many = tuple(
+        None if o == cube else tuple((g, float(k)) for k in range(sf.MAX_HYPOTHESES))
+        for o in range(2)
+    )
+    out = sf.renew(sf.PostChange(cube, pc.offsets, many), b, CFG).hypotheses[box]
+    assert out is not None and len(out) == sf.MAX_HYPOTHESES
+    # the lowest sum (the old 0) dropped, the fresh change time (0) added
+    assert sorted(h[1] for h in out)[:2] == [0.0, 1.0] and out[-1][1] == 0.0
 
 
 def test_objects_without_a_ring_or_a_map_keep_their_own_filter() -> None:
@@ -210,9 +213,8 @@ def test_objects_without_a_ring_or_a_map_keep_their_own_filter() -> None:
 
 def test_the_post_change_filters_are_deterministic() -> None:
     uniform = np.full(360, 1 / 360)
-    for mode in ("restart", "glr"):
-        one, b1 = _swap_episode(mode, 2, uniform)
-        two, b2 = _swap_episode(mode, 2, uniform)
-        assert one == two
-        for f, g in zip(b1.filters, b2.filters, strict=True):
-            assert f.tobytes() == g.tobytes()
+    one, b1 = _swap_episode(True, 2, uniform)
+    two, b2 = _swap_episode(True, 2, uniform)
+    assert one == two
+    for f, g in zip(b1.filters, b2.filters, strict=True):
+        assert f.tobytes() == g.tobytes()
