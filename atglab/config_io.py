@@ -7,6 +7,8 @@ never silently falls back to a default.
 from __future__ import annotations
 
 import dataclasses
+import os
+import stat
 import tomllib
 import typing
 from pathlib import Path
@@ -88,16 +90,40 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
         raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
 
 
-def load_toml(path: Path) -> dict[str, Any]:
+MAX_CONFIG_BYTES = 1 << 20  # a config or catalogue file is a few KiB; /dev/zero is not one
+
+
+def read_config_bytes(path: Path, what: str) -> bytes:
+    """The bytes of a small regular file; ConfigError (one line) for anything else: a folder,
+    a device or pipe, a file over MAX_CONFIG_BYTES, no permission. A missing file raises
+    FileNotFoundError, for the caller to name."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise ConfigError(f"{path}: not a regular file, cannot be a {what}")
+            data = fh.read(MAX_CONFIG_BYTES + 1)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:  # a folder, no permission
+        raise ConfigError(f"{path}: cannot read the {what} ({exc.strerror})") from exc
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: over {MAX_CONFIG_BYTES} bytes, too large for a {what}")
+    return data
+
+
+def load_toml(path: Path) -> dict[str, Any]:
+    try:
+        data = read_config_bytes(path, "config file")
     except FileNotFoundError as exc:
         raise ConfigError(f"{path}: no such config file") from exc
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
-    except OSError as exc:  # a folder, no permission
-        raise ConfigError(f"{path}: cannot read the config file ({exc.strerror})") from exc
+    except ValueError as exc:  # an integer past Python's 4300-digit conversion limit
+        raise ConfigError(f"{path}: not a usable config ({exc})") from exc
 
 
 def differences(a: Any, b: Any, where: str = "") -> list[str]:

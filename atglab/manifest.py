@@ -21,6 +21,7 @@ from typing import Any
 from atglab.errors import AtgError
 
 MANIFEST = "manifest.json"  # the file name, relative to the run folder
+MAX_COUNT = 2**63 - 1  # seeds and counts are int64 in every table
 
 
 class ManifestError(AtgError, ValueError):
@@ -57,7 +58,7 @@ class Manifest:
         """Parse and check the text of `path`; ManifestError naming the field if it is unusable."""
         try:
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
+        except ValueError as exc:  # not JSON, or an integer past the 4300-digit limit
             raise ManifestError(f"{path}: not a valid manifest ({exc})") from exc
         if not isinstance(data, dict):
             raise ManifestError(f"{path}: not a valid manifest (expected a JSON object)")
@@ -73,9 +74,12 @@ class Manifest:
         unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
         if unknown:
             raise ManifestError(f"{path}: unknown field '{unknown[0]}'")
-        for name in ("seed", "steps_committed", "segments"):
-            if data.get(name, 0) < 0:
-                raise ManifestError(f"{path}: field '{name}' is negative: {data[name]!r}")
+        for name in ("seed", "steps", "commit_every", "steps_committed", "segments"):
+            value = data.get(name, 0)
+            if value < 0:
+                raise ManifestError(f"{path}: field '{name}' is negative: {value!r}")
+            if value > MAX_COUNT:
+                raise ManifestError(f"{path}: field '{name}' is out of range: {value!r}")
         return cls(**data)
 
     def identity(self) -> dict[str, Any]:

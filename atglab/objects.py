@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
+from atglab.config_io import ConfigError, read_config_bytes
 from atglab.errors import AtgError
 
 CATALOGUE = Path(__file__).with_name("objects.toml")
@@ -117,6 +118,8 @@ def parse_catalogue(text: str, where: str) -> dict[str, ObjectSpec]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CatalogueError(f"{where}: not valid TOML ({exc})") from exc
+    except ValueError as exc:  # an integer past Python's 4300-digit conversion limit
+        raise CatalogueError(f"{where}: not a usable catalogue ({exc})") from exc
     if not data:
         raise CatalogueError(f"{where}: no objects")
     return {name: parse_entry(name, entry, where) for name, entry in data.items()}
@@ -126,9 +129,13 @@ def load_catalogue(path: str | Path | None = None) -> dict[str, ObjectSpec]:
     """Every object of the catalogue file (default: the one shipped in the package)."""
     path = Path(path) if path is not None else CATALOGUE
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
+        text = read_config_bytes(path, "catalogue").decode("utf-8")
+    except FileNotFoundError as exc:
         raise CatalogueError(f"{path}: cannot read the catalogue ({exc.strerror})") from exc
+    except ConfigError as exc:
+        raise CatalogueError(str(exc)) from exc
+    except UnicodeDecodeError as exc:
+        raise CatalogueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
     return parse_catalogue(text, str(path))
 
 

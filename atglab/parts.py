@@ -119,14 +119,14 @@ def committed_segments(run_dir: Path) -> int | None:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         return None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON, a huge integer
         raise TableError(f"{path}: not a readable manifest ({exc})") from exc
     if not isinstance(data, dict):
         raise TableError(f"{path}: not a readable manifest (expected a JSON object)")
     if "segments" not in data:
         return None  # not a collector's manifest (hand-made, older): every part counts
     segments = data["segments"]
-    if isinstance(segments, bool) or not isinstance(segments, int) or segments < 0:
+    if isinstance(segments, bool) or not isinstance(segments, int) or not 0 <= segments < 2**63:
         raise TableError(f"{path}: field 'segments' must be a whole number >= 0, got {segments!r}")
     return segments
 

@@ -19,6 +19,7 @@ from learn._rewards import REWARDS
 
 MAX_PIXELS = 4096  # per side: larger offscreen buffers fail or exhaust memory
 MAX_TIME = 60.0  # s of simulated time for one timeout or settle: longer is a hang, not a run
+MIN_TAG = 0.01  # m: a smaller tag spans under two pixels at the orbit radius
 
 
 def _positive(v: float) -> bool:
@@ -46,7 +47,22 @@ _RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "world.control.settle_time": (_between(0.0, MAX_TIME), f"between 0 and {MAX_TIME} s"),
     "world.control.squeeze_cos_min": (_between(0.0, 1.0), "between 0 and 1"),
     "world.noise.pixel_noise": (_between(0.0, 255.0), "between 0 and 255 (8-bit levels)"),
+    # Physics steps per control update: beyond 100 the controllers update less than every 0.5 s.
+    "world.control.control_period": (_between(1, 100), "between 1 and 100"),
+    # Noise std far above what any real sensor or base shows is a typo, and breaks the images.
+    "world.noise.orbit_slip_per_rad": (_between(0.0, 1.0), "between 0 and 1"),
+    "world.noise.orbit_slip_min": (_between(0.0, 1.0), "between 0 and 1 rad"),
+    "world.noise.radius_error": (_between(0.0, 0.5), "between 0 and 0.5 m"),
+    "world.noise.heading_error": (_between(0.0, 0.5), "between 0 and 0.5 rad"),
+    "world.noise.depth_noise_a": (_between(0.0, 0.5), "between 0 and 0.5 m"),
+    "world.noise.depth_noise_b": (_between(0.0, 0.5), "between 0 and 0.5 1/m"),
+    "world.noise.force_noise": (_between(0.0, 100.0), "between 0 and 100 N"),
+    "world.noise.torque_noise": (_between(0.0, 10.0), "between 0 and 10 N m"),
 }
+# Every number anywhere: no setting means anything past a million, and a positive number below
+# 1e-9 (5e-324 as a prior width) only overflows what is computed from it.
+MAX_MAGNITUDE = 1e6
+MIN_POSITIVE = 1e-9
 # Every other number of these tables must be > 0 (gains, speeds, tolerances, radii).
 _POSITIVE_TABLES = ("world.control",)
 _NON_NEGATIVE_TABLES = ("world.noise", "world.grasp_thresholds")
@@ -62,19 +78,25 @@ def _leaves(obj: Any, where: str = "") -> Iterator[tuple[str, Any]]:
             yield path, value
 
 
-def _numbers(value: Any) -> Iterator[float]:
+def _numbers(value: Any) -> Iterator[float | int]:
     if isinstance(value, tuple | list):
         for v in value:
             yield from _numbers(v)
-    elif isinstance(value, float):
-        yield value
+    elif isinstance(value, float | int) and not isinstance(value, bool):
+        yield value  # an int as it is: a huge one has no float
 
 
 def check_config(config: CollectConfig) -> None:
     """Raise ConfigError naming the first field whose value a run cannot use."""
     for path, value in _leaves(config):
-        if any(not math.isfinite(v) for v in _numbers(value)):
+        if any(isinstance(v, float) and not math.isfinite(v) for v in _numbers(value)):
             raise ConfigError(f"{path} must be finite, got {value!r}")
+        if any(abs(v) > MAX_MAGNITUDE for v in _numbers(value)):
+            raise ConfigError(f"{path} must be at most {MAX_MAGNITUDE:g} in size, got {value!r}")
+        if any(0 < abs(v) < MIN_POSITIVE for v in _numbers(value)):
+            raise ConfigError(
+                f"{path} must be 0 or at least {MIN_POSITIVE:g} in size, got {value!r}"
+            )
         table = path.rsplit(".", 1)[0]
         if path in _RULES:
             test, what = _RULES[path]
@@ -86,10 +108,10 @@ def check_config(config: CollectConfig) -> None:
             if table in _NON_NEGATIVE_TABLES and not value >= 0:
                 raise ConfigError(f"{path} must be >= 0, got {value!r}")
     world = config.world
-    if world.cube.tag_size <= 0 or world.cube.tag_size > world.cube.size:
+    if not MIN_TAG <= world.cube.tag_size <= world.cube.size:
         raise ConfigError(
-            f"world.cube.tag_size must be > 0 and at most world.cube.size ({world.cube.size}), "
-            f"got {world.cube.tag_size!r}"
+            f"world.cube.tag_size must be between {MIN_TAG} m and world.cube.size "
+            f"({world.cube.size}), got {world.cube.tag_size!r}"
         )
     for axis, lo, hi in zip("xyz", world.grasp_low, world.grasp_high, strict=True):
         if not lo < hi:

@@ -188,6 +188,8 @@ def check_run(
             f"{run.manifest_path}: cannot resume, the run differs in {', '.join(diff[:5])}"
         )
     committed = run.verify(manifest)  # read-only: a corrupt part stops us before any change
+    if manifest.segments:
+        run.read_checkpoint(manifest.segments - 1)  # so does a damaged checkpoint
     return manifest, committed
 
 
@@ -334,6 +336,7 @@ def collect_run(request: RunRequest) -> RunOutcome:
     check_config(request.config)
     background.policy()  # a bad ATGLAB_BACKGROUND fails here, before anything is written
     run = RunDir(request.out)
+    run.check_name()
     with _StopFlag() as stop, run.lock(create=not request.resume):
         manifest, committed = check_run(request, run)
         if manifest.status == "complete":
@@ -408,7 +411,13 @@ def _loop(
     else:
         first = None
         start = manifest.steps_committed
-        world.set_state(run.read_checkpoint(manifest.segments - 1))
+        checkpoint = manifest.segments - 1
+        try:
+            world.set_state(run.read_checkpoint(checkpoint))
+        except (ValueError, TypeError, KeyError) as exc:  # well-formed, not this world's state
+            raise RunError(
+                f"{run.checkpoint_path(checkpoint)}: damaged checkpoint ({exc})"
+            ) from exc
         # Perception and policy state are rebuilt by replaying the log through the same code.
         _replay_segments(run, manifest, rollout, perception)
         learner.resume(committed["experiences"])

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import fcntl
 import json
+import math
 import os
 import re
 import shutil
@@ -83,6 +84,15 @@ class RunDir:
             yield
         finally:
             os.close(fd)  # releases the lock
+
+    def check_name(self) -> None:
+        """Raise RunError unless the folder's path is text: the run id is its name, and every
+        table, manifest and view stores it as UTF-8."""
+        try:
+            str(self.path.resolve()).encode("utf-8")
+        except UnicodeEncodeError:
+            shown = os.fsencode(self.path).decode("utf-8", "backslashreplace")
+            raise RunError(f"{shown}: a run folder's path must be valid UTF-8") from None
 
     @property
     def manifest_path(self) -> Path:
@@ -222,11 +232,16 @@ class RunDir:
                 child.unlink()
 
     def read_checkpoint(self, segment: int) -> dict[str, Any]:
+        """The world state of a committed segment, checked field by field (RunError)."""
         path = self.checkpoint_path(segment)
         try:
-            return json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+            data = json.loads(path.read_bytes().decode("utf-8"))
+        except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON
             raise RunError(f"{path}: unreadable checkpoint ({exc})") from exc
+        problem = _checkpoint_problem(data)
+        if problem:
+            raise RunError(f"{path}: damaged checkpoint ({problem})")
+        return data
 
 
 def state_to_json(state: dict[str, Any]) -> dict[str, Any]:
@@ -257,3 +272,42 @@ def _remove_matching(folder: Path, pattern: re.Pattern[str]) -> list[Path]:
         folder.rmdir()
         removed.append(folder)
     return removed
+
+
+def _finite_numbers(value: Any, length: int | None = None) -> bool:
+    return (
+        isinstance(value, list)
+        and (length is None or len(value) == length)
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value
+        )
+    )
+
+
+def _checkpoint_problem(data: Any) -> str | None:
+    """What is wrong with a checkpoint's JSON (World.get_state as JSON), or None."""
+    if not isinstance(data, dict):
+        return "expected a JSON object"
+    checks = {
+        "seed": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+        "mj_state": lambda v: _finite_numbers(v) and len(v) > 0,
+        "rng": lambda v: isinstance(v, list) and all(isinstance(g, dict) for g in v),
+        "grasping": lambda v: isinstance(v, bool),
+        "pregrasp_base": lambda v: _finite_numbers(v, 3),
+        "tare": lambda v: isinstance(v, list) and all(_finite_numbers(t) for t in v),
+        "frames": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+        "pending_wrenches": lambda v: (
+            v is None
+            or (
+                isinstance(v, list)
+                and all(isinstance(w, list) and all(_finite_numbers(x, 3) for x in w) for w in v)
+            )
+        ),
+    }
+    for key, ok in checks.items():
+        if key not in data:
+            return f"field '{key}' is missing"
+        if not ok(data[key]):
+            return f"field '{key}' is not valid"
+    return None
