@@ -1,6 +1,6 @@
-"""Compare selection rules on model error: a development study, rerunnable on any environment.
+"""Compare learner variants on model error: a development study, rerunnable on any environment.
 
-`compare(make_env, truth, ...)` runs every variant (a LearnerConfig) for every seed from the same
+`compare(make_env, truth, ...)` runs every variant (lab.variants) for every seed from the same
 first aspect and records the model error (analyze.model_error) at each checkpoint. `make_env(seed)`
 returns (first aspect, env) with `env(aspect, action, rho) -> aspect`; today that is the geometric
 stand-in (lab.standin) or the offline world. `python -m lab compare` prints the stand-in table.
@@ -19,7 +19,7 @@ from analyze.model_error import model_error
 from analyze.table_stats import welch_p
 from atglab.argtypes import positive_int
 from atglab.schemas import EXPERIENCES
-from lab.variants import RULE_VARIANTS, Variant, pick
+from lab.variants import VARIANTS, Variant
 from learn import REWARDS, Learner, closed_loop, experience_row
 
 Env = Callable[[str, str, np.ndarray], str]
@@ -68,7 +68,7 @@ def compare(
 ) -> list[Result]:
     """Model error of each variant at each checkpoint (number of actions) for each seed; each
     variant learns with its own reward unless `reward` names one for all."""
-    variants = pick(RULE_VARIANTS) if variants is None else variants
+    variants = VARIANTS if variants is None else variants
     results = []
     for name, variant in variants.items():
         for seed in seeds:
@@ -115,7 +115,7 @@ def format_table(results: Sequence[Result], baseline: str = "random") -> str:
 
 def add_command(subparsers) -> None:
     parser = subparsers.add_parser(
-        "compare", help="selection rules vs random on the geometric stand-in"
+        "compare", help="the default learner vs the paper's vs random on the geometric stand-in"
     )
     parser.add_argument("--steps", type=positive_int, nargs="+", default=[100, 300])
     parser.add_argument("--seeds", type=positive_int, default=5)

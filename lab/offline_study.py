@@ -1,4 +1,4 @@
-"""Selection rules on the offline world: the fast research loop (docs/learner.md).
+"""The learner variants on the offline world: the fast research loop (docs/learner.md).
 
     python -m lab offline [--seeds 100] [--first-seed 0] [--truth data/ground_truth]
                           [--out FILE.md] [--variants NAME ...] [--no-grasp | --no-orbit]
@@ -40,11 +40,10 @@ from analyze.offline_world import (
     rare_hold_views,
 )
 from atglab.errors import AtgError
-from lab.variants import OFFLINE_VARIANTS, pick
+from lab.variants import VARIANTS, pick
 from learn import Learner, closed_loop
 from learn.forward import PREDICTIVES
 
-VARIANTS = pick(OFFLINE_VARIANTS)  # the first is the baseline the others are compared with
 CHECKPOINTS = (100, 300, 500)
 STOP_BUDGET = 1000
 GRASP_BUDGET = 400
@@ -265,7 +264,9 @@ def _grasp_table(got: dict[str, list[GraspOutcome]], rare: set, total: int) -> s
 
 def add_command(subparsers) -> None:
     parser = subparsers.add_parser(
-        "offline", help="selection rules on the offline world", description=__doc__.split("\n")[0]
+        "offline",
+        help="the learner variants on the offline world",
+        description=__doc__.split("\n")[0],
     )
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
@@ -279,7 +280,7 @@ def add_command(subparsers) -> None:
         nargs="+",
         metavar="NAME",
         help="variants of lab.variants to run, the first the baseline "
-        f"(default: {', '.join(OFFLINE_VARIANTS)})",
+        f"(default: {', '.join(VARIANTS)})",
     )
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.add_argument(

@@ -1,10 +1,10 @@
-"""Compare imsl selection rules against random on real runs (docs/learner.md).
+"""The default learner against the paper's and random on real runs (docs/learner.md).
 
     python -m lab rules [--seeds 3] [--steps 300] [--checkpoints 100,300] [--workers 2]
 
-Each variant is a learner config; every variant runs the same seeds (paired), ORBIT only, in the
-real world through the collector (through analyze.trials' executor), and is scored by model error
-against the ground truth. Complete runs already in --runs are reused.
+Each variant of lab.variants is a learner config and reward; every variant runs the same seeds
+(paired), ORBIT only, in the real world through the collector (through analyze.trials' executor),
+and is scored by model error against the ground truth. Complete runs already in --runs are reused.
 """
 
 from __future__ import annotations
@@ -21,9 +21,7 @@ from analyze.table_stats import welch_p
 from analyze.trials import TrialSpec, collect_trial, decide, executor_for
 from atglab.errors import AtgError
 from atglab.views import DEFAULT_RUNS
-from lab.variants import RULE_VARIANTS, pick
-
-VARIANTS = pick(RULE_VARIANTS)
+from lab.variants import VARIANTS
 
 
 def _slug(name: str) -> str:
@@ -54,7 +52,9 @@ def _run(task: Task) -> Path:
 
 def add_command(subparsers) -> None:
     parser = subparsers.add_parser(
-        "rules", help="compare imsl selection rules with random", description=__doc__.split("\n")[0]
+        "rules",
+        help="the default learner vs the paper's vs random on the simulator",
+        description=__doc__.split("\n")[0],
     )
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--steps", type=int, default=300)

@@ -7,7 +7,7 @@ import pytest
 
 from lab.compare import Result, compare, format_table
 from lab.standin import ASPECTS, StandIn, aspect_index, ground_truth, make_standin
-from lab.variants import RULE_VARIANTS, Variant, pick
+from lab.variants import VARIANTS, Variant, pick
 from learn import Learner, LearnerConfig, closed_loop
 
 
@@ -62,6 +62,7 @@ def test_learner_discovers_most_of_the_stand_in_in_300_actions():
 
 
 def test_every_study_draws_its_variants_from_the_one_registry():
-    assert list(pick(RULE_VARIANTS)) == list(RULE_VARIANTS)
+    assert list(VARIANTS) == ["random", "paper", "plan (default)"]
+    assert list(pick(["paper", "random"])) == ["paper", "random"]
     with pytest.raises(ValueError, match="unknown variant 'nope'"):
         pick(["random", "nope"])
