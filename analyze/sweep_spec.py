@@ -10,7 +10,7 @@
     [grid]                              # every axis optional, each a non-empty list
     objects = ["ARcube", "ARbox"]     # names in the object catalogue (atglab/objects.toml)
     policies = ["imsl", "random"]
-    rules = ["coverage", "greedy"]      # learner.rule (random ignores it: it is still a run each)
+    rules = ["plan", "greedy"]          # learner.rule (random ignores it: it is still a run each)
     rewards = ["diffvar"]
     actions = ["orbit"]                 # action sets, as --actions spells them
     root_seeds = [0]
@@ -52,7 +52,7 @@ _AXES = ("objects", "policies", "rules", "rewards", "actions", "root_seeds", "tr
 _DEFAULTS: dict[str, Any] = {
     "objects": [DEFAULT_OBJECT],
     "policies": ["imsl", "random"],
-    "rules": ["coverage"],
+    "rules": ["plan"],
     "rewards": ["diffvar"],
     "actions": ["orbit"],
     "root_seeds": [0],

@@ -5,15 +5,11 @@ one Generator plus the coverage streams, and is consumed only inside `select`, s
 and the same sequence of select/update calls give the same selections (the collector relies on
 this to rebuild policy state on --resume).
 
-imsl at aspect s (paper, Action Selection): let e* be the highest-valued known edge out of s among
-the available action types and f* its value. A *rule* decides between
-- refine: rho ~ N(mu, Sigma) of e* (wrapped for theta, clipped to the box for GRASP), and
-- coverage: an action type uniformly among the available ones, then its next LHS point at s.
-Rules (LearnerConfig.rule): "greedy" refines iff f* > tau; "mixed" refines iff f* > tau and a coin
-with P = p_refine says so; "value" refines with probability min(1, f* / value_scale), so an edge's
-pull fades as its value is consumed; "coverage" never refines (the default: on the simulator,
-refinement only took samples away from coverage, docs/learner.md). With no known edge out of s,
-every rule covers.
+"greedy" (the paper's Algorithm 1, Action Selection) at aspect s: let e* be the highest-valued
+known edge out of s among the available action types and f* its value. While f* > tau it
+refines: rho ~ N(mu, Sigma) of e* (wrapped for theta, clipped to the box for GRASP); otherwise
+(and with no known edge out of s) it covers: an action type uniformly among the available ones,
+then its next coverage point at s.
 
 "plan" (the default) never refines: every rho is a coverage point, so the samples of each
 (aspect, type) stay stratified, but the forward model and the values choose *which* of the
@@ -22,19 +18,22 @@ swaps places with the next, so every batch is still spent whole). For each candi
 forward model (learn._forward) gives the probability of each known outcome s' and of an unknown
 one (a pseudo-count of 1 spread uniformly over the box, so the unknown mass is high where no edge
 has samples yet). Then
-- a point scores sum_s' p(s') (f(s, a, s') + lookahead * V(s')) + p(unknown) * 1, V(s') the
+- a point scores sum_s' p(s') (f(s, a, s') + LOOKAHEAD * V(s')) + p(unknown) * 1, V(s') the
   highest value out of s' (1 for an aspect never acted from; 0 for s' = s, which goes nowhere):
   the value of the edge it is predicted to sample and of the aspect it travels to;
 - while s has fewer ORBIT edges than there are known visual aspects (some s -> s' must still be
   missing), ORBIT's point is instead the one with the most unknown mass: the unexplored strata;
-  its batch is first drawn on to an aligned Sobol block of `discovery_batch` points (Coverage.
-  extend), so several points of a narrow gap's stratum can come in a row, the block kept whole;
-- at an aspect where no GRASP has held yet, GRASP scores the top (1 + lookahead) until
-  `grasp_tries` GRASPs were made there, at most GRASP_STREAK in a row (a failed GRASP leaves the
+  with Sobol coverage its batch is first drawn on to an aligned block of DISCOVERY_BATCH points
+  (Coverage.extend), so several points of a narrow gap's stratum can come in a row, the block
+  kept whole;
+- at an aspect where no GRASP has held yet, GRASP scores the top (1 + LOOKAHEAD) until
+  GRASP_TRIES GRASPs were made there, at most GRASP_STREAK in a row (a failed GRASP leaves the
   robot where it was, and whether a grasp holds depends on the pose as well as on rho, so the
   tries are spread over visits); its point is the one the GRASPs from the other aspects say is
   likeliest to hold (success edges against failures, count x density): the rare grasps from a
-  two-face view are found by borrowing where grasps held elsewhere instead of by luck;
+  two-face view are found by borrowing where grasps held elsewhere instead of by luck; once one
+  has held, GRASP still scores the top within the same tries until a failed grasp (the view
+  itself) was seen too, taking its batch's point with the most unknown mass;
 - the best-scoring type wins (first on ties) with its point; a type never tried at s scores the
   top, so each type is tried once at every aspect first.
 Selections are labelled `coverage`; the rule draws nothing from the policy's Generator.
@@ -43,7 +42,6 @@ Selections are labelled `coverage`; the rule draws nothing from the policy's Gen
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +56,10 @@ from learn._model import Model
 
 UNKNOWN_COUNT = 1.0  # pseudo-count of the unknown outcome, spread uniformly over the box
 GRASP_STREAK = 2  # GRASPs in a row from one pose before a grasp without success moves on
+# The "plan" rule's constants, each chosen by a study in docs/learner.md:
+LOOKAHEAD = 1.0  # weight of the value waiting at the predicted next aspect
+GRASP_TRIES = 24  # GRASPs at an aspect before its values alone decide
+DISCOVERY_BATCH = 32  # Sobol block an ORBIT batch is drawn on to while edges are missing
 
 
 @dataclass(frozen=True)
@@ -71,34 +73,6 @@ class Selection:
     def __post_init__(self) -> None:
         if self.selection not in SELECTIONS:
             raise ValueError(f"selection must be one of {SELECTIONS}, got {self.selection!r}")
-
-
-Rule = Callable[[float, np.random.Generator, LearnerConfig], bool]
-
-
-def _greedy(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
-    return f > cfg.tau
-
-
-def _mixed(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
-    coin = rng.random() < cfg.p_refine  # drawn every time, so draws never depend on f
-    return f > cfg.tau and coin
-
-
-def _value(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
-    return rng.random() < min(1.0, f / cfg.value_scale)
-
-
-def _coverage(f: float, rng: np.random.Generator, cfg: LearnerConfig) -> bool:
-    return False  # never refine: every action is the next LHS point of (s, type)
-
-
-# Keyed by the names LearnerConfig validates against, so the two lists cannot drift apart.
-# "plan" is not a refine/cover test but its own selection (ImslPolicy._plan); as a rule it never
-# refines.
-RULES: dict[str, Rule] = dict(
-    zip(_config.RULES, (_greedy, _mixed, _value, _coverage, _coverage), strict=True)
-)
 
 
 def _draw(space: ActionSpace, mu: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):
@@ -116,14 +90,13 @@ class ImslPolicy:
         self._config = config
         self._model = model
         self._rng = rng
-        self._rule = RULES[config.rule]
         self._coverage = Coverage(
             seed,
             model.spaces,
             config.lhs_batch,
             config.coverage,
             config.late_batch,
-            config.late_after,
+            _config.LATE_AFTER,
             {"ORBIT": config.orbit_batch} if config.orbit_batch else None,
         )
         # "plan": GRASPs selected in a row at the current aspect (a failed GRASP leaves the robot
@@ -134,10 +107,13 @@ class ImslPolicy:
     def select(self, aspect: str, available: tuple[str, ...]) -> Selection:
         if self._config.rule == "plan":
             return self._plan(aspect, available)
+        return self._greedy(aspect, available)
+
+    def _greedy(self, aspect: str, available: tuple[str, ...]) -> Selection:
         atg = self._model.atg
         edges = [e for e in atg.out.get(aspect, ()) if e.key[1] in available]
         best, f = self._model.q.best(edges)
-        if best is not None and self._rule(f, self._rng, self._config):
+        if best is not None and f > self._config.tau:
             action = best.key[1]
             rho = _draw(self._model.spaces[action], best.mu, best.sigma, self._rng)
             return Selection(action, rho, "refine")
@@ -165,11 +141,11 @@ class ImslPolicy:
         edges = out_edges(atg, aspect, action)
         visual = sum(1 for a in atg.nodes if not is_grasping(a))
         discovering = action == "ORBIT" and len(edges) < visual
-        if discovering and self._config.discovery_batch and self._config.coverage == "sobol":
+        if discovering and self._config.coverage == "sobol":
             # Several points of the unexplored stratum may come next, the block kept whole.
-            self._coverage.extend(aspect, action, self._config.discovery_batch)
+            self._coverage.extend(aspect, action, DISCOVERY_BATCH)
         candidates = self._coverage.remaining(aspect, action)
-        top = 1.0 + self._config.lookahead  # no point can score more
+        top = 1.0 + LOOKAHEAD  # no point can score more
         if not edges:
             return 0, top  # never tried here: every outcome is unknown
         space = model.spaces[action]
@@ -181,20 +157,16 @@ class ImslPolicy:
         weights /= weights.sum(axis=0)  # (edges + 1, candidates): p(s' | s, a, rho) and unknown
         if action == "GRASP":
             tries = sum(e.n for e in edges)
-            trying = tries < self._config.grasp_tries and self._streak < GRASP_STREAK
+            trying = tries < GRASP_TRIES and self._streak < GRASP_STREAK
             if trying and not any(is_grasping(e.target) for e in edges):
                 # No valid grasp here yet: keep trying, a few from each pose the robot comes to.
                 return self._likeliest_grasp(aspect, candidates, space, prior), top
-            if (
-                trying
-                and self._config.grasp_discovery == "both"
-                and not any(e.target == aspect for e in edges)
-            ):
+            if trying and not any(e.target == aspect for e in edges):
                 # Held, but never failed here: the failure (a self-loop) is an outcome too, and
                 # its value competes badly (it travels nowhere), so look for it in the least
                 # explored stratum, as ORBIT does for its missing edges.
                 return int(np.argmax(weights[-1])), top
-        f, look = model.q.f, self._config.lookahead
+        f, look = model.q.f, LOOKAHEAD
         # A self-loop travels nowhere: only another aspect adds the value waiting there.
         values = [
             f.get((aspect, action, e.target), 0.0)
@@ -229,10 +201,6 @@ class ImslPolicy:
         atg = self._model.atg
         if not atg.out.get(aspect):
             return 1.0
-        if self._config.seek_missing and not is_grasping(aspect):
-            visual = sum(1 for a in atg.nodes if not is_grasping(a))
-            if len(out_edges(atg, aspect, "ORBIT")) < visual:
-                return 1.0  # some ORBIT edge out of it is still missing: worth going there
         _, value = self._model.q.best(atg.out.get(aspect, ()))
         return value
 

@@ -12,6 +12,8 @@ from atglab.schemas import EXPERIENCES
 from lab.compare import rollout
 from lab.standin import make_standin
 from learn import Learner, LearnerConfig
+from learn._config import LATE_AFTER
+from learn._policy import LOOKAHEAD
 
 BOTH = ("ORBIT", "GRASP")
 
@@ -22,9 +24,9 @@ def _trace(learner, steps, seed=0):
 
 
 def test_release_is_the_only_action_while_grasping():
-    # rule "coverage" draws the type at random; "plan" picks it deterministically (tested below).
+    # rule "greedy" covering draws the type at random; "plan" picks it deterministically.
     for policy in ("imsl", "random"):
-        learner = Learner(LearnerConfig(policy=policy, rule="coverage"), actions=BOTH, seed=1)
+        learner = Learner(LearnerConfig(policy=policy, rule="greedy"), actions=BOTH, seed=1)
         for aspect, flag in (("ARtag:0 | grasp", False), ("ARtag:0", True)):
             sel = learner.select(aspect, grasping=flag)
             assert sel.action == "RELEASE" and sel.rho.shape == (0,)
@@ -76,13 +78,11 @@ def test_same_seed_same_selections_other_seed_other_selections():
 @pytest.mark.parametrize(
     ("policy", "rule", "coverage", "late"),
     [
-        ("imsl", "value", "lhs", {}),
+        ("imsl", "greedy", "lhs", {"alpha": 0.5, "gamma": 0.5, "orbit_batch": 0, "late_batch": 0}),
         ("imsl", "plan", "sobol", {}),
-        ("imsl", "plan", "sobol", {"lhs_batch": 8, "late_batch": 16, "late_after": 16}),
+        ("imsl", "plan", "sobol", {"orbit_batch": 4, "late_batch": 8}),
         ("imsl", "plan", "lhs", {}),
-        ("imsl", "plan", "sobol", {"grasp_discovery": "held", "seek_missing": True}),
-        ("imsl", "plan", "sobol", {"discovery_batch": 0}),
-        ("random", "value", "lhs", {}),
+        ("random", "greedy", "lhs", {}),
     ],
 )
 def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(
@@ -113,40 +113,34 @@ def test_plan_rule_is_deterministic_tries_each_type_and_spends_whole_batches():
     assert set(a.column("selection").to_pylist()) == {"coverage"}
     rows = a.to_pylist()
     assert {"ORBIT", "GRASP", "RELEASE"} <= {r["action"] for r in rows}
-    # Batches of 8 (discovery blocks off; the default's blocks of 32: the test below).
-    plain = LearnerConfig(discovery_batch=0)
-    rows = _trace(Learner(plain, actions=BOTH, seed=21), 200).to_pylist()
-    assert _check_orbit_strata(rows, plain) >= (4, 0)
 
 
-def _check_orbit_strata(rows, config) -> tuple[int, int]:
-    """Reordering must not change *which* points are used: at every aspect, each completed ORBIT
-    batch (orbit_batch points until late_after were drawn, then late_batch) has one point in each
-    of its strata. Returns the (early, late) batches checked."""
+def _orbit_thetas(rows) -> list[list[float]]:
     by_aspect: dict[str, list[float]] = {}
     for r in rows:
         if r["action"] == "ORBIT":
             by_aspect.setdefault(r["aspect_before"], []).append(r["rho"][0])
+    return list(by_aspect.values())
+
+
+def _stratified(thetas: list[float]) -> bool:
+    size = len(thetas)
+    strata = np.floor((np.array(thetas) + math.pi) / (2 * math.pi) * size).astype(int)
+    return sorted(strata) == list(range(size))
+
+
+def test_plan_rule_spends_every_batch_whole_early_and_late():
+    # Reordering must not change *which* points are used. Every batch (8, a discovery block
+    # drawn on to 32, or 32 once LATE_AFTER points were drawn) ends on a multiple of 32, so at
+    # every aspect each aligned run of 32 ORBITs is whole batches of the one Sobol sequence:
+    # one point in each of its 32 strata, early and late.
+    rows = _trace(Learner(LearnerConfig(), seed=3), 900).to_pylist()
     checked = [0, 0]
-    for thetas in by_aspect.values():
-        k = 0
-        while True:
-            late = k >= config.late_after
-            size = config.late_batch if late else (config.orbit_batch or config.lhs_batch)
-            if k + size > len(thetas):
-                break
-            strata = np.floor((np.array(thetas[k : k + size]) + math.pi) / (2 * math.pi) * size)
-            assert sorted(strata.astype(int)) == list(range(size))
-            checked[late] += 1
-            k += size
-    return checked[0], checked[1]
-
-
-def test_plan_rule_spends_its_widened_late_batches_whole_too():
-    config = LearnerConfig(orbit_batch=4, late_batch=16, late_after=16, discovery_batch=0)
-    rows = _trace(Learner(config, seed=3), 300).to_pylist()
-    early, late = _check_orbit_strata(rows, config)
-    assert early >= 8 and late >= 4
+    for thetas in _orbit_thetas(rows):
+        for k in range(0, len(thetas) - 31, 32):
+            assert _stratified(thetas[k : k + 32])
+            checked[k >= LATE_AFTER] += 1
+    assert checked[0] >= 8 and checked[1] >= 4, checked
 
 
 def test_resume_rejects_a_log_from_another_seed():
@@ -167,7 +161,9 @@ def test_config_validates_and_round_trips():
         {"lhs_batch": 12},  # Sobol coverage needs a power of 2
         {"coverage": "halton"},
         {"stop_visits": -1},
-        {"lookahead": -0.5},
+        {"tau": -0.1},
+        {"late_batch": 128},  # every batch must divide LATE_AFTER
+        {"orbit_batch": 4, "late_batch": 32, "lhs_batch": 128},
         {"grasp_box": ((0, 1), (0, 1))},
         {"grasp_box": ((1, 0),) * 3},
     ):
@@ -215,6 +211,7 @@ def test_plan_rule_looks_for_a_failed_grasp_where_grasps_only_held():
     learner = _held_once(LearnerConfig())
     policy, space = learner._policy, learner.model.spaces["GRASP"]
     candidates = policy._coverage.remaining("ARtag:0", "GRASP").copy()
+    assert policy._best_point("ARtag:0", "GRASP")[1] == 1.0 + LOOKAHEAD  # forced: the top
     sel = learner.select("ARtag:0")
     assert sel.action == "GRASP"
     # The point farthest from the held grasp, in the box-normalised metric the density uses.
@@ -226,25 +223,7 @@ def test_plan_rule_looks_for_a_failed_grasp_where_grasps_only_held():
     edges = learner.model.atg.out["ARtag:0"]
     assert {e.key[2] for e in edges if e.key[1] == "GRASP"} == {"ARtag:0", "ARtag:0 | grasp"}
     _, score = policy._best_point("ARtag:0", "GRASP")
-    assert score < 1.0 + learner.config.lookahead
-
-
-def test_plan_rule_with_held_discovery_stops_forcing_grasps_after_one_hold():
-    learner = _held_once(LearnerConfig(grasp_discovery="held"))
-    _, score = learner._policy._best_point("ARtag:0", "GRASP")
-    assert score < 1.0 + learner.config.lookahead
-    _, forced = _held_once(LearnerConfig())._policy._best_point("ARtag:0", "GRASP")
-    assert forced == 1.0 + LearnerConfig().lookahead
-
-
-def test_plan_rule_seek_missing_values_an_aspect_with_missing_orbit_edges():
-    plain, seek = (_held_once(LearnerConfig(seek_missing=b)) for b in (False, True))
-    for learner in (plain, seek):  # consume the value of ARtag:1's one edge
-        for step in range(4, 8):
-            learner.update("ARtag:1", "ORBIT", [-1.5], "ARtag:0", step)
-    # ARtag:1 has one ORBIT edge of the two visual aspects known: still missing one.
-    assert seek._policy._v("ARtag:1") == 1.0
-    assert plain._policy._v("ARtag:1") < 1.0
+    assert score < 1.0 + LOOKAHEAD
 
 
 def test_plan_rule_with_a_discovery_batch_spends_aligned_blocks_whole():
@@ -258,18 +237,10 @@ def test_plan_rule_with_a_discovery_batch_spends_aligned_blocks_whole():
     for thetas in full:
         strata = np.floor((np.array(thetas) + math.pi) / (2 * math.pi) * 32).astype(int)
         assert sorted(strata) == list(range(32))
-    # Off, the first ORBITs at an aspect are batches of 8: other points.
-    plain = _trace(Learner(LearnerConfig(discovery_batch=0), seed=3), 300).to_pylist()
-    assert [r["rho"] for r in plain] != [r["rho"] for r in rows]
-
-
-def test_grasp_discovery_and_seek_missing_are_validated():
-    with pytest.raises(ValueError, match="grasp_discovery"):
-        LearnerConfig(grasp_discovery="fail")
-    with pytest.raises(ValueError, match="seek_missing"):
-        LearnerConfig(seek_missing=1)
-    for bad in ({"discovery_batch": 48}, {"discovery_batch": -32}, {"discovery_batch": 1.5}):
-        with pytest.raises(ValueError, match="discovery_batch"):
-            LearnerConfig(**bad)
-    assert LearnerConfig(discovery_batch=4).discovery_batch == 4  # below a batch: a no-op
-    assert LearnerConfig(coverage="lhs").discovery_batch == 32  # ignored with LHS
+    # ARtag:0 has one ORBIT edge of the two visual aspects known: discovering, so its first
+    # batch of 8 is drawn on to 32 before a point is taken.
+    learner = Learner(config, seed=4)
+    learner.update("ARtag:0", "ORBIT", [1.5], "ARtag:1", 0)
+    learner.update("ARtag:1", "ORBIT", [-1.5], "ARtag:0", 1)
+    assert learner.select("ARtag:0").action == "ORBIT"
+    assert len(learner._policy._coverage.remaining("ARtag:0", "ORBIT")) == 32 - 1

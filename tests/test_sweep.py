@@ -38,11 +38,11 @@ budgets = [4]
         ("[grid]\npolices = ['imsl']\n", "unknown key 'grid.polices'"),
         ("[grid]\npolicies = []\n", "grid.policies is empty"),
         ("[grid]\ntrials = 0\n", "grid.trials = 0"),
-        ("[grid]\nrules = ['coverage', 'coverage']\n", "'coverage' is given twice"),
+        ("[grid]\nrules = ['plan', 'plan']\n", "'plan' is given twice"),
         ("[grid]\nrewards = ['bogus']\n", "unknown value 'bogus'"),
         ("[grid]\nbudgets = [0]\n", "grid.budgets"),
         (
-            'folder = "{policy}-t{trial}"\n[grid]\nrules = ["coverage", "greedy"]\n',
+            'folder = "{policy}-t{trial}"\n[grid]\nrules = ["plan", "greedy"]\n',
             "would share the folder",
         ),
         ('folder = "{nope}"\n', "bad field 'nope'"),
@@ -63,15 +63,15 @@ def test_a_bad_spec_exits_2_with_one_line_and_starts_nothing(tmp_path, capsys, t
 
 
 def test_the_plan_is_the_full_grid_with_paired_seeds(tmp_path) -> None:
-    text = '[grid]\npolicies = ["imsl", "random"]\nrules = ["coverage", "greedy"]\ntrials = 3\n'
+    text = '[grid]\npolicies = ["imsl", "random"]\nrules = ["plan", "greedy"]\ntrials = 3\n'
     sweep = load_sweep(_spec(tmp_path, text), tmp_path / "sweeps")
     assert len(sweep.runs) == 12 and len({r.run_dir for r in sweep.runs}) == 12
     seeds = {(r.coords.trial, r.seed) for r in sweep.runs}
     assert len(seeds) == 3  # trial k has one seed, whatever the variant
     run = sweep.runs[0]
-    assert run.run_dir == (tmp_path / "sweeps/s/runs/ARcube-imsl-coverage-diffvar-orbit-b500-r0-t0")
+    assert run.run_dir == (tmp_path / "sweeps/s/runs/ARcube-imsl-plan-diffvar-orbit-b500-r0-t0")
     assert {(r.coords.rule, r.config.learner.rule) for r in sweep.runs} == {
-        ("coverage", "coverage"),
+        ("plan", "plan"),
         ("greedy", "greedy"),
     }
     two = load_sweep(_spec(tmp_path, '[grid]\nobjects = ["ARcube", "ARbox"]\n'), tmp_path)
@@ -91,7 +91,7 @@ def test_a_clash_or_missing_truth_exits_2_and_changes_nothing(tmp_path, capsys) 
     assert "no usable ground truth" in capsys.readouterr().err
     assert not sweeps.exists()
     # A folder of the plan already holds something that is not this run: refused, untouched.
-    mine = sweeps / "s/runs/ARcube-random-coverage-diffvar-orbit-b4-r0-t0/notes.txt"
+    mine = sweeps / "s/runs/ARcube-random-plan-diffvar-orbit-b4-r0-t0/notes.txt"
     mine.parent.mkdir(parents=True)
     mine.write_text("mine")
     assert main(["sweep", str(spec), "--sweeps", str(sweeps), "--quiet"]) == 2
@@ -172,7 +172,7 @@ def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inlin
     assert main(["sql", sql, "--db", str(tiny / "atg.duckdb"), "--runs", str(tiny / "runs")]) == 0
     assert "|   4 |" in capsys.readouterr().out
     summary = (sweep.out / "summary.md").read_text()
-    assert "| ARcube | imsl | coverage | diffvar | orbit | 4 | 1 |" in summary
+    assert "| ARcube | imsl | plan | diffvar | orbit | 4 | 1 |" in summary
     with Image.open(sweep.out / "error_vs_actions.png") as image:
         assert image.size[0] > 300
     again = run_sweep(sweep, NoTasks(), progress=False, db=None)  # everything is there
