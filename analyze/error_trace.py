@@ -25,11 +25,11 @@ import numpy as np
 from analyze.forward_model import SERIES_TAGS, Queries
 from analyze.forward_model import score as forward_score
 from analyze.model_error import model_error
-from atglab.config_io import ConfigError, from_dict
+from atglab.config_io import ConfigError
 from atglab.errors import AtgError
 from atglab.manifest import ManifestError, manifest_path, read_manifest
 from atglab.parts import TableError, read_table
-from learn import LearnerConfig, Model, ReplayError, validate
+from learn import LearnerConfig, Model, ReplayError, stored_config, validate
 
 if TYPE_CHECKING:
     from learn._replay import ExperienceLog  # the type `learn.validate` returns
@@ -65,7 +65,7 @@ def read_run_info(run_dir: Path) -> RunInfo:
     except ManifestError as exc:
         raise TraceError(str(exc)) from exc
     try:
-        learner = from_dict(LearnerConfig, manifest.extra.get("learner", {}), "extra.learner")
+        learner = stored_config(manifest.extra.get("learner", {}), "extra.learner")
     except (ConfigError, TypeError, AttributeError) as exc:
         where = manifest_path(run_dir)
         raise TraceError(f"{where}: field 'extra.learner' is unusable ({exc})") from exc

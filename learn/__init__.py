@@ -2,6 +2,7 @@
 
 Public API (everything else is private to the package):
     LearnerConfig, Learner, Selection, Update -- the online learner the collector drives;
+    stored_config -- a LearnerConfig from a run's stored config (manifest.json, JSON);
     experience_row -- the one builder of an `experiences` row (collector and stand-ins);
     closed_loop, LoopStep -- a learner driven by an `env(aspect, action, rho) -> aspect`;
     Model -- the ATG + values + reward that replay rebuilds without a policy;
@@ -10,7 +11,7 @@ Public API (everything else is private to the package):
 See docs/learner.md.
 """
 
-from learn._config import POLICIES, LearnerConfig
+from learn._config import POLICIES, LearnerConfig, stored_config
 from learn._experience import experience_row
 from learn._learner import Learner
 from learn._loop import LoopStep, closed_loop
@@ -36,5 +37,6 @@ __all__ = [
     "replay",
     "replay_run",
     "experience_row",
+    "stored_config",
     "validate",
 ]

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+from atglab.config_io import ConfigError, from_dict
 from learn._actions import DEFAULT_GRASP_BOX
 
 POLICIES = ("imsl", "random")
@@ -16,6 +18,22 @@ COVERAGE_SEQUENCES = ("lhs", "sobol")
 # Once an (aspect, type) has drawn this many coverage points, its batches have `late_batch`
 # points (docs/learner.md, coverage batches that widen): every batch must divide it.
 LATE_AFTER = 64
+# The "plan" rule's constants, each chosen by a study in docs/learner.md:
+LOOKAHEAD = 1.0  # weight of the value waiting at the predicted next aspect
+GRASP_TRIES = 24  # GRASPs at an aspect before its values alone decide
+DISCOVERY_BATCH = 32  # Sobol block an ORBIT batch is drawn on to while edges are missing
+# Parameters a stored config (a run's manifest) may name although the learner fixes them: each
+# is read only at the value the learner uses (None: any, it configured no rule offered).
+FIXED: dict[str, Any] = {
+    "lookahead": LOOKAHEAD,
+    "grasp_tries": GRASP_TRIES,
+    "grasp_discovery": "both",
+    "seek_missing": False,
+    "discovery_batch": DISCOVERY_BATCH,
+    "late_after": LATE_AFTER,
+    "p_refine": None,
+    "value_scale": None,
+}
 
 
 @dataclass(frozen=True)
@@ -106,3 +124,14 @@ class LearnerConfig:
         if any(not (math.isfinite(lo) and math.isfinite(hi) and lo < hi) for lo, hi in box):
             raise ValueError("LearnerConfig: grasp_box needs finite low < high per axis")
         object.__setattr__(self, "grasp_box", box)  # lists from JSON become hashable tuples
+
+
+def stored_config(data: dict[str, Any], where: str = "") -> LearnerConfig:
+    """A stored learner config (manifest.json's extra.learner, a --config JSON): from_dict, with
+    the FIXED parameters accepted at the learner's own value and dropped, so that a run whose
+    manifest names them still replays. Any other value is a ConfigError naming the field."""
+    for name, value in FIXED.items():
+        if name in data and value is not None and data[name] != value:
+            path = f"{where}.{name}" if where else name
+            raise ConfigError(f"'{path}' = {data[name]!r}: the learner only runs {value!r}")
+    return from_dict(LearnerConfig, {k: v for k, v in data.items() if k not in FIXED}, where)

@@ -49,17 +49,13 @@ import numpy as np
 from atglab.schemas import SELECTIONS
 from learn import _config
 from learn._actions import ActionSpace, is_grasping
-from learn._config import LearnerConfig
+from learn._config import DISCOVERY_BATCH, GRASP_TRIES, LOOKAHEAD, LearnerConfig
 from learn._coverage import Coverage
 from learn._forward import log_density, out_edges
 from learn._model import Model
 
 UNKNOWN_COUNT = 1.0  # pseudo-count of the unknown outcome, spread uniformly over the box
 GRASP_STREAK = 2  # GRASPs in a row from one pose before a grasp without success moves on
-# The "plan" rule's constants, each chosen by a study in docs/learner.md:
-LOOKAHEAD = 1.0  # weight of the value waiting at the predicted next aspect
-GRASP_TRIES = 24  # GRASPs at an aspect before its values alone decide
-DISCOVERY_BATCH = 32  # Sobol block an ORBIT batch is drawn on to while edges are missing
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,12 @@ import json
 import sys
 from pathlib import Path
 
-from atglab.config_io import from_dict, to_dict
+from atglab.config_io import to_dict
 from atglab.errors import one_line
 from atglab.manifest import manifest_path, read_manifest
 from atglab.parts import file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.version import code_version
-from learn._config import LearnerConfig
+from learn._config import LearnerConfig, stored_config
 from learn._export import atg_dot, atg_json, tables
 from learn._replay import ReplayError, ReplayMismatch, replay, validate, verify
 from learn._rewards import REWARDS, get_reward
@@ -44,7 +44,7 @@ def load_config(run_dir: Path, config_path: Path | None = None) -> LearnerConfig
     try:
         if not isinstance(data, dict):
             raise ValueError(f"expected an object, got {data!r}")
-        return from_dict(LearnerConfig, data)
+        return stored_config(data)
     except ValueError as exc:  # config_io.ConfigError is a ValueError
         raise ReplayError(f"{source}: {where} ({exc})") from exc
 

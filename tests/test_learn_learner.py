@@ -12,8 +12,7 @@ from atglab.schemas import EXPERIENCES
 from lab.compare import rollout
 from lab.standin import make_standin
 from learn import Learner, LearnerConfig
-from learn._config import LATE_AFTER
-from learn._policy import LOOKAHEAD
+from learn._config import LATE_AFTER, LOOKAHEAD
 
 BOTH = ("ORBIT", "GRASP")
 

@@ -152,6 +152,19 @@ def test_config_comes_from_manifest_and_bad_config_exits_2(tmp_path, capsys, run
     assert not (run_dir / "values" / "part-00002.parquet").exists()  # infogain's part
 
 
+def test_a_manifest_naming_fixed_parameters_replays_at_their_value_only(
+    tmp_path, capsys, run_manifest
+):
+    # A run's manifest may name parameters the learner fixes (learn._config.FIXED).
+    run_dir = _run_dir(tmp_path, _log())
+    stored = to_dict(LearnerConfig()) | {"lookahead": 1.0, "discovery_batch": 32, "p_refine": 0.2}
+    run_manifest(run_dir, extra={"learner": stored})
+    assert main(["replay", str(run_dir), "--reward", "diffvar", "--check"]) == 0
+    run_manifest(run_dir, extra={"learner": stored | {"discovery_batch": 0}})
+    assert main(["replay", str(run_dir), "--reward", "novelty"]) == 2
+    assert "'discovery_batch' = 0: the learner only runs 32" in capsys.readouterr().err
+
+
 def test_module_entry_point(tmp_path):
     run_dir = _run_dir(tmp_path, _log(steps=10, actions=("ORBIT",)))
     ok = subprocess.run(
