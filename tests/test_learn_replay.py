@@ -62,7 +62,7 @@ def test_replay_is_byte_identical(tmp_path):
 
 @pytest.mark.parametrize("reward", ["diffvar", "infogain", "novelty"])
 def test_replay_with_the_run_reward_reproduces_the_logged_columns(tmp_path, reward):
-    config = LearnerConfig(alpha=0.4, gamma=0.7, rule="value")
+    config = LearnerConfig(alpha=0.4, gamma=0.7, rule="greedy")
     run_dir = _run_dir(tmp_path, _log(reward=reward, config=config))
     replay_run(run_dir, reward, config, check=True)  # raises ReplayMismatch otherwise
     values = read_table(run_dir, "values")
@@ -150,6 +150,19 @@ def test_config_comes_from_manifest_and_bad_config_exits_2(tmp_path, capsys, run
     assert "alpha" in capsys.readouterr().err
     assert not (run_dir / "atg").exists()
     assert not (run_dir / "values" / "part-00002.parquet").exists()  # infogain's part
+
+
+def test_a_manifest_naming_fixed_parameters_replays_at_their_value_only(
+    tmp_path, capsys, run_manifest
+):
+    # A run's manifest may name parameters the learner fixes (learn._config.FIXED).
+    run_dir = _run_dir(tmp_path, _log())
+    stored = to_dict(LearnerConfig()) | {"lookahead": 1.0, "discovery_batch": 32, "p_refine": 0.2}
+    run_manifest(run_dir, extra={"learner": stored})
+    assert main(["replay", str(run_dir), "--reward", "diffvar", "--check"]) == 0
+    run_manifest(run_dir, extra={"learner": stored | {"discovery_batch": 0}})
+    assert main(["replay", str(run_dir), "--reward", "novelty"]) == 2
+    assert "'discovery_batch' = 0: the learner only runs 32" in capsys.readouterr().err
 
 
 def test_module_entry_point(tmp_path):
