@@ -123,8 +123,8 @@ def committed_segments(run_dir: Path) -> int | None:
         raise TableError(f"{path}: not a readable manifest ({exc})") from exc
     if not isinstance(data, dict):
         raise TableError(f"{path}: not a readable manifest (expected a JSON object)")
-    if "segments" not in data:
-        return None  # not a collector's manifest (hand-made, older): every part counts
+    if "segments" not in data:  # its commit point is unknown: no part may be served as committed
+        raise TableError(f"{path}: field 'segments' is missing (the run's commit point)")
     segments = data["segments"]
     if isinstance(segments, bool) or not isinstance(segments, int) or not 0 <= segments < 2**63:
         raise TableError(f"{path}: field 'segments' must be a whole number >= 0, got {segments!r}")
@@ -140,7 +140,17 @@ def committed_parts(run_dir: Path, table: str) -> list[Path]:
     segments = committed_segments(run_dir)
     if segments is None:
         return parts
-    return [p for p in parts if (i := part_index(p)) is not None and i < segments]
+    committed = [p for p in parts if (i := part_index(p)) is not None and i < segments]
+    # Every commit writes one part of each raw table: a gap is a deleted or lost part, and
+    # serving the rest would count a run short without saying so.
+    if committed and [part_index(p) for p in committed] != list(range(segments)):
+        have = {part_index(p) for p in committed}
+        missing = next(i for i in range(segments) if i not in have)
+        raise TableError(
+            f"{part_path(run_dir, table, missing)}: committed part missing "
+            f"({len(committed)} of the {segments} the manifest counts)"
+        )
+    return committed
 
 
 def check_schema(path: Path, got: pa.Schema, table: str, schema: pa.Schema) -> None:

@@ -21,6 +21,7 @@ every run; reading them (the read-only, sandboxed `query`) is analyze.sql's job.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -81,13 +82,17 @@ def scan_runs(runs_root: Path) -> Catalog:
     for run in folders:
         if run.name.startswith("."):
             continue
+        shown = os.fsencode(run.name).decode("utf-8", "backslashreplace")
         try:
+            _check_identity(root, run, shown)
             mine = {table: _view_parts(run, table) for table in TABLES}
             for table, parts in mine.items():
                 for part in parts:
+                    if not part.resolve().is_relative_to(root):
+                        raise TableError(f"{part}: a symlink out of the runs folder {root}")
                     check_part(part, table)
         except TableError as exc:
-            skipped.append(f"run {run.name} left out of the views: {exc}")
+            skipped.append(f"run {shown} left out of the views: {one_line(exc)}")
             continue
         if any(mine.values()):
             runs.append(run.name)
@@ -96,6 +101,27 @@ def scan_runs(runs_root: Path) -> Catalog:
         if (run / MANIFEST).is_file():
             manifests.append(run / MANIFEST)
     return Catalog(files, runs, skipped, manifests)
+
+
+def _check_identity(root: Path, run: Path, shown: str) -> None:
+    """Raise TableError unless `run` is a run of this folder under its own name: a name that is
+    text, a folder inside the runs folder, and (with a manifest) the run id the manifest names,
+    so a copy (`cp -r RUN RUN.bak`) is not counted twice under one run id."""
+    if shown != run.name or not run.name.isprintable():
+        raise TableError(f"{root}/{shown}: a run folder's name must be printable UTF-8")
+    if not run.resolve().is_relative_to(root):
+        raise TableError(f"{run}: a symlink out of the runs folder {root}")
+    path = run / MANIFEST
+    if not path.is_file():
+        return
+    try:
+        run_id = json.loads(path.read_bytes().decode("utf-8")).get("run_id")
+    except (OSError, ValueError, AttributeError) as exc:  # unreadable, not JSON, not an object
+        raise TableError(f"{path}: not a readable manifest ({exc})") from exc
+    if run_id is not None and run_id != run.name:
+        raise TableError(
+            f"{path}: names run {run_id!r}, not its folder's {run.name!r} (a copy of that run?)"
+        )
 
 
 def _view_parts(run: Path, table: str) -> list[Path]:

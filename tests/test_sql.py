@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import shutil
 import signal
@@ -422,3 +423,85 @@ def test_sql_queries_a_read_only_archive(tmp_path: Path, runs: Path, capsys) -> 
     assert code == 0, err
     assert out.splitlines()[2].split() == ["|", "5", "|"]
     assert "cannot be written" in err
+
+
+# A damaged or foreign run is left out of the views with one warning; the others stay served.
+
+
+def _counts(db: Path) -> dict:
+    sql = "SELECT run_id, count(*) AS n FROM experiences GROUP BY 1 ORDER BY 1"
+    return query(sql, db).to_pydict()
+
+
+def _committed(run: Path, run_id: str, segments: int) -> None:
+    (run / "manifest.json").write_text(json.dumps({"run_id": run_id, "segments": segments}))
+
+
+def test_a_copied_run_is_flagged_not_counted_twice(tmp_path: Path, runs: Path) -> None:
+    _committed(runs / "r1", "r1", 1)
+    shutil.copytree(runs / "r1", runs / "r1.bak")
+    messages: list[str] = []
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs, warn=messages.append)
+    assert _counts(db) == {"run_id": ["r1", "r2"], "n": [2, 2]}
+    assert len(messages) == 1 and "r1.bak" in messages[0] and "a copy" in messages[0]
+
+
+@pytest.mark.parametrize("manifest", ["{}", '{"run_id": "r1"}'])
+def test_a_manifest_without_its_commit_point_leaves_the_run_out(
+    tmp_path: Path, runs: Path, manifest: str
+) -> None:
+    (runs / "r1" / "manifest.json").write_text(manifest)
+    messages: list[str] = []
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs, warn=messages.append)
+    assert _counts(db) == {"run_id": ["r2"], "n": [2]}  # r1's parts are not served as committed
+    assert len(messages) == 1 and "'segments' is missing" in messages[0]
+
+
+def test_a_deleted_committed_part_leaves_the_run_out(tmp_path: Path, runs: Path) -> None:
+    _committed(runs / "r1", "r1", 2)
+    (runs / "r1" / "experiences" / "part-00000.parquet").unlink()
+    messages: list[str] = []
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs, warn=messages.append)
+    assert _counts(db) == {"run_id": ["r2"], "n": [2]}
+    assert len(messages) == 1 and "committed part missing" in messages[0]
+
+
+@pytest.mark.parametrize("where", ["run", "table", "part"])
+def test_a_symlink_out_of_the_runs_folder_leaves_only_that_run_out(
+    tmp_path: Path, runs: Path, where: str
+) -> None:
+    outside = tmp_path / "elsewhere"
+    shutil.move(runs / "r1", outside)
+    if where == "run":
+        (runs / "r1").symlink_to(outside, target_is_directory=True)
+    elif where == "table":
+        (runs / "r1").mkdir()
+        (runs / "r1" / "experiences").symlink_to(outside / "experiences")
+    else:
+        (runs / "r1" / "experiences").mkdir(parents=True)
+        part = runs / "r1" / "experiences" / "part-00000.parquet"
+        part.symlink_to(outside / "experiences" / "part-00000.parquet")
+    messages: list[str] = []
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs, warn=messages.append)
+    assert _counts(db) == {"run_id": ["r2"], "n": [2]}
+    assert len(messages) == 1 and "a symlink out of the runs folder" in messages[0]
+
+
+def test_a_run_folder_name_that_is_not_utf8_leaves_only_that_run_out(
+    tmp_path: Path, runs: Path
+) -> None:
+    bad = Path(os.fsdecode(os.fsencode(runs) + b"/r\xff3"))
+    shutil.copytree(runs / "r2", bad)
+    messages: list[str] = []
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, runs, warn=messages.append)
+    assert _counts(db) == {"run_id": ["r1", "r2"], "n": [3, 2]}
+    assert len(messages) == 1 and "r\\xff3" in messages[0]
+    code = main(
+        ["sql", "SELECT count(*) AS n FROM experiences", "--db", str(db), "--runs", str(runs)]
+    )
+    assert code == 0
