@@ -27,8 +27,8 @@ from scipy.spatial.transform import Rotation
 from atglab.angles import wrap_scalar
 from atglab.parts import write_part
 from collect.config import WorldConfig
+from collect.driver import frame_row
 from collect.observation import Observation
-from collect.rollout import frame_row
 from collect.world import World
 from lab.aspect_survey import HALF_CUBE, cube_yaw, facing_cosines, tag_truth
 from transform import (

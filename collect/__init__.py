@@ -1,16 +1,52 @@
-"""collect: the simulated world (MuJoCo), the rollout and crash-safe collector, Rerun recordings,
-and the world as a Gymnasium environment (`gymnasium.make("atg-lab/ARcube-v0")`, collect/env.py)."""
+"""collect: the simulated world (MuJoCo), the world driver, the rollout and crash-safe collector,
+Rerun recordings, and the world as a Gymnasium environment (`gymnasium.make("atg-lab/ARcube-v0")`,
+collect/env.py).
 
+Public API:
+- `WorldDriver(world).act(action, rho) -> Percepts`: the world plus online perception, actions in,
+  percepts out (collect/driver.py); `Percepts`, `StepRows`: what it returns, the rows to log.
+
+Names load on first use, so `import collect.config` does not pull in MuJoCo, OpenCV or Rerun.
+"""
+
+from __future__ import annotations
+
+import importlib
 import os
+from typing import TYPE_CHECKING, Any
+
+import gymnasium
 
 # Headless rendering by default, so nobody has to know about MUJOCO_GL.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+_EXPORTS = {
+    "Percepts": "collect.driver",
+    "StepRows": "collect.driver",
+    "WorldDriver": "collect.driver",
+}
+
+__all__ = ["Percepts", "StepRows", "WorldDriver"]
+
+if TYPE_CHECKING:
+    from collect.driver import Percepts, StepRows, WorldDriver
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'collect' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 def _register_env() -> None:
     """Register the Gymnasium id; the entry point is a string, so nothing heavy loads here."""
-    import gymnasium
-
     if "atg-lab/ARcube-v0" not in gymnasium.registry:
         gymnasium.register(id="atg-lab/ARcube-v0", entry_point="collect.env:ARCubeEnv")
 

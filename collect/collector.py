@@ -24,14 +24,14 @@ from atglab.schemas import SCHEMA_VERSION, TABLES
 from atglab.version import code_version, mujoco_version
 from collect.background import lower_priority
 from collect.checks import check_config
+from collect.driver import StepRows, WorldDriver
 from collect.logbook import RAW_TABLES, RunDir, RunError, state_to_json
 from collect.recorder import RecordingWriter
 from collect.recording import AtgEdge, AtgSnapshot
-from collect.rollout import Rollout, StepRows
+from collect.rollout import Rollout
 from collect.settings import CollectConfig, learner_config, perception_config
 from collect.world import World
 from learn import Learner, LearnerConfig
-from transform import Perception
 from transform._raw import raw_run_from_tables
 
 MAX_SEGMENTS_IN_FLIGHT = 2  # queued or being written behind the simulation
@@ -334,17 +334,16 @@ def collect_run(request: RunRequest) -> RunOutcome:
             return _collect(request, run, stop, manifest, committed, world)
 
 
-def _replay_segments(
-    run: RunDir, manifest: Manifest, rollout: Rollout, perception: Perception
-) -> None:
-    """Feed the stored frames through perception, one committed segment at a time (memory)."""
+def _replay_segments(run: RunDir, manifest: Manifest, driver: WorldDriver) -> None:
+    """Feed the stored frames through the driver's perception, one committed segment at a time
+    (memory)."""
     for segment in range(manifest.segments):
         tables = {
             name: read_part(part_path(run.path, name, segment), name)
             for name in ("frames", "wrenches")
         }
         for frame in raw_run_from_tables(tables["frames"], tables["wrenches"]).sensor_frames():
-            rollout.absorb(perception.observe(frame))
+            driver.perceive(frame)
 
 
 def _collect(
@@ -356,7 +355,6 @@ def _collect(
     world: World,
 ) -> RunOutcome:
     config = request.config
-    perception = Perception(perception_config(config.world))
     learner = Learner(
         learner_config(config, request.policy),
         reward=config.reward,
@@ -370,9 +368,7 @@ def _collect(
     )
     recorder = RecordingWriter() if request.recording else None
     try:
-        return _loop(
-            request, run, stop, manifest, committed, world, perception, learner, worker, recorder
-        )
+        return _loop(request, run, stop, manifest, committed, world, learner, worker, recorder)
     finally:
         worker.shutdown(wait=True)  # the last commits use the recorder
         if recorder is not None:
@@ -386,13 +382,13 @@ def _loop(
     manifest: Manifest,
     committed: dict[str, pa.Table] | None,
     world: World,
-    perception: Perception,
     learner: Learner,
     worker: ThreadPoolExecutor,
     recorder: RecordingWriter | None,
 ) -> RunOutcome:
     config = request.config
-    rollout = Rollout(manifest.run_id, world, perception, learner, worker, request.recording)
+    driver = WorldDriver(world, run_id=manifest.run_id, worker=worker, views=request.recording)
+    rollout = Rollout(driver, learner)
     log = SegmentLog(run, manifest, world, learner, worker, config.commit_every, recorder)
     if committed is None or manifest.segments == 0:
         first = rollout.begin()
@@ -402,7 +398,7 @@ def _loop(
         start = manifest.steps_committed
         world.set_state(run.read_checkpoint(manifest.segments - 1))
         # Perception and policy state are rebuilt by replaying the log through the same code.
-        _replay_segments(run, manifest, rollout, perception)
+        _replay_segments(run, manifest, driver)
         learner.resume(committed["experiences"])
     if stop.raised:  # a signal during start-up: leave the folder as it was
         return RunOutcome(manifest, interrupted=True)
@@ -420,11 +416,11 @@ def _loop(
         dynamic_ncols=True,
     )
     try:
-        for step in range(start, request.steps):
+        for _ in range(start, request.steps):
             if stop.raised:
                 interrupted = True
                 break
-            log.add(rollout.step(step))
+            log.add(rollout.step())
             if request.progress:  # a disabled bar still formats its postfix
                 bar.update(1)
                 atg = learner.model.atg

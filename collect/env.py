@@ -6,9 +6,9 @@
     action = env.action_space.sample(mask=info["action_mask"])
     obs, reward, terminated, truncated, info = env.step(action)
 
-One code path for the world: every step runs `collect.rollout.Rollout.act`, exactly what
-`python -m collect` runs after its own policy selected, and produces the same rows for the raw
-tables (docs/gym.md). The contract, in Gymnasium's terms:
+One code path for the world: every step runs `collect.rollout.Rollout.act` on the world driver
+(collect/driver.py), exactly what `python -m collect` runs after its own policy selected, and
+produces the same rows for the raw tables (docs/gym.md). The contract, in Gymnasium's terms:
 
 - action: `Dict(type=Discrete(k), theta=Box(-pi, pi, (1,)), rho=Box(grasp_low, grasp_high, (3,)))`
   in float64; `type` indexes `ARCubeEnv.action_types` (ORBIT, GRASP, RELEASE; ORBIT alone for
@@ -59,17 +59,11 @@ from atglab.objects import get_object
 from atglab.schemas import SELECTIONS
 from atglab.seeding import Stream, make_rng
 from collect.checks import check_config
-from collect.rollout import Rollout, StepRows
-from collect.settings import (
-    CollectConfig,
-    learner_config,
-    load_config,
-    parse_actions,
-    perception_config,
-)
+from collect.driver import StepRows, WorldDriver
+from collect.rollout import Rollout
+from collect.settings import CollectConfig, learner_config, load_config, parse_actions
 from collect.world import World
 from learn import Learner, Selection
-from transform import Perception
 
 ENV_ID = "atg-lab/ARcube-v0"
 RELEASE = "RELEASE"
@@ -173,6 +167,7 @@ class ARCubeEnv(gymnasium.Env):
         self._views = False  # and their recording JPEGs
         self._world: World | None = None
         self._learner: Learner | None = None
+        self._driver: WorldDriver | None = None
         self._rollout: Rollout | None = None
         self._vocabulary: dict[str, int] = {}
         self._steps = 0
@@ -249,12 +244,12 @@ class ARCubeEnv(gymnasium.Env):
             actions=self.actions,
             seed=trial,
         )
-        perception = Perception(perception_config(cfg.world))
         self.trial_seed = trial
         run_id = str(run_id) if run_id is not None else f"env-seed{trial}"
-        self._rollout = Rollout(
-            run_id, self._world, perception, self._learner, self._worker, self._views
+        self._driver = WorldDriver(
+            self._world, run_id=run_id, worker=self._worker, views=self._views
         )
+        self._rollout = Rollout(self._driver, self._learner)
         self._vocabulary = {}
         self._steps = 0
         self._ended = False
@@ -279,7 +274,7 @@ class ARCubeEnv(gymnasium.Env):
                 raise InvalidAction(f"ARcube: {reason}")
             self.last_rows = None
             return self._observation(), 0.0, False, False, self._info(None, reason)
-        rows = self._rollout.act(self._steps, Selection(kind, rho, self.selection))
+        rows = self._rollout.act(Selection(kind, rho, self.selection))
         self.last_rows = rows
         self._steps += 1
         self._ended = self._steps >= self.max_steps
@@ -290,14 +285,15 @@ class ARCubeEnv(gymnasium.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             return None
-        if self._rollout is None or self._rollout.observation is None:
+        if self._driver is None or self._driver.observation is None:
             raise ResetNeeded("ARcube: call reset() before render()")
-        return self._rollout.observation.rgb.copy()
+        return self._driver.observation.rgb.copy()
 
     def close(self) -> None:
         if self._world is not None:
             self._world.close()
         self._world = None
+        self._driver = None
         self._rollout = None
 
     # ---------------------------------------------------------------------------- helpers
@@ -362,17 +358,17 @@ class ARCubeEnv(gymnasium.Env):
         return value
 
     def _observation(self) -> dict[str, Any]:
-        # Only called after reset(): the world, the rollout and its first observation exist.
-        assert self._rollout is not None and self._world is not None
-        aspect = self._rollout.aspect
+        # Only called after reset(): the world, the driver and its first observation exist.
+        assert self._driver is not None and self._world is not None
+        aspect = self._driver.aspect
         tags = np.zeros(self.n_tags, dtype=np.int8)
         tags[[int(i) for i in _TAG_TOKEN.findall(aspect)]] = 1
         obs: dict[str, Any] = {"tags": tags, "grasp": np.int64(self._world.grasping)}
-        observation = self._rollout.observation
+        observation = self._driver.observation
         if self.images:
-            assert observation is not None and self._rollout.frame is not None
+            assert observation is not None and self._driver.frame is not None
             obs["rgb"] = observation.rgb.copy()
-            obs["depth"] = self._rollout.frame.depth_mm.copy()
+            obs["depth"] = self._driver.frame.depth_mm.copy()
         if self.wrenches:
             assert observation is not None
             wrench = np.array([np.concatenate([w.force, w.torque]) for w in observation.wrenches])
@@ -382,9 +378,9 @@ class ARCubeEnv(gymnasium.Env):
         return obs
 
     def _info(self, row: dict | None, invalid: str | None) -> dict[str, Any]:
-        # Only called after reset(): the world, the learner and the rollout exist.
-        assert self._rollout is not None and self._world is not None and self._learner is not None
-        aspect = self._rollout.aspect
+        # Only called after reset(): the world, the learner and the driver exist.
+        assert self._driver is not None and self._world is not None and self._learner is not None
+        aspect = self._driver.aspect
         index = self._vocabulary.setdefault(aspect, len(self._vocabulary))
         available = self._available()
         mask = np.array([name in available for name in self.action_types], dtype=np.int8)

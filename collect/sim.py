@@ -212,7 +212,7 @@ class Sim:
 
         `on_rgb(rgb)`, if given, is called with the noisy RGB image (the observation's `rgb`)
         as soon as it exists, on this thread, while the depth noise is made on the worker: the
-        rollout detects the tags in it meanwhile (collect/rollout.py). It must not modify it.
+        world driver detects the tags in it meanwhile (collect/driver.py). It must not modify it.
         """
         cam_cfg = self.config.camera
         # After mj_step the derived quantities (poses, sensors) lag the state by one step;

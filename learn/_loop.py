@@ -2,7 +2,7 @@
 
 A stand-in, an offline world or any `env(aspect, action, rho) -> aspect` drives a learner the same
 way; `closed_loop` is that loop once, for the studies and tests that run it (the collector has its
-own, with the real world, perception and logging: collect/rollout.py).
+own, with the real world, perception and logging: collect/rollout.py on collect/driver.py).
 """
 
 from __future__ import annotations

@@ -181,7 +181,7 @@ def _record_run(
     """
     import numpy as np
 
-    from collect.rollout import frame_row
+    from collect.driver import frame_row
     from transform import Perception, frame_from_observation
 
     perception = Perception()
