@@ -32,6 +32,10 @@ from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.schemas import EDGE_FIELDS
 from atglab.seeding import Stream, make_rng
+from collect import WorldDriver
+from collect.config import NoiseConfig, WorldConfig
+from collect.settings import parse_actions
+from collect.world import World
 
 DEFAULT_DIR = Path("data/ground_truth")
 
@@ -105,38 +109,23 @@ def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
 
 
 # ------------------------------------------------------------------------ the simulated part
-class _Observer:
-    """A noise-free world plus the collector's perception: actions in, aspects out."""
+class _Observer(WorldDriver):
+    """The collector's world driver on a noise-free world, with the base's viewing angle."""
 
-    def __init__(self, seed: int, obj: str = DEFAULT_OBJECT, config=None) -> None:
-        from collect.config import NoiseConfig, WorldConfig
-        from collect.settings import perception_config
-        from collect.world import World
-        from transform import Perception, frame_from_observation
-
+    def __init__(
+        self, seed: int, obj: str = DEFAULT_OBJECT, config: WorldConfig | None = None
+    ) -> None:
         # Noise off unless a config says otherwise (the offline world's agreement uses a trial's).
-        config = config or WorldConfig(noise=NoiseConfig(enabled=False), object=obj)
-        self.world = World(config, seed=seed)
-        self._perception_config = perception_config(config)
-        self._perception_cls = Perception
-        self._frame = frame_from_observation
-        self.restart()
+        super().__init__(
+            World(config or WorldConfig(noise=NoiseConfig(enabled=False), object=obj), seed=seed)
+        )
+        self.start()
 
-    def restart(self) -> None:
-        """Fresh perception (as at a trial's start), keeping the world where it is."""
-        self.perception = self._perception_cls(self._perception_config)
-        self.step = -1
-        self.aspect = ""
-        self.centre = self.world.observe().object_pos  # replaced by the first percept
+    def start(self) -> None:
+        """Fresh perception (as at a trial's start), the world where it is, and a first look;
+        until a tag is seen, actions aim at the true centre, read from an observation first."""
+        self.restart(self.world.observe().object_pos)
         self.look()
-
-    def look(self) -> str:
-        percept = self.perception.observe(self._frame(self.world.observe(), self.step))
-        self.step += 1
-        self.aspect = percept.aspect
-        if percept.centre is not None:
-            self.centre = np.asarray(percept.centre)
-        return self.aspect
 
     def phi(self) -> float:
         """The base's polar angle about the true cube centre (evaluation, not control)."""
@@ -151,8 +140,7 @@ def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OB
     circles the perceived centre), so they are matched to the grid by their measured angle.
     """
     observer = _Observer(seed, obj)
-    observer.world.orbit(0.0, observer.centre)  # onto the circle, facing the cube
-    observer.look()
+    observer.act("ORBIT", (0.0,))  # onto the circle, facing the cube
     phis, aspects = [], []
     start = observer.phi()
     travelled = 0.0
@@ -161,13 +149,12 @@ def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OB
         phi = observer.phi()
         phis.append(phi)
         aspects.append(observer.aspect)
-        observer.world.orbit(math.radians(step_deg), observer.centre)
-        observer.look()
+        observer.act("ORBIT", (math.radians(step_deg),))
         moved = wrap_scalar(observer.phi() - phi)
         travelled += moved
         bar.update(math.degrees(moved))
     bar.close()
-    observer.world.close()
+    observer.close()
     n = int(round(360.0 / step_deg))
     grid = np.array([wrap_scalar(start + k * 2 * math.pi / n) for k in range(n)])
     seen = np.array(phis)
@@ -181,15 +168,15 @@ def validate_orbits(
     """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts."""
     observer = _Observer(seed, obj)
     rng = make_rng(seed, Stream.GROUND_TRUTH)
-    observer.world.orbit(0.0, observer.centre)
+    observer.execute("ORBIT", (0.0,))
     agree = 0
     for _ in tqdm(range(samples), desc="validate", disable=not progress, unit="orbit"):
         theta = float(rng.uniform(-math.pi, math.pi))
         phi = observer.phi() + theta
-        observer.world.orbit(theta, observer.centre)
+        seen = observer.act("ORBIT", (theta,)).aspect
         index = int(round(wrap_scalar(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
-        agree += observer.look() == amap.aspects[index]
-    observer.world.close()
+        agree += seen == amap.aspects[index]
+    observer.close()
     return agree / samples
 
 
@@ -256,8 +243,6 @@ def grasp_truth(
     Sigma come from the regular grid (a uniform design), refinements only add transitions the
     grid did not see.
     """
-    from collect.config import WorldConfig
-
     box = WorldConfig()
     axes = [
         np.linspace(lo, hi, k)
@@ -265,7 +250,7 @@ def grasp_truth(
     ]
     rhos = [(float(x), float(y), float(z)) for x in axes[0] for y in axes[1] for z in axes[2]]
     observer = _Observer(seed, obj)
-    observer.world.orbit(0.0, observer.centre)
+    observer.execute("ORBIT", (0.0,))
     outcomes: list[dict] = []
     bar = tqdm(desc="grasp grid", disable=not progress, unit="grasp")
 
@@ -273,22 +258,20 @@ def grasp_truth(
 
     def run_start(phi: float, points: list[tuple], refined: bool) -> list[dict]:
         """Orbit to phi, then execute each rho from exactly that pose (state restored)."""
-        observer.world.orbit(wrap_scalar(phi - observer.phi()), observer.centre)
-        observer.restart()
+        observer.execute("ORBIT", (wrap_scalar(phi - observer.phi()),))
+        observer.start()
         start_phi = observer.phi()  # where the orbit actually ended, not where it aimed
         poses[phi] = (observer.world.get_state(), start_phi)
         return [grasp_once(*poses[phi], rho, refined) for rho in points]
 
     def grasp_once(start_state: dict, start_phi: float, rho: tuple, refined: bool) -> dict:
         observer.world.set_state(start_state)
-        observer.restart()
+        observer.start()
         s = observer.aspect
-        observer.world.grasp(np.array(rho), observer.centre)
-        s2 = observer.look()
+        s2 = observer.act("GRASP", rho).aspect
         released = ""
         if observer.world.grasping:
-            observer.world.release(observer.centre)
-            released = observer.look()
+            released = observer.act("RELEASE", ()).aspect
         bar.update(1)
         row = {
             "phi_deg": round(math.degrees(start_phi), 6),
@@ -345,7 +328,7 @@ def grasp_truth(
                 for rho in new_points:  # from the very pose of this start's grid grasps
                     by_start[phi].append(grasp_once(*poses[phi], rho, True))
     bar.close()
-    observer.world.close()
+    observer.close()
     return (*_grasp_edges(outcomes), outcomes)
 
 
@@ -617,8 +600,6 @@ def add_command(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from collect.settings import parse_actions
-
     try:
         actions = parse_actions(args.actions)
         grid = tuple(int(v) for v in args.grasp_grid.split(","))

@@ -28,17 +28,20 @@ it predicts the simulator is measured by `python -m analyze offline-agreement`.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from analyze.ground_truth import DEFAULT_DIR, TruthError
+from analyze.ground_truth import DEFAULT_DIR, TruthError, _Observer
 from atglab.errors import AtgError
 from atglab.parts import write_bytes_atomic
 from atglab.seeding import Stream, make_rng
+from collect.config import WorldConfig
 
 GRASP_TAG = "| grasp"
 GRASP_WORLDS = ("angle", "grid")
@@ -286,41 +289,30 @@ def simulate_draw(
     rho in the box, released again if it held. `draw` 0 is the draw the ground truth's grid was
     designed on (docs/learner.md); others are fresh draws of the same protocol.
     """
-    from tqdm import tqdm
-
-    from analyze.ground_truth import _Observer
-    from collect.config import WorldConfig
-
     config = WorldConfig()  # noise on: the trials' world
     observer = _Observer(seed, config=config)
     path = (1,) if draw == 0 else (1, draw)  # draw 0 keeps the stream the figures were taken on
     rng = make_rng(seed, Stream.OFFLINE, *path)
-    world = observer.world
-    world.orbit(0.0, observer.centre)
-    observer.look()
+    observer.act("ORBIT", (0.0,))
     out: dict[str, list[dict]] = {"orbits": [], "grasps": []}
     for _ in tqdm(range(orbits), desc="orbits", disable=not progress):
         theta = float(rng.uniform(-math.pi, math.pi))
         phi = observer.phi()
-        world.orbit(theta, observer.centre)
-        seen = observer.look()
+        seen = observer.act("ORBIT", (theta,)).aspect
         out["orbits"].append({"phi": phi, "theta": theta, "reached": observer.phi(), "seen": seen})
     low, high = np.asarray(config.grasp_low), np.asarray(config.grasp_high)
     for _ in tqdm(range(grasps), desc="grasps", disable=not progress):
         target = float(rng.uniform(-math.pi, math.pi))
-        world.orbit(_wrap(target - observer.phi()), observer.centre)
-        s = observer.look()
+        s = observer.act("ORBIT", (_wrap(target - observer.phi()),)).aspect
         phi = observer.phi()
         rho = low + rng.random(3) * (high - low)
-        world.grasp(rho, observer.centre)
-        s2 = observer.look()
+        s2 = observer.act("GRASP", rho).aspect
         released = ""
-        if world.grasping:
-            world.release(observer.centre)
-            released = observer.look()
+        if observer.world.grasping:
+            released = observer.act("RELEASE", ()).aspect
         grasp = {"phi": phi, "aspect_from": s, "rho": rho.tolist(), "aspect_to": s2}
         out["grasps"].append(grasp | {"released": released})
-    world.close()
+    observer.close()
     return out
 
 
@@ -404,8 +396,6 @@ def add_command(subparsers) -> None:
 
 
 def _run_agreement(args) -> int:
-    import dataclasses
-
     if args.seed < 0 or args.orbits < 0 or args.grasps < 0 or args.draw < 0:
         raise AtgError("--seed, --orbits, --grasps and --draw must be >= 0")
     # A TruthError is an AtgError: the dispatcher makes it one line and exit 2.
