@@ -27,6 +27,7 @@ recording per episode (camera image, aspect and belief bars), and DuckDB views
 from __future__ import annotations
 
 import dataclasses
+import glob
 import json
 import math
 import time
@@ -53,12 +54,19 @@ from analyze.belief import (
     predict_belief,
     surprise,
 )
+from analyze.identify_recording import write_episode_recording
 from atglab.errors import AtgError, one_line
+from atglab.objects import get_object
 from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 from atglab.version import code_version
-from atglab.views import DEFAULT_DB
+from atglab.views import DEFAULT_DB, add_views, sql_literal
+from collect import WorldDriver
+from collect.config import WorldConfig
+from collect.settings import parse_actions
+from collect.world import World
 from learn.forward import COUNTS, PREDICTIVES
+from learn.library import DEFAULT_LIBRARY, load_library
 
 POLICIES = ("infogain", "random")
 # The monitor's: also "test" (ring state): the candidate with the largest expected CUSUM step
@@ -281,58 +289,25 @@ def candidates(
     return out
 
 
-class _Robot:
-    """The real world and perception, as the collector drives them (collect.rollout)."""
+class _Robot(WorldDriver):
+    """The collector's world driver on the hidden object, which an episode may swap."""
 
     def __init__(self, obj: str, seed: int) -> None:
-        from collect.config import WorldConfig
-        from collect.settings import perception_config
-        from collect.world import World
-        from transform import Perception, frame_from_observation
-
-        self.config = WorldConfig(object=obj)
-        self.world = World(self.config, seed=seed)
-        self.perception = Perception(perception_config(self.config))
-        self._frame = frame_from_observation
-        cube = self.config.cube
-        self.centre = np.array([cube.distance, 0.0, cube.size / 2])
-        self.step = -1
-        self.aspect = ""
-        self.rgb: np.ndarray | None = None
+        super().__init__(World(WorldConfig(object=obj), seed=seed))
         self.look()
 
-    def look(self) -> str:
-        obs = self.world.observe()
-        self.rgb = obs.rgb
-        percept = self.perception.observe(self._frame(obs, self.step))
-        self.step += 1
-        self.aspect = percept.aspect
-        if percept.centre is not None:
-            self.centre = np.asarray(percept.centre, float)
-        return self.aspect
-
-    def act(self, action: str, rho: Sequence[float]) -> str:
-        if action == "ORBIT":
-            self.world.orbit(float(rho[0]), self.centre)
-        elif action == "GRASP":
-            self.world.grasp(np.asarray(rho, float), self.centre)
-        else:
-            self.world.release(self.centre)
-        return self.look()
+    @property
+    def rgb(self) -> np.ndarray | None:
+        """The latest camera image, as the robot saw it (sensor noise included)."""
+        return None if self.observation is None else self.observation.rgb
 
     def swap(self, obj: str) -> None:
         """Put object `obj` where the current one is, in the same state, robot and all."""
-        from collect.world import World
-
         state = self.world.get_state()
-        config = dataclasses.replace(self.config, object=obj)
-        world = World(config, seed=self.world.seed)
+        world = World(dataclasses.replace(self.world.config, object=obj), seed=self.world.seed)
         world.set_state(state)
         self.world.close()
-        self.world, self.config = world, config
-
-    def close(self) -> None:
-        self.world.close()
+        self.world = world
 
 
 class _AspectState:
@@ -474,8 +449,6 @@ def run_episode(
 ) -> EpisodeResult:
     """One identification episode on the simulator (plus its monitor phase). `rings` (the
     library's aspect rings) is needed with cfg.state "ring"."""
-    from collect.config import WorldConfig
-
     if cfg.state == "ring" and rings is None:
         raise ValueError("the ring state needs the library's rings")
     if cfg.state == "aspect":
@@ -687,10 +660,6 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
 
 def refresh_identify_views(db_path: Path, root: Path) -> None:
     """DuckDB views over every identification folder under `root` (next to the run views)."""
-    import glob
-
-    from atglab.views import add_views, sql_literal
-
     root = Path(root).resolve()
     views = {}
     for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
@@ -705,8 +674,6 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
 
 
 def add_command(subparsers) -> None:
-    from learn.library import DEFAULT_LIBRARY  # here: importing this module stays light
-
     defaults = IdentifyConfig()
     parser = subparsers.add_parser(
         "identify",
@@ -826,17 +793,11 @@ def add_command(subparsers) -> None:
 
 def _grasp_volume() -> float:
     """The GRASP box's volume (m^3), over which the "dirichlet" counts spread unseen outcomes."""
-    from collect.config import WorldConfig
-
     box = WorldConfig()
     return float(np.prod(np.subtract(box.grasp_high, box.grasp_low)))
 
 
 def _run(args) -> int:
-    from atglab.objects import get_object
-    from collect.settings import parse_actions
-    from learn.library import load_library
-
     try:
         cfg = IdentifyConfig(
             policy=args.policy,
@@ -888,8 +849,6 @@ def _run(args) -> int:
         )
         results.append(result)
         if args.recording:
-            from analyze.identify_recording import write_episode_recording
-
             write_episode_recording(out, result, lib.objects)
         if not args.quiet:
             e = result.episode
