@@ -5,10 +5,10 @@ object-centre estimate (the controllers never read the true pose), observes, and
 frame through online perception (transform.Perception); it returns the `Percepts`: the
 observation, perception's frame and percept (aspect, features, centre) and, when the driver
 encodes (a `worker` given), the step's rows for the raw tables. `look()` observes without acting
-(a trial's first view, step -1). Every user of the live world drives it through this class: the
-rollout (collect/rollout.py adds the learner and the experiences row), the Gymnasium environment
-(through the rollout), object identification (analyze/identify.py) and the ground truth
-(analyze/ground_truth.py). Steps count up from -1, one per observation.
+(a trial's first view, step -1). The rollout (collect/rollout.py adds the learner and the
+experiences row), the Gymnasium environment (through the rollout), object identification
+(analyze/identify.py) and the ground truth (analyze/ground_truth.py) all drive the world through
+this class. Steps count up from -1, one per observation.
 """
 
 from __future__ import annotations
