@@ -90,6 +90,11 @@ def write_bytes_atomic(path: Path, data: bytes | pa.Buffer) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if exc.filename is None:  # a full disk's ENOSPC names no file: name the one written
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -135,7 +140,7 @@ def committed_parts(run_dir: Path, table: str) -> list[Path]:
     """The parts of `table` a reader may see: for a raw table of a run with a manifest, only
     those below its commit point; otherwise every part."""
     parts = list_parts(run_dir, table)
-    if table not in RAW_TABLES:
+    if table not in RAW_TABLES or not parts:
         return parts
     segments = committed_segments(run_dir)
     if segments is None:

@@ -33,7 +33,6 @@ Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import timedelta
@@ -46,6 +45,7 @@ import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
 
+from atglab.parts import write_bytes_atomic
 from atglab.schemas import TABLES
 from collect import _atg_view
 from collect._atg_view import AtgEdge, AtgSnapshot
@@ -134,27 +134,25 @@ def write_segment(
     row, are `view_jpeg` of each frame's clean render when the caller has them; else they are
     made from the stored PNGs (the same bytes).
 
-    Written under a hidden temporary name in the same folder and renamed into place, so a killed
-    writer never leaves a half `.rrd` under the final name.
+    Built in memory, then written under a hidden temporary name in the same folder, fsynced and
+    renamed into place (atglab.parts.write_bytes_atomic), so a killed writer never leaves a half
+    `.rrd` under the final name, and a full disk is an OSError naming the file (Rerun's own file
+    sink only logs a failed write, and can wait for ever on it).
     """
     path = Path(path)
     rows = {name: _checked(name, table, run_id) for name, table in tables.items()}
     _check_tags(tags or [], rows.get("frames"))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp"
     stream = _open_stream(run_id)
+    memory = stream.memory_recording()
     try:
-        stream.save(tmp, default_blueprint=default_blueprint() if blueprint else None)
+        if blueprint:
+            stream.send_blueprint(default_blueprint(), make_active=False, make_default=True)
         _log_all(stream, run_id, rows, tags or [], atg, jpegs)
         stream.flush()
-    except BaseException:
+        data = memory.drain_as_bytes()
+    finally:
         stream.disconnect()
-        tmp.unlink(missing_ok=True)
-        raise
-    stream.disconnect()  # closes the file sink and writes the footer
-    _fsync(tmp)
-    os.replace(tmp, path)
-    _fsync(path.parent)
+    write_bytes_atomic(path, data)
 
 
 def _open_stream(run_id: str) -> rr.RecordingStream:
@@ -693,11 +691,3 @@ def capture_views(
         if picture is None:
             raise TimeoutError(f"the viewer painted no {names!r} tab within {timeout:.0f} s")
         Path(path).write_bytes(picture)
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)

@@ -13,10 +13,13 @@ import hashlib
 import json
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from atglab.parts import read_table
 from collect.__main__ import main
 
 STEPS = 6
@@ -158,3 +161,41 @@ def test_a_run_folder_name_that_is_not_utf8_is_one_line(tmp_path, tiny, capsys) 
     assert main(_args(out, tiny)) == 2
     _one_line(capsys, "a run folder's path must be valid UTF-8")
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.fixture
+def small_disk(tmp_path) -> Path:
+    """A 400 KiB file system: the first segments fit, a later one does not."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a small tmpfs needs root")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(mount)])
+    if done.returncode != 0:
+        pytest.skip("this machine does not mount tmpfs")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=True)
+
+
+def test_a_full_disk_with_recordings_is_one_line_and_resumes(small_disk, tiny, tmp_path) -> None:
+    """A full disk while a segment's recording is written ends in one line naming the file (no
+    hang, no traceback, none of Rerun's log lines), and the run resumes elsewhere exactly."""
+    out = small_disk / "run"
+    args = ["--steps", "30", "--seed", "5", "--out", str(out), "--config", str(tiny), "--quiet"]
+    done = subprocess.run(
+        [sys.executable, "-m", "collect", *args], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0], done.stderr
+    assert lines[0].startswith(f"collect: error: {small_disk}")
+    moved = tmp_path / "moved" / "run"  # the same folder name: the same run id
+    shutil.copytree(out, moved)
+    whole = tmp_path / "whole" / "run"
+    flags = ["--steps", "30", "--seed", "5", "--config", str(tiny), "--quiet"]
+    assert main([*flags, "--out", str(moved), "--resume"]) == 0
+    assert main([*flags, "--out", str(whole)]) == 0
+    for table in ("experiences", "frames", "wrenches", "poses"):
+        assert read_table(moved, table).equals(read_table(whole, table))
