@@ -10,7 +10,7 @@
     [grid]                              # every axis optional, each a non-empty list
     objects = ["ARcube", "ARbox"]     # names in the object catalogue (atglab/objects.toml)
     policies = ["imsl", "random"]
-    rules = ["plan", "greedy"]          # learner.rule (random ignores it: it is still a run each)
+    rules = ["plan", "coverage"]          # learner.rule (random ignores it: it is still a run each)
     rewards = ["diffvar"]
     actions = ["orbit"]                 # action sets, as --actions spells them
     root_seeds = [0]

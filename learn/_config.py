@@ -13,7 +13,7 @@ from atglab.config_io import ConfigError, from_dict
 from learn._actions import DEFAULT_GRASP_BOX
 
 POLICIES = ("imsl", "random")
-RULES = ("greedy", "plan")
+RULES = ("coverage", "plan")
 COVERAGE_SEQUENCES = ("lhs", "sobol")
 # Once an (aspect, type) has drawn this many coverage points, its batches have `late_batch`
 # points (docs/learner.md, coverage batches that widen): every batch must divide it.
@@ -33,6 +33,7 @@ FIXED: dict[str, Any] = {
     "late_after": LATE_AFTER,
     "p_refine": None,
     "value_scale": None,
+    "tau": None,
 }
 
 
@@ -44,8 +45,8 @@ class LearnerConfig:
     every f(s, a, s') < epsilon. prior_width: the n = 1 edge std as a fraction of the box width.
     policy: "imsl" (the paper's) or "random". rule: how imsl chooses its action: "plan" (the
     default, best measured) never refines, but lets the forward model and the values choose
-    which coverage point to spend next (docs/learner.md); "greedy" (the paper's Algorithm 1)
-    refines the highest-valued edge out of s while its f > tau, else takes a coverage point.
+    which coverage point to spend next (docs/learner.md); "coverage" (the paper's
+    Latin-hypercube coverage) takes a type at random and its next coverage point.
     lhs_batch: points per coverage batch per (aspect, action type). coverage: "lhs" (a fresh
     Latin hypercube per batch) or "sobol" (one scrambled Sobol sequence per (aspect, type),
     stratified at every scale; every batch must then be a power of 2). orbit_batch (0:
@@ -64,7 +65,6 @@ class LearnerConfig:
     prior_width: float = 0.1
     policy: str = "imsl"
     rule: str = "plan"  # the best measured (docs/learner.md)
-    tau: float = 0.05
     lhs_batch: int = 16
     coverage: str = "sobol"
     orbit_batch: int = 8  # measured: docs/learner.md, coverage batches that widen
@@ -85,7 +85,6 @@ class LearnerConfig:
             (0.0 < self.prior_width, "prior_width must be > 0"),
             (self.policy in POLICIES, f"policy must be one of {', '.join(POLICIES)}"),
             (self.rule in RULES, f"rule must be one of {', '.join(RULES)}"),
-            (self.tau >= 0.0, "tau must be >= 0"),
             (isinstance(self.lhs_batch, int) and self.lhs_batch >= 1, "lhs_batch must be >= 1"),
             (
                 self.coverage in COVERAGE_SEQUENCES,

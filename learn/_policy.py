@@ -1,15 +1,14 @@
-"""Action selection: the paper's imsl policy (refine or cover) and the random baseline.
+"""Action selection: the imsl policy (its "plan" and "coverage" rules) and the random baseline.
 
 Policies read the model (graph and values) and never write it. All their randomness comes from
 one Generator plus the coverage streams, and is consumed only inside `select`, so the same seed
 and the same sequence of select/update calls give the same selections (the collector relies on
 this to rebuild policy state on --resume).
 
-"greedy" (the paper's Algorithm 1, Action Selection) at aspect s: let e* be the highest-valued
-known edge out of s among the available action types and f* its value. While f* > tau it
-refines: rho ~ N(mu, Sigma) of e* (wrapped for theta, clipped to the box for GRASP); otherwise
-(and with no known edge out of s) it covers: an action type uniformly among the available ones,
-then its next coverage point at s.
+"coverage" (the paper's Latin-hypercube coverage, Action Selection) at aspect s: an action type
+uniformly among the available ones, then its next coverage point at s. It never refines an edge:
+drawing rho from a known edge's Gaussian (the paper's parameter refinement, "greedy", "mixed" and
+"value") lost its study to coverage (docs/studies.md).
 
 "plan" (the default) never refines: every rho is a coverage point, so the samples of each
 (aspect, type) stay stratified, but the forward model and the values choose *which* of the
@@ -48,7 +47,7 @@ import numpy as np
 
 from atglab.schemas import SELECTIONS
 from learn import _config
-from learn._actions import ActionSpace, is_grasping
+from learn._actions import is_grasping
 from learn._config import DISCOVERY_BATCH, GRASP_TRIES, LOOKAHEAD, LearnerConfig
 from learn._coverage import Coverage
 from learn._forward import log_density, out_edges
@@ -69,16 +68,6 @@ class Selection:
     def __post_init__(self) -> None:
         if self.selection not in SELECTIONS:
             raise ValueError(f"selection must be one of {SELECTIONS}, got {self.selection!r}")
-
-
-def _draw(space: ActionSpace, mu: np.ndarray, sigma: np.ndarray, rng: np.random.Generator):
-    if space.dim == 0:
-        return np.empty(0)
-    if space.dim == 1:
-        rho = mu + np.sqrt(sigma[0, 0]) * rng.standard_normal(1)
-    else:
-        rho = rng.multivariate_normal(mu, sigma, method="eigh")  # Sigma may be rank-deficient
-    return space.project(rho)
 
 
 class ImslPolicy:
@@ -103,16 +92,9 @@ class ImslPolicy:
     def select(self, aspect: str, available: tuple[str, ...]) -> Selection:
         if self._config.rule == "plan":
             return self._plan(aspect, available)
-        return self._greedy(aspect, available)
+        return self._cover(aspect, available)
 
-    def _greedy(self, aspect: str, available: tuple[str, ...]) -> Selection:
-        atg = self._model.atg
-        edges = [e for e in atg.out.get(aspect, ()) if e.key[1] in available]
-        best, f = self._model.q.best(edges)
-        if best is not None and f > self._config.tau:
-            action = best.key[1]
-            rho = _draw(self._model.spaces[action], best.mu, best.sigma, self._rng)
-            return Selection(action, rho, "refine")
+    def _cover(self, aspect: str, available: tuple[str, ...]) -> Selection:
         action = available[int(self._rng.integers(len(available)))]
         return Selection(action, self._coverage.next(aspect, action), "coverage")
 

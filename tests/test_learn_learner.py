@@ -23,9 +23,9 @@ def _trace(learner, steps, seed=0):
 
 
 def test_release_is_the_only_action_while_grasping():
-    # rule "greedy" covering draws the type at random; "plan" picks it deterministically.
+    # rule "coverage" covering draws the type at random; "plan" picks it deterministically.
     for policy in ("imsl", "random"):
-        learner = Learner(LearnerConfig(policy=policy, rule="greedy"), actions=BOTH, seed=1)
+        learner = Learner(LearnerConfig(policy=policy, rule="coverage"), actions=BOTH, seed=1)
         for aspect, flag in (("ARtag:0 | grasp", False), ("ARtag:0", True)):
             sel = learner.select(aspect, grasping=flag)
             assert sel.action == "RELEASE" and sel.rho.shape == (0,)
@@ -39,20 +39,18 @@ def test_action_set_is_checked():
             Learner(LearnerConfig(), actions=bad)
 
 
-def test_selection_kinds_and_boxes():
-    learner = Learner(LearnerConfig(rule="greedy", tau=0.1), actions=BOTH, seed=2)
-    first = learner.select("ARtag:0")
-    assert first.selection == "coverage"  # nothing known about ARtag:0 yet
-    learner.update("ARtag:0", "GRASP", [0.09, 0.07, 0.19], "ARtag:0 | grasp", 0)  # f = 0.5 > tau
+def test_coverage_never_refines_and_stays_in_the_boxes():
+    learner = Learner(LearnerConfig(rule="coverage"), actions=BOTH, seed=2)
+    assert learner.select("ARtag:0").selection == "coverage"  # nothing known about ARtag:0 yet
+    learner.update("ARtag:0", "GRASP", [0.09, 0.07, 0.19], "ARtag:0 | grasp", 0)  # f = 0.5
     space = learner.model.spaces["GRASP"]
     for _ in range(30):
         sel = learner.select("ARtag:0")
-        assert sel.selection == "refine" and sel.action == "GRASP"
-        assert np.all(sel.rho >= space.low) and np.all(sel.rho <= space.high)  # clipped
-    learner.update("ARtag:1", "ORBIT", [3.1], "ARtag:1", 1)
-    for _ in range(30):
-        theta = learner.select("ARtag:1", grasping=False).rho[0]
-        assert -math.pi <= theta < math.pi  # a draw around 3.1 wraps instead of leaving [-pi, pi)
+        assert sel.selection == "coverage"  # a valued edge does not pull the rule to it
+        if sel.action == "GRASP":
+            assert np.all(sel.rho >= space.low) and np.all(sel.rho <= space.high)
+        else:
+            assert -math.pi <= sel.rho[0] < math.pi
 
 
 def test_random_policy_is_uniform_in_the_box_and_still_builds_the_atg():
@@ -77,11 +75,16 @@ def test_same_seed_same_selections_other_seed_other_selections():
 @pytest.mark.parametrize(
     ("policy", "rule", "coverage", "late"),
     [
-        ("imsl", "greedy", "lhs", {"alpha": 0.5, "gamma": 0.5, "orbit_batch": 0, "late_batch": 0}),
+        (
+            "imsl",
+            "coverage",
+            "lhs",
+            {"alpha": 0.5, "gamma": 0.5, "orbit_batch": 0, "late_batch": 0},
+        ),
         ("imsl", "plan", "sobol", {}),
         ("imsl", "plan", "sobol", {"orbit_batch": 4, "late_batch": 8}),
         ("imsl", "plan", "lhs", {}),
-        ("random", "greedy", "lhs", {}),
+        ("random", "coverage", "lhs", {}),
     ],
 )
 def test_resume_from_the_log_continues_exactly_like_an_uninterrupted_run(
@@ -149,7 +152,8 @@ def test_resume_rejects_a_log_from_another_seed():
 
 
 def test_config_validates_and_round_trips():
-    config = LearnerConfig(alpha=0.3, rule="greedy", grasp_box=[[-0.1, 0.1], [-0.1, 0.1], [0, 0.2]])
+    box = [[-0.1, 0.1], [-0.1, 0.1], [0, 0.2]]
+    config = LearnerConfig(alpha=0.3, rule="coverage", grasp_box=box)
     assert from_dict(LearnerConfig, json.loads(json.dumps(to_dict(config)))) == config
     for bad in (
         {"alpha": 0.0},
@@ -160,7 +164,6 @@ def test_config_validates_and_round_trips():
         {"lhs_batch": 12},  # Sobol coverage needs a power of 2
         {"coverage": "halton"},
         {"stop_visits": -1},
-        {"tau": -0.1},
         {"late_batch": 128},  # every batch must divide LATE_AFTER
         {"orbit_batch": 4, "late_batch": 32, "lhs_batch": 128},
         {"grasp_box": ((0, 1), (0, 1))},

@@ -62,7 +62,7 @@ def test_replay_is_byte_identical(tmp_path):
 
 @pytest.mark.parametrize("reward", ["diffvar", "infogain", "novelty"])
 def test_replay_with_the_run_reward_reproduces_the_logged_columns(tmp_path, reward):
-    config = LearnerConfig(alpha=0.4, gamma=0.7, rule="greedy")
+    config = LearnerConfig(alpha=0.4, gamma=0.7, rule="coverage")
     run_dir = _run_dir(tmp_path, _log(reward=reward, config=config))
     replay_run(run_dir, reward, config, check=True)  # raises ReplayMismatch otherwise
     values = read_table(run_dir, "values")

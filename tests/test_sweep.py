@@ -42,7 +42,7 @@ budgets = [4]
         ("[grid]\nrewards = ['bogus']\n", "unknown value 'bogus'"),
         ("[grid]\nbudgets = [0]\n", "grid.budgets"),
         (
-            'folder = "{policy}-t{trial}"\n[grid]\nrules = ["plan", "greedy"]\n',
+            'folder = "{policy}-t{trial}"\n[grid]\nrules = ["plan", "coverage"]\n',
             "would share the folder",
         ),
         ('folder = "{nope}"\n', "bad field 'nope'"),
@@ -63,7 +63,7 @@ def test_a_bad_spec_exits_2_with_one_line_and_starts_nothing(tmp_path, capsys, t
 
 
 def test_the_plan_is_the_full_grid_with_paired_seeds(tmp_path) -> None:
-    text = '[grid]\npolicies = ["imsl", "random"]\nrules = ["plan", "greedy"]\ntrials = 3\n'
+    text = '[grid]\npolicies = ["imsl", "random"]\nrules = ["plan", "coverage"]\ntrials = 3\n'
     sweep = load_sweep(_spec(tmp_path, text), tmp_path / "sweeps")
     assert len(sweep.runs) == 12 and len({r.run_dir for r in sweep.runs}) == 12
     seeds = {(r.coords.trial, r.seed) for r in sweep.runs}
@@ -72,7 +72,7 @@ def test_the_plan_is_the_full_grid_with_paired_seeds(tmp_path) -> None:
     assert run.run_dir == (tmp_path / "sweeps/s/runs/ARcube-imsl-plan-diffvar-orbit-b500-r0-t0")
     assert {(r.coords.rule, r.config.learner.rule) for r in sweep.runs} == {
         ("plan", "plan"),
-        ("greedy", "greedy"),
+        ("coverage", "coverage"),
     }
     two = load_sweep(_spec(tmp_path, '[grid]\nobjects = ["ARcube", "ARbox"]\n'), tmp_path)
     assert {r.config.world.object for r in two.runs} == {"ARcube", "ARbox"}
