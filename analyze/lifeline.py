@@ -1,4 +1,4 @@
-"""Worker processes that die with the command that started them (issue 11, item 8).
+"""Worker processes that die with the command that started them .
 
 A process pool's workers are children of the forkserver, not of the command, so when the command
 is killed with SIGKILL nothing tells them: they (and the forkserver's resource tracker, which waits
@@ -8,7 +8,7 @@ which SIGKILLs it when its parent (the forkserver) or the command is gone.
 
 A local Ray started by the command is a tree of processes that Ray itself mostly takes down with
 the command, but two of its agents (DashboardAgent, RuntimeEnvAgent: children of the raylet)
-outlived a SIGKILL of the command by over a minute (issue 14). `reap_tree_with(pid)` starts a
+outlived a SIGKILL of the command by over a minute. `reap_tree_with(pid)` starts a
 small watchdog process, outside the tree, that keeps a list of the command's descendants
 (rescanned every second) and SIGKILLs the ones still alive the moment the command is gone.
 """

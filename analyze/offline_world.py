@@ -86,7 +86,7 @@ class GraspModel:
 
     Each boundary is the midpoint between the last value that held and the first that failed in
     `python -m lab grasp-map` (noise off, true centre, world seed 0; docs/world.md, measured
-    19:30 UTC session 12 over delta 0-13 and 42.5-45 degrees, x -0.08..0.08, z -0.08..0.20):
+    over delta 0-13 and 42.5-45 degrees, x -0.08..0.08, z -0.08..0.20):
     face-on every x held up to 9 degrees and z 0.15, failed from 10 degrees (4 of 30 held) or
     z 0.16; corner-on |x| <= 0.01 held at 44.5 degrees up to z 0.12, failed at 43.5 degrees
     (1 of 28), at |x| 0.015 and at z 0.16. y never mattered.

@@ -7,7 +7,7 @@ imsl, recordings on unless `--no-recording`) and measures the main thread with
 `time.thread_time`, which counts only that thread's own CPU, not its waits for a core or the
 GIL: far less sensitive to other jobs than a wall time, though on a loaded VM it still grows
 (shared caches, the hypervisor: the World's part, the same code, moved by a quarter between runs
-of session 12), so compare side by side, or by `main_thread_own_per_world`. The World calls
+of one day), so compare side by side, or by `main_thread_own_per_world`. The World calls
 are timed by wrapping the World's methods (the tag detection that runs inside `World.observe`,
 through its `on_rgb` callback, is the collector's work and is counted as such, not as World).
 

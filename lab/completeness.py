@@ -1,4 +1,4 @@
-"""Which ground-truth transitions runs found within a budget (issue 10's ORBIT+GRASP target).
+"""Which ground-truth transitions runs found within a budget (the ORBIT+GRASP completeness target).
 
     python -m lab completeness RUN_DIR... [--truth data/ground_truth] [--steps 400] [--csv FILE]
 

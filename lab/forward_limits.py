@@ -4,8 +4,8 @@
 
 The learned ATG is scored as a forward model by analyze.forward_model: every ORBIT out-edge of s
 is a count x N(theta; mu, Sigma) term of learn.forward.predict, with mu and Sigma the plug-in fit
-of the thetas that produced it. Issue 10 asks that imsl's held-out log-likelihood after 250
-actions reach random's after 500. This study asks how far any *selection rule* can get under
+of the thetas that produced it. The target is imsl's held-out log-likelihood after 250
+actions reaching random's after 500. This study asks how far any *selection rule* can get under
 that model, and what else would be needed, by building ATGs that no robot could collect:
 
 - **Designs** (N ORBITs, each aspect s given its share of N in proportion to its width, so the

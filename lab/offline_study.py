@@ -10,7 +10,7 @@ ORBIT+GRASP for 400 actions. Scored against the ground truth: model error at 100
 (a stopped run keeps its final model), the first action count at which the mean error reaches
 random's mean error at 500, the forward model's held-out ORBIT log-likelihood at 250 and 500
 (analyze.forward_model under the `--predictive` edge density, scored every 50 actions) and the
-first of those checkpoints at which the mean log-likelihood reaches random's at 500 (issue 10's
+first of those checkpoints at which the mean log-likelihood reaches random's at 500 (the
 target: 250 or earlier), the seeds with every ORBIT edge by 300, the seeds stopped by Algorithm 1
 within 1000 and their model error at the stop, and with GRASP the seeds with every ground-truth
 transition by 400, the seeds with every transition but the rare holds (`rare_holds`: a view's

@@ -214,7 +214,7 @@ def test_compare_names_the_known_rewards(world, capsys) -> None:
 
 
 def test_table_out_naming_a_file_is_one_line_and_changes_nothing(world, capsys, tmp_path) -> None:
-    """Issue 11, item 5: `analyze table --out FILE` is one line and exit 2, the file untouched."""
+    """`analyze table --out FILE` is one line and exit 2, the file untouched."""
     a_file = tmp_path / "a-file"
     a_file.write_text("x")
     flags = _flags(world)

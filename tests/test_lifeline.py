@@ -1,4 +1,4 @@
-"""Pool workers die with the command that started them (issue 11 item 8): real processes."""
+"""Pool workers die with the command that started them : real processes."""
 
 from __future__ import annotations
 
@@ -101,7 +101,7 @@ if __name__ == "__main__":
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_local_ray_and_its_agents_die_when_the_command_is_killed(tmp_path: Path) -> None:
-    """Issue 14: Ray's DashboardAgent and RuntimeEnvAgent outlived a SIGKILL of the command by
+    """Ray's DashboardAgent and RuntimeEnvAgent outlived a SIGKILL of the command by
     over a minute; the lifeline's watchdog takes the whole tree down."""
     pytest.importorskip("ray", reason="Ray is the optional extra [cluster]")
     driver, beats = _start_driver(tmp_path, RAY_DRIVER)

@@ -1,5 +1,5 @@
-"""Issue 11, the collector's side: the run-folder lock, config checks before any write, file-system
-errors, damaged folders on --resume, the commit point for readers, signals at start-up.
+"""The collector under bad conditions: the run-folder lock, config checks before any write,
+file-system errors, damaged folders on --resume, the commit point for readers, signals at start-up.
 
 Real processes on tiny runs (6 actions, 160x120 camera, no recordings); nothing is mocked. Each
 refusal is checked for exit code 2, one line naming the file or field, and an unchanged folder.

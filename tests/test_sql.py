@@ -177,7 +177,7 @@ def test_format_table_cells_and_truncation() -> None:
     assert format_table(pa.table({})) == "(no result)"
 
 
-# Issue 11: `analyze sql` only reads, and one bad run never hides the others.
+# `analyze sql` only reads, and one bad run never hides the others.
 
 
 def _sql(tmp_path: Path, runs: Path, sql: str, *extra: str, process: bool = False):
