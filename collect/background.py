@@ -15,6 +15,7 @@ Policies (`ATGLAB_BACKGROUND`):
   an RLIMIT_NICE that allows nice 0; where it is refused, background work runs at normal
   priority throughout ("normal").
 - "normal": the scheduler's default for every thread.
+- "batch": SCHED_BATCH, a normal thread's share without its wake-up preemption.
 - "idle": SCHED_IDLE without the boost; "nice": nice +10. Both lose their share under load
   (docs/studies.md) and remain for the comparison `python -m bench.load` makes.
 The data written are the same under every policy.
@@ -33,7 +34,7 @@ from atglab.errors import AtgError
 
 BACKGROUND_NICE = 10  # "nice": added to the process's nice value (so at most 19)
 POLICY_ENV = "ATGLAB_BACKGROUND"
-POLICIES = ("boost", "normal", "idle", "nice")
+POLICIES = ("boost", "normal", "batch", "idle", "nice")
 
 _lock = threading.Lock()
 # What `waiting()` boosts: threads of this process and child processes, each dropped once gone
@@ -81,6 +82,9 @@ def lower_priority() -> None:
                     _set_normal(tid)
     elif name == "idle":
         _set_idle(tid)
+    elif name == "batch":
+        with contextlib.suppress(OSError, AttributeError):  # not Linux
+            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
     elif name == "nice":
         with contextlib.suppress(OSError):  # a platform without per-thread nice
             nice = os.getpriority(os.PRIO_PROCESS, tid)

@@ -172,6 +172,6 @@ def test_unknown_policy_is_one_line_error(tmp_path: Path) -> None:
     )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
-        "collect: error: ATGLAB_BACKGROUND='fast': expected one of boost, normal, idle, nice"
+        "collect: error: ATGLAB_BACKGROUND='fast': expected one of boost, normal, batch, idle, nice"
     ]
     assert not out.exists()
