@@ -12,6 +12,7 @@ of the one manifest object the main thread later stamps with its `status`.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import typing
 from dataclasses import dataclass, field
@@ -49,6 +50,9 @@ class Manifest:
     steps_committed: int = 0
     segments: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    # Every committed file's digest, by its path in the run folder: {"sha256": hex, "bytes": n}.
+    # Resume and the views check the parts against them (a manifest without it is not checked).
+    checksums: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> str:
         return json.dumps(self.__dict__, indent=2, sort_keys=True) + "\n"
@@ -137,3 +141,31 @@ def write_manifest(run_dir: Path, manifest: Manifest) -> None:
 
     Path(run_dir).mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(manifest_path(run_dir), manifest.to_json().encode())
+
+
+def file_checksum(path: Path) -> dict[str, Any]:
+    """The digest a manifest records for one committed file."""
+    digest = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        while chunk := fh.read(1 << 20):
+            digest.update(chunk)
+            size += len(chunk)
+    return {"sha256": digest.hexdigest(), "bytes": size}
+
+
+def checksum_problem(run_dir: Path, relative: str, recorded: Any, full: bool = True) -> str | None:
+    """Why the file at `relative` does not match what the manifest recorded (None if it does);
+    `full=False` compares only its size (the views' check of the large frames parts)."""
+    path = Path(run_dir) / relative
+    if not isinstance(recorded, dict) or not isinstance(recorded.get("bytes"), int):
+        return f"{path}: the manifest's checksum is not readable"
+    try:
+        size = path.stat().st_size
+    except OSError:
+        return f"{path}: committed file missing"
+    if size != recorded["bytes"]:
+        return f"{path}: {size} bytes, the manifest committed {recorded['bytes']}"
+    if full and file_checksum(path)["sha256"] != recorded.get("sha256"):
+        return f"{path}: its contents differ from what the manifest committed (sha256)"
+    return None

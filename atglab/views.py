@@ -29,11 +29,12 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import duckdb
 
 from atglab.errors import AtgError, one_line
-from atglab.manifest import MANIFEST
+from atglab.manifest import MANIFEST, checksum_problem
 from atglab.parts import RAW_TABLES, TableError, check_part, committed_parts, part_index
 from atglab.schemas import TABLES
 
@@ -84,12 +85,20 @@ def scan_runs(runs_root: Path) -> Catalog:
             continue
         shown = os.fsencode(run.name).decode("utf-8", "backslashreplace")
         try:
-            _check_identity(root, run, shown)
+            checksums = _check_identity(root, run, shown)
             mine = {table: _view_parts(run, table) for table in TABLES}
             for table, parts in mine.items():
                 for part in parts:
                     if not part.resolve().is_relative_to(root):
                         raise TableError(f"{part}: a symlink out of the runs folder {root}")
+                    relative = part.relative_to(run).as_posix()
+                    if relative in checksums:
+                        # frames parts hold nearly all of a run's bytes: their size is checked
+                        # here, their contents by --resume and by every read of the images
+                        full = table != "frames"
+                        problem = checksum_problem(run, relative, checksums[relative], full)
+                        if problem:
+                            raise TableError(problem)
                     check_part(part, table)
         except TableError as exc:
             skipped.append(f"run {shown} left out of the views: {one_line(exc)}")
@@ -103,7 +112,7 @@ def scan_runs(runs_root: Path) -> Catalog:
     return Catalog(files, runs, skipped, manifests)
 
 
-def _check_identity(root: Path, run: Path, shown: str) -> None:
+def _check_identity(root: Path, run: Path, shown: str) -> dict[str, Any]:
     """Raise TableError unless `run` is a run of this folder under its own name: a name that is
     text, a folder inside the runs folder, and (with a manifest) the run id the manifest names,
     so a copy (`cp -r RUN RUN.bak`) is not counted twice under one run id."""
@@ -113,15 +122,19 @@ def _check_identity(root: Path, run: Path, shown: str) -> None:
         raise TableError(f"{run}: a symlink out of the runs folder {root}")
     path = run / MANIFEST
     if not path.is_file():
-        return
+        return {}
     try:
-        run_id = json.loads(path.read_bytes().decode("utf-8")).get("run_id")
+        data = json.loads(path.read_bytes().decode("utf-8"))
+        run_id, checksums = data.get("run_id"), data.get("checksums", {})
     except (OSError, ValueError, AttributeError) as exc:  # unreadable, not JSON, not an object
         raise TableError(f"{path}: not a readable manifest ({exc})") from exc
     if run_id is not None and run_id != run.name:
         raise TableError(
             f"{path}: names run {run_id!r}, not its folder's {run.name!r} (a copy of that run?)"
         )
+    if not isinstance(checksums, dict):
+        raise TableError(f"{path}: field 'checksums' is not an object")
+    return checksums
 
 
 def _view_parts(run: Path, table: str) -> list[Path]:

@@ -29,7 +29,14 @@ import numpy as np
 import pyarrow as pa
 
 from atglab.errors import AtgError
-from atglab.manifest import MANIFEST, Manifest, read_manifest, write_manifest
+from atglab.manifest import (
+    MANIFEST,
+    Manifest,
+    checksum_problem,
+    file_checksum,
+    read_manifest,
+    write_manifest,
+)
 from atglab.parts import (
     RAW_TABLES,
     TableError,
@@ -85,6 +92,12 @@ class RunDir:
         finally:
             os.close(fd)  # releases the lock
 
+    def _checksums(self) -> dict[str, Any]:
+        try:
+            return self.read_manifest().checksums
+        except AtgError:
+            return {}
+
     def check_name(self) -> None:
         """Raise RunError unless the folder's path is text: the run id is its name, and every
         table, manifest and view stores it as UTF-8."""
@@ -123,17 +136,21 @@ class RunDir:
     ) -> Manifest:
         """Commit one segment: its parts, checkpoint and recording, then (last, so that a crash
         mid-commit leaves the previous manifest) the manifest counting it, which is returned."""
-        for name, table in tables.items():
-            write_part(self.path, name, segment, table, metadata)
+        written = [
+            write_part(self.path, name, segment, table, metadata) for name, table in tables.items()
+        ]
         ckpt = self.checkpoint_path(segment)
         ckpt.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(ckpt, json.dumps(checkpoint, sort_keys=True).encode())
+        written.append(ckpt)
         if write_recording is not None:
             write_recording(self.recording_path(segment))
+        checksums = {p.relative_to(self.path).as_posix(): file_checksum(p) for p in written}
         committed = dataclasses.replace(
             manifest,
             segments=segment + 1,
             steps_committed=manifest.steps_committed + tables["experiences"].num_rows,
+            checksums={**manifest.checksums, **checksums},
         )
         self.write_manifest(committed)
         return committed
@@ -154,6 +171,11 @@ class RunDir:
                     f"says {manifest.segments}"
                 )
             for path in committed:
+                relative = path.relative_to(self.path).as_posix()
+                if relative in manifest.checksums:
+                    problem = checksum_problem(self.path, relative, manifest.checksums[relative])
+                    if problem:
+                        raise RunError(problem)
                 try:
                     part = read_part(path, name)
                 except TableError as exc:
@@ -234,6 +256,10 @@ class RunDir:
     def read_checkpoint(self, segment: int) -> dict[str, Any]:
         """The world state of a committed segment, checked field by field (RunError)."""
         path = self.checkpoint_path(segment)
+        relative = path.relative_to(self.path).as_posix()
+        recorded = self._checksums().get(relative)
+        if recorded is not None and (problem := checksum_problem(self.path, relative, recorded)):
+            raise RunError(problem)
         try:
             data = json.loads(path.read_bytes().decode("utf-8"))
         except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON

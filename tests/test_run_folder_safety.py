@@ -12,10 +12,12 @@ import json
 import shutil
 from pathlib import Path
 
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from atglab.parts import list_parts, read_table
+from atglab.views import refresh_views
 from collect.__main__ import main
 
 STEPS = 6
@@ -141,3 +143,34 @@ def test_a_first_commit_killed_before_its_manifest_recovers(
     for table in ("experiences", "poses"):  # the same run, under another folder's run id
         got, want = (read_table(r, table).drop_columns(["run_id"]) for r in (out, reference))
         assert got.equals(want)
+
+
+def _flip_a_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x10  # inside a data page: the footer still reads
+    path.write_bytes(bytes(data))
+
+
+def _double_the_rows(path: Path) -> None:
+    table = pq.read_table(path)
+    pq.write_table(pa.concat_tables([table, table]), path)  # a well-formed part, twice the rows
+
+
+@pytest.mark.parametrize(
+    ("table", "damage"), [("wrenches", _flip_a_byte), ("poses", _double_the_rows)]
+)
+def test_a_damaged_committed_part_is_caught_by_its_checksum(
+    tmp_path, run, tiny, capsys, table, damage
+) -> None:
+    _uncommit(run, 2)
+    part = run / table / "part-00001.parquet"
+    damage(part)
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    assert main(_args(run, tiny, "--resume")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(part) in err[0], err
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    # the views leave the run out, with one warning naming the part
+    messages: list[str] = []
+    refresh_views(tmp_path / "atg.duckdb", run.parent, warn=messages.append)
+    assert len(messages) == 1 and str(part) in messages[0]
