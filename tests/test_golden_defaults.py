@@ -1,6 +1,8 @@
 """Golden fingerprints of the default outputs: a change to any default output fails here.
 
-The commands, each a fresh `python -m` process on the defaults (two at a time, 100 actions):
+The commands, on the defaults with 100 actions (run by two worker processes, each running its
+commands one after another as `python -m` runs them, so the imports are paid twice, not once a
+command; the outputs are those of one fresh process per command):
 
 - `collect --steps 100 --seed S --actions A --no-recording` for S = 0, 1, 2 and A = orbit,
   orbit,grasp (imsl), and `--policy random --actions orbit` for seed 0;
@@ -23,7 +25,10 @@ output; say so in its commit):
 
     python tests/test_golden_defaults.py
 
-`--out FILE` writes elsewhere and `--seeds 3` fingerprints other seeds (a negative twin).
+`--out FILE` writes elsewhere, `--work DIR` keeps the runs, and `--seeds 3 --out FILE`
+fingerprints other seeds (a negative twin: every table differs from seed 0's). The slow tests
+below cost 130-160 s of CPU over the two workers: 107 s of wall time on 2 cores at a load
+average of 4 (`python -m pytest -q -m slow tests/test_golden_defaults.py`).
 """
 
 from __future__ import annotations
@@ -37,7 +42,6 @@ import sys
 import tempfile
 import threading
 from collections.abc import Callable, Iterable
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -257,34 +261,83 @@ def _collect_argv(
     return out, [*argv, "--no-recording", "--quiet", "--out", str(out)]
 
 
+def _run_all(workers: _Workers, tasks: dict[str, tuple[list[str], list[str]]]) -> None:
+    """Run tasks {name: (argv, names it needs)} on WORKERS threads (each with its worker), each
+    thread taking the first task, in the order given, whose needs are done: a task that waits
+    never holds a thread another could use. The first failure stops the rest and is raised."""
+    names = list(tasks)
+    started: set[str] = set()
+    done: set[str] = set()
+    failed: list[BaseException] = []
+    change = threading.Condition()
+
+    def loop() -> None:
+        while True:
+            with change:
+                while True:
+                    if failed or len(started) == len(names):
+                        return
+                    ready = [n for n in names if n not in started and done.issuperset(tasks[n][1])]
+                    if ready:
+                        break
+                    change.wait()
+                name = ready[0]
+                started.add(name)
+            try:
+                workers.run(tasks[name][0])
+            except BaseException as exc:
+                with change:
+                    failed.append(exc)
+                    change.notify_all()
+                return
+            with change:
+                done.add(name)
+                change.notify_all()
+
+    threads = [threading.Thread(target=loop) for _ in range(WORKERS)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if failed:
+        raise failed[0]
+
+
 def fingerprints(work: Path, seeds: tuple[int, ...] = SEEDS) -> dict[str, dict[str, str]]:
     """Run every command of the module docstring under `work` and fingerprint the outputs, as
     {section: {key: sha256}}. The library and identification use seeds[0]."""
     golden_runs = [("imsl", a, s) for s in seeds for a in ACTION_SETS]
     golden_runs.append(("random", "orbit", seeds[0]))
-    objects = [("imsl", "orbit,grasp", seeds[0], obj) for obj in OBJECTS[1:]]
-    collects = [_collect_argv(work, *r) for r in golden_runs + objects]
-    runs = [out for out, _ in collects[: len(golden_runs)]]
-    cube = work / "runs" / run_id("imsl", "orbit,grasp", seeds[0])  # the ARcube's model
-    library = [cube, *(out for out, _ in collects[len(golden_runs) :])]
+    cube = ("imsl", "orbit,grasp", seeds[0])  # also the ARcube's run in the library
+    objects = [(*cube, obj) for obj in OBJECTS[1:]]
+    runs = [work / "runs" / run_id(*r) for r in golden_runs]
+    library = [work / "runs" / run_id(*r) for r in [cube, *objects]]
     models = work / "models"
     flags = ["--models", str(models), "--episodes", str(EPISODES), "--seed", str(seeds[0])]
+    flags += ["--no-recording", "--quiet"]
     identify = {"identify/default": [], "identify/swap-monitor": ["--monitor", "4", "--swap"]}
+    # In order of priority: the library's runs, the library (the longest command) and the
+    # identification on it, the other runs, the replays.
+    tasks: dict[str, tuple[list[str], list[str]]] = {}
+    for r in [cube, *objects]:
+        out, argv = _collect_argv(work, *r)
+        tasks[str(out)] = (argv, [])
+    argv = ["learn", "library", *map(str, library), "--out", str(models)]
+    tasks["library"] = (argv, [str(r) for r in library])
+    for section, extra in identify.items():
+        # One DuckDB file each: two writers of one file at once would refuse each other.
+        argv = ["analyze", "identify", *flags, *extra, "--out", str(work / section)]
+        tasks[section] = ([*argv, "--db", str(work / f"{section}.duckdb")], ["library"])
+    for r in golden_runs:
+        out, argv = _collect_argv(work, *r)
+        tasks.setdefault(str(out), (argv, []))
+    for run in runs:
+        for reward in REWARDS:
+            argv = ["learn", "replay", str(run), "--reward", reward]
+            tasks[f"{run}/{reward}"] = (argv, [str(run)])
     workers = _Workers(work)
     try:
-        with ThreadPoolExecutor(WORKERS) as pool:
-            list(pool.map(workers.run, [argv for _, argv in collects]))
-            # The library first: the replays fill the other worker meanwhile.
-            steps = [["learn", "library", *map(str, library), "--out", str(models)]]
-            steps += [["learn", "replay", str(r), "--reward", w] for r in runs for w in REWARDS]
-            list(pool.map(workers.run, steps))
-            # One DuckDB file each: two writers of one file at once would refuse each other.
-            steps = [
-                ["analyze", "identify", *flags, *extra, "--no-recording", "--quiet"]
-                + ["--out", str(work / section), "--db", str(work / f"{section}.duckdb")]
-                for section, extra in identify.items()
-            ]
-            list(pool.map(workers.run, steps))
+        _run_all(workers, tasks)
     finally:
         workers.close()
     prints = {}
