@@ -270,9 +270,8 @@ class SegmentLog:
         if self._pending.experiences:
             self._commit(self._pending)
             self._pending = StepRows()
-        with background.waiting():
-            for future in self._commits:
-                future.result()
+        for future in self._commits:
+            future.result()
         self._commits = []
 
     def _commit(self, rows: StepRows) -> None:
@@ -323,8 +322,7 @@ class SegmentLog:
         # The worker runs at background priority; bound how far it may fall behind (each
         # segment in flight holds its frames' raw images) by waiting for the one before last.
         while len([f for f in self._commits if not f.done()]) >= MAX_SEGMENTS_IN_FLIGHT:
-            with background.waiting():
-                next(f for f in self._commits if not f.done()).result()
+            next(f for f in self._commits if not f.done()).result()
         self._commits.append(self._worker.submit(write))
 
 

@@ -54,7 +54,6 @@ class RecordingWriter:
             stdout=subprocess.PIPE,
             env=env,
         )
-        background.register_process(self._child)  # boosted while the collector waits on it
         self._lock = threading.Lock()
 
     def write(self, path: Path, run_id: str, *args: Any, **kwargs: Any) -> None:
