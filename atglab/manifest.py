@@ -139,7 +139,6 @@ def write_manifest(run_dir: Path, manifest: Manifest) -> None:
     """Write RUN_DIR/manifest.json atomically (temporary name, fsync, rename)."""
     from atglab.parts import write_bytes_atomic  # parts imports MANIFEST from here
 
-    Path(run_dir).mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(manifest_path(run_dir), manifest.to_json().encode())
 
 

@@ -12,15 +12,14 @@ the collector segment by segment) hold only the parts whose index is below the m
 
 from __future__ import annotations
 
-import errno
 import json
-import os
 import re
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from atglab import durable
 from atglab.errors import AtgError
 from atglab.manifest import MANIFEST
 from atglab.schemas import SCHEMA_VERSION, TABLES
@@ -66,7 +65,6 @@ def write_part(
     if metadata:
         data = data.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
     final = part_path(run_dir, table, index)
-    final.parent.mkdir(parents=True, exist_ok=True)
     sink = pa.BufferOutputStream()
     pq.write_table(data, sink)
     write_bytes_atomic(final, sink.getvalue())  # the Arrow buffer itself: no copy
@@ -74,35 +72,8 @@ def write_part(
 
 
 def write_bytes_atomic(path: Path, data: bytes | pa.Buffer) -> None:
-    """Write `data` to `path` via a hidden temporary name in the same folder, fsynced, renamed.
-
-    A killed writer leaves either the old file or the new one, never a torn one; a write that
-    fails (a full disk, a read-only folder) removes its temporary and raises the OSError.
-    """
-    path = Path(path)
-    if path.is_dir():  # else the rename's error would name the temporary
-        raise IsADirectoryError(errno.EISDIR, "is a folder, expected a file", str(path))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp"
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        if exc.filename is None:  # a full disk's ENOSPC names no file: name the one written
-            raise OSError(exc.errno, exc.strerror, str(path)) from exc
-        raise
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+    """Write `data` to `path` atomically and durably (atglab.durable.replace_file)."""
+    durable.replace_file(path, data)
 
 
 def part_index(path: Path) -> int | None:

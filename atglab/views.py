@@ -33,6 +33,7 @@ from typing import Any
 
 import duckdb
 
+from atglab import durable
 from atglab.errors import AtgError, one_line
 from atglab.manifest import MANIFEST, checksum_problem
 from atglab.parts import RAW_TABLES, TableError, check_part, committed_parts, part_index
@@ -157,7 +158,7 @@ def refresh_views(
     for message in catalog.skipped:
         warn(message)
     foreign, folders = _kept_from(db_path, warn)
-    db_path.parent.mkdir(parents=True, exist_ok=True)
+    durable.mkdir(db_path.parent)
     tmp = db_path.parent / f".{db_path.name}.{os.getpid()}.tmp"
     _remove_db(tmp)
     tmp.touch()  # a folder that cannot be written fails here, as an OSError, before DuckDB
@@ -189,7 +190,7 @@ def refresh_views(
                     warn(f"view {name} dropped: {one_line(exc)}")
         finally:
             con.close()
-        os.replace(tmp, db_path)
+        durable.rename(tmp, db_path)
     finally:
         _remove_db(tmp)
     return created
@@ -225,7 +226,7 @@ def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:
     '/abs/folder/*/t/*.parquet')"}`, reading files under `folder` (absolute paths, please).
     `query` lets DuckDB read `folder` from then on, and refresh_views keeps these views."""
     db_path = Path(db_path)
-    db_path.parent.mkdir(parents=True, exist_ok=True)
+    durable.mkdir(db_path.parent)
     if not db_path.exists():
         refresh_views(db_path, runs_root=db_path.parent / "runs")
     with connect(db_path, read_only=False) as con:
@@ -295,7 +296,7 @@ def _kept_from(db_path: Path, warn: Callable[[str], None]) -> tuple[dict[str, st
 
 def _remove_db(path: Path) -> None:
     for leftover in (path, path.with_name(path.name + ".wal")):
-        leftover.unlink(missing_ok=True)
+        durable.remove(leftover)
 
 
 @contextmanager

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from atglab import durable
 from atglab.errors import AtgError
 from atglab.manifest import (
     MANIFEST,
@@ -76,7 +77,7 @@ class RunDir:
         if self.path.exists() and not self.path.is_dir():
             raise RunError(f"{self.path}: exists and is not a folder")
         if create:
-            self.path.mkdir(parents=True, exist_ok=True)
+            durable.mkdir(self.path)
         elif not self.path.is_dir():
             raise RunError(f"{self.path}: no such run folder, nothing to resume")
         fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
@@ -140,7 +141,6 @@ class RunDir:
             write_part(self.path, name, segment, table, metadata) for name, table in tables.items()
         ]
         ckpt = self.checkpoint_path(segment)
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(ckpt, json.dumps(checkpoint, sort_keys=True).encode())
         written.append(ckpt)
         if write_recording is not None:
@@ -202,7 +202,7 @@ class RunDir:
         for name in DERIVED:
             folder = self.path / name
             if folder.is_symlink():
-                folder.unlink()
+                durable.unlink(folder)
                 removed.append(folder)
             elif folder.is_dir():
                 removed += _remove_matching(folder, _DERIVED_FILE)
@@ -223,7 +223,7 @@ class RunDir:
                     continue
                 orphan = index is not None and index >= manifest.segments
                 if orphan or _TEMPORARY.match(path.name):
-                    path.unlink()
+                    durable.unlink(path)
                     removed.append(path)
         return removed
 
@@ -238,7 +238,7 @@ class RunDir:
         """Delete the temporaries a killed write left in the folder itself."""
         for path in self.path.iterdir():
             if _TEMPORARY.match(path.name) and path.is_file() and not path.is_symlink():
-                path.unlink()
+                durable.unlink(path)
 
     def clear(self) -> None:
         """Empty a run folder (for --force): only a folder with a manifest is a run, and a
@@ -287,15 +287,15 @@ def _remove_matching(folder: Path, pattern: re.Pattern[str]) -> list[Path]:
         for name in files:
             path = here / name
             if pattern.match(name) and not path.is_symlink():
-                path.unlink()
+                durable.unlink(path)
                 removed.append(path)
         for name in dirs:
             path = here / name
             if not path.is_symlink() and not any(path.iterdir()):
-                path.rmdir()
+                durable.rmdir(path)
                 removed.append(path)
     if not any(folder.iterdir()):
-        folder.rmdir()
+        durable.rmdir(folder)
         removed.append(folder)
     return removed
 
