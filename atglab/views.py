@@ -13,8 +13,9 @@ What a refresh takes in, run by run:
   a run with one bad part or an unreadable manifest is left out of every view, with one warning
   naming the file, so one damaged run never hides the others.
 
-The database file is replaced atomically by each refresh (built under a temporary name, then
-renamed), so readers see the old views or the new ones, and several runs can refresh at once.
+The database file is replaced atomically and durably by each refresh and by `add_views` (built
+under a temporary name, fsynced, renamed, its folder fsynced: atglab.durable), so readers see the
+old views or the new ones, after a kill or a power loss too, and several runs can refresh at once.
 The views live here, at the bottom of the import order, because the collector refreshes them after
 every run; reading them (the read-only, sandboxed `query`) is analyze.sql's job.
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -190,7 +192,7 @@ def refresh_views(
                     warn(f"view {name} dropped: {one_line(exc)}")
         finally:
             con.close()
-        durable.rename(tmp, db_path)
+        durable.commit_file(tmp, db_path)  # fsynced before and after the rename
     finally:
         _remove_db(tmp)
     return created
@@ -229,12 +231,21 @@ def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:
     durable.mkdir(db_path.parent)
     if not db_path.exists():
         refresh_views(db_path, runs_root=db_path.parent / "runs")
-    with connect(db_path, read_only=False) as con:
-        folders = view_folders(con)
-        mine = Path(folder).resolve().as_posix()
-        _set_folders(con, folders if mine in folders else [*folders, mine])
-        for name, sql in views.items():
-            con.execute(f"CREATE OR REPLACE VIEW {sql_ident(name)} AS {sql}")
+    # Changed on a copy that then replaces the file, as a refresh does: a power loss or a kill
+    # leaves the old database or the new one, never one changed halfway.
+    tmp = db_path.parent / f".{db_path.name}.{os.getpid()}.tmp"
+    _remove_db(tmp)
+    try:
+        shutil.copyfile(db_path, tmp)
+        with connect(tmp, read_only=False) as con:
+            folders = view_folders(con)
+            mine = Path(folder).resolve().as_posix()
+            _set_folders(con, folders if mine in folders else [*folders, mine])
+            for name, sql in views.items():
+                con.execute(f"CREATE OR REPLACE VIEW {sql_ident(name)} AS {sql}")
+        durable.commit_file(tmp, db_path)
+    finally:
+        _remove_db(tmp)
 
 
 def view_folders(con: duckdb.DuckDBPyConnection) -> list[str]:

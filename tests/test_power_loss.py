@@ -806,7 +806,6 @@ def _add_seven(db: Path) -> None:
 
 
 @pytest.mark.parametrize("full", [False, pytest.param(True, marks=pytest.mark.slow)])
-@pytest.mark.xfail(strict=True, reason="the database is renamed unsynced")
 def test_a_power_loss_during_a_refresh_leaves_the_old_views_or_the_new(views_base, tmp_path, full):
     case = _trace_views(tmp_path, views_base, _refresh_quietly)
     assert case.old != case.new
@@ -815,7 +814,6 @@ def test_a_power_loss_during_a_refresh_leaves_the_old_views_or_the_new(views_bas
 
 
 @pytest.mark.parametrize("full", [False, pytest.param(True, marks=pytest.mark.slow)])
-@pytest.mark.xfail(strict=True, reason="add_views changes the database in place")
 def test_a_power_loss_while_adding_a_view_leaves_the_old_views_or_the_new(
     views_base, tmp_path, full
 ):
