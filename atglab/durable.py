@@ -5,7 +5,7 @@ created, renamed, unlinked; a folder made or removed) only once its directory is
 rename may reach the disk before the data it names, and a folder's parts may survive while the
 folder's own entry in its parent does not. So a file is committed in four steps (`replace_file`,
 `commit_file`): data under a hidden temporary name, fsync it, rename it into place, fsync the
-folder.
+folder; and a folder is made durable in its parent (`mkdir`) before anything in it is committed.
 
 The seven primitives (`write_file`, `fsync_file`, `fsync_dir`, `rename`, `mkdir_one`, `unlink`,
 `rmdir`) are the only calls here that change the disk, and every composite calls them through the
@@ -69,7 +69,7 @@ def rmdir(path: Path) -> None:
 
 # ------------------------------------------------------------------------- the composites
 def mkdir(path: Path) -> None:
-    """`path` and its missing parents."""
+    """`path` and its missing parents, each made durable in its parent before the next."""
     path = Path(path)
     if path.is_dir():
         return
@@ -81,7 +81,8 @@ def mkdir(path: Path) -> None:
     except FileExistsError:
         if not path.is_dir():
             raise
-        return  # made meanwhile by another writer
+        return  # made meanwhile by another writer, who makes it durable
+    fsync_dir(parent)
 
 
 def replace_file(path: Path, data: bytes | pa.Buffer) -> None:

@@ -136,7 +136,8 @@ def read_manifest(run_dir: Path) -> Manifest:
 
 
 def write_manifest(run_dir: Path, manifest: Manifest) -> None:
-    """Write RUN_DIR/manifest.json atomically (temporary name, fsync, rename)."""
+    """Write RUN_DIR/manifest.json atomically and durably (temporary name, fsync, rename, fsync
+    of the folder: atglab.durable.replace_file)."""
     from atglab.parts import write_bytes_atomic  # parts imports MANIFEST from here
 
     write_bytes_atomic(manifest_path(run_dir), manifest.to_json().encode())

@@ -1,7 +1,8 @@
 """Atomic Parquet parts: a table is a folder of `part-NNNNN.parquet` files (design §4).
 
-A part is written under a hidden temporary name in the same folder, fsynced, then renamed into
-place, so a killed writer leaves only whole parts (and a failed write removes its temporary).
+A part is written under a hidden temporary name in the same folder, fsynced, renamed into place
+and the folder fsynced (atglab.durable: its folder made durably first), so a killed writer or a
+power loss leaves only whole parts (and a failed write removes its temporary).
 Only files named exactly `part-NNNNN.parquet` belong to a table; anything else in its folder is
 ignored by every reader. Reading checks every part against the schema (types, not nullability).
 

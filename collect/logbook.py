@@ -1,8 +1,10 @@
 """A run's folder on disk: manifest, Parquet parts, world checkpoints, and the commit protocol.
 
 A segment commits in this order: its Parquet parts, the world checkpoint, its recording, and last
-the manifest, each written under a temporary name and renamed into place. The manifest is the
-commit point: whatever carries a segment index at or past its `segments` count is an orphan of
+the manifest, each written under a temporary name, fsynced, renamed into place and its folder
+fsynced (atglab.durable; a folder is made durable in its parent before anything goes in it), so
+what a manifest counts is on the disk before the manifest is, power loss or not. The manifest is
+the commit point: whatever carries a segment index at or past its `segments` count is an orphan of
 an interrupted commit, invisible to readers (atglab.parts.committed_parts), removed on --resume
 and rewritten identically.
 

@@ -676,7 +676,6 @@ def _summary(failures: list[tuple[str, str]]) -> str:
     return f"{len(failures)} failures of {len(kinds)} kinds:\n" + "\n".join(shown[:30])
 
 
-@pytest.mark.xfail(strict=True, reason="a new folder is not durable in its parent")
 def test_a_power_loss_at_any_point_of_a_collect_keeps_every_commit(collect_trace):
     """12 actions, a commit every 4: the fresh manifest, 3 segments of 4 parts, a checkpoint and
     a manifest each, the status changes; a crash after every one of their ops."""
@@ -685,7 +684,6 @@ def test_a_power_loss_at_any_point_of_a_collect_keeps_every_commit(collect_trace
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a new folder is not durable in its parent")
 def test_a_power_loss_at_any_point_of_a_collect_every_state_resumed(collect_trace):
     found = _run_collect_cases(collect_trace, full=True)
     assert found.states > found.points
@@ -708,7 +706,6 @@ def test_a_power_loss_during_a_resume_keeps_every_commit(collect_trace, tmp_path
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a new folder is not durable in its parent")
 def test_a_power_loss_keeps_the_recordings_of_every_commit(tmp_path):
     """With recordings (written in this process, so the shim sees them): each committed
     segment's .rrd is there, whole, after any crash."""
@@ -879,7 +876,6 @@ def _sweep_rows(db: Path) -> int:
 
 
 @pytest.mark.parametrize("full", [False, pytest.param(True, marks=pytest.mark.slow)])
-@pytest.mark.xfail(strict=True, reason="the results folder is not durable")
 def test_a_power_loss_during_a_sweep_keeps_every_results_part(sweep_case, full):
     """Each crash tree: every results part there is whole (the one the sweep made), the view
     reads them, and the sweep run again ends with the uninterrupted results, part for part."""
