@@ -39,6 +39,7 @@ from analyze.run_selection import read_truth_checked
 from analyze.sweep_report import write_report
 from analyze.sweep_spec import DEFAULT_SWEEPS, PlannedRun, SpecError, Sweep, load_sweep
 from analyze.table_stats import TableError, checkpoints_for
+from atglab import durable
 from atglab.parts import write_bytes_atomic
 from atglab.version import code_version
 
@@ -255,10 +256,12 @@ def _truths(sweep: Sweep) -> dict[str, Mapping[tuple[str, str], float]]:
 def _remove_stale_parts(sweep: Sweep) -> None:
     """Parts of runs the spec no longer has would mix into the table: they go."""
     wanted = {part_path(sweep, run).name for run in sweep.runs}
-    for path in sorted(sweep.results_dir.glob("part-*.parquet")):
-        if path.name not in wanted:
-            print(f"analyze sweep: removing {path} (its run is no longer in the spec)")
-            path.unlink()
+    stale = [p for p in sorted(sweep.results_dir.glob("part-*.parquet")) if p.name not in wanted]
+    for path in stale:
+        print(f"analyze sweep: removing {path} (its run is no longer in the spec)")
+        durable.unlink(path)
+    if stale:  # durably: a removed part that a power loss brought back would join the view
+        durable.fsync_dir(sweep.results_dir)
 
 
 def read_results(sweep: Sweep) -> pa.Table:

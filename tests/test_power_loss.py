@@ -922,7 +922,6 @@ def test_a_power_loss_during_a_sweep_keeps_every_results_part(sweep_case, full):
     assert not failures, _summary(failures)
 
 
-@pytest.mark.xfail(strict=True, reason="the removal goes around atglab.durable")
 def test_a_stale_results_part_the_sweep_removed_stays_removed(sweep_case, capsys):
     """A part of a run the spec no longer has is removed, and stays removed after a power loss
     once the sweep is done (else it comes back into the view)."""
