@@ -81,7 +81,7 @@ def mkdir(path: Path) -> None:
     except FileExistsError:
         if not path.is_dir():
             raise
-        return  # made meanwhile by another writer, who makes it durable
+        # Made meanwhile by another writer, who may not have fsynced the parent yet.
     fsync_dir(parent)
 
 

@@ -624,7 +624,7 @@ def _representatives(
 
 
 def _names_of(tree: Tree) -> object:
-    return tree.get("runs/run/manifest.json"), frozenset(tree)
+    return tree.get("runs/run/manifest.json"), frozenset(_visible(tree))
 
 
 def _segments_of(tree: Tree) -> object:
@@ -637,8 +637,9 @@ def _segments_of(tree: Tree) -> object:
 
 def _run_collect_cases(trace: CollectTrace, full: bool) -> Exploration:
     found = explore(trace.root, trace.baseline, trace.ops, full)
-    # Fast: one tree per committed-segment count. Full: one per manifest and set of names (what
-    # --resume acts on: it reads the manifest and the committed parts, and clears by name).
+    # Fast: one tree per committed-segment count. Full: one per manifest and set of visible
+    # names (what --resume acts on: it reads the manifest and the committed parts, and clears
+    # orphans and temporaries by name); each time the one with the most temporaries.
     kind = _names_of if full else _segments_of
     resumes = _representatives(found.trees, False, kind)
     failures = list(found.broken)
