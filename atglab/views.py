@@ -88,7 +88,7 @@ def scan_runs(runs_root: Path) -> Catalog:
             continue
         shown = os.fsencode(run.name).decode("utf-8", "backslashreplace")
         try:
-            checksums = _check_identity(root, run, shown)
+            checksums, foreign = _check_identity(root, run, shown)
             mine = {table: _view_parts(run, table) for table in TABLES}
             for table, parts in mine.items():
                 for part in parts:
@@ -103,6 +103,8 @@ def scan_runs(runs_root: Path) -> Catalog:
                         if problem:
                             raise TableError(problem)
                     check_part(part, table)
+            if foreign:  # after the parts: a damaged part is the more useful thing to name
+                raise TableError(foreign)
         except TableError as exc:
             skipped.append(f"run {shown} left out of the views: {one_line(exc)}")
             continue
@@ -115,29 +117,31 @@ def scan_runs(runs_root: Path) -> Catalog:
     return Catalog(files, runs, skipped, manifests)
 
 
-def _check_identity(root: Path, run: Path, shown: str) -> dict[str, Any]:
+def _check_identity(root: Path, run: Path, shown: str) -> tuple[dict[str, Any], str | None]:
     """Raise TableError unless `run` is a run of this folder under its own name: a name that is
     text, a folder inside the runs folder, and (with a manifest) the run id the manifest names,
-    so a copy (`cp -r RUN RUN.bak`) is not counted twice under one run id."""
+    so a copy (`cp -r RUN RUN.bak`) is not counted twice under one run id. Returns the
+    manifest's checksums and, for a copy, why it is one."""
     if shown != run.name or not run.name.isprintable():
         raise TableError(f"{root}/{shown}: a run folder's name must be printable UTF-8")
     if not run.resolve().is_relative_to(root):
         raise TableError(f"{run}: a symlink out of the runs folder {root}")
     path = run / MANIFEST
     if not path.is_file():
-        return {}
+        return {}, None
     try:
         data = json.loads(path.read_bytes().decode("utf-8"))
         run_id, checksums = data.get("run_id"), data.get("checksums", {})
     except (OSError, ValueError, AttributeError) as exc:  # unreadable, not JSON, not an object
         raise TableError(f"{path}: not a readable manifest ({exc})") from exc
-    if run_id is not None and run_id != run.name:
-        raise TableError(
-            f"{path}: names run {run_id!r}, not its folder's {run.name!r} (a copy of that run?)"
-        )
     if not isinstance(checksums, dict):
         raise TableError(f"{path}: field 'checksums' is not an object")
-    return checksums
+    foreign = None
+    if run_id is not None and run_id != run.name:
+        foreign = (
+            f"{path}: names run {run_id!r}, not its folder's {run.name!r} (a copy of that run?)"
+        )
+    return checksums, foreign
 
 
 def _view_parts(run: Path, table: str) -> list[Path]:

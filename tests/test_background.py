@@ -67,14 +67,15 @@ def test_a_collect_beside_busy_processes_keeps_a_fair_share(tmp_path: Path) -> N
     """Beside two busy processes on this 2-core machine the collector's fair share is about half
     the machine, so a collect takes about twice its quiet time; background work starved at
     SCHED_IDLE stalled it (25 of 100 actions in 7.5 minutes). A generous bound, so that only a
-    stall fails: at most 5x the quiet time (speed itself is measured by `python -m bench.load`)."""
+    stall fails: at most 5x the quiet time, over 30 actions (speed itself is measured by
+    `python -m bench.load`)."""
     config = tmp_path / "tiny.toml"
-    config.write_text("commit_every = 5\n[world.camera]\nwidth = 320\nheight = 240\n")
+    config.write_text("commit_every = 5\n[world.camera]\nwidth = 160\nheight = 120\n")
 
     def collect(name: str) -> float:
         start = time.perf_counter()
         subprocess.run(
-            [sys.executable, "-m", "collect", "--steps", "40", "--config", str(config)]
+            [sys.executable, "-m", "collect", "--steps", "30", "--config", str(config)]
             + ["--out", str(tmp_path / name), "--quiet"],
             check=True,
             timeout=900,

@@ -39,8 +39,8 @@ from collect.settings import CollectConfig, load_config
 
 CASE_SECONDS = 10  # a case that takes longer is a hang
 # Cases per input kind in the slow test (10,500 in all) and in the default sample.
-SLOW = {"config": 3000, "config_text": 1000, "manifest": 2500, "part": 1500, "catalogue": 1500}
-SLOW_SQL = 1000
+SLOW = {"config": 3000, "config_text": 1000, "manifest": 3000, "part": 1500, "catalogue": 1500}
+SLOW_SQL = 500  # the dearest cases: each opens the database
 SAMPLE = 40
 
 

@@ -16,7 +16,8 @@ A fingerprint is the sha256 of a table's content as `atglab.parts.read_table` re
 stably sorted by `step` where the table has one, one chunk, no schema metadata, written as an
 Arrow IPC stream), of a run's checkpoint files, or of a JSON output with the version stamps
 removed. The key-value metadata of the Parquet parts and the manifest are pinned too, as `meta:`
-keys, with only the version stamps (code_version, run_code_version, mujoco_version) left out:
+keys, with only the version stamps (code_version, run_code_version, mujoco_version) and the
+manifest's part checksums (digests of bytes that carry the code version) left out:
 a change that only retires a config field shows there and not in the tables. Identification's
 `wall_s_per_action` is wall time, never the same twice, and is left out as well.
 
@@ -60,7 +61,9 @@ EPISODES = len(OBJECTS)
 RAW = ("experiences", "poses", "frames", "wrenches")
 REPLAYED = ("atg_nodes", "atg_edges", "values")
 # Stamps of the code and library versions: not behaviour. Wall time: never the same twice.
-UNSTABLE = ("code_version", "run_code_version", "mujoco_version", "wall_s_per_action")
+# Version stamps, wall time, and the manifest's part checksums: digests of the parts' bytes, which
+# carry the code version (the parts' contents are pinned by the table fingerprints).
+UNSTABLE = ("code_version", "run_code_version", "mujoco_version", "wall_s_per_action", "checksums")
 WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
