@@ -107,14 +107,15 @@ def json_file_digest(path: Path, drop: Iterable[str] = ()) -> str:
 
 def parts_meta_digest(folder: Path, keep: Callable[[dict], bool] = lambda meta: True) -> str:
     """sha256 of the key-value metadata of every part in `folder` (by part name) that `keep`,
-    values that are JSON objects without their UNSTABLE keys."""
+    values that are JSON objects or lists without their UNSTABLE keys (the library's `runs`
+    list carries each run's code version)."""
     found = {}
     for path in sorted(folder.glob("part-*.parquet")):
         raw = pq.read_schema(path).metadata or {}
         meta = {k.decode(): v.decode() for k, v in raw.items()}
         if keep(meta):
             found[path.name] = {
-                k: _stable(json.loads(v)) if v.startswith("{") else v
+                k: _stable(json.loads(v)) if v.startswith(("{", "[")) else v
                 for k, v in meta.items()
                 if k not in UNSTABLE
             }
