@@ -298,3 +298,32 @@ def short_orbit_run(tmp_path_factory) -> Path:
 def collect_orbit_run() -> Callable[[Path, int], Path]:
     """`collect_orbit_run(out, steps)`: see collect_imsl_orbit."""
     return collect_imsl_orbit
+
+
+@dataclass(frozen=True)
+class TinyCollect:
+    """A tiny real collect (6 actions, seed 5, 160x120 camera, commits of 2, no recordings):
+    `args(out, *extra)` is its command line, `reference` the run it gives, committed whole."""
+
+    config: Path
+    reference: Path
+    steps: int = 6
+
+    def args(self, out: Path, *extra: str, config: Path | None = None) -> list[str]:
+        """The command line into `out`, with `extra` flags (and another `config` file)."""
+        return [
+            *("--steps", str(self.steps), "--seed", "5", "--out", str(out)),
+            *("--config", str(config or self.config), "--quiet", "--no-recording", *extra),
+        ]
+
+
+@pytest.fixture(scope="session")
+def tiny_collect(tmp_path_factory) -> TinyCollect:
+    """The tiny collect of TinyCollect, run once per session (tests copy `reference`)."""
+    from collect.__main__ import main
+
+    config = tmp_path_factory.mktemp("config") / "tiny.toml"
+    config.write_text("commit_every = 2\n[world.camera]\nwidth = 160\nheight = 120\n")
+    tiny = TinyCollect(config, tmp_path_factory.mktemp("ref") / "runs" / "ref")
+    assert main(tiny.args(tiny.reference)) == 0
+    return tiny

@@ -22,17 +22,6 @@ import pytest
 from atglab.parts import read_table
 from collect.__main__ import main
 
-STEPS = 6
-TINY = "commit_every = 2\n[world.camera]\nwidth = 160\nheight = 120\n"
-
-
-def _args(out: Path, config: Path, *extra: str) -> list[str]:
-    return ["--steps", str(STEPS), "--seed", "5", "--out", str(out), "--config", str(config)] + [
-        "--quiet",
-        "--no-recording",
-        *extra,
-    ]
-
 
 def _digest(folder: Path) -> dict[str, str]:
     return {
@@ -48,25 +37,11 @@ def _one_line(capsys, needle: str) -> None:
     assert needle in err[0], err[0]
 
 
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("config") / "tiny.toml"
-    path.write_text(TINY)
-    return path
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory, tiny) -> Path:
-    out = tmp_path_factory.mktemp("ref") / "runs" / "ref"
-    assert main(_args(out, tiny)) == 0
-    return out
-
-
 @pytest.fixture
-def interrupted(tmp_path, reference) -> Path:
+def interrupted(tmp_path, tiny_collect) -> Path:
     """A copy of the reference run, its last segment uncommitted (as a kill leaves it)."""
     out = tmp_path / "runs" / "ref"
-    shutil.copytree(reference, out)
+    shutil.copytree(tiny_collect.reference, out)
     manifest = json.loads((out / "manifest.json").read_text())
     manifest.update(segments=2, steps_committed=4, status="interrupted")
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
@@ -87,19 +62,21 @@ def interrupted(tmp_path, reference) -> Path:
         (f"commit_every = {'9' * 5000}\n", "not a usable config"),
     ],
 )
-def test_config_values_out_of_range_are_one_line(tmp_path, capsys, toml, field) -> None:
+def test_config_values_out_of_range_are_one_line(
+    tmp_path, capsys, tiny_collect, toml, field
+) -> None:
     config = tmp_path / "bad.toml"
     config.write_text(toml)
     out = tmp_path / "runs" / "new"
-    assert main(_args(out, config)) == 2
+    assert main(tiny_collect.args(out, config=config)) == 2
     _one_line(capsys, field)
     assert not out.exists()
 
 
 @pytest.mark.parametrize("flag", ["--config", "--catalogue"])
-def test_a_device_is_no_config_file(tmp_path, capsys, tiny, flag) -> None:
+def test_a_device_is_no_config_file(tmp_path, capsys, tiny_collect, flag) -> None:
     out = tmp_path / "runs" / "new"
-    args = _args(out, tiny)
+    args = tiny_collect.args(out)
     if flag == "--config":
         args[args.index("--config") + 1] = "/dev/zero"
     else:
@@ -109,13 +86,13 @@ def test_a_device_is_no_config_file(tmp_path, capsys, tiny, flag) -> None:
     assert not out.exists()
 
 
-def test_a_huge_integer_in_the_manifest_is_one_line(interrupted, tiny, capsys) -> None:
+def test_a_huge_integer_in_the_manifest_is_one_line(interrupted, tiny_collect, capsys) -> None:
     manifest = (interrupted / "manifest.json").read_text()
     (interrupted / "manifest.json").write_text(
         manifest.replace('"seed": 5', '"seed": ' + "9" * 5000)
     )
     before = _digest(interrupted)
-    assert main(_args(interrupted, tiny, "--resume")) == 2
+    assert main(tiny_collect.args(interrupted, "--resume")) == 2
     _one_line(capsys, "manifest.json: not a valid manifest")
     assert _digest(interrupted) == before
 
@@ -133,7 +110,7 @@ def test_a_huge_integer_in_the_manifest_is_one_line(interrupted, tiny, capsys) -
     ],
 )
 def test_a_damaged_last_checkpoint_is_one_line_and_changes_nothing(
-    interrupted, tiny, capsys, damage
+    interrupted, tiny_collect, capsys, damage
 ) -> None:
     path = interrupted / "checkpoints" / "state-00001.json"
     state = json.loads(path.read_text())
@@ -151,14 +128,14 @@ def test_a_damaged_last_checkpoint_is_one_line_and_changes_nothing(
         data = damage
     path.write_bytes(data)
     before = _digest(interrupted)
-    assert main(_args(interrupted, tiny, "--resume")) == 2
+    assert main(tiny_collect.args(interrupted, "--resume")) == 2
     _one_line(capsys, "state-00001.json: ")
     assert _digest(interrupted) == before  # orphans and manifest as they were
 
 
-def test_a_run_folder_name_that_is_not_utf8_is_one_line(tmp_path, tiny, capsys) -> None:
+def test_a_run_folder_name_that_is_not_utf8_is_one_line(tmp_path, tiny_collect, capsys) -> None:
     out = Path(os.fsdecode(os.fsencode(tmp_path) + b"/runs/bad\xffname"))
-    assert main(_args(out, tiny)) == 2
+    assert main(tiny_collect.args(out)) == 2
     _one_line(capsys, "a run folder's path must be valid UTF-8")
     assert not (tmp_path / "runs").exists()
 
@@ -179,11 +156,23 @@ def small_disk(tmp_path) -> Path:
         subprocess.run(["umount", "-l", str(mount)], check=True)
 
 
-def test_a_full_disk_with_recordings_is_one_line_and_resumes(small_disk, tiny, tmp_path) -> None:
+def test_a_full_disk_with_recordings_is_one_line_and_resumes(
+    small_disk, tiny_collect, tmp_path
+) -> None:
     """A full disk while a segment's recording is written ends in one line naming the file (no
     hang, no traceback, none of Rerun's log lines), and the run resumes elsewhere exactly."""
     out = small_disk / "run"
-    args = ["--steps", "30", "--seed", "5", "--out", str(out), "--config", str(tiny), "--quiet"]
+    args = [
+        "--steps",
+        "30",
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+        "--config",
+        str(tiny_collect.config),
+        "--quiet",
+    ]
     done = subprocess.run(
         [sys.executable, "-m", "collect", *args], capture_output=True, text=True, timeout=300
     )
@@ -194,7 +183,7 @@ def test_a_full_disk_with_recordings_is_one_line_and_resumes(small_disk, tiny, t
     moved = tmp_path / "moved" / "run"  # the same folder name: the same run id
     shutil.copytree(out, moved)
     whole = tmp_path / "whole" / "run"
-    flags = ["--steps", "30", "--seed", "5", "--config", str(tiny), "--quiet"]
+    flags = ["--steps", "30", "--seed", "5", "--config", str(tiny_collect.config), "--quiet"]
     assert main([*flags, "--out", str(moved), "--resume"]) == 0
     assert main([*flags, "--out", str(whole)]) == 0
     for table in ("experiences", "frames", "wrenches", "poses"):

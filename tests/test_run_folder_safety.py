@@ -20,36 +20,11 @@ from atglab.parts import list_parts, read_table
 from atglab.views import refresh_views
 from collect.__main__ import main
 
-STEPS = 6
-TINY = "commit_every = 2\n[world.camera]\nwidth = 160\nheight = 120\n"
-
-
-def _args(out: Path, config: Path, *extra: str) -> list[str]:
-    return ["--steps", str(STEPS), "--seed", "5", "--out", str(out), "--config", str(config)] + [
-        "--quiet",
-        "--no-recording",
-        *extra,
-    ]
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("config") / "tiny.toml"
-    path.write_text(TINY)
-    return path
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory, tiny) -> Path:
-    out = tmp_path_factory.mktemp("ref") / "runs" / "ref"
-    assert main(_args(out, tiny)) == 0
-    return out
-
 
 @pytest.fixture
-def run(tmp_path, reference) -> Path:
+def run(tmp_path, tiny_collect) -> Path:
     out = tmp_path / "runs" / "ref"
-    shutil.copytree(reference, out)
+    shutil.copytree(tiny_collect.reference, out)
     return out
 
 
@@ -76,20 +51,20 @@ def _files(folder: Path) -> list[str]:
 
 @pytest.mark.parametrize("derived", ["atg", "features", "values"])
 def test_resume_never_deletes_through_a_symlinked_derived_folder(
-    tmp_path, run, tiny, reference, derived
+    tmp_path, run, tiny_collect, derived
 ) -> None:
     precious = _precious(tmp_path)
     before = _files(precious)
     _uncommit(run, 1)
     shutil.rmtree(run / derived, ignore_errors=True)
     (run / derived).symlink_to(precious, target_is_directory=True)
-    assert main(_args(run, tiny, "--resume")) == 0
+    assert main(tiny_collect.args(run, "--resume")) == 0
     assert _files(precious) == before  # nothing outside the run was touched
     assert not (run / derived).exists()  # the link itself, a stale derived table, is gone
-    assert read_table(run, "experiences").equals(read_table(reference, "experiences"))
+    assert read_table(run, "experiences").equals(read_table(tiny_collect.reference, "experiences"))
 
 
-def test_resume_keeps_a_users_files_beside_the_parts(run, tiny, reference) -> None:
+def test_resume_keeps_a_users_files_beside_the_parts(run, tiny_collect) -> None:
     _uncommit(run, 1)
     backup = run / "experiences" / "part-00002.parquet.bak"
     shutil.copy(run / "experiences" / "part-00002.parquet", backup)
@@ -98,18 +73,18 @@ def test_resume_keeps_a_users_files_beside_the_parts(run, tiny, reference) -> No
     mine = run / "features" / "my-notes.md"
     mine.parent.mkdir(exist_ok=True)
     mine.write_text("mine too")
-    assert main(_args(run, tiny, "--resume")) == 0
+    assert main(tiny_collect.args(run, "--resume")) == 0
     assert backup.exists() and notes.read_text() == "mine" and mine.read_text() == "mine too"
-    assert read_table(run, "experiences").equals(read_table(reference, "experiences"))
+    assert read_table(run, "experiences").equals(read_table(tiny_collect.reference, "experiences"))
 
 
-def test_force_refuses_a_folder_that_is_not_a_run(tmp_path, reference, tiny, capsys) -> None:
+def test_force_refuses_a_folder_that_is_not_a_run(tmp_path, tiny_collect, capsys) -> None:
     runs = tmp_path / "runs"
-    shutil.copytree(reference, runs / "a")
-    shutil.copytree(reference, runs / "b")
+    shutil.copytree(tiny_collect.reference, runs / "a")
+    shutil.copytree(tiny_collect.reference, runs / "b")
     (runs / "notes.txt").write_text("keep me")
     before = _files(runs)
-    assert main(_args(runs, tiny, "--force")) == 2
+    assert main(tiny_collect.args(runs, "--force")) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
         f"collect: error: {runs}: not a run folder (no manifest.json); --force replaces only a run"
@@ -117,31 +92,29 @@ def test_force_refuses_a_folder_that_is_not_a_run(tmp_path, reference, tiny, cap
     assert _files(runs) == before
 
 
-def test_force_replaces_a_run_without_following_its_symlinks(
-    tmp_path, run, tiny, reference
-) -> None:
+def test_force_replaces_a_run_without_following_its_symlinks(tmp_path, run, tiny_collect) -> None:
     precious = _precious(tmp_path)
     before = _files(precious)
     (run / "link").symlink_to(precious, target_is_directory=True)
     (run / "experiences" / "link").symlink_to(precious, target_is_directory=True)
-    assert main(_args(run, tiny, "--force")) == 0
+    assert main(tiny_collect.args(run, "--force")) == 0
     assert _files(precious) == before
-    assert read_table(run, "experiences").equals(read_table(reference, "experiences"))
+    assert read_table(run, "experiences").equals(read_table(tiny_collect.reference, "experiences"))
 
 
 @pytest.mark.parametrize("resume", [False, True])
-def test_a_first_commit_killed_before_its_manifest_recovers(
-    tmp_path, reference, tiny, resume
-) -> None:
+def test_a_first_commit_killed_before_its_manifest_recovers(tmp_path, tiny_collect, resume) -> None:
     """A SIGKILL during the first manifest write leaves only `.manifest.json.tmp` (and perhaps
     parts of segment 0): a rerun, or --resume, starts the run over as if uninterrupted."""
     out = tmp_path / "runs" / "killed"
     out.mkdir(parents=True)
     (out / ".manifest.json.tmp").write_text('{"run_id": "kil')
-    assert main(_args(out, tiny, *(["--resume"] if resume else []))) == 0
+    assert main(tiny_collect.args(out, *(["--resume"] if resume else []))) == 0
     assert not (out / ".manifest.json.tmp").exists()
     for table in ("experiences", "poses"):  # the same run, under another folder's run id
-        got, want = (read_table(r, table).drop_columns(["run_id"]) for r in (out, reference))
+        got, want = (
+            read_table(r, table).drop_columns(["run_id"]) for r in (out, tiny_collect.reference)
+        )
         assert got.equals(want)
 
 
@@ -160,13 +133,13 @@ def _double_the_rows(path: Path) -> None:
     ("table", "damage"), [("wrenches", _flip_a_byte), ("poses", _double_the_rows)]
 )
 def test_a_damaged_committed_part_is_caught_by_its_checksum(
-    tmp_path, run, tiny, capsys, table, damage
+    tmp_path, run, tiny_collect, capsys, table, damage
 ) -> None:
     _uncommit(run, 2)
     part = run / table / "part-00001.parquet"
     damage(part)
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
-    assert main(_args(run, tiny, "--resume")) == 2
+    assert main(tiny_collect.args(run, "--resume")) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(part) in err[0], err
     assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
