@@ -17,7 +17,7 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.config_io import differences, to_dict
-from atglab.manifest import MANIFEST, Manifest
+from atglab.manifest import Manifest
 from atglab.objects import get_object
 from atglab.parts import part_path, read_part
 from atglab.schemas import SCHEMA_VERSION, TABLES
@@ -174,10 +174,7 @@ def check_run(
                     f"{run.path}: run exists; pass --resume to continue it or --force to "
                     "overwrite it"
                 )
-            if not run.manifest_path.is_file():  # checked before anything is deleted
-                raise RunError(
-                    f"{run.path}: not a run folder (no {MANIFEST}); --force replaces only a run"
-                )
+            run.check_replaceable()  # before anything is deleted
         return fresh, None
     if not run.holds_a_run():
         return fresh, None  # killed before its first manifest: nothing committed, start over

@@ -242,13 +242,17 @@ class RunDir:
             if _TEMPORARY.match(path.name) and path.is_file() and not path.is_symlink():
                 durable.unlink(path)
 
-    def clear(self) -> None:
-        """Empty a run folder (for --force): only a folder with a manifest is a run, and a
-        symlink inside it is removed, never followed."""
+    def check_replaceable(self) -> None:
+        """Raise RunError unless --force may replace the folder: only a folder with a manifest
+        is a run."""
         if not self.manifest_path.is_file():
             raise RunError(
                 f"{self.path}: not a run folder (no {MANIFEST}); --force replaces only a run"
             )
+
+    def clear(self) -> None:
+        """Empty a run folder (for --force); a symlink inside it is removed, never followed."""
+        self.check_replaceable()
         for child in self.path.iterdir():
             if child.is_dir() and not child.is_symlink():
                 shutil.rmtree(child)
