@@ -17,7 +17,7 @@ stages:
       --seed ${ground_truth.seed} --step-deg ${ground_truth.step_deg}
       --validate ${ground_truth.validate} --quiet
     deps:
-      - analyze/ground_truth.py
+      - analyze/truth/ground_truth.py
       - atglab
       - collect
       - transform
@@ -97,10 +97,10 @@ stages:
       --trials ${n_trials} --steps ${steps} --every ${every} --root-seed ${root_seed}
       --truth data/ground_truth --out data/results --quiet
     deps:
-      - analyze/error_trace.py
-      - analyze/model_error.py
-      - analyze/table.py
-      - analyze/trials.py
+      - analyze/scores/error_trace.py
+      - analyze/scores/model_error.py
+      - analyze/paper/table.py
+      - analyze/trials/runner.py
       - learn
       - data/ground_truth
       # The ORBIT runs, n_trials per policy (tests/test_analyze_dvc.py checks this list).
@@ -136,11 +136,11 @@ stages:
       --trials ${n_trials} --steps ${steps} --every ${every} --root-seed ${root_seed}
       --truth data/ground_truth --out data/results --quiet
     deps:
-      - analyze/error_trace.py
-      - analyze/figures.py
-      - analyze/model_error.py
-      - analyze/table.py
-      - analyze/trials.py
+      - analyze/scores/error_trace.py
+      - analyze/paper/figures.py
+      - analyze/scores/model_error.py
+      - analyze/paper/table.py
+      - analyze/trials/runner.py
       - learn
       - data/ground_truth
       # ORBIT runs of both policies and ORBIT+GRASP runs of imsl (checked by the same test).

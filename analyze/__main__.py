@@ -12,20 +12,12 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from analyze import (
-    compare,
-    figures,
-    ground_truth,
-    identify,
-    identify_report,
-    library_heldout,
-    objects_report,
-    offline_world,
-    seeds,
-    sql,
-    sweep,
-    table,
-)
+from analyze import sql
+from analyze.paper import figures, table
+from analyze.scores import compare
+from analyze.sweeps import sweep
+from analyze.trials import seeds
+from analyze.truth import ground_truth, objects_report, offline_world
 from atglab.errors import cli_main
 
 # Each module registers its own subcommand.
@@ -38,9 +30,6 @@ _COMMANDS = (
     sweep,
     compare,
     seeds,
-    identify,
-    identify_report,
-    library_heldout,
     objects_report,
 )
 

@@ -9,9 +9,9 @@
 
 SIGKILL, not a clean exit: the process may be inside a file write, and a killed writer is exactly
 the case the run folders are built to survive (atomic parts and recordings, `--resume`). Used by
-the sweep pool's workers (analyze/executors.py) and the collector's recording writer
+the sweep pool's workers (analyze/trials/executors.py) and the collector's recording writer
 (collect/recorder.py). `process_stats()`, `process_table()` and `descendants()` read the process
-tree from /proc (the Ray watchdog in analyze/lifeline.py, the benchmarks and the tests).
+tree from /proc (the Ray watchdog in atglab/lifeline.py, the benchmarks and the tests).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Run as `python -m bench.identify --models data/models [--steps 40] [--episodes 4]
 [--identify-args "--policy random"]` (extra identify options, to time another setting side by
 side). Times
-`python -m collect --steps N --no-recording` and `python -m analyze identify --episodes E
+`python -m collect --steps N --no-recording` and `python -m use identify --episodes E
 --monitor 4 --no-recording` (infogain) in turn, each less the interpreter start-up and imports,
 divided by the actions each executed; prints both and their ratio. Both use the real world and
 perception; identification adds the belief update and, per action, the expected information gain
@@ -36,14 +36,14 @@ def main() -> None:
     parser.add_argument("--models", type=Path, default=DEFAULT_LIBRARY)
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--identify-args", default="", help="extra `analyze identify` options")
+    parser.add_argument("--identify-args", default="", help="extra `use identify` options")
     args = parser.parse_args()
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         startup = min(
             _timed([py, "-c", "import collect.collector"]),
-            _timed([py, "-c", "import analyze.identify, collect.world, transform"]),
+            _timed([py, "-c", "import use.identify, collect.world, transform"]),
         )
         run = tmp / "runs" / "bench"
         collect_wall = _timed(
@@ -53,7 +53,7 @@ def main() -> None:
         collect_actions = read_table(run, "experiences").num_rows
         out = tmp / "identify" / "bench"
         identify_wall = _timed(
-            [py, "-m", "analyze", "identify", "--models", str(args.models)]
+            [py, "-m", "use", "identify", "--models", str(args.models)]
             + ["--episodes", str(args.episodes), "--monitor", "4", "--no-recording", "--quiet"]
             + ["--out", str(out), "--db", str(tmp / "bench.duckdb")]
             + shlex.split(args.identify_args)
@@ -69,7 +69,7 @@ def main() -> None:
 
 
 def _trace_schema():
-    from analyze.identify import TRACE
+    from use.identify import TRACE
 
     return TRACE
 

@@ -28,7 +28,7 @@ INNER_RADIUS = 0.72 * RING_RADIUS  # side faces only, no top tag
 GRASP_OFFSET = 0.30 * RING_RADIUS  # a grasp aspect, radially outside its visual aspect
 NUDGE_DEG = 9.0  # two aspects that would share a place are spread along the circle by this
 ACTION_ORDER = ("ORBIT", "GRASP", "RELEASE")
-Q_RANGE = (0.01, 1.0)  # the colour scale of the paper's Fig. 2 (analyze/figures.py), log
+Q_RANGE = (0.01, 1.0)  # the colour scale of the paper's Fig. 2 (analyze/paper/figures.py), log
 
 
 @dataclass(frozen=True)

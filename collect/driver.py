@@ -7,7 +7,7 @@ observation, perception's frame and percept (aspect, features, centre) and, when
 encodes (a `worker` given), the step's rows for the raw tables. `look()` observes without acting
 (a trial's first view, step -1). The rollout (collect/rollout.py adds the learner and the
 experiences row), the Gymnasium environment (through the rollout), object identification
-(analyze/identify.py) and the ground truth (analyze/ground_truth.py) all drive the world through
+(use/identify.py) and the ground truth (analyze/truth/ground_truth.py) all drive the world through
 this class. Steps count up from -1, one per observation.
 """
 

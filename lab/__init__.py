@@ -6,6 +6,6 @@ simulator runs (`rules`); `forward-limits` (what sampling designs and edge estim
 the forward model, on the offline world), `aspect-survey` (the aspects around the cube; its
 simulator-truth helpers serve the perception tests), `ring-widths` (the aspect rings' arc widths
 against the runs' poses, docs/objects.md). Every study draws its variants from one registry
-(`lab.variants.VARIANTS`) and its p-values from `analyze.table_stats.welch_p`. This package sits
+(`lab.variants.VARIANTS`) and its p-values from `analyze.paper.stats.welch_p`. This package sits
 above every stage: it may import any of them, and nothing in the product imports it.
 """

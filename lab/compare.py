@@ -1,7 +1,7 @@
 """Compare learner variants on model error: a development study, rerunnable on any environment.
 
-`compare(make_env, truth, ...)` runs every variant (lab.variants) for every seed from the same
-first aspect and records the model error (analyze.model_error) at each checkpoint. `make_env(seed)`
+`compare(make_env, truth, ...)` runs every variant (lab.variants) for every seed from the same first
+aspect and records the model error (analyze.scores.model_error) at each checkpoint. `make_env(seed)`
 returns (first aspect, env) with `env(aspect, action, rho) -> aspect`; today that is the geometric
 stand-in (lab.standin) or the offline world. `python -m lab compare` prints the stand-in table.
 """
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
-from analyze.model_error import model_error
-from analyze.table_stats import welch_p
+from analyze.paper.stats import welch_p
+from analyze.scores.model_error import model_error
 from atglab.argtypes import positive_int
 from atglab.schemas import EXPERIENCES
 from lab.variants import VARIANTS, Variant

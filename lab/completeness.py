@@ -15,8 +15,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from analyze.ground_truth import DEFAULT_DIR, read_truth
-from analyze.offline_world import load
+from analyze.truth.ground_truth import DEFAULT_DIR, read_truth
+from analyze.truth.offline_world import load
 from atglab.errors import AtgError
 from atglab.parts import read_table
 from lab.offline_study import _truth_edges, rare_holds

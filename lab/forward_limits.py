@@ -2,11 +2,11 @@
 
     python -m lab forward-limits [--seeds 16] [--truth data/ground_truth] [--out FILE.md]
 
-The learned ATG is scored as a forward model by analyze.forward_model: every ORBIT out-edge of s
-is a count x N(theta; mu, Sigma) term of learn.forward.predict, with mu and Sigma the plug-in fit
-of the thetas that produced it. The target is imsl's held-out log-likelihood after 250
-actions reaching random's after 500. This study asks how far any *selection rule* can get under
-that model, and what else would be needed, by building ATGs that no robot could collect:
+The learned ATG is scored as a forward model by analyze.scores.forward_model: every ORBIT out-edge
+of s is a count x N(theta; mu, Sigma) term of learn.forward.predict, with mu and Sigma the plug-in
+fit of the thetas that produced it. The target is imsl's held-out log-likelihood after 250 actions
+reaching random's after 500. This study asks how far any *selection rule* can get under that model,
+and what else would be needed, by building ATGs that no robot could collect:
 
 - **Designs** (N ORBITs, each aspect s given its share of N in proportion to its width, so the
   robot's travelling costs nothing): the start angle uniform in s (the offline world's draw), and
@@ -25,7 +25,7 @@ that model, and what else would be needed, by building ATGs that no robot could 
   towards the graph's pooled within-edge variance, ((n - 1) S + k S_pool) / (n - 1 + k), k = 4
   (no truth needed).
 
-Scored with analyze.forward_model and analyze.model_error, mean over seeds 0..seeds-1.
+Scored with analyze.scores.forward_model and analyze.scores.model_error, mean over seeds 0..seeds-1.
 """
 
 from __future__ import annotations
@@ -35,11 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analyze.forward_model import Queries, orbit_queries
-from analyze.forward_model import score as forward_score
-from analyze.ground_truth import DEFAULT_DIR, read_truth
-from analyze.model_error import model_error
-from analyze.offline_world import OfflineWorld, WorldData, load
+from analyze.scores.forward_model import Queries, orbit_queries
+from analyze.scores.forward_model import score as forward_score
+from analyze.scores.model_error import model_error
+from analyze.truth.ground_truth import DEFAULT_DIR, read_truth
+from analyze.truth.offline_world import OfflineWorld, WorldData, load
 from atglab.errors import AtgError
 from atglab.seeding import Stream, make_rng
 from learn import Learner, LearnerConfig, closed_loop

@@ -5,12 +5,12 @@
                           [--workers 2] [--predictive plugin|student]
 
 Every variant (a learner config and reward) runs on the same seeds of the offline world
-(analyze.offline_world), ORBIT only with a budget of 1000 actions or until Algorithm 1 stops, and
-ORBIT+GRASP for 400 actions. Scored against the ground truth: model error at 100/300/500 actions
+(analyze.truth.offline_world), ORBIT only with a budget of 1000 actions or until Algorithm 1 stops,
+and ORBIT+GRASP for 400 actions. Scored against the ground truth: model error at 100/300/500 actions
 (a stopped run keeps its final model), the first action count at which the mean error reaches
 random's mean error at 500, the forward model's held-out ORBIT log-likelihood at 250 and 500
-(analyze.forward_model under the `--predictive` edge density, scored every 50 actions) and the
-first of those checkpoints at which the mean log-likelihood reaches random's at 500 (the
+(analyze.scores.forward_model under the `--predictive` edge density, scored every 50 actions) and
+the first of those checkpoints at which the mean log-likelihood reaches random's at 500 (the
 target: 250 or earlier), the seeds with every ORBIT edge by 300, the seeds stopped by Algorithm 1
 within 1000 and their model error at the stop, and with GRASP the seeds with every ground-truth
 transition by 400, the seeds with every transition but the rare holds (`rare_holds`: a view's
@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analyze.forward_model import orbit_queries
-from analyze.forward_model import score as forward_score
-from analyze.ground_truth import DEFAULT_DIR, read_truth
-from analyze.model_error import model_error
-from analyze.offline_world import (
+from analyze.scores.forward_model import orbit_queries
+from analyze.scores.forward_model import score as forward_score
+from analyze.scores.model_error import model_error
+from analyze.truth.ground_truth import DEFAULT_DIR, read_truth
+from analyze.truth.offline_world import (
     GRASP_TAG,
     GRASP_WORLDS,
     OfflineWorld,
@@ -287,13 +287,14 @@ def add_command(subparsers) -> None:
         "--grasp-world",
         choices=GRASP_WORLDS,
         default="angle",
-        help="how the offline world decides a GRASP (analyze.offline_world; default angle)",
+        help="how the offline world decides a GRASP (analyze.truth.offline_world; default angle)",
     )
     parser.add_argument(
         "--predictive",
         choices=PREDICTIVES,
         default="plugin",
-        help="edge density of the scored forward model (analyze.forward_model; default plugin)",
+        help="edge density of the scored forward model (analyze.scores.forward_model; "
+        "default plugin)",
     )
     parser.set_defaults(run=_main)
 

@@ -3,7 +3,8 @@
     python -m lab rules [--seeds 3] [--steps 300] [--checkpoints 100,300] [--workers 2]
 
 Each variant of lab.variants is a learner config and reward; every variant runs the same seeds
-(paired), ORBIT only, in the real world through the collector (through analyze.trials' executor),
+(paired), ORBIT only, in the real world through the collector (through the executor of
+analyze.trials.runner),
 and is scored by model error against the ground truth. Complete runs already in --runs are reused.
 """
 
@@ -15,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from analyze.error_trace import trace_run
-from analyze.ground_truth import DEFAULT_DIR, read_truth
-from analyze.table_stats import welch_p
-from analyze.trials import TrialSpec, collect_trial, decide, executor_for
+from analyze.paper.stats import welch_p
+from analyze.scores.error_trace import trace_run
+from analyze.trials.runner import TrialSpec, collect_trial, decide, executor_for
+from analyze.truth.ground_truth import DEFAULT_DIR, read_truth
 from atglab.errors import AtgError
 from atglab.views import DEFAULT_RUNS
 from lab.variants import VARIANTS

@@ -106,5 +106,6 @@ class ATG:
         return self._priors[action]
 
     def orbit_means(self) -> dict[tuple[str, str], float]:
-        """Circular mean theta per (s, s') over ORBIT edges: the input of analyze.model_error."""
+        """Circular mean theta per (s, s') over ORBIT edges: the input of
+        analyze.scores.model_error."""
         return {(k[0], k[2]): float(e.mu[0]) for k, e in self.edges.items() if k[1] == "ORBIT"}

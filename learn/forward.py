@@ -1,6 +1,6 @@
 """A learned ATG as a forward model: p(s' | s, a, rho) from the out-edges of s (design §6).
 
-Pure functions over plain edge records, shared by object identification (analyze/identify.py)
+Pure functions over plain edge records, shared by object identification (use/identify.py)
 and anyone scoring a model by the likelihood of held-out transitions:
 
     p(s' | s, a, rho) = (1 - floor) * q(s') + floor / K,

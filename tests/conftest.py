@@ -93,8 +93,8 @@ def run_manifest():
 @pytest.fixture
 def spec_manifest(run_manifest):
     """`write(spec, collect_config, status="complete", **fields)`: the manifest a collector would
-    leave for a planned trial (analyze.trials.TrialSpec) run with `collect_config`, with `fields`
-    (which may include the manifest's own `config`) changed."""
+    leave for a planned trial (analyze.trials.runner.TrialSpec) run with `collect_config`, with
+    `fields` (which may include the manifest's own `config`) changed."""
     import json
 
     from atglab.config_io import to_dict

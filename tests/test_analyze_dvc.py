@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from analyze.trials import run_name, seeds_yaml
+from analyze.trials.runner import run_name, seeds_yaml
 from atglab.seeding import spawn_seeds
 
 REPO = Path(__file__).resolve().parents[1]

@@ -9,9 +9,9 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from analyze.compare import compare_rewards, stop_step
-from analyze.error_trace import TraceError, error_trace, read_run_info, trace_run
-from analyze.model_error import model_error
+from analyze.scores.compare import compare_rewards, stop_step
+from analyze.scores.error_trace import TraceError, error_trace, read_run_info, trace_run
+from analyze.scores.model_error import model_error
 from atglab.config_io import to_dict
 from atglab.parts import write_part
 from atglab.schemas import EXPERIENCES
@@ -206,9 +206,9 @@ def test_unusable_runs_fail_with_one_line(tmp_path: Path, run_manifest) -> None:
 
 
 def test_the_forward_model_is_traced_under_both_densities() -> None:
-    from analyze.forward_model import orbit_queries
-    from analyze.forward_model import score as forward_score
-    from analyze.offline_world import WorldData
+    from analyze.scores.forward_model import orbit_queries
+    from analyze.scores.forward_model import score as forward_score
+    from analyze.truth.offline_world import WorldData
     from learn import Model
 
     # A three-region circle, A B C, and the hand-made walk scored on it every 3 actions.

@@ -14,8 +14,8 @@ import pytest
 from PIL import Image
 
 from analyze.__main__ import main
-from analyze.figures import FILES
-from analyze.trials import InlineExecutor, run_trials
+from analyze.paper.figures import FILES
+from analyze.trials.runner import InlineExecutor, run_trials
 from atglab.seeding import spawn_seeds
 from collect.settings import CollectConfig
 

@@ -14,8 +14,7 @@ import pytest
 from scipy.stats import ttest_ind
 
 from analyze.__main__ import main
-from analyze.error_trace import RunInfo, RunTrace
-from analyze.table import (
+from analyze.paper.table import (
     TableError,
     build_table,
     check_action_sets,
@@ -27,6 +26,7 @@ from analyze.table import (
     welch_p,
     write_outputs,
 )
+from analyze.scores.error_trace import RunInfo, RunTrace
 from learn import LearnerConfig
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from analyze.trials import (
+from analyze.trials.runner import (
     InlineExecutor,
     LocalProcessPool,
     TrialError,

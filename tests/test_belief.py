@@ -1,5 +1,5 @@
-"""The aspect filters of objects without a ring (analyze.belief's forward models, run by
-analyze.ring_belief) on hand-made models: prediction, correction, floors, info gain, CUSUM."""
+"""The aspect filters of objects without a ring (use.belief's forward models, run by
+use.ring_belief) on hand-made models: prediction, correction, floors, info gain, CUSUM."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from analyze import ring_belief as rb
-from analyze.belief import UNKNOWN, BeliefConfig, Library, cusum_update
 from learn.forward import ModelEdge, predict
+from use import ring_belief as rb
+from use.belief import UNKNOWN, BeliefConfig, Library, cusum_update
 
 CFG = BeliefConfig()
 

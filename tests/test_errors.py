@@ -7,12 +7,12 @@ import errno
 import pytest
 
 from analyze import __main__ as analyze_cli
-from analyze.compare import CompareError
-from analyze.error_trace import TraceError
-from analyze.ground_truth import TruthError
-from analyze.sweep_spec import SpecError
-from analyze.table_stats import TableError as AnalyzeTableError
-from analyze.trial_plan import TrialError
+from analyze.paper.stats import TableError as AnalyzeTableError
+from analyze.scores.compare import CompareError
+from analyze.scores.error_trace import TraceError
+from analyze.sweeps.spec import SpecError
+from analyze.trials.plan import TrialError
+from analyze.truth.ground_truth import TruthError
 from atglab.config_io import ConfigError
 from atglab.errors import AtgError, cli_main, one_line
 from atglab.parts import TableError
@@ -22,6 +22,7 @@ from learn import __main__ as learn_cli
 from learn._replay import ReplayError
 from learn.library import LibraryError
 from transform._raw import DeriveError
+from use import __main__ as use_cli
 
 MODULE_ERRORS = [ConfigError, TableError, RunError, ReplayError, DeriveError, LibraryError]
 MODULE_ERRORS += [CompareError, TraceError, TruthError, SpecError, AnalyzeTableError, TrialError]
@@ -69,8 +70,8 @@ def test_cli_main_interrupt_and_bugs() -> None:
 
 # Bad input each command finds before any work: all reach the one cli_main of their dispatcher.
 BAD_INPUT = [
-    (analyze_cli, "analyze identify", ["identify", "--episodes", "0"], "--episodes must be >= 1"),
-    (analyze_cli, "analyze identify", ["identify", "--threshold", "2"], "threshold must be in"),
+    (use_cli, "use identify", ["identify", "--episodes", "0"], "--episodes must be >= 1"),
+    (use_cli, "use identify", ["identify", "--threshold", "2"], "threshold must be in"),
     (analyze_cli, "analyze ground-truth", ["ground-truth", "--grasp-grid", "1,2"], "three counts"),
     (analyze_cli, "analyze offline-agreement", ["offline-agreement", "--orbits", "-1"], ">= 0"),
     (analyze_cli, "analyze compare", ["compare", "RUN", "--rewards", "nope"], "known: diffvar"),

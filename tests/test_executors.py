@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from analyze import cli_options, trials
-from analyze.trials import (
+from analyze.trials import options as cli_options
+from analyze.trials import runner as trials
+from analyze.trials.runner import (
     InlineExecutor,
     LocalProcessPool,
     TrialError,
@@ -56,7 +57,7 @@ def _executor(name: str, request: pytest.FixtureRequest):
     if name == "pool":
         return LocalProcessPool(2)
     request.getfixturevalue("ray_local")  # skips without Ray
-    from analyze.ray_executor import RayExecutor
+    from analyze.trials.ray_executor import RayExecutor
 
     return RayExecutor()
 
@@ -132,7 +133,7 @@ def test_a_task_from_other_code_is_refused(tmp_path) -> None:
 
 @pytest.mark.slow
 def test_ray_executor_keeps_order_and_raises_the_task_error(ray_local) -> None:
-    from analyze.ray_executor import RayExecutor
+    from analyze.trials.ray_executor import RayExecutor
 
     executor = RayExecutor()
     assert list(executor.map(math.sqrt, [4.0, 1.0, 9.0])) == [2.0, 1.0, 3.0]

@@ -9,7 +9,7 @@ command; the outputs are those of one fresh process per command):
 - `learn replay RUN --reward R` on each of those runs for R = meanvar (the default) and diffvar;
 - `collect --object O ...` (imsl, orbit,grasp, seed 0) for every other catalogue object, then
   `learn library` over one run per object (the ARcube's is the seed-0 run above);
-- `analyze identify --episodes 5` on that library (one episode per object), and again with the
+- `use identify --episodes 5` on that library (one episode per object), and again with the
   swap monitor on (`--monitor 4 --swap`).
 
 A fingerprint is the sha256 of a table's content as `atglab.parts.read_table` reads it (rows
@@ -330,7 +330,7 @@ def fingerprints(work: Path, seeds: tuple[int, ...] = SEEDS) -> dict[str, dict[s
     tasks["library"] = (argv, [str(r) for r in library])
     for section, extra in identify.items():
         # One DuckDB file each: two writers of one file at once would refuse each other.
-        argv = ["analyze", "identify", *flags, *extra, "--out", str(work / section)]
+        argv = ["use", "identify", *flags, *extra, "--out", str(work / section)]
         tasks[section] = ([*argv, "--db", str(work / f"{section}.duckdb")], ["library"])
     for r in golden_runs:
         out, argv = _collect_argv(work, *r)

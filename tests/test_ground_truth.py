@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from analyze.__main__ import main
-from analyze.ground_truth import (
+from analyze.truth.ground_truth import (
     AspectMap,
     TruthError,
     _grasp_edges,

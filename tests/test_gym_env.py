@@ -267,7 +267,7 @@ def test_example_agents_log_runs_the_error_trace_reads(tmp_path, small_config) -
     """docs/examples/gym_agents.py: both agents, a few steps each, logged and traced."""
     import importlib.util
 
-    from analyze.error_trace import trace_run
+    from analyze.scores.error_trace import trace_run
 
     path = Path(__file__).resolve().parents[1] / "docs" / "examples" / "gym_agents.py"
     spec = importlib.util.spec_from_file_location("gym_agents", path)

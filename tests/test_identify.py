@@ -9,15 +9,15 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from analyze.belief import Library
-from analyze.identify import IdentifyConfig, candidates, episode_plan, run_episode
-from analyze.ring_belief import RingLibrary
 from atglab.parts import read_table, write_part
 from learn import LearnerConfig
 from learn.__main__ import main as learn_main
 from learn.forward import ModelEdge
 from learn.library import MODEL_EDGES, LibraryError, build_library, load_library
 from learn.ring import Ring
+from use.belief import Library
+from use.identify import IdentifyConfig, candidates, episode_plan, run_episode
+from use.ring_belief import RingLibrary
 
 ROWS = [
     ("a", "ORBIT", [0.5], "b"),
@@ -129,7 +129,7 @@ def test_runs_of_one_object_pool_into_one_model_like_one_long_run(tmp_path, run_
 def test_heldout_scores_a_run_best_under_its_own_objects_model(
     tmp_path, run_manifest, capsys
 ) -> None:
-    from analyze.__main__ import main as analyze_main
+    from use.__main__ import main as analyze_main
 
     other = [
         ("a", "ORBIT", [-2.0], "c"),
@@ -235,7 +235,7 @@ def test_a_real_episode_with_the_ring_state_tells_the_cube_from_its_mirror_image
 
 
 def test_confusion_and_accuracy_curve_from_episodes() -> None:
-    from analyze.identify_report import accuracy_curve, confusion
+    from use.report import accuracy_curve, confusion
 
     episodes = [
         {"episode": 0, "object": "A", "decision": "A", "actions": 2},
@@ -258,8 +258,8 @@ def test_episode_recording_has_camera_belief_bars_and_actions(tmp_path) -> None:
     import numpy as np
     import rerun as rr
 
-    from analyze.identify import EpisodeResult
-    from analyze.identify_recording import write_episode_recording
+    from use.identify import EpisodeResult
+    from use.recording import write_episode_recording
 
     rgb = np.zeros((24, 32, 3), dtype=np.uint8)
     trace = [
@@ -280,8 +280,8 @@ def test_episode_recording_has_camera_belief_bars_and_actions(tmp_path) -> None:
 
 
 def test_outputs_are_parquet_with_duckdb_views(tmp_path) -> None:
-    from analyze.identify import EpisodeResult, refresh_identify_views, summarise, write_outputs
     from analyze.sql import query
+    from use.identify import EpisodeResult, refresh_identify_views, summarise, write_outputs
 
     episode = {
         "episode": 0, "policy": "infogain", "seed": 5, "object": "A", "decision": "A",
@@ -333,7 +333,7 @@ def test_identify_config_refuses_bad_settings() -> None:
 
 
 def test_identify_help_lists_only_the_products_options_each_with_its_default(capsys) -> None:
-    from analyze.__main__ import main as analyze_main
+    from use.__main__ import main as analyze_main
 
     with pytest.raises(SystemExit):
         analyze_main(["identify", "--help"])
@@ -358,7 +358,7 @@ def test_a_real_swap_episode_with_the_post_change_filter_leaves_identification_a
     rings = RingLibrary(
         lib, tuple(box if o == "ARbox" else _cycle_ring([0, 1, 2, 3]) for o in lib.objects)
     )
-    from analyze.swap_filter import offsets
+    from use.swap_filter import offsets
 
     cube = lib.objects.index("ARcube")
     assert offsets(rings, cube)[1 - cube] is not None  # a map: the post-change filter is used

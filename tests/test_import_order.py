@@ -1,4 +1,4 @@
-"""The stages import one way: atglab <- transform <- learn <- collect <- analyze <- lab.
+"""The stages import one way: atglab <- transform <- learn <- collect <- use <- analyze <- lab.
 
 A module may import its own package and any package below it, never one above: the simulator and
 the online loop never depend on the evaluation, and perception never on the learner. Imports inside
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-ORDER = ("atglab", "transform", "learn", "collect", "analyze", "lab")
+ORDER = ("atglab", "transform", "learn", "collect", "use", "analyze", "lab")
 ROOT = Path(__file__).resolve().parents[1]
 
 

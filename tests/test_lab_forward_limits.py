@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from analyze.forward_model import orbit_queries, score
-from analyze.offline_world import OfflineWorld, WorldData
+from analyze.scores.forward_model import orbit_queries, score
+from analyze.truth.offline_world import OfflineWorld, WorldData
 from lab.forward_limits import designed_model, estimator_ll, truth_edges
 from lab.standin import ASPECTS, aspect_index
 from learn._coverage import Coverage
@@ -92,7 +92,7 @@ def test_offline_study_names_an_unknown_variant(tmp_path, capsys):
 
 
 def test_offline_study_names_the_rare_holds_and_counts_what_is_missing():
-    from analyze.offline_world import GraspRecord, WorldData
+    from analyze.truth.offline_world import GraspRecord, WorldData
     from lab.offline_study import GraspOutcome, _grasp_table, rare_holds
 
     def record(view, held):

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from analyze.offline_world import OfflineWorld, WorldData
+from analyze.truth.offline_world import OfflineWorld, WorldData
 from lab.standin import ASPECTS, aspect_index
 from learn import Learner, LearnerConfig, closed_loop
 

@@ -1,4 +1,4 @@
-"""The learned ATG scored as a forward model (analyze.forward_model over learn.forward), on
+"""The learned ATG scored as a forward model (analyze.scores.forward_model over learn.forward), on
 hand-made graphs: the truth scores its own likelihood, a missing edge costs the floor, theta
 wraps at +/- pi; and the plan rule's vectorised densities agree with learn.forward."""
 
@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from analyze.forward_model import grasp_queries, model_edges, orbit_queries, own_prior, score
-from analyze.offline_world import GraspRecord, WorldData
+from analyze.scores.forward_model import grasp_queries, model_edges, orbit_queries, own_prior, score
+from analyze.truth.offline_world import GraspRecord, WorldData
 from learn._actions import ORBIT, action_spaces
 from learn._atg import ATG
 from learn._forward import OutEdge, log_density

@@ -1,10 +1,10 @@
-"""analyze.model_error: mean circular error of ORBIT edge means, pi per undiscovered edge."""
+"""analyze.scores.model_error: mean circular error of ORBIT edge means, pi per undiscovered edge."""
 
 import math
 
 import pytest
 
-from analyze.model_error import model_error
+from analyze.scores.model_error import model_error
 
 TRUTH = {("a", "b"): 0.5, ("b", "a"): -0.5, ("a", "a"): 0.0, ("b", "b"): math.pi - 0.1}
 

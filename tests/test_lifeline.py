@@ -30,7 +30,7 @@ DRIVER = (
     BEAT
     + """
 if __name__ == "__main__":
-    from analyze.trials import LocalProcessPool  # here: the workers need not import it
+    from analyze.trials.runner import LocalProcessPool  # here: the workers need not import it
 
     list(LocalProcessPool(2).map(beat, [sys.argv[1], sys.argv[1]]))
 """
@@ -91,7 +91,7 @@ RAY_DRIVER = (
     BEAT
     + """
 if __name__ == "__main__":
-    from analyze.ray_executor import RayExecutor
+    from analyze.trials.ray_executor import RayExecutor
 
     list(RayExecutor(num_cpus=2).map(beat, [sys.argv[1], sys.argv[1]]))
 """

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from analyze.__main__ import main
-from analyze.offline_world import (
+from analyze.truth.offline_world import (
     GraspModel,
     GraspRecord,
     OfflineWorld,
@@ -20,7 +20,7 @@ from analyze.offline_world import (
     score,
     simulate_draw,
 )
-from analyze.offline_world import _wrap as wrap
+from analyze.truth.offline_world import _wrap as wrap
 
 
 def _world() -> WorldData:

@@ -835,7 +835,7 @@ budgets = [4]
 @dataclass
 class SweepCase:
     root: Path
-    sweep: object  # analyze.sweep_spec.Sweep
+    sweep: object  # analyze.sweeps.spec.Sweep
     db: Path
     baseline: Disk
     ops: list[Op]
@@ -848,9 +848,9 @@ class SweepCase:
 def sweep_case(tmp_path_factory, coarse_truth) -> SweepCase:
     """A tiny real sweep (2 runs of 4 actions), its runs done; then its results, summary, figure
     and view made again under the shim."""
-    from analyze.sweep import run_sweep
-    from analyze.sweep_spec import load_sweep
-    from analyze.trials import InlineExecutor
+    from analyze.sweeps.spec import load_sweep
+    from analyze.sweeps.sweep import run_sweep
+    from analyze.trials.runner import InlineExecutor
 
     base = tmp_path_factory.mktemp("sweep-power")
     (base / "c.toml").write_text("commit_every = 2\n")
@@ -880,8 +880,8 @@ def _sweep_rows(db: Path) -> int:
 def test_a_power_loss_during_a_sweep_keeps_every_results_part(sweep_case, full):
     """Each crash tree: every results part there is whole (the one the sweep made), the view
     reads them, and the sweep run again ends with the uninterrupted results, part for part."""
-    from analyze.sweep import run_sweep
-    from analyze.trials import InlineExecutor
+    from analyze.sweeps.sweep import run_sweep
+    from analyze.trials.runner import InlineExecutor
 
     case = sweep_case
     results = case.sweep.results_dir.relative_to(case.root).as_posix()
@@ -926,8 +926,8 @@ def test_a_power_loss_during_a_sweep_keeps_every_results_part(sweep_case, full):
 def test_a_stale_results_part_the_sweep_removed_stays_removed(sweep_case, capsys):
     """A part of a run the spec no longer has is removed, and stays removed after a power loss
     once the sweep is done (else it comes back into the view)."""
-    from analyze.sweep import run_sweep
-    from analyze.trials import InlineExecutor
+    from analyze.sweeps.sweep import run_sweep
+    from analyze.trials.runner import InlineExecutor
 
     case = sweep_case
     run_sweep(case.sweep, InlineExecutor(), progress=False, db=case.db)  # whatever a test left

@@ -8,8 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from analyze import ring_belief as rb
-from analyze.belief import BeliefConfig, Library
 from atglab.seeding import Stream, make_rng
 from learn.forward import ModelEdge
 from learn.library import load_model
@@ -26,6 +24,8 @@ from learn.ring import (
     shift,
     slip,
 )
+from use import ring_belief as rb
+from use.belief import BeliefConfig, Library
 
 CFG = BeliefConfig()
 DEG = math.pi / 180
@@ -296,7 +296,7 @@ def test_info_gain_picks_the_telling_theta_and_orbits_alone_tell_the_widths_apar
 
 
 def test_the_test_monitor_aims_where_the_decided_ring_and_the_others_disagree() -> None:
-    from analyze.belief import cusum_update
+    from use.belief import cusum_update
 
     rl = _library({"cube": CUBE, "box": BOX})
     cube, box = rl.lib.objects.index("cube"), rl.lib.objects.index("box")

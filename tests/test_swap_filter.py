@@ -1,4 +1,4 @@
-"""The swap monitor's post-change filters (analyze.swap_filter) on hand-made rings."""
+"""The swap monitor's post-change filters (use.swap_filter) on hand-made rings."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from analyze import ring_belief as rb
-from analyze import swap_filter as sf
-from analyze.belief import BeliefConfig, Library, cusum_update
 from atglab.seeding import Stream, make_rng
 from learn.ring import Ring, slip
+from use import ring_belief as rb
+from use import swap_filter as sf
+from use.belief import BeliefConfig, Library, cusum_update
 
 CFG = BeliefConfig()
 DEG = math.pi / 180

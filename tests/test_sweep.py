@@ -10,9 +10,9 @@ import pytest
 from PIL import Image
 
 from analyze.__main__ import main
-from analyze.sweep import RESULTS_SCHEMA, run_sweep
-from analyze.sweep_spec import SpecError, load_sweep
-from analyze.trials import InlineExecutor, LocalProcessPool
+from analyze.sweeps.spec import SpecError, load_sweep
+from analyze.sweeps.sweep import RESULTS_SCHEMA, run_sweep
+from analyze.trials.runner import InlineExecutor, LocalProcessPool
 
 
 def _spec(tmp_path: Path, text: str) -> Path:
@@ -184,7 +184,7 @@ def test_a_sweep_writes_results_view_and_summary_and_skips_when_done(tiny, inlin
 def test_a_worker_killed_mid_sweep_loses_nothing(name, request, tiny, inline_sweep, die_once):
     if name == "ray":
         request.getfixturevalue("ray_local")
-        from analyze.ray_executor import RayExecutor
+        from analyze.trials.ray_executor import RayExecutor
 
         inner = RayExecutor()
     else:
@@ -206,7 +206,7 @@ def test_the_shipped_example_is_the_40_run_sweep(tmp_path) -> None:
 def test_the_view_reads_every_sweeps_parts_in_analyze_sql(tmp_path, capsys) -> None:
     import pyarrow as pa
 
-    from analyze.sweep import create_view, write_part
+    from analyze.sweeps.sweep import create_view, write_part
 
     row = {f.name: [0 if pa.types.is_integer(f.type) else None] for f in RESULTS_SCHEMA}
     row |= {"sweep": ["a"], "error": [1.5], "converged": [False]}

@@ -12,7 +12,7 @@
   to transitions that still pay.
 
 Both go through `ExperienceLogger`, so each run is a collect run folder; the score is the model
-error of the ATG learned from it (`analyze.error_trace.trace_run`: the run's own log replayed
+error of the ATG learned from it (`analyze.scores.error_trace.trace_run`: the run's own log replayed
 through the learner's model) against the empirical ground truth, and the number of true ORBIT
 edges found. Build the truth first: `python -m analyze ground-truth --actions orbit`.
 Draws come from `atglab.seeding.make_rng(seed, Stream.AGENT)`, as every draw in atg-lab does.
@@ -110,8 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-recording", dest="recording", action="store_false")
     args = parser.parse_args(argv)
 
-    from analyze.error_trace import trace_run
-    from analyze.ground_truth import TruthError, read_truth
+    from analyze.scores.error_trace import trace_run
+    from analyze.truth.ground_truth import TruthError, read_truth
 
     try:
         truth = read_truth(args.truth)

@@ -1,0 +1,1 @@
+"""The paper's evaluation: Table I and the figures."""

@@ -1,0 +1,167 @@
+"""Table I (paper, Results): model error of the proposed learner vs random exploration.
+
+For each checkpoint |A| (actions executed: 50, 100, ..., 500), the model error of every trial's
+ATG against ground truth, mean +/- sample std (ddof = 1) per policy, and Welch's t-test p-value
+(`scipy.stats.ttest_ind(equal_var=False)`) between the two policies. Model error is about ORBIT
+edge means (analyze.scores.model_error), also for runs that could GRASP. Runs that stopped early by
+Algorithm 1 keep their final model at later checkpoints (analyze.scores.error_trace).
+
+`python -m analyze table` runs (or reuses) the trials and writes, under --out:
+- table_i.md: the table as the paper lays it out (|A|, p-value, Proposed, Rand+Memorize);
+- table_i.csv: the same numbers, one row per checkpoint (also dvc's model-error plot);
+- model_error.csv: one row per run and checkpoint (error, ORBIT edges, truth edges found);
+- table_metrics.json: the headline numbers for `dvc metrics` (docs/results.md lists them).
+Exit 0 done; 2 bad input (one line on stderr): missing ground truth, ground truth built without
+the runs' actions, runs mixing action sets, runs that clash with the plan.
+
+Layout: the numbers are computed in analyze/paper/stats.py, written by analyze/paper/outputs.py,
+from the runs analyze/trials/selection.py picks and checks; this module is the command and
+re-exports the rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from analyze.paper.outputs import (
+    BOOTSTRAP,
+    efficiency_ratio,
+    first_match,
+    forward_figure,
+    forward_metrics,
+    metrics,
+    runs_csv,
+    sample_efficiency,
+    stop_metrics,
+    to_csv,
+    to_markdown,
+    write_outputs,
+)
+from analyze.paper.stats import (
+    BASELINE,
+    LABELS,
+    PROPOSED,
+    PolicyErrors,
+    TableError,
+    TableI,
+    TableRow,
+    build_table,
+    checkpoints_for,
+    policy_errors,
+    welch_p,
+)
+from analyze.scores.error_trace import read_run_info
+from analyze.trials import options as cli_options
+from analyze.trials.plan import action_set_name
+
+# The table's parts, re-exported: `from analyze.paper.table import ...` keeps working.
+from analyze.trials.selection import (
+    TruthLike,
+    check_action_sets,
+    check_truth,
+    explicit_runs,
+    forward_queries,
+    read_truth_checked,
+    trace_by_policy,
+)
+from collect.settings import ACTION_SETS, DEFAULT_STEPS
+
+__all__ = [
+    "BASELINE",
+    "BOOTSTRAP",
+    "LABELS",
+    "PROPOSED",
+    "PolicyErrors",
+    "TableError",
+    "TableI",
+    "TableRow",
+    "TruthLike",
+    "add_command",
+    "build_table",
+    "check_action_sets",
+    "check_truth",
+    "checkpoints_for",
+    "efficiency_ratio",
+    "explicit_runs",
+    "first_match",
+    "forward_figure",
+    "forward_metrics",
+    "forward_queries",
+    "metrics",
+    "policy_errors",
+    "read_truth_checked",
+    "runs_csv",
+    "sample_efficiency",
+    "stop_metrics",
+    "to_csv",
+    "to_markdown",
+    "trace_by_policy",
+    "welch_p",
+    "write_outputs",
+]
+
+
+def add_command(subparsers: argparse._SubParsersAction) -> None:
+    """Register `table` with the `python -m analyze` parser."""
+    parser = subparsers.add_parser(
+        "table",
+        help="Table I: model error of imsl vs random (runs or reuses the trials)",
+        description=__doc__.split("\n\n")[0],
+    )
+    cli_options.add_trial_options(parser)
+    cli_options.add_evaluation_options(parser)
+    parser.add_argument(
+        "--actions",
+        type=cli_options.parse_action_set,
+        default=None,
+        help="action set of the runs: orbit (default) or orbit,grasp",
+    )
+    parser.add_argument(
+        "--imsl-steps",
+        type=cli_options.positive_int,
+        default=None,
+        help="budget of the imsl runs (default: --steps); a larger one lets Algorithm 1 stop "
+        "them on its own, the table still reads --steps actions",
+    )
+    cli_options.add_run_dirs_option(
+        parser,
+        "tabulate these runs instead of planning trials (implies "
+        "--reuse-only; policy and action set from their manifests)",
+    )
+    parser.set_defaults(run=_run_command)
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    # Bad input raises an AtgError (TableError, TrialError, TraceError) and an --out that is a
+    # file an OSError: the dispatcher's cli_main makes either one line and exit 2.
+    if args.run_dirs:
+        infos = explicit_runs(args.run_dirs)
+        actions = check_action_sets(infos)
+        if args.actions is not None and args.actions != actions:
+            raise TableError(
+                f"--actions {action_set_name(args.actions)} but the "
+                f"runs use {action_set_name(actions)}"
+            )
+        budgets = sorted({i.steps for i in infos})
+        steps = args.steps or budgets[0]
+    else:
+        actions = args.actions or ACTION_SETS["orbit"]
+        steps = args.steps or DEFAULT_STEPS
+    truth = read_truth_checked(args.truth, actions)  # before any (long) collection
+    if not args.run_dirs:
+        imsl_steps = getattr(args, "imsl_steps", None) or steps
+        if imsl_steps < steps:
+            raise TableError(f"--imsl-steps {imsl_steps} is below --steps {steps}")
+        per_policy = {PROPOSED: imsl_steps, BASELINE: steps}
+        runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), actions, per_policy)
+        infos = [read_run_info(r.run_dir) for r in runs]
+        check_action_sets(infos)  # reused folders could hold anything
+    checkpoints = checkpoints_for(steps, args.every)
+    forward = forward_queries(args.truth, actions)
+    table = build_table(
+        trace_by_policy(infos, truth, forward=forward), checkpoints, actions, len(truth.orbit)
+    )
+    written = write_outputs(table, args.out)
+    print(to_markdown(table))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0

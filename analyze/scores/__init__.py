@@ -1,0 +1,2 @@
+"""Scores of a learned ATG: model error, the forward-model measure, learning curves, rewards
+compared."""

@@ -1,0 +1,1 @@
+"""Sweeps: a grid of runs from a TOML spec, on any executor, into one results table."""

@@ -1,0 +1,1 @@
+"""Using the learned ATGs as forward models: object identification and swap monitoring."""

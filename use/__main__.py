@@ -1,0 +1,31 @@
+"""`python -m use COMMAND ...`: the learned models put to use.
+
+`identify` runs identification episodes on the simulator, `identify-report` draws their figures
+and table, `library-heldout` scores a library's models on runs they never saw. Each command lives
+in its module, which exposes `add_command(subparsers)` as `analyze`'s commands do; bad input is one
+line, `use COMMAND: error: ...`, and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from atglab.errors import cli_main
+from use import heldout, identify, report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m use", description="Put learned ATGs to use: identify objects."
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in (identify, report, heldout):
+        module.add_command(subparsers)
+    args = parser.parse_args(argv)
+    return cli_main(f"use {args.command}", lambda _: args.run(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
