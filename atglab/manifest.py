@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from atglab import durable
 from atglab.errors import AtgError
 
 MANIFEST = "manifest.json"  # the file name, relative to the run folder
@@ -138,9 +139,7 @@ def read_manifest(run_dir: Path) -> Manifest:
 def write_manifest(run_dir: Path, manifest: Manifest) -> None:
     """Write RUN_DIR/manifest.json atomically and durably (temporary name, fsync, rename, fsync
     of the folder: atglab.durable.replace_file)."""
-    from atglab.parts import write_bytes_atomic  # parts imports MANIFEST from here
-
-    write_bytes_atomic(manifest_path(run_dir), manifest.to_json().encode())
+    durable.replace_file(manifest_path(run_dir), manifest.to_json().encode())
 
 
 def file_checksum(path: Path) -> dict[str, Any]:

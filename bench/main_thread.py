@@ -38,8 +38,9 @@ from pathlib import Path
 from typing import Any
 
 from collect import collector
+from collect.checks import load_config
 from collect.collector import RunRequest, SegmentLog, collect_run
-from collect.settings import ACTION_SETS, load_config
+from collect.settings import ACTION_SETS
 from collect.world import World
 from learn import Learner
 from transform import Perception

@@ -16,7 +16,8 @@ from atglab.errors import cli_main, one_line
 from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.views import DEFAULT_RUNS
-from collect.settings import ACTION_SETS, DEFAULT_STEPS, load_config, parse_actions
+from collect.checks import load_config
+from collect.settings import ACTION_SETS, DEFAULT_STEPS, parse_actions
 from learn import POLICIES
 
 MAX_STEPS = 10_000_000  # days of simulation: anything above is a typo, not a budget

@@ -1,4 +1,4 @@
-"""Range checks over a whole CollectConfig, run before anything is built or written.
+"""A `--config FILE` read and range-checked as a whole, before anything is built or written.
 
 The dataclasses check their types (atglab.config_io); this checks the values a run can actually
 use, so `timestep = -0.005` or `camera.width = 100000` is one line naming the field instead of a
@@ -11,9 +11,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
-from atglab.config_io import ConfigError
+from atglab.config_io import ConfigError, from_dict, load_toml
 from collect.settings import CollectConfig
 from learn._rewards import REWARDS
 
@@ -119,3 +120,16 @@ def check_config(config: CollectConfig) -> None:
                 f"world.grasp_low must be below world.grasp_high on every axis; {axis}: "
                 f"{lo!r} >= {hi!r}"
             )
+
+
+def load_config(path: Path | None) -> CollectConfig:
+    """The CollectConfig of a TOML file (the embedded defaults without one), checked."""
+    if path is None:
+        return CollectConfig()
+    data = load_toml(path)
+    try:
+        config = from_dict(CollectConfig, data)
+        check_config(config)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+    return config

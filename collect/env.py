@@ -58,10 +58,10 @@ from atglab.config_io import from_dict
 from atglab.objects import get_object
 from atglab.schemas import SELECTIONS
 from atglab.seeding import Stream, make_rng
-from collect.checks import check_config
+from collect.checks import check_config, load_config
 from collect.driver import StepRows, WorldDriver
 from collect.rollout import Rollout
-from collect.settings import CollectConfig, learner_config, load_config, parse_actions
+from collect.settings import CollectConfig, learner_config, parse_actions
 from collect.world import World
 from learn import Learner, Selection
 

@@ -64,8 +64,9 @@ def _check_tools() -> None:
 
 
 def _fresh_run(folder: Path, steps: int, seed: int) -> Path:
+    from collect.checks import load_config
     from collect.collector import RunRequest, collect_run
-    from collect.settings import ACTION_SETS, load_config
+    from collect.settings import ACTION_SETS
 
     out = folder / f"imsl-orbit-grasp-seed{seed}"
     request = RunRequest(

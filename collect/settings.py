@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from atglab.config_io import ConfigError, from_dict, load_toml
 from collect.config import WorldConfig
 from learn import LearnerConfig
 from transform import PerceptionConfig
@@ -27,20 +25,6 @@ class CollectConfig:
     def __post_init__(self) -> None:
         if self.commit_every < 1:
             raise ValueError(f"commit_every must be >= 1, got {self.commit_every}")
-
-
-def load_config(path: Path | None) -> CollectConfig:
-    if path is None:
-        return CollectConfig()
-    from collect.checks import check_config  # it needs this module's CollectConfig
-
-    data = load_toml(path)
-    try:
-        config = from_dict(CollectConfig, data)
-        check_config(config)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
-    return config
 
 
 def learner_config(config: CollectConfig, policy: str) -> LearnerConfig:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from collect.settings import load_config
+from collect.checks import load_config
 from learn import LearnerConfig
 
 PAPER_CONFIG = Path(__file__).parent / "configs" / "paper.toml"

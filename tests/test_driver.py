@@ -14,7 +14,7 @@ from atglab.parts import read_table
 from atglab.schemas import TABLES
 from collect import StepRows, WorldDriver
 from collect.__main__ import main
-from collect.settings import load_config
+from collect.checks import load_config
 from collect.world import World
 
 SEED = 5

@@ -35,7 +35,8 @@ from atglab.objects import CATALOGUE, CatalogueError, parse_catalogue
 from atglab.parts import TableError, check_part, committed_parts, read_part, write_part
 from atglab.schemas import TABLES
 from atglab.views import refresh_views
-from collect.settings import CollectConfig, load_config
+from collect.checks import load_config
+from collect.settings import CollectConfig
 
 CASE_SECONDS = 10  # a case that takes longer is a hang
 # Cases per input kind in the slow test (10,500 in all) and in the default sample.

@@ -18,10 +18,11 @@ from gymnasium.utils.env_checker import check_env
 import collect
 from atglab.parts import read_table
 from collect.__main__ import main
+from collect.checks import load_config
 from collect.env import ENV_ID, ARCubeEnv
 from collect.logbook import RAW_TABLES, RunError
 from collect.logging_wrapper import ExperienceLogger
-from collect.settings import learner_config, load_config
+from collect.settings import learner_config
 from learn import Learner, replay_run
 
 STEPS = 8

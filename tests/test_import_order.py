@@ -2,7 +2,8 @@
 
 A module may import its own package and any package below it, never one above: the simulator and
 the online loop never depend on the evaluation, and perception never on the learner. Imports inside
-functions count too, so a lazy import cannot hide a cycle. `lab` holds the development studies
+functions count too, so a lazy import cannot hide a cycle; and no two modules import each other
+through any chain (an import circle). `lab` holds the development studies
 (nothing imports it); `bench` and the tests may import anything. No test module imports another
 test module: shared helpers are fixtures in tests/conftest.py.
 """
@@ -78,3 +79,57 @@ def test_the_checker_sees_a_test_module_import(tmp_path: Path) -> None:
     assert found == ["conftest", "tests"]
     local = {p.stem for p in TESTS.glob("*.py")}
     assert "conftest" in local
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every module of the stages and the modules of the stages it imports (anywhere in it)."""
+    modules = {
+        ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): path
+        for package in ORDER
+        for path in (ROOT / package).rglob("*.py")
+    }
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                targets |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                # `from pkg import mod` imports the module pkg.mod when there is one.
+                subs = {f"{node.module}.{alias.name}" for alias in node.names}
+                targets |= (subs & modules.keys()) or {node.module}
+        graph[name] = {t for t in targets if t in modules and t != name}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle through each module that reaches itself (depth-first search)."""
+    found = []
+    for start in sorted(graph):
+        stack = [(start, [start])]
+        seen = set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in sorted(graph[node]):
+                if nxt == start:
+                    found.append(path)
+                    stack.clear()
+                    break
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, [*path, nxt]))
+    return found
+
+
+def test_no_import_circles() -> None:
+    """No module imports, through any chain, a module that imports it back: each module can be
+    read (and loaded) after the ones it uses."""
+    assert _cycles(_module_graph()) == []
+
+
+def test_the_cycle_finder_sees_a_circle() -> None:
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [
+        ["a", "b", "c"],
+        ["b", "c", "a"],
+        ["c", "a", "b"],
+    ]

@@ -40,7 +40,8 @@ from atglab.config_io import ConfigError, load_toml
 from atglab.errors import AtgError
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.seeding import spawn_seeds
-from collect.settings import CollectConfig, load_config
+from collect.checks import load_config
+from collect.settings import CollectConfig
 from learn import POLICIES, REWARDS
 from learn._config import RULES
 

@@ -18,7 +18,8 @@ from analyze.truth.ground_truth import DEFAULT_DIR
 from atglab.argtypes import non_negative_int, positive_int
 from atglab.config_io import ConfigError
 from atglab.views import DEFAULT_RUNS
-from collect.settings import DEFAULT_STEPS, load_config, parse_actions
+from collect.checks import load_config
+from collect.settings import DEFAULT_STEPS, parse_actions
 
 DEFAULT_TRUTH = DEFAULT_DIR  # analyze.truth.ground_truth writes it there
 DEFAULT_OUT = Path("data/results")
