@@ -4,6 +4,10 @@ Every stage package (collect, transform, learn, analyze) may import from here; n
 imports a stage package or the simulator.
 """
 
-from atglab.seeding import Stream, make_rng, spawn_seeds
+from atglab.kernels import pin_blas_kernels
+
+pin_blas_kernels()  # before anything below imports numpy (atglab/kernels.py)
+
+from atglab.seeding import Stream, make_rng, spawn_seeds  # noqa: E402
 
 __all__ = ["Stream", "make_rng", "spawn_seeds"]

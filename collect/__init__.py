@@ -11,6 +11,10 @@ Names load on first use, so `import collect.config` does not pull in MuJoCo, Ope
 
 from __future__ import annotations
 
+import atglab  # noqa: F401  (first: it pins the BLAS kernels before numpy loads)
+
+# isort: split
+
 import importlib
 import os
 from typing import TYPE_CHECKING, Any

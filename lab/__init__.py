@@ -9,3 +9,5 @@ against the runs' poses, docs/objects.md). Every study draws its variants from o
 (`lab.variants.VARIANTS`) and its p-values from `analyze.paper.stats.welch_p`. This package sits
 above every stage: it may import any of them, and nothing in the product imports it.
 """
+
+import atglab  # noqa: F401  (first: it pins the BLAS kernels before numpy loads)

@@ -11,6 +11,10 @@ Public API (everything else is private to the package):
 See docs/learner.md.
 """
 
+import atglab  # noqa: F401  (first: it pins the BLAS kernels before numpy loads)
+
+# isort: split
+
 from learn._config import POLICIES, LearnerConfig, stored_config
 from learn._experience import experience_row
 from learn._learner import Learner

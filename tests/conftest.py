@@ -14,6 +14,8 @@ from typing import Any
 
 import pytest
 
+import atglab  # noqa: F401  (first of the project: it pins the BLAS kernels before numpy loads)
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 TESTS = Path(__file__).resolve().parent

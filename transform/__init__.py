@@ -14,6 +14,10 @@ OpenCV or filterpy.
 
 from __future__ import annotations
 
+import atglab  # noqa: F401  (first: it pins the BLAS kernels before numpy loads)
+
+# isort: split
+
 import importlib
 from typing import TYPE_CHECKING, Any
 

@@ -109,7 +109,12 @@ class RayExecutor:
                 ray.shutdown()
 
     def _init(self, ray) -> None:
-        options = {"include_dashboard": False, "logging_level": logging.WARNING}
+        options: dict = {"include_dashboard": False, "logging_level": logging.WARNING}
+        if (
+            "OPENBLAS_CORETYPE" in os.environ
+        ):  # the workers use the same kernels (atglab/kernels.py)
+            env_vars = {"OPENBLAS_CORETYPE": os.environ["OPENBLAS_CORETYPE"]}
+            options["runtime_env"] = {"env_vars": env_vars}
         if self.address is None:
             # A Ray of our own for this command: it ends with it (ray.shutdown, or with this
             # process if it is killed: Ray's local processes share its fate).
