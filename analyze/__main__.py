@@ -8,7 +8,6 @@ OSError): `cli_main` prints it as `analyze COMMAND: error: <one line>` and exits
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
@@ -18,6 +17,7 @@ from analyze.scores import compare
 from analyze.sweeps import sweep
 from analyze.trials import seeds
 from analyze.truth import ground_truth, objects_report, offline_world
+from atglab.cli import Parser
 from atglab.errors import cli_main
 
 # Each module registers its own subcommand.
@@ -34,13 +34,16 @@ _COMMANDS = (
 )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m analyze", description="Evaluate and query atg-lab runs."
-    )
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m analyze", description="Evaluate and query atg-lab runs.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in _COMMANDS:
         module.add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     return cli_main(f"analyze {args.command}", lambda _: args.run(args))
 

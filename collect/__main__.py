@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from atglab.argtypes import int_in
+from atglab.cli import Parser
 from atglab.errors import cli_main, one_line
 from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
@@ -32,7 +33,7 @@ def _actions(text: str) -> tuple[str, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="python -m collect",
         description="Run one trial of the robot learning the ARcube's Aspect Transition Graph, "
         "logging every interaction to Parquet (and Rerun recordings) under --out.",

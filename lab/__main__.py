@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
+from atglab.cli import Parser
 from atglab.errors import cli_main
 from lab import (
     aspect_survey,
@@ -19,8 +19,8 @@ from lab import (
 )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m lab", description=__doc__.split("\n")[0])
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m lab", description=__doc__.split("\n")[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (
         compare,
@@ -33,6 +33,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         ring_widths,
     ):
         module.add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     return cli_main(f"lab {args.command}", lambda _: args.run(args))
 

@@ -9,19 +9,24 @@ logged reward/value (nothing written).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
+from atglab.cli import Parser
 from atglab.errors import cli_main
 from learn import _run, library
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m learn")
-    subparsers = parser.add_subparsers(dest="command", required=True)
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m learn", description=__doc__.split("\n\n")[0])
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (_run, library):
         module.add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     return cli_main(f"learn {args.command}", lambda _: args.run(args))
 

@@ -5,11 +5,11 @@ Exit 0 on success; 2 with a one-line message on stderr for bad input, writing no
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from atglab.cli import Parser
 from atglab.errors import cli_main
 from transform._offline import derive_tables, existing_outputs, write_tables
 from transform._raw import DeriveError
@@ -19,15 +19,22 @@ def main(argv: list[str] | None = None) -> int:
     return cli_main("transform", _main, argv)
 
 
-def _main(argv: Sequence[str] | None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m transform", description=__doc__)
-    parser.add_argument("run_dir", type=Path, help="data/runs/RUN_ID")
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m transform", description=__doc__)
     parser.add_argument(
-        "--out", type=Path, default=None, help="write the derived tables here instead of RUN_DIR"
+        "run_dir", type=Path, metavar="RUN_DIR", help="the run folder, data/runs/RUN_ID"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="write the derived tables here (default: RUN_DIR)"
     )
     parser.add_argument(
         "--force", action="store_true", help="replace features/aspects tables that already exist"
     )
+    return parser
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     out_dir = args.out or args.run_dir
     if not args.run_dir.is_dir():

@@ -8,21 +8,24 @@ line, `use COMMAND: error: ...`, and exit code 2.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
+from atglab.cli import Parser
 from atglab.errors import cli_main
 from use import heldout, identify, report
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m use", description="Put learned ATGs to use: identify objects."
-    )
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m use", description="Put learned ATGs to use: identify objects.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (identify, report, heldout):
         module.add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     return cli_main(f"use {args.command}", lambda _: args.run(args))
 
