@@ -18,18 +18,11 @@ from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.views import DEFAULT_RUNS
 from collect.checks import load_config
-from collect.settings import ACTION_SETS, DEFAULT_STEPS, parse_actions
+from collect.settings import DEFAULT_STEPS, action_set
 from learn import POLICIES
 
 MAX_STEPS = 10_000_000  # days of simulation: anything above is a typo, not a budget
 MAX_SEED = 2**63 - 1  # stored as int64
-
-
-def _actions(text: str) -> tuple[str, ...]:
-    try:
-        return parse_actions(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,27 +35,27 @@ def build_parser() -> argparse.ArgumentParser:
         "--steps",
         type=int_in(1, MAX_STEPS),
         default=DEFAULT_STEPS,
-        help=f"number of actions to execute (default: {DEFAULT_STEPS})",
+        help="number of actions to execute",
     )
     parser.add_argument(
         "--seed",
         type=int_in(0, MAX_SEED),
         default=0,
-        help="trial seed: cube placement, noise and policy draws (default: 0)",
+        help="trial seed: cube placement, noise and policy draws",
     )
     parser.add_argument(
         "--policy",
         choices=POLICIES,
         default="imsl",
-        help="imsl: the paper's coverage + value refinement (default); "
+        help="imsl: the paper's coverage + value refinement; "
         "random: uniform action type and parameters, memorize",
     )
     parser.add_argument(
         "--actions",
-        type=_actions,
-        default=ACTION_SETS["orbit,grasp"],
-        metavar="{orbit,orbit,grasp}",
-        help="action set: 'orbit' or 'orbit,grasp' (default: orbit,grasp)",
+        type=action_set,
+        default="orbit,grasp",  # parsed by action_set like a given value
+        metavar="{orbit|orbit,grasp}",
+        help="action set: ORBIT only, or ORBIT and GRASP",
     )
     parser.add_argument(
         "--out",
@@ -93,8 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--object",
         default=None,
         metavar="NAME",
-        help=f"catalogue object in front of the robot (default: {DEFAULT_OBJECT}); "
-        "see docs/objects.md",
+        help="catalogue object in front of the robot (default: the config's world.object, "
+        f"{DEFAULT_OBJECT}); see docs/objects.md",
     )
     parser.add_argument(
         "--catalogue",

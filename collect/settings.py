@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from collect.config import WorldConfig
@@ -49,3 +51,16 @@ def parse_actions(text: str) -> tuple[str, ...]:
     if key not in ACTION_SETS:
         raise ValueError(f"unknown action set {text!r}; choose one of: {', '.join(ACTION_SETS)}")
     return ACTION_SETS[key]
+
+
+def action_set(text: str) -> tuple[str, ...]:
+    """`parse_actions` as an argparse type: an unknown set is a usage error naming it."""
+    try:
+        return parse_actions(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def action_set_text(actions: Sequence[str]) -> str:
+    """'orbit' or 'orbit,grasp': an action set as `--actions` spells it."""
+    return ",".join(a.lower() for a in actions)

@@ -344,7 +344,8 @@ def test_identify_help_lists_only_the_products_options_each_with_its_default(cap
          "--actions", "--monitor", "--swap", "--out", "--db", "--no-recording", "--quiet",
          "--help"]
     )  # fmt: skip
-    assert text.count("(default:") == len(options) - 1  # all but --help
+    # All but --help and the on/off flags --swap, --no-recording and --quiet.
+    assert text.count("(default:") == len(options) - 4
 
 
 @pytest.mark.slow

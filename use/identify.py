@@ -1,4 +1,4 @@
-"""`python -m use identify`: which catalogue object is in front of the robot? (design §6)
+"""`python -m use identify`: which catalogue object is in front of the robot? (docs/objects.md)
 
 Each episode places a hidden object (seeded) in front of the robot and runs the real simulator
 and perception. Every object keeps its own filter (use.ring_belief): over the robot's
@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from atglab.errors import AtgError, one_line
+from atglab.cli import add_options, from_args, option
+from atglab.errors import AtgError
 from atglab.objects import get_object
 from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
@@ -44,7 +45,7 @@ from atglab.version import code_version
 from atglab.views import DEFAULT_DB, add_views, sql_literal
 from collect import WorldDriver
 from collect.config import WorldConfig
-from collect.settings import parse_actions
+from collect.settings import action_set, action_set_text
 from collect.world import World
 from learn.library import DEFAULT_LIBRARY, load_library
 from use import ring_belief, swap_filter
@@ -95,16 +96,26 @@ TRACE = pa.schema(
 
 @dataclass(frozen=True)
 class IdentifyConfig:
-    policy: str = "infogain"
-    budget: int = 12  # identification actions at most (RELEASE included)
-    threshold: float = 0.95
-    actions: tuple[str, ...] = ("ORBIT", "GRASP")
+    """An identification: the `option` fields are the flags of `python -m use identify`."""
+
+    policy: str = option(
+        "infogain", "expected information gain, or the random baseline", choices=POLICIES
+    )
+    budget: int = option(12, "identification actions at most (RELEASE included)")
+    threshold: float = option(0.95, "object probability that decides")
+    actions: tuple[str, ...] = option(
+        ("ORBIT", "GRASP"),
+        "action set: ORBIT only, or ORBIT and GRASP",
+        type=action_set,
+        text=action_set_text,
+        metavar="{orbit|orbit,grasp}",
+    )
     # thetas evenly over [-pi, pi): 72 (5 deg), so the bearing filter can aim an ORBIT at a
     # boundary a few degrees wide (on root seed 0, 0.94 against 0.78 with 16; docs/objects.md)
     orbit_candidates: int = 72
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
-    monitor: int = 0  # actions after the decision, watched for a swap
-    swap: bool = False
+    monitor: int = option(0, "actions watched for a swap after deciding")
+    swap: bool = option(False, "swap the object at the decision (needs --monitor >= 1)")
     # The CUSUM log-likelihood ratio against the decided object (use.belief.cusum_update)
     # that flags a swap: that object explains the transitions since the decision e^4 ~ 55 times
     # better. Chosen on root seed 0's episodes with and without swaps (docs/objects.md).
@@ -461,89 +472,38 @@ def refresh_identify_views(db_path: Path, root: Path) -> None:
 
 
 def add_command(subparsers) -> None:
-    defaults = IdentifyConfig()
     parser = subparsers.add_parser(
         "identify",
         help="identify hidden objects with the learned ATGs (belief space, info gain)",
         description=__doc__.split("\n")[0],
     )
     parser.add_argument(
-        "--models",
-        type=Path,
-        default=DEFAULT_LIBRARY,
-        help=f"the library (default: {DEFAULT_LIBRARY})",
+        "--models", type=Path, default=DEFAULT_LIBRARY, help="the library (python -m learn library)"
     )
     parser.add_argument(
         "--objects", nargs="+", default=None, help="objects to identify among (default: all)"
     )
-    parser.add_argument("--episodes", type=int, default=10, help="episodes (default: 10)")
-    parser.add_argument(
-        "--policy",
-        choices=POLICIES,
-        default=defaults.policy,
-        help=f"expected information gain, or the random baseline (default: {defaults.policy})",
-    )
-    parser.add_argument(
-        "--seed", type=int, default=0, help="root seed of the episode plan (default: 0)"
-    )
-    parser.add_argument(
-        "--budget",
-        type=int,
-        default=defaults.budget,
-        help=f"identification actions at most (default: {defaults.budget})",
-    )
-    parser.add_argument(
-        "--threshold",
-        type=float,
-        default=defaults.threshold,
-        help=f"object probability that decides (default: {defaults.threshold})",
-    )
-    actions = ",".join(a.lower() for a in defaults.actions)
-    parser.add_argument(
-        "--actions", default=actions, help=f"orbit or orbit,grasp (default: {actions})"
-    )
-    parser.add_argument(
-        "--monitor",
-        type=int,
-        default=defaults.monitor,
-        help=f"actions watched for a swap after deciding (default: {defaults.monitor})",
-    )
-    parser.add_argument(
-        "--swap", action="store_true", help="swap the object at the decision (default: off)"
-    )
+    parser.add_argument("--episodes", type=int, default=10, help="episodes")
+    parser.add_argument("--seed", type=int, default=0, help="root seed of the episode plan")
+    add_options(parser, IdentifyConfig)
     parser.add_argument(
         "--out", type=Path, default=None, help=f"output folder (default: {DEFAULT_ROOT}/POLICY)"
     )
     parser.add_argument(
-        "--db",
-        type=Path,
-        default=DEFAULT_DB,
-        help=f"DuckDB file for the views (default: {DEFAULT_DB})",
+        "--db", type=Path, default=DEFAULT_DB, help="DuckDB file for the identify_* views"
     )
     parser.add_argument(
         "--no-recording",
         dest="recording",
         action="store_false",
-        help="skip the Rerun recordings (default: one per episode)",
+        help="skip the Rerun recordings (one per episode)",
     )
-    parser.add_argument(
-        "--quiet", action="store_true", help="no ring notes or episode lines (default: off)"
-    )
+    parser.add_argument("--quiet", action="store_true", help="no ring notes or episode lines")
     parser.set_defaults(run=_run)
 
 
 def _run(args) -> int:
-    try:
-        cfg = IdentifyConfig(
-            policy=args.policy,
-            budget=args.budget,
-            threshold=args.threshold,
-            actions=parse_actions(args.actions),
-            monitor=args.monitor,
-            swap=args.swap,
-        )
-    except ValueError as exc:
-        raise AtgError(one_line(exc)) from None
+    cfg = from_args(IdentifyConfig, args)
     if args.episodes < 1 or args.seed < 0:
         raise AtgError("--episodes must be >= 1 and --seed >= 0")
     # A LibraryError or CatalogueError is an AtgError: the dispatcher makes it one line, exit 2.

@@ -14,22 +14,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from analyze.scores.error_trace import RunInfo, TraceError, read_run_info
+from atglab.argtypes import non_negative_int, positive_int
+from atglab.cli import option
 from atglab.config_io import to_dict
 from atglab.errors import AtgError
 from atglab.manifest import manifest_path
 from atglab.seeding import spawn_seeds
-from collect.settings import ACTION_SETS, CollectConfig
+from collect.settings import ACTION_SETS, CollectConfig, action_set_text
 from learn import POLICIES
 
 
 @dataclass(frozen=True)
 class TrialDefaults:
-    """The defaults of a set of trials: what `table`, `figures` and `seeds` use unless told."""
+    """A set of trials: what `table`, `figures` and `seeds` use unless their flags say."""
 
-    trials: int = 5  # trials per policy
-    root_seed: int = 0
-    prefix: str = "trial"  # run folders RUNS/PREFIX-POLICY-ACTIONS-tK
-    every: int = 50  # checkpoint spacing in actions (Table I's rows)
+    trials: int = option(5, "trials per policy", type=positive_int)
+    root_seed: int = option(0, "root seed; trial k's seed is its k-th child", type=non_negative_int)
+    prefix: str = option("trial", "run folder prefix: RUNS/PREFIX-POLICY-ACTIONS-tK")
+    every: int = option(50, "checkpoint spacing in actions (Table I's rows)", type=positive_int)
 
 
 TRIALS = TrialDefaults()
@@ -93,9 +95,7 @@ def actions_slug(actions: Sequence[str]) -> str:
     return "-".join(a.lower() for a in actions)
 
 
-def action_set_name(actions: Sequence[str]) -> str:
-    """'orbit' or 'orbit,grasp': the action set as `--actions` spells it."""
-    return ",".join(a.lower() for a in actions)
+action_set_name = action_set_text  # 'orbit' or 'orbit,grasp', as `--actions` spells it
 
 
 def run_name(prefix: str, policy: str, actions: Sequence[str], trial: int) -> str:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from analyze.trials.plan import TRIALS
-from atglab.argtypes import non_negative_int, positive_int
+from analyze.trials.plan import TrialDefaults
+from atglab import cli
 from atglab.seeding import spawn_seeds
 
 
@@ -30,8 +30,7 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         description="Print the per-trial seeds that `table` and `figures` derive from "
         "--root-seed, as the params.yaml entries the dvc pipeline reads.",
     )
-    parser.add_argument("--root-seed", type=non_negative_int, default=TRIALS.root_seed)
-    parser.add_argument("--trials", type=positive_int, default=TRIALS.trials)
+    cli.add_options(parser, TrialDefaults, only=("root_seed", "trials"))
     parser.set_defaults(run=_run_seeds)
 
 

@@ -1,4 +1,4 @@
-"""The empirical ground-truth ATG (paper, Results; design §5).
+"""The empirical ground-truth ATG (paper, Results), which learned ATGs are scored against.
 
 ORBIT: the robot (noise off) circles the cube in small steps, perceiving the aspect at every
 viewing angle phi through the collector's own perception; this gives the aspect regions around
@@ -27,6 +27,7 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from atglab.angles import circular_difference, circular_mean, wrap_scalar
+from atglab.cli import add_options, from_args, option
 from atglab.errors import AtgError, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
@@ -520,24 +521,30 @@ def build(
 
 @dataclass(frozen=True)
 class BuildDefaults:
-    """What `python -m analyze ground-truth` builds unless told otherwise."""
+    """What `python -m analyze ground-truth` builds: its flags, and their defaults."""
 
-    actions: str = "orbit,grasp"
-    seed: int = 0  # the world seed: the cube's placement
-    step_deg: float = 2.0  # angular step of the aspect map
-    validate: int = 100  # (start, theta) pairs executed for real to check the map
-    grasp_grid: str = "3,3,3"  # rho grid points per axis x,y,z
-    grasp_starts: int = 3  # start poses per aspect region for GRASP
-    # Refine the grasp grid where outcomes change, down to this many degrees of start angle
-    # (0: the regular grid only) and these steps of rho (x, y, z, m). Off by default: a refined
-    # build took more than 21 CPU-minutes (the regular grid ~2.5) and its agreement with the
-    # simulator is not measured yet (docs/learner.md, the offline world).
-    grasp_refine_deg: float = 0.0
-    grasp_refine_rho: str = "0.0125,0.0125,0.01"
+    actions: str = option("orbit,grasp", "orbit or orbit,grasp", metavar="{orbit|orbit,grasp}")
+    seed: int = option(0, "world seed (cube placement)")
+    step_deg: float = option(2.0, "angular step of the aspect map in degrees")
+    validate: int = option(100, "(start, theta) pairs executed for real to check the map")
+    grasp_grid: str = option("3,3,3", "rho grid points per axis x,y,z")
+    grasp_starts: int = option(
+        3, "start poses per aspect region for GRASP: its centre and +/- a third of its width"
+    )
+    # Off by default: a refined build took more than 21 CPU-minutes (the regular grid ~2.5) and
+    # its agreement with the simulator is not measured yet (docs/learner.md, the offline world).
+    grasp_refine_deg: float = option(
+        0.0,
+        "refine the grasp grid where outcomes change: start angles down to this many degrees "
+        "apart, 0 = the regular grid only",
+        flag="--refine-deg",
+    )
+    grasp_refine_rho: str = option(
+        "0.0125,0.0125,0.01", "... and rho down to these steps x,y,z in m", flag="--refine-rho"
+    )
 
 
 def add_command(subparsers) -> None:
-    d = BuildDefaults()
     parser = subparsers.add_parser(
         "ground-truth",
         help="build the empirical ground-truth ATG",
@@ -551,67 +558,27 @@ def add_command(subparsers) -> None:
         "other than the ARcube)",
     )
     parser.add_argument(
-        "--object",
-        default=DEFAULT_OBJECT,
-        help=f"catalogue object to build the truth of (default: {DEFAULT_OBJECT})",
+        "--object", default=DEFAULT_OBJECT, help="catalogue object to build the truth of"
     )
-    parser.add_argument(
-        "--actions", default=d.actions, help=f"orbit or orbit,grasp (default: {d.actions})"
-    )
-    parser.add_argument("--seed", type=int, default=d.seed, help="world seed (cube placement)")
-    parser.add_argument(
-        "--step-deg",
-        type=float,
-        default=d.step_deg,
-        help=f"angular step of the aspect map (default: {d.step_deg:g})",
-    )
-    parser.add_argument(
-        "--validate",
-        type=int,
-        default=d.validate,
-        help="(start, theta) pairs executed for real to check the map",
-    )
-    parser.add_argument(
-        "--grasp-grid",
-        default=d.grasp_grid,
-        help=f"rho grid points per axis x,y,z (default: {d.grasp_grid})",
-    )
-    parser.add_argument(
-        "--grasp-starts",
-        type=int,
-        default=d.grasp_starts,
-        help="start poses per aspect region for GRASP: its centre and +/- a third "
-        f"of its width (default: {d.grasp_starts})",
-    )
-    parser.add_argument(
-        "--refine-deg",
-        type=float,
-        default=d.grasp_refine_deg,
-        help="refine the grasp grid where outcomes change: start angles down to this many "
-        f"degrees apart, 0 = the regular grid only (default: {d.grasp_refine_deg:g})",
-    )
-    parser.add_argument(
-        "--refine-rho",
-        default=d.grasp_refine_rho,
-        help=f"... and rho down to these steps x,y,z in m (default: {d.grasp_refine_rho})",
-    )
-    parser.add_argument("--quiet", action="store_true")
+    add_options(parser, BuildDefaults)
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(run=_run)
 
 
 def _run(args) -> int:
+    d = from_args(BuildDefaults, args)
     try:
-        actions = parse_actions(args.actions)
-        grid = tuple(int(v) for v in args.grasp_grid.split(","))
+        actions = parse_actions(d.actions)
+        grid = tuple(int(v) for v in d.grasp_grid.split(","))
         if len(grid) != 3 or min(grid) < 1:
-            raise ValueError(f"--grasp-grid needs three counts >= 1, got {args.grasp_grid!r}")
-        if not 0.1 <= args.step_deg <= 30 or args.seed < 0 or args.validate < 0:
+            raise ValueError(f"--grasp-grid needs three counts >= 1, got {d.grasp_grid!r}")
+        if not 0.1 <= d.step_deg <= 30 or d.seed < 0 or d.validate < 0:
             raise ValueError("--step-deg must be in [0.1, 30], --seed and --validate >= 0")
-        refine_rho = tuple(float(v) for v in args.refine_rho.split(","))
+        refine_rho = tuple(float(v) for v in d.grasp_refine_rho.split(","))
         if len(refine_rho) != 3 or not all(math.isfinite(v) and v > 0 for v in refine_rho):
-            raise ValueError(f"--refine-rho needs three steps > 0 in m, got {args.refine_rho!r}")
-        if not (args.refine_deg == 0 or 0.1 <= args.refine_deg <= 30):
-            raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {args.refine_deg}")
+            raise ValueError(f"--refine-rho needs three steps > 0 in m, got {d.grasp_refine_rho!r}")
+        if not (d.grasp_refine_deg == 0 or 0.1 <= d.grasp_refine_deg <= 30):
+            raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {d.grasp_refine_deg}")
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None
     get_object(args.object)  # a CatalogueError is an AtgError: one line, exit 2
@@ -619,14 +586,14 @@ def _run(args) -> int:
     summary = build(
         out,
         actions,
-        args.seed,
-        args.step_deg,
-        args.validate,
+        d.seed,
+        d.step_deg,
+        d.validate,
         grid,
-        args.grasp_starts,
+        d.grasp_starts,
         not args.quiet,
         args.object,
-        Refinement(args.refine_deg, (refine_rho[0], refine_rho[1], refine_rho[2])),
+        Refinement(d.grasp_refine_deg, (refine_rho[0], refine_rho[1], refine_rho[2])),
     )
     print(json.dumps(summary, indent=2))
     return 0
