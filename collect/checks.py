@@ -126,7 +126,11 @@ def load_config(path: Path | None) -> CollectConfig:
     """The CollectConfig of a TOML file (the embedded defaults without one), checked."""
     if path is None:
         return CollectConfig()
-    data = load_toml(path)
+    return config_from_data(load_toml(path), path)
+
+
+def config_from_data(data: dict[str, Any], path: Path) -> CollectConfig:
+    """The CollectConfig of the tables of the TOML file `path`, checked."""
     try:
         config = from_dict(CollectConfig, data)
         check_config(config)

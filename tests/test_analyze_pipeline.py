@@ -149,7 +149,6 @@ def test_explicit_runs_of_mixed_action_sets_are_refused(world, capsys) -> None:
         main(
             [
                 "table",
-                "--run-dirs",
                 *dirs,
                 "--truth",
                 str(world["truth"]),
@@ -166,7 +165,6 @@ def test_explicit_runs_of_mixed_action_sets_are_refused(world, capsys) -> None:
         main(
             [
                 "table",
-                "--run-dirs",
                 *dirs[:2],
                 "--truth",
                 str(world["truth"]),

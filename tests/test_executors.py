@@ -25,6 +25,7 @@ from analyze.trials.runner import (
     run_trial_task,
     run_trials,
 )
+from atglab.config_io import ConfigError
 from atglab.parts import list_parts, read_table
 from atglab.version import code_version
 from collect.settings import CollectConfig
@@ -144,11 +145,11 @@ def test_ray_executor_keeps_order_and_raises_the_task_error(ray_local) -> None:
 
 def test_ray_missing_is_one_line_naming_the_extra(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails, as without the extra
-    args = _args(executor="ray")
+    args = _args(kind="ray")
     with pytest.raises(TrialError, match=r'pip install -e "\.\[cluster\]"'):
         cli_options.executor_from_args(args)
     with pytest.raises(TrialError, match="--address .* needs --executor ray"):
-        cli_options.executor_from_args(_args(executor="local", address="auto"))
+        cli_options.executor_from_args(_args(kind="local", address="auto"))
 
 
 def test_object_store_run_roots_are_refused_with_one_line() -> None:
@@ -162,5 +163,19 @@ def test_object_store_run_roots_are_refused_with_one_line() -> None:
 def _args(**given):
     import argparse
 
-    defaults = {"executor": "local", "address": None, "workers": 2, "cpus_per_task": 1.0}
+    defaults = {"kind": "local", "address": None, "workers": 2, "cpus_per_task": 1.0}
     return argparse.Namespace(**(defaults | given))
+
+
+def test_table_and_figures_take_the_executor_from_their_config_file(tmp_path) -> None:
+    path = tmp_path / "trials.toml"
+    path.write_text('commit_every = 10\n[executor]\nkind = "ray"\naddress = "auto"\n')
+    config, settings = cli_options.load_trial_config(path)
+    assert settings == cli_options.ExecutorSettings(kind="ray", address="auto")
+    assert config.commit_every == 10  # the rest is the runs' collect config, without [executor]
+    path.write_text('[executor]\nkind = "slurm"\n')
+    with pytest.raises(ConfigError, match=r"trials.toml: executor: kind must be one of local"):
+        cli_options.load_trial_config(path)
+    path.write_text("[executor]\nworkers = 2\n")
+    with pytest.raises(ConfigError, match="unknown config field 'executor.workers'"):
+        cli_options.load_trial_config(path)

@@ -30,6 +30,7 @@ from analyze.scores.error_trace import EdgeKey, RunTrace, TraceError, read_run_i
 from analyze.trials import options as cli_options
 from analyze.trials.plan import action_set_name
 from analyze.trials.selection import TruthLike, explicit_runs, read_truth_checked, trace_by_policy
+from atglab.argtypes import non_negative_int
 from collect.settings import ACTION_SETS, DEFAULT_STEPS
 
 FILES = {
@@ -292,9 +293,9 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     cli_options.add_evaluation_options(parser)
     parser.add_argument(
         "--heatmap-trial",
-        type=cli_options.non_negative_int,
+        type=non_negative_int,
         default=0,
-        help="which imsl ORBIT trial Fig. 2 shows (default: 0)",
+        help="which imsl ORBIT trial Fig. 2 shows",
     )
     cli_options.add_run_dirs_option(
         parser,

@@ -64,7 +64,8 @@ from analyze.trials.selection import (
     read_truth_checked,
     trace_by_policy,
 )
-from collect.settings import ACTION_SETS, DEFAULT_STEPS
+from atglab.argtypes import positive_int
+from collect.settings import ACTION_SETS, DEFAULT_STEPS, action_set
 
 __all__ = [
     "BASELINE",
@@ -112,21 +113,22 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     cli_options.add_evaluation_options(parser)
     parser.add_argument(
         "--actions",
-        type=cli_options.parse_action_set,
+        type=action_set,
         default=None,
-        help="action set of the runs: orbit (default) or orbit,grasp",
+        metavar="{orbit|orbit,grasp}",
+        help="action set of the runs (default: orbit, or the one of the RUN_DIRs)",
     )
     parser.add_argument(
         "--imsl-steps",
-        type=cli_options.positive_int,
+        type=positive_int,
         default=None,
         help="budget of the imsl runs (default: --steps); a larger one lets Algorithm 1 stop "
         "them on its own, the table still reads --steps actions",
     )
     cli_options.add_run_dirs_option(
         parser,
-        "tabulate these runs instead of planning trials (implies "
-        "--reuse-only; policy and action set from their manifests)",
+        "tabulate these runs instead of planning trials (implies --reuse-only; policy and "
+        "action set from their manifests)",
     )
     parser.set_defaults(run=_run_command)
 

@@ -296,10 +296,10 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         "--sweeps",
         type=Path,
         default=DEFAULT_SWEEPS,
-        help=f"folder of sweep folders (default: {DEFAULT_SWEEPS})",
+        help="folder of sweep folders",
     )
     parser.add_argument(
-        "--db", type=Path, default=DEFAULT_DB, help=f"DuckDB database (default: {DEFAULT_DB})"
+        "--db", type=Path, default=DEFAULT_DB, help="DuckDB database for the sweep_results view"
     )
     parser.add_argument(
         "--force", action="store_true", help="overwrite run folders that differ from the plan"
