@@ -193,8 +193,12 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         help="run SQL over every run's tables",
         description="Refresh the views of the DuckDB database, then print the result of SQL.",
     )
-    parser.add_argument("sql", help='e.g. "SELECT run_id, count(*) FROM experiences GROUP BY 1"')
-    parser.add_argument("--db", type=Path, default=DEFAULT_DB, help="database file")
+    parser.add_argument(
+        "sql",
+        metavar="SQL",
+        help='a read-only query, e.g. "SELECT run_id, count(*) FROM experiences GROUP BY 1"',
+    )
+    parser.add_argument("--db", type=Path, default=DEFAULT_DB, help="DuckDB database file")
     parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS, help="folder of run folders")
     parser.add_argument(
         "--max-rows", type=non_negative_int, default=50, help="rows to print at most (>= 0)"
@@ -203,7 +207,7 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         "--timeout",
         type=positive_float,
         default=DEFAULT_TIMEOUT,
-        help=f"seconds a query may run before it is interrupted (default {DEFAULT_TIMEOUT:g})",
+        help="seconds a query may run before it is interrupted",
     )
     parser.set_defaults(run=_run_command)
 

@@ -117,10 +117,21 @@ def add_command(subparsers) -> None:
     parser = subparsers.add_parser(
         "compare", help="the default learner vs the paper's vs random on the geometric stand-in"
     )
-    parser.add_argument("--steps", type=positive_int, nargs="+", default=[100, 300])
-    parser.add_argument("--seeds", type=positive_int, default=5)
     parser.add_argument(
-        "--reward", default=None, choices=list(REWARDS), help="one reward for all variants"
+        "--steps",
+        type=positive_int,
+        nargs="+",
+        default=[100, 300],
+        help="checkpoints in actions: the model error after each",
+    )
+    parser.add_argument(
+        "--seeds", type=positive_int, default=5, help="seeds per variant: 0 .. SEEDS-1"
+    )
+    parser.add_argument(
+        "--reward",
+        default=None,
+        choices=list(REWARDS),
+        help="one reward for all variants (default: each variant's own)",
     )
     parser.set_defaults(run=lambda args: main(args.steps, args.seeds, args.reward))
 

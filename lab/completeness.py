@@ -49,9 +49,13 @@ def add_command(subparsers) -> None:
         help="true transitions runs found within a budget",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("run_dirs", nargs="+", type=Path, help="run folders (experiences)")
-    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--steps", type=int, default=400, help="budget in actions (default 400)")
+    parser.add_argument(
+        "run_dirs", nargs="+", type=Path, metavar="RUN_DIR", help="run folders (their experiences)"
+    )
+    parser.add_argument(
+        "--truth", type=Path, default=DEFAULT_DIR, help="ground-truth folder (analyze ground-truth)"
+    )
+    parser.add_argument("--steps", type=int, default=400, help="budget in actions")
     parser.add_argument("--csv", type=Path, help="write one row per run here")
     parser.set_defaults(run=_main)
 

@@ -192,9 +192,18 @@ def add_command(subparsers) -> None:
         help="what limits the forward model: designs and estimators on the offline world",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--seeds", type=int, default=16)
-    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--out", type=Path, default=Path("data/results/forward_limits.md"))
+    parser.add_argument(
+        "--seeds", type=int, default=16, help="offline-world seeds 0 .. SEEDS-1, means over them"
+    )
+    parser.add_argument(
+        "--truth", type=Path, default=DEFAULT_DIR, help="ground-truth folder (analyze ground-truth)"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("data/results/forward_limits.md"),
+        help="the Markdown table",
+    )
     parser.set_defaults(run=_main)
 
 

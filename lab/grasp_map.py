@@ -114,18 +114,18 @@ def add_command(subparsers) -> None:
         type=float,
         nargs="+",
         default=[0, 5, 10, 12, 15, 20, 25, 30, 35, 40, 42, 43, 44, 45],
-        help="view angles off face-on, degrees (default: 0 ... 45)",
+        help="view angles off face-on, degrees",
     )
     parser.add_argument(
         "--xs",
         type=float,
         nargs="+",
         default=[-0.06, -0.03, -0.015, -0.01, -0.005, 0.0, 0.005, 0.01, 0.015, 0.03, 0.06],
-        help="rho x values, m (default: -0.06 ... 0.06)",
+        help="rho x values, m",
     )
-    parser.add_argument("--y", type=float, default=0.0, help="rho y, m (default: 0)")
-    parser.add_argument("--z", type=float, default=0.0, help="rho z, m (default: 0)")
-    parser.add_argument("--seed", type=int, default=0, help="world seed (default: 0)")
+    parser.add_argument("--y", type=float, default=0.0, help="rho y, m")
+    parser.add_argument("--z", type=float, default=0.0, help="rho z, m")
+    parser.add_argument("--seed", type=int, default=0, help="world seed")
     parser.set_defaults(run=_run)
     tries = subparsers.add_parser(
         "grasp-tries",

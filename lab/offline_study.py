@@ -268,10 +268,16 @@ def add_command(subparsers) -> None:
         help="the learner variants on the offline world",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--seeds", type=int, default=100)
-    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--out", type=Path, default=Path("data/results/offline_rules.md"))
-    parser.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    parser.add_argument(
+        "--seeds", type=int, default=100, help="seeds per variant: FIRST_SEED .. + SEEDS-1"
+    )
+    parser.add_argument(
+        "--truth", type=Path, default=DEFAULT_DIR, help="ground-truth folder (analyze ground-truth)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("data/results/offline_rules.md"), help="the Markdown table"
+    )
+    parser.add_argument("--first-seed", type=int, default=0, help="first seed")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--no-grasp", action="store_true", help="ORBIT only")
     group.add_argument("--no-orbit", action="store_true", help="ORBIT+GRASP only")
@@ -282,19 +288,18 @@ def add_command(subparsers) -> None:
         help="variants of lab.variants to run, the first the baseline "
         f"(default: {', '.join(VARIANTS)})",
     )
-    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--workers", type=int, default=1, help="processes")
     parser.add_argument(
         "--grasp-world",
         choices=GRASP_WORLDS,
         default="angle",
-        help="how the offline world decides a GRASP (analyze.truth.offline_world; default angle)",
+        help="how the offline world decides a GRASP (analyze.truth.offline_world)",
     )
     parser.add_argument(
         "--predictive",
         choices=PREDICTIVES,
         default="plugin",
-        help="edge density of the scored forward model (analyze.scores.forward_model; "
-        "default plugin)",
+        help="edge density of the scored forward model (analyze.scores.forward_model)",
     )
     parser.set_defaults(run=_main)
 

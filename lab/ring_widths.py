@@ -270,7 +270,9 @@ def add_command(subparsers) -> None:
         help="the aspect rings' arc widths against the widths the runs' poses give",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    parser.add_argument(
+        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="runs with their poses tables"
+    )
     parser.add_argument("--models", type=Path, required=True, help="the library folder")
     parser.add_argument(
         "--out", type=Path, default=None, help="also write the table here (and FILE.csv beside)"

@@ -57,13 +57,21 @@ def add_command(subparsers) -> None:
         help="the default learner vs the paper's vs random on the simulator",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--checkpoints", default="100,300")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS)
-    parser.add_argument("--out", type=Path, default=Path("data/results/rules.md"))
+    parser.add_argument("--seeds", type=int, default=3, help="seeds per variant: 1 .. SEEDS")
+    parser.add_argument("--steps", type=int, default=300, help="actions per run")
+    parser.add_argument(
+        "--checkpoints", default="100,300", help="comma-separated action counts to score at"
+    )
+    parser.add_argument("--workers", type=int, default=2, help="runs at once")
+    parser.add_argument(
+        "--truth", type=Path, default=DEFAULT_DIR, help="ground-truth folder (analyze ground-truth)"
+    )
+    parser.add_argument(
+        "--runs", type=Path, default=DEFAULT_RUNS, help="folder of run folders (reused if complete)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("data/results/rules.md"), help="the Markdown table"
+    )
     parser.set_defaults(run=_main)
 
 

@@ -88,9 +88,21 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "replay", help="rebuild the ATG and value trace from RUN_DIR/experiences"
     )
-    parser.add_argument("run_dir", type=Path)
-    parser.add_argument("--reward", required=True, choices=list(REWARDS))
-    parser.add_argument("--config", type=Path, help="learner config JSON (default: manifest.json)")
+    parser.add_argument(
+        "run_dir", type=Path, metavar="RUN_DIR", help="the run folder, data/runs/RUN_ID"
+    )
+    parser.add_argument(
+        "--reward",
+        required=True,
+        choices=list(REWARDS),
+        help="the reward the values are replayed with (docs/learner.md); the run's own "
+        "reproduces its log",
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        help="learner config JSON (default: the one the run stored in its manifest.json)",
+    )
     parser.add_argument(
         "--check", action="store_true", help="fail unless the logged reward/value are reproduced"
     )

@@ -409,12 +409,18 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         help="each object's learned ATG (pooled over its runs) as its forward model, with "
         "provenance",
     )
-    parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    parser.add_argument(
+        "run_dirs",
+        type=Path,
+        nargs="+",
+        metavar="RUN_DIR",
+        help="run folders with their replayed ATG (learn replay); runs of one object pool",
+    )
     parser.add_argument(
         "--out",
         type=Path,
         default=DEFAULT_LIBRARY,
-        help=f"library folder (default: {DEFAULT_LIBRARY})",
+        help="library folder: one subfolder per object",
     )
     parser.add_argument(
         "--budget",

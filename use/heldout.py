@@ -92,12 +92,18 @@ def add_command(subparsers) -> None:
         help="mean log-likelihood of held-out runs' transitions under each library model",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    parser.add_argument(
+        "run_dirs",
+        type=Path,
+        nargs="+",
+        metavar="RUN_DIR",
+        help="run folders the library's models never saw (their experiences are scored)",
+    )
     parser.add_argument(
         "--models",
         type=Path,
         default=DEFAULT_LIBRARY,
-        help=f"the library (default: {DEFAULT_LIBRARY})",
+        help="the library (python -m learn library)",
     )
     parser.set_defaults(run=_run)
 

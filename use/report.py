@@ -149,9 +149,21 @@ def add_command(subparsers) -> None:
         help="confusion matrices, accuracy vs actions and a table from identification folders",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--root", type=Path, default=DEFAULT_ROOT)
-    parser.add_argument("--folders", nargs="+", default=None, help="default: every folder")
-    parser.add_argument("--out", type=Path, default=Path("docs/img/identify"))
+    parser.add_argument(
+        "--root", type=Path, default=DEFAULT_ROOT, help="folder of identification folders"
+    )
+    parser.add_argument(
+        "--folders",
+        nargs="+",
+        default=None,
+        help="identification folders under --root to report (default: every folder)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("docs/img/identify"),
+        help="folder for the figures and identify.md",
+    )
     parser.set_defaults(run=_run)
 
 

@@ -169,11 +169,13 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         help="replay one run under several rewards and compare values and stops",
         description=__doc__.split("\n\n")[0],
     )
-    parser.add_argument("run_dir", type=Path, help="data/runs/RUN_ID")
+    parser.add_argument(
+        "run_dir", type=Path, metavar="RUN_DIR", help="the run folder, data/runs/RUN_ID"
+    )
     parser.add_argument(
         "--rewards",
         default=",".join(REWARDS),
-        help=f"comma-separated reward names (default: {','.join(REWARDS)})",
+        help="comma-separated reward names",
     )
     parser.add_argument(
         "--csv",

@@ -112,9 +112,18 @@ def add_command(subparsers) -> None:
         help="every object's ground-truth aspects and transitions side by side",
         description=__doc__.split("\n")[0],
     )
-    parser.add_argument("--root", type=Path, default=DEFAULT_DIR)
-    parser.add_argument("--objects", nargs="+", default=None)
-    parser.add_argument("--out", type=Path, default=Path("docs/img/objects"))
+    parser.add_argument(
+        "--root", type=Path, default=DEFAULT_DIR, help="ground-truth folder (analyze ground-truth)"
+    )
+    parser.add_argument(
+        "--objects",
+        nargs="+",
+        default=None,
+        help="catalogue objects to compare (default: every object with a ground truth)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("docs/img/objects"), help="folder for the figure"
+    )
     parser.set_defaults(run=_run)
 
 

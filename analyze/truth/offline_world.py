@@ -364,16 +364,18 @@ def add_command(subparsers) -> None:
         description="Execute seeded ORBITs and GRASPs on the simulator and compare with the "
         "offline world built from the ground truth.",
     )
-    parser.add_argument("--truth", type=Path, default=DEFAULT_DIR)
+    parser.add_argument(
+        "--truth", type=Path, default=DEFAULT_DIR, help="ground-truth folder (analyze ground-truth)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="the ground truth's world seed")
-    parser.add_argument("--orbits", type=int, default=100)
-    parser.add_argument("--grasps", type=int, default=50)
+    parser.add_argument("--orbits", type=int, default=100, help="seeded ORBITs to execute")
+    parser.add_argument("--grasps", type=int, default=50, help="seeded GRASPs to execute")
     parser.add_argument(
         "--draw",
         type=int,
         default=0,
-        help="which seeded draw of orbits and grasps (default 0, the one the grid was designed "
-        "on; 1, 2, ...: fresh ones)",
+        help="which seeded draw of orbits and grasps: 0 is the one the grid was designed on, "
+        "1, 2, ... fresh ones",
     )
     parser.add_argument(
         "--record", type=Path, default=None, help="also write the simulator's outcomes here (JSON)"
@@ -388,10 +390,10 @@ def add_command(subparsers) -> None:
         "--grasp-world",
         choices=GRASP_WORLDS,
         default="angle",
-        help="how the offline world decides a GRASP: the view angle model (default) or the "
-        "nearest grid grasp",
+        help="how the offline world decides a GRASP: the view angle model or the nearest "
+        "grid grasp",
     )
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(run=_run_agreement)
 
 
