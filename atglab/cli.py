@@ -1,12 +1,10 @@
 """One parser class for every command, and options declared once, on a config dataclass.
 
-- `Parser`: an ArgumentParser whose usage errors are one line, `PROG COMMAND: error: ...` with
-  exit code 2 (the prefix `atglab.errors.cli_main` prints), and whose help shows every option's
-  default (`HelpFormatter`). Subparsers inherit both.
-- `option(default, help, ...)`: a dataclass field that is also a command-line option; its
-  metadata carries the help (and flag, type, choices, metavar where the field's type is not
-  enough). `add_options(parser, cls)` adds one flag per such field, `from_args(cls, args)`
-  builds the dataclass from the parsed flags (a ValueError of the dataclass is one line).
+- `Parser`: usage errors are one line, `PROG COMMAND: error: ...`, exit code 2 (the prefix
+  `atglab.errors.cli_main` prints); the help shows every option's default (`HelpFormatter`).
+  Subparsers inherit both.
+- `option(default, help, ...)`: a dataclass field that is also a flag; `add_options(parser, cls)`
+  adds the flags, `from_args(cls, args)` builds the dataclass from them (a ValueError is one line).
 """
 
 from __future__ import annotations
@@ -40,6 +38,7 @@ def shows_default(action: argparse.Action) -> bool:
 
 
 def default_text(value: Any) -> str:
+    """A default as the help shows it: a list as its items."""
     if isinstance(value, list | tuple):
         return " ".join(default_text(v) for v in value)
     return str(value)
@@ -87,56 +86,43 @@ class Parser(argparse.ArgumentParser):
         sys.exit(EXIT_BAD_INPUT)
 
 
-def option(
-    default: Any,
-    help: str,
-    *,
-    flag: str | None = None,
-    type: Callable[[str], Any] | None = None,
-    choices: Iterable[Any] | None = None,
-    metavar: str | None = None,
-    text: Callable[[Any], str] | None = None,
-) -> Any:
-    """A dataclass field with `default` that `add_options` makes the flag `flag` (default:
-    --FIELD-NAME). `type` parses the flag's text, `text` turns the default into such text (for
-    a default that is not text, e.g. a tuple of actions)."""
-    meta = {"help": help, "flag": flag, "type": type, "choices": choices, "metavar": metavar}
-    meta["text"] = text
-    return dataclasses.field(default=default, metadata={"cli": meta})
+def option(default: Any, help: str, **cli: Any) -> Any:
+    """A dataclass field with `default` that `add_options` makes a flag. `cli` may name the
+    `flag` (default: --FIELD-NAME, --no-FIELD-NAME for a bool that is on), the argparse `type`
+    (default: the field's int, float, Path or str), `choices`, `metavar`, and `text`, which turns
+    a default that is no text (a tuple of actions) into the text `type` parses."""
+    return dataclasses.field(default=default, metadata={"cli": {"help": help, **cli}})
 
 
 def _cli_fields(cls: type) -> list[tuple[dataclasses.Field, dict]]:
     return [(f, f.metadata["cli"]) for f in dataclasses.fields(cls) if "cli" in f.metadata]
 
 
+def _parser_type(hint: Any) -> Callable[[str], Any]:
+    return next((t for t in (int, float, Path) if t in (hint, *typing.get_args(hint))), str)
+
+
 def add_options(parser: argparse.ArgumentParser, cls: type, only: Iterable[str] = ()) -> None:
     """One flag per `option` field of dataclass `cls` (only those named in `only`, if given)."""
     hints = typing.get_type_hints(cls)
-    wanted = set(only)
     for f, meta in _cli_fields(cls):
-        if wanted and f.name not in wanted:
+        if only and f.name not in only:
             continue
-        flag = meta["flag"] or "--" + f.name.replace("_", "-")
-        if hints[f.name] is bool:  # an on/off flag: --x turns on, --no-x turns off
+        name = f.name.replace("_", "-")
+        if hints[f.name] is bool:  # an on/off flag
+            flag = meta.get("flag") or (f"--no-{name}" if f.default else f"--{name}")
             action = "store_false" if f.default else "store_true"
             parser.add_argument(flag, dest=f.name, action=action, help=meta["help"])
             continue
-        kind = meta["type"] or next(
-            (
-                t
-                for t in (int, float, Path, str)
-                if t in (hints[f.name], *typing.get_args(hints[f.name]))
-            ),
-            str,
-        )
-        default = meta["text"](f.default) if meta["text"] else f.default
+        flag = meta.get("flag") or f"--{name}"
         parser.add_argument(
             flag,
             dest=f.name,
-            type=kind,
-            default=default,
-            choices=meta["choices"],
-            metavar=meta["metavar"],
+            type=meta.get("type") or _parser_type(hints[f.name]),
+            # A text default is parsed by `type` as a given value would be.
+            default=meta["text"](f.default) if "text" in meta else f.default,
+            choices=meta.get("choices"),
+            metavar=meta.get("metavar") or flag.removeprefix("--").replace("-", "_").upper(),
             help=meta["help"],
         )
 

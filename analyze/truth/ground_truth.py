@@ -523,7 +523,9 @@ def build(
 class BuildDefaults:
     """What `python -m analyze ground-truth` builds: its flags, and their defaults."""
 
-    actions: str = option("orbit,grasp", "orbit or orbit,grasp", metavar="{orbit|orbit,grasp}")
+    actions: str = option(
+        "orbit,grasp", "the action sets the truth covers", metavar="{orbit|orbit,grasp}"
+    )
     seed: int = option(0, "world seed (cube placement)")
     step_deg: float = option(2.0, "angular step of the aspect map in degrees")
     validate: int = option(100, "(start, theta) pairs executed for real to check the map")
