@@ -13,8 +13,7 @@ import time
 from pathlib import Path
 
 from atglab.parts import write_part
-from lab.compare import rollout
-from lab.standin import make_standin
+from bench.standin import make_standin, rollout
 from learn import Learner, LearnerConfig, replay_run
 
 

@@ -9,13 +9,11 @@ from collections.abc import Sequence
 from atglab.errors import cli_main
 from lab import (
     aspect_survey,
-    compare,
     completeness,
     forward_limits,
     grasp_map,
     offline_study,
     ring_widths,
-    rules,
 )
 
 
@@ -23,10 +21,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lab", description=__doc__.split("\n")[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (
-        compare,
         offline_study,
         forward_limits,
-        rules,
         aspect_survey,
         grasp_map,
         completeness,

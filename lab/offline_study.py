@@ -40,8 +40,8 @@ from analyze.truth.offline_world import (
     rare_hold_views,
 )
 from atglab.errors import AtgError
-from lab.variants import VARIANTS, pick
-from learn import Learner, closed_loop
+from collect.checks import load_config
+from learn import Learner, LearnerConfig, closed_loop
 from learn.forward import PREDICTIVES
 
 CHECKPOINTS = (100, 300, 500)
@@ -49,6 +49,27 @@ STOP_BUDGET = 1000
 GRASP_BUDGET = 400
 FORWARD_EVERY = 50  # the forward model is scored every 50 actions, as in the error trace
 FORWARD_CHECKPOINTS = (250, 500)
+PAPER_CONFIG = Path(__file__).parent / "configs" / "paper.toml"
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    config: LearnerConfig
+    reward: str = "meanvar"
+
+
+def _from_file(path: Path) -> Variant:
+    config = load_config(path)
+    return Variant(config.learner, config.reward)
+
+
+# What the study compares unless told names (the first is the baseline): random, the paper's
+# learner (lab/configs/paper.toml, also a `--config` for collect and analyze table), the default.
+VARIANTS: dict[str, Variant] = {
+    "random": Variant(LearnerConfig(policy="random")),
+    "paper": _from_file(PAPER_CONFIG),
+    "plan (default)": Variant(LearnerConfig()),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -279,8 +300,7 @@ def add_command(subparsers) -> None:
         "--variants",
         nargs="+",
         metavar="NAME",
-        help="variants of lab.variants to run, the first the baseline "
-        f"(default: {', '.join(VARIANTS)})",
+        help=f"variants to run, the first the baseline (default: {', '.join(VARIANTS)})",
     )
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.add_argument(
@@ -304,10 +324,10 @@ def _main(args) -> int:
         raise AtgError(f"--seeds must be >= 2, got {args.seeds}")
     if args.workers < 1:
         raise AtgError(f"--workers must be >= 1, got {args.workers}")
-    try:
-        variants = pick(args.variants) if args.variants else VARIANTS
-    except ValueError as exc:
-        raise AtgError(f"--variants: {exc}") from exc
+    unknown = [n for n in args.variants or () if n not in VARIANTS]
+    if unknown:
+        raise AtgError(f"--variants: unknown {unknown[0]!r}; known: {', '.join(VARIANTS)}")
+    variants = {n: VARIANTS[n] for n in args.variants} if args.variants else VARIANTS
     # TruthError: one line, exit 2
     if args.first_seed < 0:
         raise AtgError(f"--first-seed must be >= 0, got {args.first_seed}")

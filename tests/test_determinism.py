@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from atglab.seeding import check_seed_determinism
+from bench.standin import StandIn
 from collect.config import WorldConfig
 from collect.world import World
-from lab.standin import StandIn
 
 THETAS = (0.7, -1.9, 2.4, 0.3)
 

@@ -4,8 +4,7 @@ import numpy as np
 import pyarrow as pa
 
 from atglab.schemas import EXPERIENCES
-from lab.compare import rollout
-from lab.standin import make_standin
+from bench.standin import make_standin, rollout
 from learn import Learner, LearnerConfig, Selection, Update, experience_row
 
 

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+from bench.standin import make_standin, rollout
 from collect.collector import GraphSnapshots
 from collect.recording import AtgEdge, AtgSnapshot
-from lab.compare import rollout
-from lab.standin import make_standin
 from learn import Learner, LearnerConfig, closed_loop
 
 BOTH = ("ORBIT", "GRASP")

@@ -13,8 +13,8 @@ import pytest
 
 from analyze.scores.forward_model import orbit_queries, score
 from analyze.truth.offline_world import OfflineWorld, WorldData
+from bench.standin import ASPECTS, aspect_index
 from lab.forward_limits import designed_model, estimator_ll, truth_edges
-from lab.standin import ASPECTS, aspect_index
 from learn._coverage import Coverage
 
 PHI = np.arange(180) * 2 * math.pi / 180 - math.pi
@@ -67,8 +67,8 @@ def test_the_truths_variances_beat_few_samples_plug_in_fits():
 def test_offline_study_scores_the_forward_model_and_carries_a_stopped_model_forward():
     from types import SimpleNamespace
 
+    from bench.standin import ground_truth
     from lab.offline_study import FORWARD_EVERY, run_orbit
-    from lab.standin import ground_truth
     from learn import LearnerConfig
 
     truth = SimpleNamespace(orbit=ground_truth(180))

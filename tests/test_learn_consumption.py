@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from analyze.truth.offline_world import OfflineWorld, WorldData
-from lab.standin import ASPECTS, aspect_index
+from bench.standin import ASPECTS, aspect_index
 from learn import Learner, LearnerConfig, closed_loop
 
 BOUND = 1000  # actions; the default learner stops after 570-740 here (6 seeds)

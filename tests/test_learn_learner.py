@@ -9,8 +9,7 @@ import pytest
 
 from atglab.config_io import from_dict, to_dict
 from atglab.schemas import EXPERIENCES
-from lab.compare import rollout
-from lab.standin import make_standin
+from bench.standin import make_standin, rollout
 from learn import Learner, LearnerConfig
 from learn._config import LATE_AFTER, LOOKAHEAD
 

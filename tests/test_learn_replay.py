@@ -13,8 +13,7 @@ import pytest
 from atglab.config_io import to_dict
 from atglab.parts import read_table, write_part
 from atglab.schemas import EXPERIENCES
-from lab.compare import rollout
-from lab.standin import make_standin
+from bench.standin import make_standin, rollout
 from learn import Learner, LearnerConfig, replay_run
 from learn.__main__ import main
 

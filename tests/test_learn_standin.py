@@ -1,13 +1,11 @@
-"""The geometric stand-in (a development aid) and the comparison harness built on it."""
+"""The geometric stand-in the learner tests run on (bench.standin); the offline study's variants."""
 
 import math
 
 import numpy as np
-import pytest
 
-from lab.compare import Result, compare, format_table
-from lab.standin import ASPECTS, StandIn, aspect_index, ground_truth, make_standin
-from lab.variants import VARIANTS, Variant, pick
+from bench.standin import ASPECTS, StandIn, aspect_index, ground_truth, make_standin
+from lab.offline_study import VARIANTS
 from learn import Learner, LearnerConfig, closed_loop
 
 
@@ -44,15 +42,6 @@ def test_env_is_seeded_and_grasps():
     assert not env(start, "GRASP", np.array([0.0, 0.07, 0.0])).endswith("| grasp")  # off-centre
 
 
-def test_compare_runs_every_variant_and_formats_a_table():
-    variants = {"imsl": Variant(LearnerConfig()), "random": Variant(LearnerConfig(policy="random"))}
-    results = compare(make_standin, ground_truth(180), (20, 40), range(2), variants)
-    assert {(r.variant, r.steps) for r in results} == {(v, s) for v in variants for s in (20, 40)}
-    assert all(isinstance(r, Result) and 0 <= r.error <= math.pi for r in results)
-    table = format_table(results)
-    assert table.count("\n") == 3 and "| imsl |" in table
-
-
 def test_learner_discovers_most_of_the_stand_in_in_300_actions():
     learner = Learner(LearnerConfig(), seed=0)
     aspect, env = make_standin(0)
@@ -61,8 +50,8 @@ def test_learner_discovers_most_of_the_stand_in_in_300_actions():
     assert len(learner.model.atg.orbit_means()) >= 60
 
 
-def test_every_study_draws_its_variants_from_the_one_registry():
+def test_the_offline_study_compares_random_the_paper_and_the_default():
     assert list(VARIANTS) == ["random", "paper", "plan (default)"]
-    assert list(pick(["paper", "random"])) == ["paper", "random"]
-    with pytest.raises(ValueError, match="unknown variant 'nope'"):
-        pick(["random", "nope"])
+    paper = VARIANTS["paper"]
+    assert (paper.config.rule, paper.config.coverage) == ("coverage", "lhs")
+    assert paper.reward == "diffvar"

@@ -4,7 +4,7 @@ convergence on a stationary world."""
 import pytest
 
 from atglab.seeding import make_rng
-from lab.standin import make_standin
+from bench.standin import make_standin
 from learn import Learner, LearnerConfig, Model, closed_loop
 
 

@@ -25,7 +25,6 @@ import pytest
 from atglab.parts import committed_parts, list_parts, read_table
 from collect.__main__ import main
 from collect.logbook import RunDir, RunError
-from lab.__main__ import main as lab_main
 from learn.__main__ import main as learn_main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -402,9 +401,3 @@ def test_absurd_step_budget_is_refused(tmp_path, capsys) -> None:
         main(["--steps", "100000000000000000000000", "--out", str(tmp_path / "r")])
     assert exit_.value.code == 2 and "--steps" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
-
-
-def test_lab_compare_negative_steps_is_refused(capsys) -> None:
-    with pytest.raises(SystemExit) as exit_:
-        lab_main(["compare", "--steps", "-5"])
-    assert exit_.value.code == 2 and "--steps" in capsys.readouterr().err

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from atglab.seeding import Stream, check_streams_independent, first_word, make_rng
+from bench.standin import StandIn
 from collect.config import WorldConfig
 from collect.world import World
-from lab.standin import StandIn
 from learn import Learner, LearnerConfig
 
 SEED = 5

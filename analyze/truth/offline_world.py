@@ -4,8 +4,8 @@ The ground-truth build (analyze.truth.ground_truth) measures, through the collec
 perception, the aspect seen from every viewing angle phi about the cube (`aspect_map.csv`) and the
 outcome of every executed GRASP of its grid from start poses in each aspect region
 (`grasp_grid.jsonl`). This module turns those measurements into an `env(aspect, action, rho) ->
-aspect`, the interface of the geometric stand-in (lab.standin), so that a selection rule runs on 100
-seeds in seconds:
+aspect`, the interface `learn.closed_loop` drives, so that a selection rule runs on 100 seeds in
+seconds:
 - the state is phi (in the map's frame) and, while a grasp holds, the grasp aspect;
 - a trial starts at a seeded uniform phi (the simulator's cube yaw is uniform);
 - ORBIT(theta) moves phi by theta plus the simulator's odometry slip, N(0, max(slip_min,

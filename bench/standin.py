@@ -1,9 +1,8 @@
-"""A geometric stand-in for the ARcube world -- a DEVELOPMENT AID, not used by the product.
+"""A geometric stand-in for the ARcube world: the fast env the learner's tests and benchmarks use.
 
-It exists so that selection rules can be developed and compared before the simulator collector
-exists; every number it produces must be re-measured on the simulator. The model: a camera orbits
-a cube with one tag on each of its 4 side faces (normals at 0, 90, 180, 270 deg). The view angle
-phi decides the aspect: within +/-25 deg of a face normal only that face is seen ("ARtag:k",
+Not used by the product, and its numbers say nothing about the simulator. The model: a camera
+orbits a cube with one tag on each of its 4 side faces (normals at 0, 90, 180, 270 deg). The view
+angle phi decides the aspect: within +/-25 deg of a face normal only that face is seen ("ARtag:k",
 50 deg sectors), between two normals both are ("ARtag:k ARtag:k+1", 40 deg sectors): 8 visual
 aspects, as the paper's cube. Perception is noisy (phi jittered by `boundary_noise` before it is
 classified) and ORBIT(theta) moves phi by theta plus `exec_noise`. GRASP succeeds when the grasp
@@ -17,9 +16,12 @@ import math
 
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 
 from atglab.angles import wrap
+from atglab.schemas import EXPERIENCES
 from atglab.seeding import Stream, make_rng
+from learn import Learner, closed_loop, experience_row
 from learn._actions import GRASP_TAG
 
 _QUARTER = math.pi / 2
@@ -72,7 +74,7 @@ class StandIn:
 
 
 def make_standin(seed: int) -> tuple[str, StandIn]:
-    """(first aspect, env) for `seed`: the env factory `lab.compare.compare` expects."""
+    """(first aspect, env) for `seed`."""
     env = StandIn(seed)
     return env.reset(), env
 
@@ -90,3 +92,24 @@ def ground_truth(resolution: int = 720) -> dict[tuple[str, str], float]:
     means = wrap(np.arctan2(s, c))
     n = len(ASPECTS)
     return {(ASPECTS[i // n], ASPECTS[i % n]): float(means[i]) for i in np.flatnonzero(seen)}
+
+
+def rollout(learner: Learner, env, aspect: str, steps: int, run_id: str = "standin") -> pa.Table:
+    """Run `steps` select/act/update cycles and return them as an experiences table."""
+    # A stand-in's move always completes (its controller converges by construction); no
+    # object-centre estimate. Time is one simulated second per action.
+    rows = [
+        experience_row(
+            run_id,
+            t.step,
+            t.selection,
+            t.before,
+            t.after,
+            t.update,
+            (t.step, t.step + 1),
+            True,
+            None,
+        )
+        for t in closed_loop(learner, env, aspect, steps)
+    ]
+    return pa.Table.from_pylist(rows, schema=EXPERIENCES)
