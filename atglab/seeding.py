@@ -7,9 +7,7 @@ two components can see correlated numbers. A new component gets a new member of 
 
 from __future__ import annotations
 
-import copy
 import enum
-from collections.abc import Callable
 
 import numpy as np
 
@@ -22,7 +20,7 @@ class Stream(enum.IntEnum):
     SENSOR = 3  # the world: wrench noise
     POLICY = 4  # the learner: action type and random parameters
     COVERAGE = 5  # the learner: one Latin hypercube per (aspect, action type)
-    STANDIN = 6  # the analytic stand-in world used to design rules
+    STANDIN = 6  # the analytic stand-in world the learner tests run on (bench/standin.py)
     GROUND_TRUTH = 7  # the ground-truth builder's own draws (validation orbits)
     BENCH = 8  # benchmarks' action draws
     IDENTIFY = 9  # object identification: episode plan, random policy and monitor actions
@@ -49,43 +47,6 @@ def make_rng(seed: int, stream: Stream | None = None, *path: int) -> np.random.G
     key = () if stream is None else (int(stream), *(int(p) for p in path))
     seq = np.random.SeedSequence(_check_seed(seed), spawn_key=key)
     return np.random.Generator(np.random.PCG64(seq))
-
-
-def first_word(rng: np.random.Generator) -> int:
-    """The next raw 64-bit word `rng` would give, without advancing it."""
-    return int(copy.deepcopy(rng.bit_generator).random_raw())
-
-
-def check_streams_independent(rngs: dict[str, np.random.Generator]) -> None:
-    """Raise ValueError naming two components whose generators are at the same stream position."""
-    seen: dict[int, str] = {}
-    for name, rng in rngs.items():
-        word = first_word(rng)
-        if word in seen:
-            raise ValueError(f"components {seen[word]!r} and {name!r} share a random stream")
-        seen[word] = name
-
-
-def _equal(a: object, b: object) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.asarray(a), np.asarray(b)
-        return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b))
-    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
-        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
-    return type(a) is type(b) and a == b
-
-
-def check_seed_determinism(trace: Callable[[int], object], seed: int, other_seed: int) -> None:
-    """Raise AssertionError unless `trace(seed)` repeats exactly and `trace(other_seed)` differs.
-
-    `trace` runs a component from a fresh seed and returns what it produced (arrays, lists,
-    scalars); the negative twin catches a component that ignores its seed.
-    """
-    first, again = trace(seed), trace(seed)
-    if not _equal(first, again):
-        raise AssertionError(f"two runs from seed {seed} differ")
-    if _equal(first, trace(other_seed)):
-        raise AssertionError(f"seeds {seed} and {other_seed} gave the same trace")
 
 
 def spawn_seeds(root_seed: int, n: int) -> list[int]:

@@ -260,12 +260,6 @@ def _ring(
     return ring, verdict
 
 
-def model_from_run(run_dir: Path, budget: int | None = None) -> ObjectModel:
-    """Replay the first `budget` actions of RUN_DIR (all if None) into an ObjectModel."""
-    r = _replay_run(run_dir, budget)
-    return _model((r.provenance,), r.atg, sequences=(r.sequence,))
-
-
 def _pooled(replayed: list[_Replayed]) -> ObjectModel:
     """One object's model from its replayed runs (one or more), in run-id order."""
     replayed = sorted(replayed, key=lambda r: r.provenance.run_id)
@@ -285,11 +279,6 @@ def _pooled(replayed: list[_Replayed]) -> ObjectModel:
             f"width) and cannot be pooled: {', '.join(ids)}"
         )
     return _model(runs, _pool(replayed), sequences)
-
-
-def pooled_model(run_dirs: list[Path], budget: int | None = None) -> ObjectModel:
-    """One object's model from several runs of it (the first `budget` actions of each)."""
-    return _pooled([_replay_run(r, budget) for r in run_dirs])
 
 
 def model_json(model: ObjectModel) -> str:

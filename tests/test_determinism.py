@@ -1,21 +1,44 @@
 """Every env standing for the world is a pure function of its seed: same seed equal, other differs.
 
-One contract checker (`atglab.seeding.check_seed_determinism`) runs over the real MuJoCo World and
+One contract checker (`check_seed_determinism`) runs over the real MuJoCo World and
 the analytic stand-in, each driven through the same short action sequence.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 import pytest
 
-from atglab.seeding import check_seed_determinism
 from bench.standin import StandIn
 from collect.config import WorldConfig
 from collect.world import World
 
 THETAS = (0.7, -1.9, 2.4, 0.3)
+
+
+def _equal(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b))
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
+    return type(a) is type(b) and a == b
+
+
+def check_seed_determinism(trace: Callable[[int], object], seed: int, other_seed: int) -> None:
+    """Raise AssertionError unless `trace(seed)` repeats exactly and `trace(other_seed)` differs.
+
+    `trace` runs a component from a fresh seed and returns what it produced (arrays, lists,
+    scalars); the negative twin catches a component that ignores its seed.
+    """
+    first, again = trace(seed), trace(seed)
+    if not _equal(first, again):
+        raise AssertionError(f"two runs from seed {seed} differ")
+    if _equal(first, trace(other_seed)):
+        raise AssertionError(f"seeds {seed} and {other_seed} gave the same trace")
 
 
 def _world_trace(seed: int) -> list[object]:

@@ -2,18 +2,34 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
 import pytest
 
-from atglab.seeding import Stream, check_streams_independent, first_word, make_rng
+from atglab.seeding import Stream, make_rng
 from bench.standin import StandIn
 from collect.config import WorldConfig
 from collect.world import World
 from learn import Learner, LearnerConfig
 
 SEED = 5
+
+
+def first_word(rng: np.random.Generator) -> int:
+    """The next raw 64-bit word `rng` would give, without advancing it."""
+    return int(copy.deepcopy(rng.bit_generator).random_raw())
+
+
+def check_streams_independent(rngs: dict[str, np.random.Generator]) -> None:
+    """Raise ValueError naming two components whose generators are at the same stream position."""
+    seen: dict[int, str] = {}
+    for name, rng in rngs.items():
+        word = first_word(rng)
+        if word in seen:
+            raise ValueError(f"components {seen[word]!r} and {name!r} share a random stream")
+        seen[word] = name
 
 
 def test_every_registered_stream_is_distinct() -> None:
