@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 import math
 from collections import defaultdict
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,8 @@ import numpy as np
 import pyarrow as pa
 from tqdm import tqdm
 
+from analyze.truth.refinement import Refinement, changed_midpoints, rho_refinements
+from analyze.truth.regions_plot import plot_regions
 from atglab.angles import circular_difference, circular_mean, wrap_scalar
 from atglab.errors import AtgError, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
@@ -48,6 +49,7 @@ GT_NODES = pa.schema(
     ]
 )
 GT_EDGES = pa.schema(EDGE_FIELDS)
+NO_REFINEMENT = Refinement()  # the regular grasp grid only
 
 
 def truth_dir(obj: str = DEFAULT_OBJECT, root: Path = DEFAULT_DIR) -> Path:
@@ -144,15 +146,15 @@ def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OB
     phis, aspects = [], []
     start = observer.phi()
     travelled = 0.0
+    # Counted in whole degrees of the turn (the orbits move a little more or less than asked).
     bar = tqdm(total=360, desc="aspect map", disable=not progress, unit="deg")
     while travelled < 2 * math.pi + math.radians(step_deg):
         phi = observer.phi()
         phis.append(phi)
         aspects.append(observer.aspect)
         observer.act("ORBIT", (math.radians(step_deg),))
-        moved = wrap_scalar(observer.phi() - phi)
-        travelled += moved
-        bar.update(math.degrees(moved))
+        travelled += wrap_scalar(observer.phi() - phi)
+        bar.update(min(360, int(math.degrees(travelled))) - bar.n)
     bar.close()
     observer.close()
     n = int(round(360.0 / step_deg))
@@ -180,51 +182,6 @@ def validate_orbits(
     return agree / samples
 
 
-def changed_midpoints(
-    positions: list[float], outcomes: Sequence[object], min_gap: float
-) -> list[float]:
-    """Midpoints between neighbours (sorted positions) whose outcomes differ, where the gap
-    between them is still wider than `min_gap`: one bisection step towards the boundary."""
-    order = sorted(range(len(positions)), key=positions.__getitem__)
-    out = []
-    for i, j in zip(order, order[1:], strict=False):
-        if outcomes[i] != outcomes[j] and positions[j] - positions[i] > min_gap + 1e-12:
-            out.append((positions[i] + positions[j]) / 2)
-    return out
-
-
-def rho_refinements(held: dict[tuple, object], resolution: tuple[float, ...]) -> list[tuple]:
-    """New rho points, one bisection step: for every pair of executed points that differ only
-    along one axis, with no executed point between them, whose outcomes (`held`: rho -> outcome)
-    differ and whose gap is wider than that axis's resolution, their midpoint."""
-    new: set[tuple] = set()
-    for axis, res in enumerate(resolution):
-        lines: dict[tuple, list[tuple]] = defaultdict(list)
-        for rho in held:
-            lines[rho[:axis] + rho[axis + 1 :]].append(rho)
-        for points in lines.values():
-            coords = [p[axis] for p in points]
-            for mid in changed_midpoints(coords, [held[p] for p in points], res):
-                base = points[0]
-                new.add(base[:axis] + (round(mid, 6),) + base[axis + 1 :])
-    return sorted(p for p in new if p not in held)
-
-
-@dataclass(frozen=True)
-class Refinement:
-    """Where the grasp grid is refined: outcomes change within a few degrees of start angle and a
-    centimetre of rho (docs/world.md, *What decides a grasp*), far finer than the regular grid.
-
-    Start angles: between two neighbouring starts of one aspect whose outcomes over the regular
-    rho grid differ, a start half-way, until neighbours are at most `start_deg` apart. Rho: at
-    every start, between two neighbouring executed points along one axis whose outcomes differ, the
-    midpoint, until they are at most `rho` (x, y, z, m) apart. Off when `start_deg` is 0.
-    """
-
-    start_deg: float = 0.0
-    rho: tuple[float, float, float] = (0.0125, 0.0125, 0.01)
-
-
 def grasp_truth(
     amap: AspectMap,
     seed: int,
@@ -232,7 +189,7 @@ def grasp_truth(
     starts_per_aspect: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-    refine: Refinement = Refinement(),
+    refine: Refinement = NO_REFINEMENT,
 ) -> tuple[list[dict], set[str], list[dict]]:
     """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE),
     refined where the outcome changes (`refine`).
@@ -252,7 +209,9 @@ def grasp_truth(
     observer = _Observer(seed, obj)
     observer.execute("ORBIT", (0.0,))
     outcomes: list[dict] = []
-    bar = tqdm(desc="grasp grid", disable=not progress, unit="grasp")
+    # The regular grid's size; refinements add to the total as they are found.
+    total = len(rhos) * starts_per_aspect * len(regions(amap))
+    bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
 
     poses: dict[float, tuple[dict, float]] = {}  # start -> (world state, reached angle)
 
@@ -311,6 +270,7 @@ def grasp_truth(
                     [signature(by_start[p]) for p in phis],
                     math.radians(refine.start_deg),
                 )
+                bar.total += len(new) * len(rhos)
                 for phi in new:
                     by_start[phi] = run_start(phi, rhos, True)
                     phis.append(phi)
@@ -325,6 +285,7 @@ def grasp_truth(
                 new_points = rho_refinements(held, refine.rho)
                 if not new_points:
                     break
+                bar.total += len(new_points)
                 for rho in new_points:  # from the very pose of this start's grid grasps
                     by_start[phi].append(grasp_once(*poses[phi], rho, True))
     bar.close()
@@ -434,39 +395,6 @@ def read_truth(truth_dir: Path = DEFAULT_DIR) -> Truth:
     return Truth(nodes.column("aspect").to_pylist(), orbit, edges, tuple(summary["actions"]))
 
 
-def plot_regions(amap: AspectMap, path: Path) -> None:
-    """A polar plot of the aspect regions around the cube (angles in the cube-relative frame)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = list(dict.fromkeys(amap.aspects))
-    colours = plt.get_cmap("tab10")
-    fig = plt.figure(figsize=(6.5, 6.5))
-    ax = fig.add_subplot(projection="polar")
-    width = amap.step
-    for phi, aspect in zip(amap.phi, amap.aspects, strict=True):
-        ax.bar(
-            phi,
-            1.0,
-            width=width,
-            bottom=0.0,
-            color=colours(names.index(aspect) % 10),
-            edgecolor="none",
-        )
-    for aspect, (w, c) in regions(amap).items():
-        ax.text(
-            math.radians(c), 1.18, f"{aspect}\n{w:.0f} deg", ha="center", va="center", fontsize=7
-        )
-    ax.set_yticks([])
-    ax.set_ylim(0, 1.35)
-    ax.set_title("Aspect regions: viewing angle of the robot about the cube (world frame)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def build(
     out: Path,
     actions: tuple[str, ...],
@@ -477,7 +405,7 @@ def build(
     grasp_starts: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-    refine: Refinement = Refinement(),
+    refine: Refinement = NO_REFINEMENT,
 ) -> dict:
     amap = aspect_map(seed, step_deg, progress, obj)
     orbit_rows = [
@@ -514,7 +442,7 @@ def build(
     if outcomes:
         lines = [json.dumps(row, sort_keys=True) for row in outcomes]
         write_bytes_atomic(out / "grasp_grid.jsonl", ("\n".join(lines) + "\n").encode())
-    plot_regions(amap, out / "aspect_regions.png")
+    plot_regions(amap.phi, amap.aspects, regions(amap), out / "aspect_regions.png")
     return json.loads((out / "summary.json").read_text())
 
 
