@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from analyze import sql
 from analyze.paper import figures, table
-from analyze.scores import compare
+from analyze.scores import compare, score
 from analyze.sweeps import sweep
 from analyze.trials import seeds
 from analyze.truth import ground_truth, objects_report, offline_world
@@ -31,6 +31,7 @@ _COMMANDS = (
     compare,
     seeds,
     objects_report,
+    score,
 )
 
 
