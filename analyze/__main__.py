@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from analyze import sql
 from analyze.paper import figures, table
+from analyze.report import page
 from analyze.scores import compare, score
 from analyze.sweeps import sweep
 from analyze.trials import seeds
@@ -32,6 +33,7 @@ _COMMANDS = (
     seeds,
     objects_report,
     score,
+    page,
 )
 
 

@@ -91,7 +91,9 @@ def _band(ax, x: np.ndarray, ys: np.ndarray, colour: str, label: str, style: str
     ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2, lw=0)
 
 
-def fig_q_heatmaps(trace: RunTrace, checkpoints: Sequence[int], path: Path) -> Path:
+def fig_q_heatmaps(
+    trace: RunTrace, checkpoints: Sequence[int], path: Path, policy: str = PROPOSED
+) -> Path:
     plt = _pyplot()
     from matplotlib.colors import LogNorm
 
@@ -136,7 +138,7 @@ def fig_q_heatmaps(trace: RunTrace, checkpoints: Sequence[int], path: Path) -> P
         ax.set_xlabel(f"s' after {cols[0][0]}" if single else "(a, s')", fontsize=8)
     bar = fig.colorbar(image, ax=axes, shrink=0.9, pad=0.02)
     bar.set_label("f(s, a, s'), log scale\n(grey: edge not discovered)", fontsize=8)
-    fig.suptitle(f"Q-values f(s, a, s') of imsl run {trace.run_id}", fontsize=10)
+    fig.suptitle(f"Q-values f(s, a, s') of {policy} run {trace.run_id}", fontsize=10)
     return _save(fig, path)
 
 
