@@ -28,6 +28,8 @@ NODE_FILL = {False: "#ffd95c", True: "#9be39b"}  # visual, grasp
 NODE_RADIUS = 34.0  # layout units (the visual ring has radius 300)
 LOOP_RADIUS = 17.0
 BEND = 0.14  # arc3 curvature of an edge; parallel edges of one direction bend further
+SHORT_BEND = 0.6
+LOOP_TURNS = (-55.0, 55.0, 180.0)  # degrees off the outward direction: a node's 1st, 2nd ... loop
 
 
 def _is_grasp(aspect: str) -> bool:
@@ -52,16 +54,18 @@ def draw_atg(counts: Mapping[EdgeKey, int], path: Path, title: str) -> Path:
     ax.set_aspect("equal")
     ax.axis("off")
     centre = np.mean(list(pos.values()), axis=0) if pos else np.zeros(2)
-    parallel: dict[tuple[str, str], int] = {}
+    parallel: dict[tuple[str, str], int] = {}  # edges drawn so far per (s, s'), loops too
     for (s, action, s2), n in counts.items():
         colour = ACTION_COLOURS.get(action, OTHER_COLOUR)
         label = f"{action[:1]}{n}"
-        if s == s2:
-            _loop(ax, pos[s], centre, colour, _width(n), label)
-            continue
         k = parallel.get((s, s2), 0)
         parallel[(s, s2)] = k + 1
-        _arrow(ax, pos[s], pos[s2], BEND * (1 + k), colour, _width(n), label)
+        if s == s2:
+            _loop(ax, pos[s], centre, LOOP_TURNS[k % len(LOOP_TURNS)], colour, _width(n), label)
+        else:
+            # The short hop to and from a grasp aspect bends more, so its labels part.
+            bend = BEND * (1 + k) if action == "ORBIT" else SHORT_BEND
+            _arrow(ax, pos[s], pos[s2], bend, colour, _width(n), label)
     for aspect in nodes:
         ax.add_patch(
             Circle(
@@ -110,16 +114,18 @@ def _arrow(ax, a: np.ndarray, b: np.ndarray, rad: float, colour: str, lw: float,
     _label(ax, middle, label, colour)
 
 
-def _loop(ax, p: np.ndarray, centre: np.ndarray, colour: str, lw: float, label: str) -> None:
-    """A self-loop: a small circle beside the node, turned off the line to the centre (outside
-    a visual aspect sits its grasp aspect)."""
+def _loop(
+    ax, p: np.ndarray, centre: np.ndarray, turn_deg: float, colour: str, lw: float, label: str
+) -> None:
+    """A self-loop: a small circle beside the node, `turn_deg` off the line from the centre
+    (outside a visual aspect sits its grasp aspect)."""
     out = p - centre
     out = (
         out / max(float(np.linalg.norm(out)), 1e-9)
         if np.linalg.norm(out) > 1e-9
         else np.array([0.0, 1.0])
     )
-    turn = math.radians(-55.0)
+    turn = math.radians(turn_deg)
     rotation = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
     direction = rotation @ out
     middle = p + (NODE_RADIUS + LOOP_RADIUS * 0.8) * direction

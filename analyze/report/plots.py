@@ -78,6 +78,6 @@ def action_mix(actions: Sequence[str], window: int, path: Path) -> Path:
     ax.set_ylabel(f"actions per {window}")
     ax.set_xlim(0, max(len(actions), 1))
     ax.set_title("Action mix", fontsize=10)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.grid(alpha=0.3, axis="y")
     return _save(fig, path)
