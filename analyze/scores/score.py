@@ -264,17 +264,15 @@ def add_truth_options(parser: argparse.ArgumentParser) -> None:
         "--truth-root",
         type=Path,
         default=DEFAULT_DIR,
-        help=f"where the ground truth per object and action set lives (default: {DEFAULT_DIR})",
+        help="where the ground truth per object and action set lives",
     )
     parser.add_argument(
         "--every",
         type=positive_int,
         default=EVERY,
-        help=f"a checkpoint every this many actions, and the last (default: {EVERY})",
+        help="a checkpoint every this many actions, and the last",
     )
-    parser.add_argument(
-        "--quiet", action="store_true", help="no progress bars (default: show them)"
-    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def add_command(subparsers: argparse._SubParsersAction) -> None:
