@@ -15,7 +15,7 @@ from atglab.argtypes import int_in
 from atglab.errors import cli_main, one_line
 from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
-from atglab.views import DEFAULT_RUNS
+from atglab.views import DEFAULT_RUNS, refresh_views
 from collect.checks import load_config
 from collect.settings import ACTION_SETS, DEFAULT_STEPS, parse_actions
 from learn import POLICIES
@@ -174,8 +174,6 @@ def _refresh_database(out: Path) -> None:
     """Refresh the DuckDB views over the runs next to this one: data/atg.duckdb for a run in
     the default data/runs, else only a database that already sits beside the runs folder (no
     file appears outside the run). The run is complete by now: a failure here only warns."""
-    from atglab.views import refresh_views
-
     runs_root = out.resolve().parent
     db_path = runs_root.parent / "atg.duckdb"
     if runs_root != DEFAULT_RUNS.resolve() and not db_path.exists():

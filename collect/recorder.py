@@ -97,6 +97,7 @@ class RecordingWriter:
 
 
 def _serve(requests: BinaryIO, replies: BinaryIO) -> None:
+    # Imported once the signals are ignored and die_with is armed: Rerun takes a while to load.
     from collect.recording import write_segment
 
     while True:

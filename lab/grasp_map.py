@@ -15,10 +15,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from atglab.angles import wrap_scalar
+from atglab.parts import read_table
 from collect.config import NoiseConfig, WorldConfig
 from collect.drift import pose_change
 from collect.world import World
@@ -167,10 +169,6 @@ def two_face_tries(run_dirs: Sequence, window_deg: float = 1.5, x_window: float 
     """Count, over runs' `experiences` and `poses` tables, where the GRASPs from a two-face view
     (three tags seen) started: the view angle off face-on from the logged true poses (evaluation
     only) at the step before, and rho's x."""
-    from pathlib import Path
-
-    from atglab.parts import read_table
-
     grasps = corner = centred = held = 0
     for run in run_dirs:
         exp = read_table(Path(run), "experiences").to_pylist()

@@ -28,7 +28,10 @@ from scipy.spatial.transform import Rotation
 
 from atglab.angles import TWO_PI, circular_mean, wrap
 from atglab.errors import AtgError
+from atglab.manifest import ManifestError, read_manifest
 from atglab.objects import DEFAULT_OBJECT, CatalogueError, get_object
+from atglab.parts import TableError, read_table
+from learn.library import load_model
 
 
 class RingWidthsError(AtgError, ValueError):
@@ -204,9 +207,6 @@ class Observations:
 def read_run(run_dir: Path) -> Observations:
     """A run's object and its observations: bearings from the poses, aspects from the
     experiences (step -1: the first action's aspect_before; step k: action k's aspect_after)."""
-    from atglab.manifest import ManifestError, read_manifest
-    from atglab.parts import TableError, read_table
-
     run_dir = Path(run_dir)
     try:
         manifest = read_manifest(run_dir)
@@ -232,8 +232,6 @@ def read_run(run_dir: Path) -> Observations:
 
 def ring_widths(run_dirs: Sequence[Path], models: Path) -> list[Comparison]:
     """Every object of the runs (in order of first appearance) against its ring in `models`."""
-    from learn.library import load_model
-
     by_object: dict[str, list[Observations]] = {}
     for run in run_dirs:
         obs = read_run(run)

@@ -17,6 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from atglab.errors import AtgError, one_line
+from atglab.manifest import ManifestError, read_manifest
+from atglab.objects import DEFAULT_OBJECT
+from atglab.parts import TableError, read_table
 from use.belief import BeliefConfig, Library, outcomes
 
 
@@ -46,10 +49,6 @@ def transition_log_p(
 
 
 def score_runs(lib: Library, runs: Sequence[Path], cfg: BeliefConfig) -> list[HeldOut]:
-    from atglab.manifest import ManifestError, read_manifest
-    from atglab.objects import DEFAULT_OBJECT
-    from atglab.parts import TableError, read_table
-
     results = []
     for run in runs:
         try:

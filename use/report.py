@@ -18,12 +18,10 @@ import numpy as np
 
 from atglab.errors import AtgError, one_line
 from atglab.parts import TableError, read_table
-from use.identify import DEFAULT_ROOT
+from use.identify import DEFAULT_ROOT, EPISODES, TRACE
 
 
 def _load(folder: Path):
-    from use.identify import EPISODES, TRACE
-
     episodes = read_table(folder, "episodes", schema=EPISODES).to_pylist()
     trace = read_table(folder, "belief_trace", schema=TRACE).to_pylist()
     summary = json.loads((folder / "summary.json").read_text())
@@ -53,7 +51,7 @@ def accuracy_curve(episodes: list[dict], trace: list[dict], max_k: int) -> np.nd
 
 
 def _plot_confusion(m: np.ndarray, objects: list[str], title: str, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -74,7 +72,7 @@ def _plot_confusion(m: np.ndarray, objects: list[str], title: str, path: Path) -
 
 
 def _plot_curves(curves: dict[str, np.ndarray], path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -47,7 +47,7 @@ DPI = 130
 
 
 def _pyplot():
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")  # files only, no display; must precede pyplot
     import matplotlib.pyplot as plt

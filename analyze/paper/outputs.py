@@ -270,7 +270,7 @@ def write_outputs(table: TableI, out_dir: Path) -> list[Path]:
 
 def forward_figure(table: TableI, path: Path) -> Path:
     """Held-out log-likelihood and KL of the learned forward model vs actions, mean +/- std."""
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

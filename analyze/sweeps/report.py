@@ -113,7 +113,7 @@ def to_markdown(name: str, table: pa.Table, found: Sequence[Curve]) -> str:
 
 
 def plot(name: str, found: Sequence[Curve], path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -42,6 +42,7 @@ from analyze.trials.selection import read_truth_checked
 from atglab import durable
 from atglab.parts import write_bytes_atomic
 from atglab.version import code_version
+from atglab.views import add_views, sql_literal
 
 DEFAULT_DB = Path("data/atg.duckdb")
 RESULTS_VERSION = "1"  # bump when the columns or their meaning change: old parts are redone
@@ -272,8 +273,6 @@ def read_results(sweep: Sweep) -> pa.Table:
 def create_view(db: Path, sweeps_root: Path) -> None:
     """`sweep_results` in the DuckDB database: every sweep's parts, by absolute path, so the view
     works from any folder; `analyze sql` may then read under `sweeps_root` (atglab.views)."""
-    from atglab.views import add_views, sql_literal
-
     pattern = f"{Path(sweeps_root).resolve().as_posix()}/*/results/part-*.parquet"
     view = (
         f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "

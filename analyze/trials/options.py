@@ -13,6 +13,7 @@ from pathlib import Path
 
 from analyze.trials.executors import Executor, executor_for
 from analyze.trials.plan import TRIALS, TrialError, TrialRun, run_root
+from analyze.trials.ray_executor import RayExecutor, RayUnavailable, ray_module
 from analyze.trials.runner import run_trials
 from analyze.truth.ground_truth import DEFAULT_DIR
 from atglab.argtypes import non_negative_int, positive_int
@@ -61,8 +62,6 @@ def executor_from_args(args: argparse.Namespace) -> Executor:
         if args.address is not None:
             raise TrialError("--address joins a Ray cluster: it needs --executor ray")
         return executor_for(args.workers)
-    from analyze.trials.ray_executor import RayExecutor, RayUnavailable, ray_module
-
     if not args.cpus_per_task > 0:
         raise TrialError(f"--cpus-per-task must be > 0, got {args.cpus_per_task}")
     try:

@@ -26,6 +26,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from typing import TypeVar
 
+from analyze.trials.plan import TrialError
 from atglab.lifeline import reap_tree_with
 
 T = TypeVar("T")
@@ -135,7 +136,5 @@ class RayExecutor:
             # The task's own exception (e.g. a TrialError), without Ray's wrapping.
             raise exc.cause from None
         except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as exc:
-            from analyze.trials.runner import TrialError
-
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise TrialError(f"a Ray worker died and its retries ran out: {first}") from None

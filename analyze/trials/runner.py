@@ -64,6 +64,8 @@ from analyze.trials.plan import (
 from analyze.trials.seeds import seeds_yaml
 from atglab.version import code_version
 from atglab.views import DEFAULT_RUNS
+from collect.collector import RunRequest, collect_run
+from collect.logbook import RunError
 from collect.settings import ACTION_SETS, CollectConfig
 
 __all__ = [
@@ -102,7 +104,7 @@ class TrialTask:
 
 
 def run_trial_task(task: TrialTask) -> Path:
-    """Worker side: run (or resume, or reuse) one trial (imports the simulator here, in the worker).
+    """Worker side: run (or resume, or reuse) one trial.
 
     The mode is decided again here, from the folder as this worker finds it: a task run again
     after its worker died finds the run it had started and resumes it.
@@ -118,9 +120,6 @@ def run_trial_task(task: TrialTask) -> Path:
     mode = _redecide(task)
     if mode == "reuse":
         return spec.run_dir
-    from collect.collector import RunRequest, collect_run
-    from collect.logbook import RunError
-
     request = RunRequest(
         out=spec.run_dir,
         steps=spec.steps,

@@ -13,7 +13,10 @@ from typing import Protocol
 
 from analyze.paper.stats import TableError
 from analyze.scores.error_trace import RunInfo, RunTrace, TraceError, read_run_info, trace_run
+from analyze.scores.forward_model import grasp_queries, orbit_queries
 from analyze.trials.plan import action_set_name
+from analyze.truth import offline_world
+from analyze.truth.ground_truth import TruthError, read_truth
 
 
 class TruthLike(Protocol):
@@ -54,8 +57,6 @@ def check_truth(truth: TruthLike, actions: Sequence[str]) -> None:
 
 def read_truth_checked(path: Path, actions: Sequence[str]) -> TruthLike:
     """Ground truth from `path`, checked against the action set; TableError if unusable."""
-    from analyze.truth.ground_truth import TruthError, read_truth
-
     try:
         truth = read_truth(path)
     except TruthError as exc:
@@ -67,12 +68,8 @@ def read_truth_checked(path: Path, actions: Sequence[str]) -> TruthLike:
 def forward_queries(path: Path, actions: Sequence[str]) -> list:
     """Held-out ground-truth queries for the forward-model measure; none if the ground truth
     folder lacks the aspect map (older builds)."""
-    from analyze.scores.forward_model import grasp_queries, orbit_queries
-    from analyze.truth.ground_truth import TruthError
-    from analyze.truth.offline_world import load
-
     try:
-        data = load(path)
+        data = offline_world.load(path)
     except TruthError:
         return []
     queries = [orbit_queries(data)]

@@ -436,7 +436,7 @@ def read_truth(truth_dir: Path = DEFAULT_DIR) -> Truth:
 
 def plot_regions(amap: AspectMap, path: Path) -> None:
     """A polar plot of the aspect regions around the cube (angles in the cube-relative frame)."""
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

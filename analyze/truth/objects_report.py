@@ -26,7 +26,7 @@ def _aspect_map(folder: Path) -> tuple[np.ndarray, list[str]]:
 
 
 def _plot(maps: dict[str, tuple[np.ndarray, list[str]]], path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazily: it adds 0.3 s to the start of every command
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
