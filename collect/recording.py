@@ -50,7 +50,7 @@ from atglab.schemas import TABLES
 from collect import _atg_view
 from collect._atg_view import AtgEdge, AtgSnapshot
 
-__all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "capture_views", "view_jpeg", "write_segment"]
+__all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "view_jpeg", "write_segment"]
 
 APPLICATION_ID = "atg-lab"
 _NEVER = timedelta(days=1)  # a flush tick no segment write lasts
@@ -637,57 +637,3 @@ def _action_log() -> rrb.TextLogView:
             ],
         ),
     )
-
-
-def capture_views(
-    url: str,
-    files: Sequence[Path],
-    shots: Sequence[tuple[str | tuple[str, ...], Path]],
-    step: int,
-    timeout: float,
-) -> None:
-    """Drive a running viewer at `url`: open `files`, then for each (tabs, path) in `shots` bring
-    those tabs of the run's own blueprint to the front (a name, or outer and inner names), put the
-    time cursor at `step` and save what the viewer shows as PNG (collect/screenshots.py)."""
-    import time
-
-    from rerun.experimental import ViewerClient
-
-    deadline = time.monotonic() + timeout
-    while True:  # the viewer takes a few seconds to start serving
-        try:
-            client = ViewerClient.connect(url)
-            client.get_state()
-            break
-        except Exception:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(1.0)
-    client.open([str(f) for f in files])
-    client.set_time("step", sequence=step, play_state="paused")
-    blueprint = client.get_blueprint().blueprint
-    parts = {
-        k.lstrip("/"): next(iter(v.values())) for k, v in blueprint.items() if "/" in k.strip("/")
-    }
-    named = {p.get("display_name"): ref for ref, p in parts.items()}
-    tabs = [p for p in parts.values() if p.get("container_kind") == "Tabs"]
-    for names, path in shots:
-        # Each name is a tab (container or view) to bring to the front, outer tabs first.
-        for name in (names,) if isinstance(names, str) else names:
-            holder = next(t for t in tabs if named[name] in t.get("contents", []))
-            holder["active_tab"] = named[name]
-        client.set_blueprint(blueprint, of="recording")
-        # Chunks load on demand and a software renderer is slow: wait for two equal pictures.
-        previous, picture, settle_by = None, None, time.monotonic() + timeout
-        while time.monotonic() < settle_by:
-            time.sleep(3.0)
-            try:
-                picture = client.take_screenshot()
-            except TimeoutError:  # a frame took longer than the client waits (15 s)
-                continue
-            if picture == previous:
-                break
-            previous = picture
-        if picture is None:
-            raise TimeoutError(f"the viewer painted no {names!r} tab within {timeout:.0f} s")
-        Path(path).write_bytes(picture)

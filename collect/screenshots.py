@@ -4,7 +4,7 @@ Runs a short trial (or takes `--run DIR`), opens it in the native Rerun viewer o
 screen and saves what each tab of the run's default blueprint shows, with the time cursor on
 `--step` (default: the last), to `--out` (docs/img by default): `rerun-scene.png`,
 `rerun-atg.png` (and `rerun-atg-weighted.png`, the ATG pane's second tab), `rerun-wrenches.png`.
-The viewer is driven through the SDK's viewer client (collect.recording.capture_views).
+The viewer is driven through the SDK's viewer client (`capture_views`).
 
 Needs Xvfb (a 24-bit screen with the Composite extension), xdotool (to park the pointer) and a
 Vulkan driver; here that is Mesa's lavapipe (`apt-get install xvfb xdotool
@@ -22,8 +22,18 @@ import socket
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
+
+from rerun.experimental import ViewerClient
+
+from collect.checks import load_config
+from collect.collector import RunRequest, collect_run
+from collect.logbook import RunDir
+from collect.recording import ATG_TABS, TABS
+from collect.settings import ACTION_SETS
 
 TOOLS = ("Xvfb", "xdotool")
 
@@ -64,10 +74,6 @@ def _check_tools() -> None:
 
 
 def _fresh_run(folder: Path, steps: int, seed: int) -> Path:
-    from collect.checks import load_config
-    from collect.collector import RunRequest, collect_run
-    from collect.settings import ACTION_SETS
-
     out = folder / f"imsl-orbit-grasp-seed{seed}"
     request = RunRequest(
         out=out,
@@ -122,9 +128,6 @@ def _free_port() -> int:
 
 
 def render(run: Path, out: Path, size: str, step: int | None, timeout: float) -> list[Path]:
-    from collect.logbook import RunDir
-    from collect.recording import ATG_TABS, TABS, capture_views
-
     files = sorted(run.glob("recording-*.rrd"))
     if not files:
         raise ScreenshotError(f"{run}: no recording-*.rrd files (was it run with --no-recording?)")
@@ -162,6 +165,56 @@ def render(run: Path, out: Path, size: str, step: int | None, timeout: float) ->
             os.killpg(viewer.pid, signal.SIGTERM)
             viewer.wait(timeout=20)
     return [path for _, path in shots]
+
+
+def capture_views(
+    url: str,
+    files: Sequence[Path],
+    shots: Sequence[tuple[str | tuple[str, ...], Path]],
+    step: int,
+    timeout: float,
+) -> None:
+    """Drive a running viewer at `url`: open `files`, then for each (tabs, path) in `shots` bring
+    those tabs of the run's own blueprint to the front (a name, or outer and inner names), put the
+    time cursor at `step` and save what the viewer shows as PNG."""
+    deadline = time.monotonic() + timeout
+    while True:  # the viewer takes a few seconds to start serving
+        try:
+            client = ViewerClient.connect(url)
+            client.get_state()
+            break
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(1.0)
+    client.open([str(f) for f in files])
+    client.set_time("step", sequence=step, play_state="paused")
+    blueprint = client.get_blueprint().blueprint
+    parts = {
+        k.lstrip("/"): next(iter(v.values())) for k, v in blueprint.items() if "/" in k.strip("/")
+    }
+    named = {p.get("display_name"): ref for ref, p in parts.items()}
+    tabs = [p for p in parts.values() if p.get("container_kind") == "Tabs"]
+    for names, path in shots:
+        # Each name is a tab (container or view) to bring to the front, outer tabs first.
+        for name in (names,) if isinstance(names, str) else names:
+            holder = next(t for t in tabs if named[name] in t.get("contents", []))
+            holder["active_tab"] = named[name]
+        client.set_blueprint(blueprint, of="recording")
+        # Chunks load on demand and a software renderer is slow: wait for two equal pictures.
+        previous, picture, settle_by = None, None, time.monotonic() + timeout
+        while time.monotonic() < settle_by:
+            time.sleep(3.0)
+            try:
+                picture = client.take_screenshot()
+            except TimeoutError:  # a frame took longer than the client waits (15 s)
+                continue
+            if picture == previous:
+                break
+            previous = picture
+        if picture is None:
+            raise TimeoutError(f"the viewer painted no {names!r} tab within {timeout:.0f} s")
+        Path(path).write_bytes(picture)
 
 
 def main(argv: list[str] | None = None) -> int:
