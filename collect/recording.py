@@ -4,30 +4,8 @@ Parquet is the truth and the recording only a view of it, built from a segment's
 experiences, frames, wrenches and poses, and the learner's graph after each of its steps. Every
 segment of a run is logged under the same application id and recording id, so
 `rerun data/runs/RUN_ID/*.rrd` merges them into one recording; the first segment alone carries
-the default blueprint (a layout sent once per run). This is the only module in the project that
-imports rerun; what it shows of the ATG is computed in collect/_atg_view.py.
-
-Entity tree (timelines `step`, a sequence, and `sim_time`, a duration in seconds):
-
-    world                     right-handed, z up (static)
-    world/camera              Transform3D: head camera pose, camera -> world
-    world/camera/image        Pinhole (OpenGL axes: RUB), so the 3-D view draws the frustum
-    world/camera/image/rgb    EncodedImage: JPEG of the stored noise-free render (a view only)
-    world/camera/image/depth  EncodedDepthImage: the stored noise-free 16-bit PNG, millimetres
-    world/camera/image/tags   LineStrips2D: detected tag outlines
-    world/robot/base          Boxes3D + world/robot/heading Arrows3D
-    world/robot/hands         Points3D (left, right)
-    world/robot/wrist_force   Arrows3D: observed wrist forces at the wrist sites
-    world/object              Boxes3D: the cube
-    wrench/{left,right}/{force,torque}   Scalars (x, y, z): every sample on `sim_time` only;
-                              on `step` one sample per action (>= 0), the one of largest norm
-    log/actions               TextLog: action, rho, aspect_before -> aspect_after
-    log/transition            TextDocument: the latest transition
-    log/aspect                TextDocument: the current aspect's out-edges (n, mean, value)
-    atg                       GraphNodes (laid out around the cube) + GraphEdges, every step
-    atg_drawn/{nodes,edges,loops}   the same graph as Points2D, Arrows2D and LineStrips2D:
-                              width from the count, colour from the value (GraphEdges have neither)
-    values/q                  EncodedImage: f(s, a, s') as in the paper's Fig. 2, every step
+the default blueprint (a layout sent once per run, collect/blueprint.py). Where each thing is
+logged is in collect/entities.py; what it shows of the ATG is computed in collect/_atg_view.py.
 """
 
 from __future__ import annotations
@@ -43,36 +21,39 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import rerun as rr
-import rerun.blueprint as rrb
 
 from atglab.parts import write_bytes_atomic
 from atglab.schemas import TABLES
 from collect import _atg_view
 from collect._atg_view import AtgEdge, AtgSnapshot
+from collect.blueprint import default_blueprint
+from collect.entities import (
+    ACTION_LOG,
+    ASPECT,
+    ATG,
+    ATG_DRAWN,
+    BASE,
+    CAMERA,
+    DEPTH,
+    HANDS,
+    HANDS_ORDER,
+    HEADING,
+    IMAGE,
+    OBJECT,
+    Q_VALUES,
+    RGB,
+    TAGS,
+    TRANSITION,
+    WORLD,
+    WRENCH,
+    WRENCH_KINDS,
+    WRIST_FORCE,
+)
 
 __all__ = ["AtgEdge", "AtgSnapshot", "TagOutline", "view_jpeg", "write_segment"]
 
 APPLICATION_ID = "atg-lab"
 _NEVER = timedelta(days=1)  # a flush tick no segment write lasts
-
-WORLD = "world"
-CAMERA = "world/camera"
-IMAGE = "world/camera/image"
-RGB = "world/camera/image/rgb"
-DEPTH = "world/camera/image/depth"
-TAGS = "world/camera/image/tags"
-BASE = "world/robot/base"
-HEADING = "world/robot/heading"
-HANDS = "world/robot/hands"
-WRIST_FORCE = "world/robot/wrist_force"
-OBJECT = "world/object"
-WRENCH = "wrench"
-ACTION_LOG = "log/actions"
-TRANSITION = "log/transition"
-ASPECT = "log/aspect"
-ATG = "atg"
-ATG_DRAWN = "atg_drawn"
-Q_VALUES = "values/q"
 
 # Drawing sizes. The recording cannot import collect.scene (it would pull in mujoco), so the
 # geometry is repeated here; it only affects the picture, never the data.
@@ -85,13 +66,7 @@ IMAGE_PLANE_DISTANCE = 0.15  # m, depth of the drawn frustum
 # a view only, the tags and their outlines stay clear. Optimised Huffman tables would save 1.7 KiB
 # a frame for twice the encoding time (1.4 ms against 0.7), on the core the renderer shares.
 JPEG_QUALITY = 50
-HANDS_ORDER = ("left", "right")
-WRENCH_KINDS = (("force", ("fx", "fy", "fz"), "N"), ("torque", ("tx", "ty", "tz"), "N·m"))
 _AXIS_COLORS = [[230, 70, 70], [80, 200, 80], [80, 140, 255]]  # x, y, z alike in every plot
-# The 3-D default eye: behind and above the start pose, framing the orbit circle (R = 1 m about
-# the cube, which starts 1 m ahead) with the robot in front.
-EYE_POSITION = (-0.5, -2.1, 1.9)
-EYE_TARGET = (1.0, 0.0, 0.15)
 _TAG_COLORS = np.array(
     [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180]],
     dtype=np.uint8,
@@ -513,127 +488,5 @@ def _log_atg_drawn(
             labels=[_atg_view.short_label(n) for n in atg.nodes],
             show_labels=True,
             draw_order=50.0,  # over the arrows
-        ),
-    )
-
-
-TABS = ("scene", "ATG", "wrenches")
-ATG_TABS = ("graph", "weighted: width = n, colour = f")
-# The wrench plots show the actions around the time cursor, so that one grasp is a readable
-# spike among 40 rather than among hundreds; the selection panel widens it to the whole run.
-_WRENCH_WINDOW = [
-    rrb.VisibleTimeRange(
-        "step",
-        start=rrb.TimeRangeBoundary.cursor_relative(seq=-40),
-        end=rrb.TimeRangeBoundary.cursor_relative(seq=5),
-    ),
-    rrb.VisibleTimeRange(
-        "sim_time",
-        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-60.0),
-        end=rrb.TimeRangeBoundary.cursor_relative(seconds=5.0),
-    ),
-]
-
-
-def default_blueprint() -> rrb.Blueprint:
-    """Three tabs (scene, ATG, wrenches), each with room at a 1600x1000 window."""
-    camera = rrb.Vertical(
-        rrb.Spatial2DView(
-            name="head camera", origin=IMAGE, contents=["$origin/rgb", "$origin/tags"]
-        ),
-        rrb.Spatial2DView(name="depth", origin=IMAGE, contents=["$origin/depth"]),
-    )
-    world = rrb.Spatial3DView(
-        name="world",
-        origin=WORLD,
-        # The depth image would be drawn as a point cloud over the whole floor, hiding the robot
-        # and the cube; it has its own view.
-        contents=["+ $origin/**", f"- /{DEPTH}"],
-        eye_controls=rrb.EyeControls3D(
-            kind=rrb.Eye3DKind.Orbital,
-            position=EYE_POSITION,
-            look_target=EYE_TARGET,
-            eye_up=(0.0, 0.0, 1.0),
-        ),
-    )
-    text = rrb.Vertical(
-        rrb.TextDocumentView(name="transition", origin=TRANSITION),
-        _action_log(),
-        row_shares=[1, 3],
-    )
-    scene = rrb.Horizontal(camera, world, text, column_shares=[1.0, 1.5, 1.3], name=TABS[0])
-    graph = rrb.Tabs(
-        rrb.GraphView(
-            name=ATG_TABS[0],
-            origin=ATG,
-            # Positions are pinned; no forces, so nothing drifts.
-            force_link=rrb.archetypes.ForceLink(enabled=False),
-            force_many_body=rrb.archetypes.ForceManyBody(enabled=False),
-            force_position=rrb.archetypes.ForcePosition(enabled=False),
-            force_collision_radius=rrb.archetypes.ForceCollisionRadius(enabled=False),
-            force_center=rrb.archetypes.ForceCenter(enabled=False),
-        ),
-        rrb.Spatial2DView(name=ATG_TABS[1], origin=ATG_DRAWN),
-        active_tab=0,
-        name="ATG: aspects where the robot stands around the cube (top view)",
-    )
-    atg = rrb.Horizontal(
-        graph,
-        rrb.Vertical(
-            rrb.Spatial2DView(name="values f(s, a, s') (paper Fig. 2)", origin=Q_VALUES),
-            rrb.TextDocumentView(name="current aspect: out-edges", origin=ASPECT),
-            row_shares=[3, 2],
-        ),
-        column_shares=[1.2, 1.0],
-        name=TABS[1],
-    )
-    plots = rrb.Grid(
-        *[
-            rrb.TimeSeriesView(
-                name=f"{hand} wrist {kind} ({unit})",
-                origin=f"{WRENCH}/{hand}/{kind}",
-                plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
-                time_ranges=_WRENCH_WINDOW,
-            )
-            for kind, _, unit in WRENCH_KINDS
-            for hand in HANDS_ORDER
-        ],
-        grid_columns=2,
-    )
-    wrenches = rrb.Horizontal(
-        plots,
-        rrb.Vertical(
-            rrb.Spatial2DView(
-                name="head camera", origin=IMAGE, contents=["$origin/rgb", "$origin/tags"]
-            ),
-            _action_log(),
-        ),
-        column_shares=[2.2, 1.0],
-        name=TABS[2],
-    )
-    return rrb.Blueprint(
-        rrb.Tabs(scene, atg, wrenches, active_tab=0),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(
-            state="collapsed",
-            timeline="step",
-        ),
-        collapse_panels=False,
-    )
-
-
-def _action_log() -> rrb.TextLogView:
-    # The step column and the body only: the entity path and level say the same on every row.
-    return rrb.TextLogView(
-        name="actions",
-        origin=ACTION_LOG,
-        columns=rrb.archetypes.TextLogColumns(
-            timeline_columns=[rrb.encodings.TimelineColumn("step", visible=True)],
-            text_log_columns=[
-                rrb.encodings.TextLogColumn("EntityPath", visible=False),
-                rrb.encodings.TextLogColumn("LogLevel", visible=False),
-                rrb.encodings.TextLogColumn("Body", visible=True),
-            ],
         ),
     )

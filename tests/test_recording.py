@@ -11,7 +11,7 @@ import pytest
 import rerun as rr
 
 from atglab.schemas import TABLES
-from collect import recording
+from collect import entities, recording
 from collect.recorder import RecordingWriter
 from collect.recording import AtgEdge, AtgSnapshot, TagOutline, write_segment
 
@@ -147,24 +147,24 @@ def test_segment_holds_every_view_on_both_timelines(tmp_path: Path) -> None:
     path = tmp_path / "recording-00000.rrd"
     _write(path, [0, 1])
     chunks = _chunks(path)
-    entities = {c.entity_path.lstrip("/") for c in chunks}
+    logged = {c.entity_path.lstrip("/") for c in chunks}
     expected = {
-        recording.CAMERA,
-        recording.IMAGE,
-        recording.RGB,
-        recording.DEPTH,
-        recording.TAGS,
-        recording.BASE,
-        recording.HANDS,
-        recording.OBJECT,
-        recording.ACTION_LOG,
-        recording.TRANSITION,
-        recording.ATG,
-        recording.ASPECT,
-        recording.Q_VALUES,
+        entities.CAMERA,
+        entities.IMAGE,
+        entities.RGB,
+        entities.DEPTH,
+        entities.TAGS,
+        entities.BASE,
+        entities.HANDS,
+        entities.OBJECT,
+        entities.ACTION_LOG,
+        entities.TRANSITION,
+        entities.ATG,
+        entities.ASPECT,
+        entities.Q_VALUES,
         *(f"wrench/{h}/{k}" for h in ("left", "right") for k in ("force", "torque")),
     }
-    assert expected <= entities
+    assert expected <= logged
     for chunk in chunks:
         if not chunk.is_static and not chunk.entity_path.startswith("/wrench"):
             assert set(chunk.timeline_names) == {"sim_time", "step"}, chunk.entity_path
@@ -178,7 +178,7 @@ def test_images_stay_encoded_rgb_as_jpeg_depth_as_the_stored_png(tmp_path: Path)
     frames = _frames([0, 1])
     _write(path, [0, 1])
     batches = {c.entity_path.lstrip("/"): c.to_record_batch() for c in _chunks(path)}
-    rgb, depth = batches[recording.RGB], batches[recording.DEPTH]
+    rgb, depth = batches[entities.RGB], batches[entities.DEPTH]
     assert not any(n.startswith("Image:") for n in rgb.schema.names)
     assert rgb.column("EncodedImage:media_type").to_pylist()[0] == ["image/jpeg"]
     jpeg = bytes(rgb.column("EncodedImage:blob").to_pylist()[0][0])
@@ -201,7 +201,7 @@ def test_camera_jpeg_from_the_array_is_the_one_made_from_the_stored_png(tmp_path
     marked = [b"\xff\xd8 step 0", b"\xff\xd8 step 1"]  # recognisable, never decoded here
     path = tmp_path / "recording-00000.rrd"
     write_segment(path, RUN, {"frames": frames}, jpegs=marked)
-    batch = next(c.to_record_batch() for c in _chunks(path) if c.entity_path == "/" + recording.RGB)
+    batch = next(c.to_record_batch() for c in _chunks(path) if c.entity_path == "/" + entities.RGB)
     logged = [bytes(b[0]) for b in batch.column("EncodedImage:blob").to_pylist()]
     assert logged == marked
     with pytest.raises(ValueError, match="1 camera JPEGs for 2 frames rows"):
@@ -255,7 +255,7 @@ def test_wrench_series_name_their_units(tmp_path: Path) -> None:
 def test_graph_is_logged_after_every_step(tmp_path: Path) -> None:
     path = tmp_path / "recording-00000.rrd"
     _write(path, [0, 1, 2])
-    for entity in ("/atg", f"/{recording.ASPECT}", f"/{recording.Q_VALUES}"):
+    for entity in ("/atg", f"/{entities.ASPECT}", f"/{entities.Q_VALUES}"):
         steps = sorted(r["step"] for r in _wrench_rows(path, entity))
         assert steps == [0, 1, 2], entity
     last = max(_wrench_rows(path, "/atg"), key=lambda r: r["step"])
