@@ -29,10 +29,10 @@ from pathlib import Path
 
 from rerun.experimental import ViewerClient
 
+from collect.blueprint import ATG_TABS, TABS
 from collect.checks import load_config
 from collect.collector import RunRequest, collect_run
 from collect.logbook import RunDir
-from collect.recording import ATG_TABS, TABS
 from collect.settings import ACTION_SETS
 
 TOOLS = ("Xvfb", "xdotool")
