@@ -17,7 +17,10 @@ stages:
       --seed ${ground_truth.seed} --step-deg ${ground_truth.step_deg}
       --validate ${ground_truth.validate} --quiet
     deps:
+      - analyze/truth/aspect_map.py
+      - analyze/truth/grasp_grid.py
       - analyze/truth/ground_truth.py
+      - analyze/truth/observer.py
       - atglab
       - collect
       - transform

@@ -8,16 +8,9 @@ import numpy as np
 import pytest
 
 from analyze.__main__ import main
-from analyze.truth.ground_truth import (
-    AspectMap,
-    TruthError,
-    _grasp_edges,
-    changed_midpoints,
-    orbit_truth,
-    read_truth,
-    regions,
-    rho_refinements,
-)
+from analyze.truth.aspect_map import AspectMap, orbit_truth, regions
+from analyze.truth.grasp_grid import _grasp_edges, changed_midpoints, rho_refinements
+from analyze.truth.ground_truth import TruthError, read_truth
 from lab.aspect_survey import DOCUMENTED_ASPECTS
 
 

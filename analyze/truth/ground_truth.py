@@ -10,32 +10,29 @@ pairs is also executed for real, and the agreement of executed outcomes with the
 GRASP (with --actions orbit,grasp): from start poses spread over each aspect's region, GRASP over
 a grid of rho is executed for real; the outcome aspect gives (s, GRASP, s') with the mean rho, and
 after a valid grasp RELEASE gives (s | grasp, RELEASE, s'').
+
+Layout: the aspect map and its ORBIT edges are in analyze/truth/aspect_map.py, the grasp grid in
+analyze/truth/grasp_grid.py, both seen through analyze/truth/observer.py; this module builds the
+truth from them (`python -m analyze ground-truth`), writes it and reads it back.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections import defaultdict
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
-from tqdm import tqdm
 
-from atglab.angles import circular_difference, circular_mean, wrap_scalar
+from analyze.truth.aspect_map import AspectMap, aspect_map, orbit_truth, regions, validate_orbits
+from analyze.truth.grasp_grid import REGULAR_GRID, Refinement, grasp_truth
 from atglab.errors import AtgError, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
 from atglab.schemas import EDGE_FIELDS
-from atglab.seeding import Stream, make_rng
-from collect import WorldDriver
-from collect.config import NoiseConfig, WorldConfig
 from collect.settings import parse_actions
-from collect.world import World
 
 DEFAULT_DIR = Path("data/ground_truth")
 
@@ -65,308 +62,6 @@ class Truth:
     orbit: dict[tuple[str, str], float]  # (s, s') -> true circular mean theta
     edges: pa.Table  # every true edge (GT_EDGES)
     actions: tuple[str, ...]
-
-
-@dataclass(frozen=True)
-class AspectMap:
-    """The aspect seen from each viewing angle (polar angle of the base about the cube)."""
-
-    phi: np.ndarray  # (N,) rad, evenly spaced, phi[0] the first view
-    aspects: list[str]  # (N,)
-
-    @property
-    def step(self) -> float:
-        return 2.0 * math.pi / len(self.phi)
-
-
-# --------------------------------------------------------------------------- the pure part
-def orbit_truth(amap: AspectMap) -> dict[tuple[str, str], tuple[float, int, float]]:
-    """(s, s') -> (circular mean theta, count, circular std) over the dense (start, theta) grid."""
-    n = len(amap.aspects)
-    thetas = np.array([wrap_scalar(j * amap.step) for j in range(n)])
-    sums: dict[tuple[str, str], complex] = defaultdict(complex)
-    counts: dict[tuple[str, str], int] = defaultdict(int)
-    for i, s in enumerate(amap.aspects):
-        for j in range(n):
-            key = (s, amap.aspects[(i + j) % n])
-            sums[key] += complex(math.cos(thetas[j]), math.sin(thetas[j]))
-            counts[key] += 1
-    out = {}
-    for key in sorted(sums):
-        resultant = abs(sums[key]) / counts[key]
-        std = math.sqrt(-2.0 * math.log(max(resultant, 1e-12)))
-        out[key] = (math.atan2(sums[key].imag, sums[key].real), counts[key], std)
-    return out
-
-
-def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
-    """Aspect -> (angular width in degrees, circular centre in degrees) of its region."""
-    out = {}
-    for aspect in dict.fromkeys(amap.aspects):
-        phis = amap.phi[[a == aspect for a in amap.aspects]]
-        out[aspect] = (math.degrees(len(phis) * amap.step), math.degrees(circular_mean(phis)))
-    return out
-
-
-# ------------------------------------------------------------------------ the simulated part
-class _Observer(WorldDriver):
-    """The collector's world driver on a noise-free world, with the base's viewing angle."""
-
-    def __init__(
-        self, seed: int, obj: str = DEFAULT_OBJECT, config: WorldConfig | None = None
-    ) -> None:
-        # Noise off unless a config says otherwise (the offline world's agreement uses a trial's).
-        super().__init__(
-            World(config or WorldConfig(noise=NoiseConfig(enabled=False), object=obj), seed=seed)
-        )
-        self.start()
-
-    def start(self) -> None:
-        """Fresh perception (as at a trial's start), the world where it is, and a first look;
-        until a tag is seen, actions aim at the true centre, read from an observation first."""
-        self.restart(self.world.observe().object_pos)
-        self.look()
-
-    def phi(self) -> float:
-        """The base's polar angle about the true cube centre (evaluation, not control)."""
-        base, cube = self.world.base_pose(), self.world.object_position()
-        return math.atan2(base[1] - cube[1], base[0] - cube[0])
-
-
-def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OBJECT) -> AspectMap:
-    """Orbit a full turn in small steps, then put each grid angle's nearest view on the grid.
-
-    The views land a little off the commanded angles (the orbit converges within a tolerance and
-    circles the perceived centre), so they are matched to the grid by their measured angle.
-    """
-    observer = _Observer(seed, obj)
-    observer.act("ORBIT", (0.0,))  # onto the circle, facing the cube
-    phis, aspects = [], []
-    start = observer.phi()
-    travelled = 0.0
-    bar = tqdm(total=360, desc="aspect map", disable=not progress, unit="deg")
-    while travelled < 2 * math.pi + math.radians(step_deg):
-        phi = observer.phi()
-        phis.append(phi)
-        aspects.append(observer.aspect)
-        observer.act("ORBIT", (math.radians(step_deg),))
-        moved = wrap_scalar(observer.phi() - phi)
-        travelled += moved
-        bar.update(math.degrees(moved))
-    bar.close()
-    observer.close()
-    n = int(round(360.0 / step_deg))
-    grid = np.array([wrap_scalar(start + k * 2 * math.pi / n) for k in range(n)])
-    seen = np.array(phis)
-    nearest = [int(np.argmin(np.abs(circular_difference(seen, g)))) for g in grid]
-    return AspectMap(grid, [aspects[i] for i in nearest])
-
-
-def validate_orbits(
-    amap: AspectMap, seed: int, samples: int, progress: bool, obj: str = DEFAULT_OBJECT
-) -> float:
-    """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts."""
-    observer = _Observer(seed, obj)
-    rng = make_rng(seed, Stream.GROUND_TRUTH)
-    observer.execute("ORBIT", (0.0,))
-    agree = 0
-    for _ in tqdm(range(samples), desc="validate", disable=not progress, unit="orbit"):
-        theta = float(rng.uniform(-math.pi, math.pi))
-        phi = observer.phi() + theta
-        seen = observer.act("ORBIT", (theta,)).aspect
-        index = int(round(wrap_scalar(phi - amap.phi[0]) / amap.step)) % len(amap.aspects)
-        agree += seen == amap.aspects[index]
-    observer.close()
-    return agree / samples
-
-
-def changed_midpoints(
-    positions: list[float], outcomes: Sequence[object], min_gap: float
-) -> list[float]:
-    """Midpoints between neighbours (sorted positions) whose outcomes differ, where the gap
-    between them is still wider than `min_gap`: one bisection step towards the boundary."""
-    order = sorted(range(len(positions)), key=positions.__getitem__)
-    out = []
-    for i, j in zip(order, order[1:], strict=False):
-        if outcomes[i] != outcomes[j] and positions[j] - positions[i] > min_gap + 1e-12:
-            out.append((positions[i] + positions[j]) / 2)
-    return out
-
-
-def rho_refinements(held: dict[tuple, object], resolution: tuple[float, ...]) -> list[tuple]:
-    """New rho points, one bisection step: for every pair of executed points that differ only
-    along one axis, with no executed point between them, whose outcomes (`held`: rho -> outcome)
-    differ and whose gap is wider than that axis's resolution, their midpoint."""
-    new: set[tuple] = set()
-    for axis, res in enumerate(resolution):
-        lines: dict[tuple, list[tuple]] = defaultdict(list)
-        for rho in held:
-            lines[rho[:axis] + rho[axis + 1 :]].append(rho)
-        for points in lines.values():
-            coords = [p[axis] for p in points]
-            for mid in changed_midpoints(coords, [held[p] for p in points], res):
-                base = points[0]
-                new.add(base[:axis] + (round(mid, 6),) + base[axis + 1 :])
-    return sorted(p for p in new if p not in held)
-
-
-@dataclass(frozen=True)
-class Refinement:
-    """Where the grasp grid is refined: outcomes change within a few degrees of start angle and a
-    centimetre of rho (docs/world.md, *What decides a grasp*), far finer than the regular grid.
-
-    Start angles: between two neighbouring starts of one aspect whose outcomes over the regular
-    rho grid differ, a start half-way, until neighbours are at most `start_deg` apart. Rho: at
-    every start, between two neighbouring executed points along one axis whose outcomes differ, the
-    midpoint, until they are at most `rho` (x, y, z, m) apart. Off when `start_deg` is 0.
-    """
-
-    start_deg: float = 0.0
-    rho: tuple[float, float, float] = (0.0125, 0.0125, 0.01)
-
-
-def grasp_truth(
-    amap: AspectMap,
-    seed: int,
-    grid: tuple[int, int, int],
-    starts_per_aspect: int,
-    progress: bool,
-    obj: str = DEFAULT_OBJECT,
-    refine: Refinement = Refinement(),
-) -> tuple[list[dict], set[str], list[dict]]:
-    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE),
-    refined where the outcome changes (`refine`).
-
-    Returns the edge rows, the grasp aspects and the raw outcome of every executed grasp (start
-    angle, rho, outcome, release outcome, and whether it belongs to the regular grid or to a
-    refinement: the offline world, analyze.truth.offline_world, replays all of them). The edges' mu
-    and Sigma come from the regular grid (a uniform design), refinements only add transitions the
-    grid did not see.
-    """
-    box = WorldConfig()
-    axes = [
-        np.linspace(lo, hi, k)
-        for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid, strict=True)
-    ]
-    rhos = [(float(x), float(y), float(z)) for x in axes[0] for y in axes[1] for z in axes[2]]
-    observer = _Observer(seed, obj)
-    observer.execute("ORBIT", (0.0,))
-    outcomes: list[dict] = []
-    bar = tqdm(desc="grasp grid", disable=not progress, unit="grasp")
-
-    poses: dict[float, tuple[dict, float]] = {}  # start -> (world state, reached angle)
-
-    def run_start(phi: float, points: list[tuple], refined: bool) -> list[dict]:
-        """Orbit to phi, then execute each rho from exactly that pose (state restored)."""
-        observer.execute("ORBIT", (wrap_scalar(phi - observer.phi()),))
-        observer.start()
-        start_phi = observer.phi()  # where the orbit actually ended, not where it aimed
-        poses[phi] = (observer.world.get_state(), start_phi)
-        return [grasp_once(*poses[phi], rho, refined) for rho in points]
-
-    def grasp_once(start_state: dict, start_phi: float, rho: tuple, refined: bool) -> dict:
-        observer.world.set_state(start_state)
-        observer.start()
-        s = observer.aspect
-        s2 = observer.act("GRASP", rho).aspect
-        released = ""
-        if observer.world.grasping:
-            released = observer.act("RELEASE", ()).aspect
-        bar.update(1)
-        row = {
-            "phi_deg": round(math.degrees(start_phi), 6),
-            "aspect_from": s,
-            "rho": [float(v) for v in rho],
-            "aspect_to": s2,
-            "aspect_released": released,
-        }
-        if refined:
-            row["refined"] = True
-        outcomes.append(row)
-        return row
-
-    # The regular design: starts at each region's centre and +/- a third of its width.
-    starts: dict[str, list[float]] = {}  # aspect -> start angles (rad, unwrapped about centre)
-    by_start: dict[float, list[dict]] = {}
-    for aspect, (width, centre) in regions(amap).items():
-        offsets = (
-            np.linspace(-width / 3, width / 3, starts_per_aspect)
-            if starts_per_aspect > 1
-            else np.zeros(1)
-        )
-        starts[aspect] = [math.radians(centre + o) for o in offsets]
-        for phi in starts[aspect]:
-            by_start[phi] = run_start(phi, rhos, False)
-    if refine.start_deg > 0:
-        # Start angles: bisect between neighbouring starts of an aspect whose outcomes differ.
-        def signature(rows: list[dict]) -> tuple:
-            return tuple(bool(r["aspect_released"]) or r["aspect_to"] for r in rows[: len(rhos)])
-
-        changed = True
-        while changed:
-            changed = False
-            for phis in starts.values():
-                new = changed_midpoints(
-                    phis,
-                    [signature(by_start[p]) for p in phis],
-                    math.radians(refine.start_deg),
-                )
-                for phi in new:
-                    by_start[phi] = run_start(phi, rhos, True)
-                    phis.append(phi)
-                    changed = True
-        # Rho: at every start, bisect between neighbouring points whose outcomes differ.
-        for phi in sorted(by_start):
-            while True:
-                held = {
-                    tuple(r["rho"]): (bool(r["aspect_released"]) or r["aspect_to"])
-                    for r in by_start[phi]
-                }
-                new_points = rho_refinements(held, refine.rho)
-                if not new_points:
-                    break
-                for rho in new_points:  # from the very pose of this start's grid grasps
-                    by_start[phi].append(grasp_once(*poses[phi], rho, True))
-    bar.close()
-    observer.close()
-    return (*_grasp_edges(outcomes), outcomes)
-
-
-def _grasp_edges(outcomes: list[dict]) -> tuple[list[dict], set[str]]:
-    """The GRASP and RELEASE edges of the executed grasps: every transition any of them showed;
-    mu and Sigma over the regular grid's samples (the refinements crowd boundaries), over the
-    refinements' only for a transition the grid never showed."""
-    stats: dict[tuple[str, str, str], dict[bool, list[np.ndarray]]] = defaultdict(
-        lambda: defaultdict(list)
-    )
-    grasp_aspects: set[str] = set()
-    for r in outcomes:
-        refined = bool(r.get("refined"))
-        stats[(r["aspect_from"], "GRASP", r["aspect_to"])][refined].append(np.array(r["rho"]))
-        if r["aspect_released"]:
-            grasp_aspects.add(r["aspect_to"])
-            stats[(r["aspect_to"], "RELEASE", r["aspect_released"])][refined].append(np.empty(0))
-    rows = []
-    for (s, action, s2), split in sorted(stats.items()):
-        samples = split[False] or split[True]
-        array = np.array(samples)
-        mu = array.mean(axis=0) if array.size else np.empty(0)
-        cov = (
-            np.cov(array.T, ddof=0).reshape(-1)
-            if array.size and len(array) > 1
-            else np.zeros(mu.size**2)
-        )
-        rows.append(
-            {
-                "aspect_from": s,
-                "action": action,
-                "aspect_to": s2,
-                "n": len(samples),
-                "mu": mu.tolist(),
-                "sigma": np.asarray(cov).reshape(-1).tolist(),
-            }
-        )
-    return rows, grasp_aspects
 
 
 # ------------------------------------------------------------------------------ files
@@ -477,7 +172,7 @@ def build(
     grasp_starts: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-    refine: Refinement = Refinement(),
+    refine: Refinement = REGULAR_GRID,
 ) -> dict:
     amap = aspect_map(seed, step_deg, progress, obj)
     orbit_rows = [

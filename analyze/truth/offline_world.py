@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from analyze.truth.ground_truth import DEFAULT_DIR, TruthError, _Observer
+from analyze.truth.ground_truth import DEFAULT_DIR, TruthError
+from analyze.truth.observer import Observer
 from atglab.errors import AtgError
 from atglab.parts import write_bytes_atomic
 from atglab.seeding import Stream, make_rng
@@ -290,7 +291,7 @@ def simulate_draw(
     designed on (docs/learner.md); others are fresh draws of the same protocol.
     """
     config = WorldConfig()  # noise on: the trials' world
-    observer = _Observer(seed, config=config)
+    observer = Observer(seed, config=config)
     path = (1,) if draw == 0 else (1, draw)  # draw 0 keeps the stream the figures were taken on
     rng = make_rng(seed, Stream.OFFLINE, *path)
     observer.act("ORBIT", (0.0,))

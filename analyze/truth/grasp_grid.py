@@ -1,0 +1,256 @@
+"""The ground truth's GRASP edges: GRASP over a grid of rho from start poses spread over each
+aspect's region, executed for real (and RELEASE after a valid grasp), refined where the outcome
+changes (analyze.truth.ground_truth).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from analyze.truth.aspect_map import AspectMap, regions
+from analyze.truth.observer import Observer
+from atglab.angles import wrap_scalar
+from atglab.objects import DEFAULT_OBJECT
+from collect.config import WorldConfig
+
+
+def changed_midpoints(
+    positions: list[float], outcomes: Sequence[object], min_gap: float
+) -> list[float]:
+    """Midpoints between neighbours (sorted positions) whose outcomes differ, where the gap
+    between them is still wider than `min_gap`: one bisection step towards the boundary."""
+    order = sorted(range(len(positions)), key=positions.__getitem__)
+    out = []
+    for i, j in zip(order, order[1:], strict=False):
+        if outcomes[i] != outcomes[j] and positions[j] - positions[i] > min_gap + 1e-12:
+            out.append((positions[i] + positions[j]) / 2)
+    return out
+
+
+def rho_refinements(held: dict[tuple, object], resolution: tuple[float, ...]) -> list[tuple]:
+    """New rho points, one bisection step: for every pair of executed points that differ only
+    along one axis, with no executed point between them, whose outcomes (`held`: rho -> outcome)
+    differ and whose gap is wider than that axis's resolution, their midpoint."""
+    new: set[tuple] = set()
+    for axis, res in enumerate(resolution):
+        lines: dict[tuple, list[tuple]] = defaultdict(list)
+        for rho in held:
+            lines[rho[:axis] + rho[axis + 1 :]].append(rho)
+        for points in lines.values():
+            coords = [p[axis] for p in points]
+            for mid in changed_midpoints(coords, [held[p] for p in points], res):
+                base = points[0]
+                new.add(base[:axis] + (round(mid, 6),) + base[axis + 1 :])
+    return sorted(p for p in new if p not in held)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Where the grasp grid is refined: outcomes change within a few degrees of start angle and a
+    centimetre of rho (docs/world.md, *What decides a grasp*), far finer than the regular grid.
+
+    Start angles: between two neighbouring starts of one aspect whose outcomes over the regular
+    rho grid differ, a start half-way, until neighbours are at most `start_deg` apart. Rho: at
+    every start, between two neighbouring executed points along one axis whose outcomes differ, the
+    midpoint, until they are at most `rho` (x, y, z, m) apart. Off when `start_deg` is 0.
+    """
+
+    start_deg: float = 0.0
+    rho: tuple[float, float, float] = (0.0125, 0.0125, 0.01)
+
+
+REGULAR_GRID = Refinement()  # the regular grid only
+
+
+def grasp_truth(
+    amap: AspectMap,
+    seed: int,
+    grid: tuple[int, int, int],
+    starts_per_aspect: int,
+    progress: bool,
+    obj: str = DEFAULT_OBJECT,
+    refine: Refinement = REGULAR_GRID,
+) -> tuple[list[dict], set[str], list[dict]]:
+    """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE),
+    refined where the outcome changes (`refine`).
+
+    Returns the edge rows, the grasp aspects and the raw outcome of every executed grasp (start
+    angle, rho, outcome, release outcome, and whether it belongs to the regular grid or to a
+    refinement: the offline world, analyze.truth.offline_world, replays all of them). The edges' mu
+    and Sigma come from the regular grid (a uniform design), refinements only add transitions the
+    grid did not see.
+    """
+    rhos = rho_grid(grid)
+    grasps = _Grasps(seed, obj, progress)
+    starts, by_start = _regular_design(grasps, amap, rhos, starts_per_aspect)
+    if refine.start_deg > 0:
+        _refine_starts(grasps, starts, by_start, rhos, refine.start_deg)
+        _refine_rhos(grasps, by_start, refine.rho)
+    grasps.close()
+    return (*_grasp_edges(grasps.outcomes), grasps.outcomes)
+
+
+def rho_grid(grid: tuple[int, int, int]) -> list[tuple[float, float, float]]:
+    """The regular rho grid: `grid` points per axis x, y, z over the world's grasp box."""
+    box = WorldConfig()
+    axes = [
+        np.linspace(lo, hi, k)
+        for lo, hi, k in zip(box.grasp_low, box.grasp_high, grid, strict=True)
+    ]
+    return [(float(x), float(y), float(z)) for x in axes[0] for y in axes[1] for z in axes[2]]
+
+
+class _Grasps:
+    """Grasps executed on one noise-free world, each from exactly the pose its start angle
+    reached (the world state is restored), with every outcome row in the order executed."""
+
+    def __init__(self, seed: int, obj: str, progress: bool) -> None:
+        self.observer = Observer(seed, obj)
+        self.observer.execute("ORBIT", (0.0,))
+        self.outcomes: list[dict] = []
+        self.bar = tqdm(desc="grasp grid", disable=not progress, unit="grasp")
+        self.poses: dict[float, tuple[dict, float]] = {}  # start -> (world state, reached angle)
+
+    def from_start(self, phi: float, points: list[tuple], refined: bool) -> list[dict]:
+        """Orbit to phi, then execute each rho from exactly that pose (state restored)."""
+        observer = self.observer
+        observer.execute("ORBIT", (wrap_scalar(phi - observer.phi()),))
+        observer.start()
+        start_phi = observer.phi()  # where the orbit actually ended, not where it aimed
+        self.poses[phi] = (observer.world.get_state(), start_phi)
+        return [self.grasp(phi, rho, refined) for rho in points]
+
+    def grasp(self, phi: float, rho: tuple, refined: bool) -> dict:
+        """GRASP with `rho` from the pose of start `phi` (and RELEASE if it held): its row."""
+        observer = self.observer
+        start_state, start_phi = self.poses[phi]
+        observer.world.set_state(start_state)
+        observer.start()
+        s = observer.aspect
+        s2 = observer.act("GRASP", rho).aspect
+        released = ""
+        if observer.world.grasping:
+            released = observer.act("RELEASE", ()).aspect
+        self.bar.update(1)
+        row = {
+            "phi_deg": round(math.degrees(start_phi), 6),
+            "aspect_from": s,
+            "rho": [float(v) for v in rho],
+            "aspect_to": s2,
+            "aspect_released": released,
+        }
+        if refined:
+            row["refined"] = True
+        self.outcomes.append(row)
+        return row
+
+    def close(self) -> None:
+        self.bar.close()
+        self.observer.close()
+
+
+def _regular_design(
+    grasps: _Grasps, amap: AspectMap, rhos: list[tuple], starts_per_aspect: int
+) -> tuple[dict[str, list[float]], dict[float, list[dict]]]:
+    """Every rho from starts at each region's centre and +/- a third of its width: the start
+    angles of each aspect (rad, unwrapped about its centre) and the outcome rows of each start."""
+    starts: dict[str, list[float]] = {}
+    by_start: dict[float, list[dict]] = {}
+    for aspect, (width, centre) in regions(amap).items():
+        offsets = (
+            np.linspace(-width / 3, width / 3, starts_per_aspect)
+            if starts_per_aspect > 1
+            else np.zeros(1)
+        )
+        starts[aspect] = [math.radians(centre + o) for o in offsets]
+        for phi in starts[aspect]:
+            by_start[phi] = grasps.from_start(phi, rhos, False)
+    return starts, by_start
+
+
+def _outcome(row: dict) -> object:
+    """What a grasp came to: held (True), or the aspect it ended in."""
+    return bool(row["aspect_released"]) or row["aspect_to"]
+
+
+def _refine_starts(
+    grasps: _Grasps,
+    starts: dict[str, list[float]],
+    by_start: dict[float, list[dict]],
+    rhos: list[tuple],
+    start_deg: float,
+) -> None:
+    """Start angles: bisect between neighbouring starts of an aspect whose outcomes over the
+    regular rho grid differ, until they are at most `start_deg` apart."""
+
+    def signature(rows: list[dict]) -> tuple:
+        return tuple(_outcome(r) for r in rows[: len(rhos)])
+
+    changed = True
+    while changed:
+        changed = False
+        for phis in starts.values():
+            new = changed_midpoints(
+                phis, [signature(by_start[p]) for p in phis], math.radians(start_deg)
+            )
+            for phi in new:
+                by_start[phi] = grasps.from_start(phi, rhos, True)
+                phis.append(phi)
+                changed = True
+
+
+def _refine_rhos(
+    grasps: _Grasps, by_start: dict[float, list[dict]], resolution: tuple[float, ...]
+) -> None:
+    """Rho: at every start, bisect between neighbouring points whose outcomes differ."""
+    for phi in sorted(by_start):
+        while True:
+            held = {tuple(r["rho"]): _outcome(r) for r in by_start[phi]}
+            new_points = rho_refinements(held, resolution)
+            if not new_points:
+                break
+            for rho in new_points:  # from the very pose of this start's grid grasps
+                by_start[phi].append(grasps.grasp(phi, rho, True))
+
+
+def _grasp_edges(outcomes: list[dict]) -> tuple[list[dict], set[str]]:
+    """The GRASP and RELEASE edges of the executed grasps: every transition any of them showed;
+    mu and Sigma over the regular grid's samples (the refinements crowd boundaries), over the
+    refinements' only for a transition the grid never showed."""
+    stats: dict[tuple[str, str, str], dict[bool, list[np.ndarray]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    grasp_aspects: set[str] = set()
+    for r in outcomes:
+        refined = bool(r.get("refined"))
+        stats[(r["aspect_from"], "GRASP", r["aspect_to"])][refined].append(np.array(r["rho"]))
+        if r["aspect_released"]:
+            grasp_aspects.add(r["aspect_to"])
+            stats[(r["aspect_to"], "RELEASE", r["aspect_released"])][refined].append(np.empty(0))
+    rows = []
+    for (s, action, s2), split in sorted(stats.items()):
+        samples = split[False] or split[True]
+        array = np.array(samples)
+        mu = array.mean(axis=0) if array.size else np.empty(0)
+        cov = (
+            np.cov(array.T, ddof=0).reshape(-1)
+            if array.size and len(array) > 1
+            else np.zeros(mu.size**2)
+        )
+        rows.append(
+            {
+                "aspect_from": s,
+                "action": action,
+                "aspect_to": s2,
+                "n": len(samples),
+                "mu": mu.tolist(),
+                "sigma": np.asarray(cov).reshape(-1).tolist(),
+            }
+        )
+    return rows, grasp_aspects
