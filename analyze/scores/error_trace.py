@@ -223,12 +223,7 @@ def error_trace(
     error = np.empty(n) if truth is not None else None
     found = np.empty(n, dtype=np.int64) if truth is not None else None
     snapshots: dict[int, dict[EdgeKey, float]] = {}
-    scores = {
-        f"{q.action.lower()}{tag}_{kind}": np.full(n, np.nan)
-        for q in forward
-        for tag in SERIES_TAGS.values()
-        for kind in ("ll", "kl")
-    }
+    scores = _forward_series(forward, n)
     n_orbit = 0
     for i in range(n):
         known = len(model.q.f)
@@ -253,11 +248,7 @@ def error_trace(
         if i + 1 in wanted:
             snapshots[i + 1] = dict(f)
         if forward and ((i + 1) % forward_every == 0 or i == n - 1):
-            for q in forward:
-                for predictive, tag in SERIES_TAGS.items():
-                    got = forward_score(model.atg, q, predictive=predictive)
-                    scores[f"{q.action.lower()}{tag}_ll"][i] = got.log_likelihood
-                    scores[f"{q.action.lower()}{tag}_kl"][i] = got.kl
+            _score_forward(model, forward, scores, i)
     logged = (np.array(log.reward, dtype=float), np.array(log.value, dtype=float))
     return RunTrace(
         run_id=log.run_id,
@@ -278,6 +269,27 @@ def error_trace(
         forward=scores,
         all_truth_found=all_found,
     )
+
+
+def _forward_series(forward: Sequence[Queries], n: int) -> dict[str, np.ndarray]:
+    """An empty (NaN) series per query, scored density and measure: "orbit_ll", "orbit_kl", ..."""
+    return {
+        f"{q.action.lower()}{tag}_{kind}": np.full(n, np.nan)
+        for q in forward
+        for tag in SERIES_TAGS.values()
+        for kind in ("ll", "kl")
+    }
+
+
+def _score_forward(
+    model: Model, forward: Sequence[Queries], scores: dict[str, np.ndarray], i: int
+) -> None:
+    """Score the model's forward densities on every query after action i, into `scores`."""
+    for q in forward:
+        for predictive, tag in SERIES_TAGS.items():
+            got = forward_score(model.atg, q, predictive=predictive)
+            scores[f"{q.action.lower()}{tag}_ll"][i] = got.log_likelihood
+            scores[f"{q.action.lower()}{tag}_kl"][i] = got.kl
 
 
 def trace_run(
