@@ -80,20 +80,10 @@ def _arm_xml(side: str, sign: int) -> str:
 def scene_xml(cfg: WorldConfig, obj: ObjectSpec) -> str:
     cam = cfg.camera
     half = cfg.cube.size / 2  # the robot's prior: its initial camera tilt
-    hx, hy, hz = obj.half
+    hz = obj.half[2]
     tag_half = cfg.cube.tag_size / 2
     shadows = "true" if cam.shadows else "false"
     head_z = cam.height_m
-    tags = []
-    for tag_id, normal in obj.tag_normals().items():
-        x_axis, y_axis = _tag_axes(normal)
-        pos = np.asarray(normal) * (np.asarray(obj.half) + 0.0005)
-        tags.append(
-            f'<geom name="tag{tag_id}" type="mesh" mesh="tag_quad" material="tag{tag_id}" '
-            f'pos="{pos[0]:g} {pos[1]:g} {pos[2]:g}" '
-            f'xyaxes="{x_axis[0]:g} {x_axis[1]:g} {x_axis[2]:g} {y_axis[0]:g} {y_axis[1]:g} '
-            f'{y_axis[2]:g}" contype="0" conaffinity="0" mass="0" group="1"/>'
-        )
     arms = _arm_xml("left", 1) + _arm_xml("right", -1)
     tilt = math.atan2(head_z - half, cfg.control.orbit_radius)
     return f"""
@@ -135,13 +125,7 @@ def scene_xml(cfg: WorldConfig, obj: ObjectSpec) -> str:
         <camera name="head" pos="0.045 0 0" xyaxes="0 -1 0 0 0 1" fovy="{cam.fovy_deg}"/>
       </body>{arms}
     </body>
-    <body name="cube" pos="{cfg.cube.distance} 0 {hz}">
-      <freejoint name="cube"/>
-      <geom name="cube" type="box" size="{hx} {hy} {hz}" rgba=".97 .97 .97 1"
-            mass="{obj.mass}" friction="{obj.friction} 0.02 0.001" contype="3"
-            conaffinity="3" condim="4"/>
-      {" ".join(tags)}
-    </body>
+    {_object_xml(cfg, obj)}
   </worldbody>
   <actuator>
     <velocity name="base_x" joint="base_x" kv="400" forcerange="-2000 2000"/>
@@ -161,6 +145,28 @@ def scene_xml(cfg: WorldConfig, obj: ObjectSpec) -> str:
   </keyframe>
 </mujoco>
 """
+
+
+def _object_xml(cfg: WorldConfig, obj: ObjectSpec) -> str:
+    """The object's free body: its box, and a flat tag on each tagged face."""
+    hx, hy, hz = obj.half
+    tags = []
+    for tag_id, normal in obj.tag_normals().items():
+        x_axis, y_axis = _tag_axes(normal)
+        pos = np.asarray(normal) * (np.asarray(obj.half) + 0.0005)
+        tags.append(
+            f'<geom name="tag{tag_id}" type="mesh" mesh="tag_quad" material="tag{tag_id}" '
+            f'pos="{pos[0]:g} {pos[1]:g} {pos[2]:g}" '
+            f'xyaxes="{x_axis[0]:g} {x_axis[1]:g} {x_axis[2]:g} {y_axis[0]:g} {y_axis[1]:g} '
+            f'{y_axis[2]:g}" contype="0" conaffinity="0" mass="0" group="1"/>'
+        )
+    return f"""<body name="cube" pos="{cfg.cube.distance} 0 {hz}">
+      <freejoint name="cube"/>
+      <geom name="cube" type="box" size="{hx} {hy} {hz}" rgba=".97 .97 .97 1"
+            mass="{obj.mass}" friction="{obj.friction} 0.02 0.001" contype="3"
+            conaffinity="3" condim="4"/>
+      {" ".join(tags)}
+    </body>"""
 
 
 # Tucked arm pose: upper arm down and out, forearm forward, clear of the cube while orbiting.
