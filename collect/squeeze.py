@@ -119,77 +119,113 @@ class Squeeze:
         slanted to the squeeze, or the hands keep closing after both touched (the object is
         slipping out from between them).
         """
-        sim, arms = self.sim, self.arms
-        ctl = sim.config.control
         self.last_failure = ""
-        offsets = [open_offset, open_offset]
-        closest = HAND_RADIUS + ctl.hand_gap_min / 2  # a hand never closes past this
-        dt = sim.model.opt.timestep
-        outward = (lateral, -lateral)  # the left hand sits at +lateral, the right at -lateral
-        touched = [False, False]
-        # touch_width: the hands' real separation when both first touched (NaN until then).
-        state = {
-            "ticks": 0,
-            "n": 0,
-            "missed": False,
-            "ref": ctl.touch_force,
-            "touch_width": math.nan,
-        }
-
-        def fail(reason: str) -> bool:
-            state["missed"] = True
-            self.last_failure = reason
-            return True
-
-        def step() -> bool:
-            sim.aim_head(look)
-            forces, positions = sim.contact_forces()
-            state["n"] += 1
-            if state["n"] % 10 == 0:
-                samples.append(WrenchSample(sim.sim_time, sim.wrenches(noisy=True)))
-            for force in forces:
-                magnitude = float(np.linalg.norm(force))
-                if (
-                    magnitude > 2 * ctl.contact_force
-                    and abs(float(force @ lateral)) < ctl.squeeze_cos_min * magnitude
-                ):
-                    # Pressing on a face slanted to the squeeze (a cube seen corner-on) or on an
-                    # edge: the squeeze would shove or tip the object, never hold it.
-                    return fail("slanted")
-            compression = [float(force @ outward[i]) for i, force in enumerate(forces)]
-            if all(touched):  # the common force target ramps up only once both hands touch
-                state["ref"] = min(ctl.squeeze_force, state["ref"] + ctl.squeeze_ramp * dt)
-                # The hands' real separation (the targets run ahead of them by the servos' give):
-                # a rigid object yields a few millimetres at F*, an object slipping out more.
-                width = float((positions[0] - positions[1]) @ lateral)
-                if math.isnan(state["touch_width"]):
-                    state["touch_width"] = width
-                if state["touch_width"] - width > ctl.squeeze_travel:
-                    return fail("slipped")
-            for i in range(2):
-                # Contact is the object pushing the hand back along the squeeze axis; the arm's
-                # own jolts (a newton or so, mostly vertical) must not count as a touch.
-                touched[i] = touched[i] or compression[i] > ctl.contact_force
-                if touched[i]:
-                    error = state["ref"] - compression[i]
-                    speed = min(
-                        max(ctl.squeeze_gain * error, -ctl.squeeze_speed), ctl.squeeze_speed
-                    )
-                    offsets[i] = min(open_offset, max(closest, offsets[i] - speed * dt))
-                else:  # the guarded approach, at constant speed
-                    offsets[i] = max(closest, offsets[i] - ctl.approach_speed * dt)
-                    if offsets[i] <= closest:
-                        # Closed on nothing: the object is not between the hands.
-                        return fail("nothing")
-            arms.step(arms.hand_targets(centre, lateral, (offsets[0], offsets[1])))
-            in_band = state["ref"] >= ctl.squeeze_force and all(
-                abs(ctl.squeeze_force - c) < ctl.squeeze_tol for c in compression
-            )
-            still = arms.arm_speed() < 0.05
-            state["ticks"] = state["ticks"] + 1 if (all(touched) and in_band and still) else 0
-            return state["ticks"] >= 10
-
+        closing = _Closing(self, centre, lateral, open_offset, look, samples)
         # Every physics step: the force law integrates the offsets with dt per tick. The approach
         # gets the time to close the whole opening on top of the squeeze's own timeout.
-        timeout = ctl.grasp_timeout + (open_offset - closest) / ctl.approach_speed
-        return sim.run(step, timeout, period=1) and not state["missed"]
+        ctl = self.sim.config.control
+        timeout = ctl.grasp_timeout + (open_offset - closing.closest) / ctl.approach_speed
+        return self.sim.run(closing.step, timeout, period=1) and not closing.missed
+
+
+class _Closing:
+    """One squeeze as it closes, a physics step at a time (`Squeeze.squeeze` says how)."""
+
+    def __init__(
+        self,
+        squeeze: Squeeze,
+        centre: np.ndarray,
+        lateral: np.ndarray,
+        open_offset: float,
+        look: np.ndarray,
+        samples: list[WrenchSample],
+    ) -> None:
+        self.squeeze, self.sim, self.arms = squeeze, squeeze.sim, squeeze.arms
+        self.ctl = self.sim.config.control
+        self.centre, self.lateral, self.open_offset = centre, lateral, open_offset
+        self.look, self.samples = look, samples
+        self.offsets = [open_offset, open_offset]
+        self.closest = HAND_RADIUS + self.ctl.hand_gap_min / 2  # a hand never closes past this
+        self.dt = self.sim.model.opt.timestep
+        self.outward = (lateral, -lateral)  # the left hand sits at +lateral, the right at -lateral
+        self.touched = [False, False]
+        self.ticks = 0
+        self.n = 0
+        self.missed = False
+        self.ref = self.ctl.touch_force  # the common force target
+        # The hands' real separation when both first touched (NaN until then).
+        self.touch_width = math.nan
+
+    def fail(self, reason: str) -> bool:
+        self.missed = True
+        self.squeeze.last_failure = reason
+        return True
+
+    def step(self) -> bool:
+        """One physics step of the squeeze; True when it is done (held, or failed)."""
+        sim, ctl = self.sim, self.ctl
+        sim.aim_head(self.look)
+        forces, positions = sim.contact_forces()
+        self.n += 1
+        if self.n % 10 == 0:
+            self.samples.append(WrenchSample(sim.sim_time, sim.wrenches(noisy=True)))
+        if self._slanted(forces):
+            # Pressing on a face slanted to the squeeze (a cube seen corner-on) or on an
+            # edge: the squeeze would shove or tip the object, never hold it.
+            return self.fail("slanted")
+        compression = [float(force @ self.outward[i]) for i, force in enumerate(forces)]
+        if all(self.touched) and self._slipping(positions):
+            return self.fail("slipped")
+        for i in range(2):
+            if not self._close(i, compression[i]):
+                # Closed on nothing: the object is not between the hands.
+                return self.fail("nothing")
+        self.arms.step(
+            self.arms.hand_targets(self.centre, self.lateral, (self.offsets[0], self.offsets[1]))
+        )
+        in_band = self.ref >= ctl.squeeze_force and all(
+            abs(ctl.squeeze_force - c) < ctl.squeeze_tol for c in compression
+        )
+        still = self.arms.arm_speed() < 0.05
+        self.ticks = self.ticks + 1 if (all(self.touched) and in_band and still) else 0
+        return self.ticks >= 10
+
+    def _slanted(self, forces: list[np.ndarray]) -> bool:
+        ctl = self.ctl
+        for force in forces:
+            magnitude = float(np.linalg.norm(force))
+            if (
+                magnitude > 2 * ctl.contact_force
+                and abs(float(force @ self.lateral)) < ctl.squeeze_cos_min * magnitude
+            ):
+                return True
+        return False
+
+    def _slipping(self, positions: list[np.ndarray]) -> bool:
+        """Both hands touch: the common force target ramps up; True if the object slips out."""
+        ctl = self.ctl
+        self.ref = min(ctl.squeeze_force, self.ref + ctl.squeeze_ramp * self.dt)
+        # The hands' real separation (the targets run ahead of them by the servos' give):
+        # a rigid object yields a few millimetres at F*, an object slipping out more.
+        width = float((positions[0] - positions[1]) @ self.lateral)
+        if math.isnan(self.touch_width):
+            self.touch_width = width
+        return self.touch_width - width > ctl.squeeze_travel
+
+    def _close(self, i: int, compression: float) -> bool:
+        """Move hand i on by one step; False if it closed to the other without touching."""
+        ctl = self.ctl
+        # Contact is the object pushing the hand back along the squeeze axis; the arm's
+        # own jolts (a newton or so, mostly vertical) must not count as a touch.
+        self.touched[i] = self.touched[i] or compression > ctl.contact_force
+        if self.touched[i]:
+            error = self.ref - compression
+            speed = min(max(ctl.squeeze_gain * error, -ctl.squeeze_speed), ctl.squeeze_speed)
+            self.offsets[i] = min(
+                self.open_offset, max(self.closest, self.offsets[i] - speed * self.dt)
+            )
+        else:  # the guarded approach, at constant speed
+            self.offsets[i] = max(self.closest, self.offsets[i] - ctl.approach_speed * self.dt)
+            if self.offsets[i] <= self.closest:
+                return False
+        return True
