@@ -16,7 +16,8 @@ from learn.forward import ModelEdge
 from learn.library import MODEL_EDGES, LibraryError, build_library, load_library
 from learn.ring import Ring
 from use.belief import Library
-from use.identify import IdentifyConfig, candidates, episode_plan, run_episode
+from use.episode import IdentifyConfig, candidates, run_episode
+from use.identify import episode_plan
 from use.ring_belief import RingLibrary
 
 ROWS = [
@@ -258,7 +259,7 @@ def test_episode_recording_has_camera_belief_bars_and_actions(tmp_path) -> None:
     import numpy as np
     import rerun as rr
 
-    from use.identify import EpisodeResult
+    from use.episode import EpisodeResult
     from use.recording import write_episode_recording
 
     rgb = np.zeros((24, 32, 3), dtype=np.uint8)
@@ -281,7 +282,8 @@ def test_episode_recording_has_camera_belief_bars_and_actions(tmp_path) -> None:
 
 def test_outputs_are_parquet_with_duckdb_views(tmp_path) -> None:
     from analyze.sql import query
-    from use.identify import EpisodeResult, refresh_identify_views, summarise, write_outputs
+    from use.episode import EpisodeResult
+    from use.identify import refresh_identify_views, summarise, write_outputs
 
     episode = {
         "episode": 0, "policy": "infogain", "seed": 5, "object": "A", "decision": "A",

@@ -36,7 +36,7 @@ def _blueprint() -> rrb.Blueprint:
 
 
 def write_episode_recording(out: Path, result, objects: Sequence[str]) -> Path:
-    """Write OUT/recordings/episode-NNNNN.rrd for an use.identify.EpisodeResult."""
+    """Write OUT/recordings/episode-NNNNN.rrd for a use.episode.EpisodeResult."""
     episode = result.episode["episode"]
     path = Path(out) / "recordings" / f"episode-{episode:05d}.rrd"
     path.parent.mkdir(parents=True, exist_ok=True)
