@@ -22,6 +22,7 @@ from analyze.trials.runner import TrialSpec, collect_trial, decide, executor_for
 from analyze.truth.ground_truth import DEFAULT_DIR, read_truth
 from atglab.errors import AtgError
 from atglab.views import DEFAULT_RUNS
+from collect.settings import CollectConfig
 from lab.variants import VARIANTS
 
 
@@ -40,8 +41,6 @@ class Task:
 
 def _run(task: Task) -> Path:
     """Collect (or reuse, or resume) one variant's run, by the same rules as Table I's trials."""
-    from collect.settings import CollectConfig
-
     variant = VARIANTS[task.variant]
     config = dataclasses.replace(CollectConfig(), learner=variant.config, reward=variant.reward)
     spec = TrialSpec(variant.config.policy, ("ORBIT",), task.seed, task.seed, task.steps, task.out)
