@@ -1,5 +1,6 @@
-"""The ground truth's eyes: the collector's world driver on a noise-free world, which also knows
-where the base stands about the cube (evaluation only, never the robot's perception)."""
+"""The ground truth's eyes: the collector's world driver, on a noise-free world unless a config
+says otherwise, that also knows where the base stands about the cube (evaluation only, never the
+robot's perception)."""
 
 from __future__ import annotations
 
