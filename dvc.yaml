@@ -21,6 +21,8 @@ stages:
       - analyze/truth/grasp_grid.py
       - analyze/truth/ground_truth.py
       - analyze/truth/observer.py
+      - analyze/truth/refinement.py
+      - analyze/truth/regions_plot.py
       - atglab
       - collect
       - transform

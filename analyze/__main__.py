@@ -8,16 +8,17 @@ OSError): `cli_main` prints it as `analyze COMMAND: error: <one line>` and exits
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
 from analyze import sql
 from analyze.paper import figures, table
-from analyze.scores import compare
+from analyze.report import page
+from analyze.scores import compare, score
 from analyze.sweeps import sweep
 from analyze.trials import seeds
 from analyze.truth import ground_truth, objects_report, offline_world
+from atglab.cli import Parser
 from atglab.errors import cli_main
 
 # Each module registers its own subcommand.
@@ -31,16 +32,21 @@ _COMMANDS = (
     compare,
     seeds,
     objects_report,
+    score,
+    page,
 )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m analyze", description="Evaluate and query atg-lab runs."
-    )
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m analyze", description="Evaluate and query atg-lab runs.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in _COMMANDS:
         module.add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     return cli_main(f"analyze {args.command}", lambda _: args.run(args))
 

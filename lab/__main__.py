@@ -2,37 +2,38 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 
+from atglab.cli import Parser
 from atglab.errors import cli_main
 from lab import (
     aspect_survey,
-    compare,
     completeness,
     forward_limits,
     grasp_map,
     offline_study,
     ring_widths,
-    rules,
 )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m lab", description=__doc__.split("\n")[0])
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m lab", description=__doc__.split("\n")[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (
-        compare,
         offline_study,
         forward_limits,
-        rules,
         aspect_survey,
         grasp_map,
         completeness,
         ring_widths,
     ):
         module.add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     return cli_main(f"lab {args.command}", lambda _: args.run(args))
 

@@ -32,7 +32,6 @@ IN_FUNCTION = {
     ("use/heldout.py", "add_command"): "command registration",
     ("use/heldout.py", "_run"): "command registration",
     ("lab/aspect_survey.py", "_main"): "command registration",
-    ("lab/compare.py", "main"): "command registration",
     ("lab/ring_widths.py", "_run"): "command registration",
 }
 

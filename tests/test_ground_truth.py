@@ -9,8 +9,9 @@ import pytest
 
 from analyze.__main__ import main
 from analyze.truth.aspect_map import AspectMap, orbit_truth, regions
-from analyze.truth.grasp_grid import _grasp_edges, changed_midpoints, rho_refinements
+from analyze.truth.grasp_grid import _grasp_edges
 from analyze.truth.ground_truth import TruthError, read_truth
+from analyze.truth.refinement import changed_midpoints, rho_refinements
 from lab.aspect_survey import DOCUMENTED_ASPECTS
 
 

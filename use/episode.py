@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from atglab.cli import option
 from atglab.seeding import Stream, make_rng
 from collect import WorldDriver
 from collect.config import WorldConfig
+from collect.settings import action_set, action_set_text
 from collect.world import World
 from use import ring_belief, swap_filter
 from use.belief import BeliefConfig, cusum_update
@@ -25,16 +27,26 @@ POLICIES = ("infogain", "random")  # random: the baseline
 
 @dataclass(frozen=True)
 class IdentifyConfig:
-    policy: str = "infogain"
-    budget: int = 12  # identification actions at most (RELEASE included)
-    threshold: float = 0.95
-    actions: tuple[str, ...] = ("ORBIT", "GRASP")
+    """An identification: the `option` fields are the flags of `python -m use identify`."""
+
+    policy: str = option(
+        "infogain", "expected information gain, or the random baseline", choices=POLICIES
+    )
+    budget: int = option(12, "identification actions at most (RELEASE included)")
+    threshold: float = option(0.95, "object probability that decides")
+    actions: tuple[str, ...] = option(
+        ("ORBIT", "GRASP"),
+        "action set: ORBIT only, or ORBIT and GRASP",
+        type=action_set,
+        text=action_set_text,
+        metavar="{orbit|orbit,grasp}",
+    )
     # thetas evenly over [-pi, pi): 72 (5 deg), so the bearing filter can aim an ORBIT at a
     # boundary a few degrees wide (on root seed 0, 0.94 against 0.78 with 16; docs/objects.md)
     orbit_candidates: int = 72
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
-    monitor: int = 0  # actions after the decision, watched for a swap
-    swap: bool = False
+    monitor: int = option(0, "actions watched for a swap after deciding")
+    swap: bool = option(False, "swap the object at the decision (needs --monitor >= 1)")
     # The CUSUM log-likelihood ratio against the decided object (use.belief.cusum_update)
     # that flags a swap: that object explains the transitions since the decision e^4 ~ 55 times
     # better. Chosen on root seed 0's episodes with and without swaps (docs/objects.md).

@@ -68,15 +68,15 @@ def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OB
     phis, aspects = [], []
     start = observer.phi()
     travelled = 0.0
+    # Counted in whole degrees of the turn (the orbits move a little more or less than asked).
     bar = tqdm(total=360, desc="aspect map", disable=not progress, unit="deg")
     while travelled < 2 * math.pi + math.radians(step_deg):
         phi = observer.phi()
         phis.append(phi)
         aspects.append(observer.aspect)
         observer.act("ORBIT", (math.radians(step_deg),))
-        moved = wrap_scalar(observer.phi() - phi)
-        travelled += moved
-        bar.update(math.degrees(moved))
+        travelled += wrap_scalar(observer.phi() - phi)
+        bar.update(min(360, int(math.degrees(travelled))) - bar.n)
     bar.close()
     observer.close()
     n = int(round(360.0 / step_deg))

@@ -7,65 +7,16 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from tqdm import tqdm
 
 from analyze.truth.aspect_map import AspectMap, regions
 from analyze.truth.observer import Observer
+from analyze.truth.refinement import NO_REFINEMENT, Refinement, changed_midpoints, rho_refinements
 from atglab.angles import wrap_scalar
 from atglab.objects import DEFAULT_OBJECT
 from collect.config import WorldConfig
-
-
-def changed_midpoints(
-    positions: list[float], outcomes: Sequence[object], min_gap: float
-) -> list[float]:
-    """Midpoints between neighbours (sorted positions) whose outcomes differ, where the gap
-    between them is still wider than `min_gap`: one bisection step towards the boundary."""
-    order = sorted(range(len(positions)), key=positions.__getitem__)
-    out = []
-    for i, j in zip(order, order[1:], strict=False):
-        if outcomes[i] != outcomes[j] and positions[j] - positions[i] > min_gap + 1e-12:
-            out.append((positions[i] + positions[j]) / 2)
-    return out
-
-
-def rho_refinements(held: dict[tuple, object], resolution: tuple[float, ...]) -> list[tuple]:
-    """New rho points, one bisection step: for every pair of executed points that differ only
-    along one axis, with no executed point between them, whose outcomes (`held`: rho -> outcome)
-    differ and whose gap is wider than that axis's resolution, their midpoint."""
-    new: set[tuple] = set()
-    for axis, res in enumerate(resolution):
-        lines: dict[tuple, list[tuple]] = defaultdict(list)
-        for rho in held:
-            lines[rho[:axis] + rho[axis + 1 :]].append(rho)
-        for points in lines.values():
-            coords = [p[axis] for p in points]
-            for mid in changed_midpoints(coords, [held[p] for p in points], res):
-                base = points[0]
-                new.add(base[:axis] + (round(mid, 6),) + base[axis + 1 :])
-    return sorted(p for p in new if p not in held)
-
-
-@dataclass(frozen=True)
-class Refinement:
-    """Where the grasp grid is refined: outcomes change within a few degrees of start angle and a
-    centimetre of rho (docs/world.md, *What decides a grasp*), far finer than the regular grid.
-
-    Start angles: between two neighbouring starts of one aspect whose outcomes over the regular
-    rho grid differ, a start half-way, until neighbours are at most `start_deg` apart. Rho: at
-    every start, between two neighbouring executed points along one axis whose outcomes differ, the
-    midpoint, until they are at most `rho` (x, y, z, m) apart. Off when `start_deg` is 0.
-    """
-
-    start_deg: float = 0.0
-    rho: tuple[float, float, float] = (0.0125, 0.0125, 0.01)
-
-
-REGULAR_GRID = Refinement()  # the regular grid only
 
 
 def grasp_truth(
@@ -75,7 +26,7 @@ def grasp_truth(
     starts_per_aspect: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-    refine: Refinement = REGULAR_GRID,
+    refine: Refinement = NO_REFINEMENT,
 ) -> tuple[list[dict], set[str], list[dict]]:
     """Execute GRASP over a rho grid from start poses in every aspect region (and RELEASE),
     refined where the outcome changes (`refine`).
@@ -87,7 +38,8 @@ def grasp_truth(
     grid did not see.
     """
     rhos = rho_grid(grid)
-    grasps = _Grasps(seed, obj, progress)
+    # The regular grid's size; refinements add to the total as they are found.
+    grasps = _Grasps(seed, obj, progress, len(rhos) * starts_per_aspect * len(regions(amap)))
     starts, by_start = _regular_design(grasps, amap, rhos, starts_per_aspect)
     if refine.start_deg > 0:
         _refine_starts(grasps, starts, by_start, rhos, refine.start_deg)
@@ -110,11 +62,11 @@ class _Grasps:
     """Grasps executed on one noise-free world, each from exactly the pose its start angle
     reached (the world state is restored), with every outcome row in the order executed."""
 
-    def __init__(self, seed: int, obj: str, progress: bool) -> None:
+    def __init__(self, seed: int, obj: str, progress: bool, total: int) -> None:
         self.observer = Observer(seed, obj)
         self.observer.execute("ORBIT", (0.0,))
         self.outcomes: list[dict] = []
-        self.bar = tqdm(desc="grasp grid", disable=not progress, unit="grasp")
+        self.bar = tqdm(total=total, desc="grasp grid", disable=not progress, unit="grasp")
         self.poses: dict[float, tuple[dict, float]] = {}  # start -> (world state, reached angle)
 
     def from_start(self, phi: float, points: list[tuple], refined: bool) -> list[dict]:
@@ -199,6 +151,7 @@ def _refine_starts(
             new = changed_midpoints(
                 phis, [signature(by_start[p]) for p in phis], math.radians(start_deg)
             )
+            grasps.bar.total += len(new) * len(rhos)
             for phi in new:
                 by_start[phi] = grasps.from_start(phi, rhos, True)
                 phis.append(phi)
@@ -215,6 +168,7 @@ def _refine_rhos(
             new_points = rho_refinements(held, resolution)
             if not new_points:
                 break
+            grasps.bar.total += len(new_points)
             for rho in new_points:  # from the very pose of this start's grid grasps
                 by_start[phi].append(grasps.grasp(phi, rho, True))
 

@@ -1,4 +1,4 @@
-"""The empirical ground-truth ATG (paper, Results; design §5).
+"""The empirical ground-truth ATG (paper, Results), which learned ATGs are scored against.
 
 ORBIT: the robot (noise off) circles the cube in small steps, perceiving the aspect at every
 viewing angle phi through the collector's own perception; this gives the aspect regions around
@@ -12,8 +12,9 @@ a grid of rho is executed for real; the outcome aspect gives (s, GRASP, s') with
 after a valid grasp RELEASE gives (s | grasp, RELEASE, s'').
 
 Layout: the aspect map and its ORBIT edges are in analyze/truth/aspect_map.py, the grasp grid in
-analyze/truth/grasp_grid.py, both seen through analyze/truth/observer.py; this module builds the
-truth from them (`python -m analyze ground-truth`), writes it and reads it back.
+analyze/truth/grasp_grid.py (refined by analyze/truth/refinement.py), both seen through
+analyze/truth/observer.py; this module builds the truth from them (`python -m analyze
+ground-truth`), writes it and reads it back.
 """
 
 from __future__ import annotations
@@ -27,7 +28,10 @@ from typing import Any
 import pyarrow as pa
 
 from analyze.truth.aspect_map import AspectMap, aspect_map, orbit_truth, regions, validate_orbits
-from analyze.truth.grasp_grid import REGULAR_GRID, Refinement, grasp_truth
+from analyze.truth.grasp_grid import grasp_truth
+from analyze.truth.refinement import NO_REFINEMENT, Refinement
+from analyze.truth.regions_plot import plot_regions
+from atglab.cli import add_options, from_args, option
 from atglab.errors import AtgError, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
@@ -129,39 +133,6 @@ def read_truth(truth_dir: Path = DEFAULT_DIR) -> Truth:
     return Truth(nodes.column("aspect").to_pylist(), orbit, edges, tuple(summary["actions"]))
 
 
-def plot_regions(amap: AspectMap, path: Path) -> None:
-    """A polar plot of the aspect regions around the cube (angles in the cube-relative frame)."""
-    import matplotlib  # lazily: it adds 0.3 s to the start of every command
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = list(dict.fromkeys(amap.aspects))
-    colours = plt.get_cmap("tab10")
-    fig = plt.figure(figsize=(6.5, 6.5))
-    ax = fig.add_subplot(projection="polar")
-    width = amap.step
-    for phi, aspect in zip(amap.phi, amap.aspects, strict=True):
-        ax.bar(
-            phi,
-            1.0,
-            width=width,
-            bottom=0.0,
-            color=colours(names.index(aspect) % 10),
-            edgecolor="none",
-        )
-    for aspect, (w, c) in regions(amap).items():
-        ax.text(
-            math.radians(c), 1.18, f"{aspect}\n{w:.0f} deg", ha="center", va="center", fontsize=7
-        )
-    ax.set_yticks([])
-    ax.set_ylim(0, 1.35)
-    ax.set_title("Aspect regions: viewing angle of the robot about the cube (world frame)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def build(
     out: Path,
     actions: tuple[str, ...],
@@ -172,7 +143,7 @@ def build(
     grasp_starts: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-    refine: Refinement = REGULAR_GRID,
+    refine: Refinement = NO_REFINEMENT,
 ) -> dict:
     amap = aspect_map(seed, step_deg, progress, obj)
     orbit_rows = [
@@ -209,30 +180,38 @@ def build(
     if outcomes:
         lines = [json.dumps(row, sort_keys=True) for row in outcomes]
         write_bytes_atomic(out / "grasp_grid.jsonl", ("\n".join(lines) + "\n").encode())
-    plot_regions(amap, out / "aspect_regions.png")
+    plot_regions(amap.phi, amap.aspects, regions(amap), out / "aspect_regions.png")
     return json.loads((out / "summary.json").read_text())
 
 
 @dataclass(frozen=True)
 class BuildDefaults:
-    """What `python -m analyze ground-truth` builds unless told otherwise."""
+    """What `python -m analyze ground-truth` builds: its flags, and their defaults."""
 
-    actions: str = "orbit,grasp"
-    seed: int = 0  # the world seed: the cube's placement
-    step_deg: float = 2.0  # angular step of the aspect map
-    validate: int = 100  # (start, theta) pairs executed for real to check the map
-    grasp_grid: str = "3,3,3"  # rho grid points per axis x,y,z
-    grasp_starts: int = 3  # start poses per aspect region for GRASP
-    # Refine the grasp grid where outcomes change, down to this many degrees of start angle
-    # (0: the regular grid only) and these steps of rho (x, y, z, m). Off by default: a refined
-    # build took more than 21 CPU-minutes (the regular grid ~2.5) and its agreement with the
-    # simulator is not measured yet (docs/learner.md, the offline world).
-    grasp_refine_deg: float = 0.0
-    grasp_refine_rho: str = "0.0125,0.0125,0.01"
+    actions: str = option(
+        "orbit,grasp", "the action sets the truth covers", metavar="{orbit|orbit,grasp}"
+    )
+    seed: int = option(0, "world seed (cube placement)")
+    step_deg: float = option(2.0, "angular step of the aspect map in degrees")
+    validate: int = option(100, "(start, theta) pairs executed for real to check the map")
+    grasp_grid: str = option("3,3,3", "rho grid points per axis x,y,z")
+    grasp_starts: int = option(
+        3, "start poses per aspect region for GRASP: its centre and +/- a third of its width"
+    )
+    # Off by default: a refined build took more than 21 CPU-minutes (the regular grid ~2.5) and
+    # its agreement with the simulator is not measured yet (docs/learner.md, the offline world).
+    grasp_refine_deg: float = option(
+        0.0,
+        "refine the grasp grid where outcomes change: start angles down to this many degrees "
+        "apart, 0 = the regular grid only",
+        flag="--refine-deg",
+    )
+    grasp_refine_rho: str = option(
+        "0.0125,0.0125,0.01", "... and rho down to these steps x,y,z in m", flag="--refine-rho"
+    )
 
 
 def add_command(subparsers) -> None:
-    d = BuildDefaults()
     parser = subparsers.add_parser(
         "ground-truth",
         help="build the empirical ground-truth ATG",
@@ -246,67 +225,27 @@ def add_command(subparsers) -> None:
         "other than the ARcube)",
     )
     parser.add_argument(
-        "--object",
-        default=DEFAULT_OBJECT,
-        help=f"catalogue object to build the truth of (default: {DEFAULT_OBJECT})",
+        "--object", default=DEFAULT_OBJECT, help="catalogue object to build the truth of"
     )
-    parser.add_argument(
-        "--actions", default=d.actions, help=f"orbit or orbit,grasp (default: {d.actions})"
-    )
-    parser.add_argument("--seed", type=int, default=d.seed, help="world seed (cube placement)")
-    parser.add_argument(
-        "--step-deg",
-        type=float,
-        default=d.step_deg,
-        help=f"angular step of the aspect map (default: {d.step_deg:g})",
-    )
-    parser.add_argument(
-        "--validate",
-        type=int,
-        default=d.validate,
-        help="(start, theta) pairs executed for real to check the map",
-    )
-    parser.add_argument(
-        "--grasp-grid",
-        default=d.grasp_grid,
-        help=f"rho grid points per axis x,y,z (default: {d.grasp_grid})",
-    )
-    parser.add_argument(
-        "--grasp-starts",
-        type=int,
-        default=d.grasp_starts,
-        help="start poses per aspect region for GRASP: its centre and +/- a third "
-        f"of its width (default: {d.grasp_starts})",
-    )
-    parser.add_argument(
-        "--refine-deg",
-        type=float,
-        default=d.grasp_refine_deg,
-        help="refine the grasp grid where outcomes change: start angles down to this many "
-        f"degrees apart, 0 = the regular grid only (default: {d.grasp_refine_deg:g})",
-    )
-    parser.add_argument(
-        "--refine-rho",
-        default=d.grasp_refine_rho,
-        help=f"... and rho down to these steps x,y,z in m (default: {d.grasp_refine_rho})",
-    )
-    parser.add_argument("--quiet", action="store_true")
+    add_options(parser, BuildDefaults)
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(run=_run)
 
 
 def _run(args) -> int:
+    d = from_args(BuildDefaults, args)
     try:
-        actions = parse_actions(args.actions)
-        grid = tuple(int(v) for v in args.grasp_grid.split(","))
+        actions = parse_actions(d.actions)
+        grid = tuple(int(v) for v in d.grasp_grid.split(","))
         if len(grid) != 3 or min(grid) < 1:
-            raise ValueError(f"--grasp-grid needs three counts >= 1, got {args.grasp_grid!r}")
-        if not 0.1 <= args.step_deg <= 30 or args.seed < 0 or args.validate < 0:
+            raise ValueError(f"--grasp-grid needs three counts >= 1, got {d.grasp_grid!r}")
+        if not 0.1 <= d.step_deg <= 30 or d.seed < 0 or d.validate < 0:
             raise ValueError("--step-deg must be in [0.1, 30], --seed and --validate >= 0")
-        refine_rho = tuple(float(v) for v in args.refine_rho.split(","))
+        refine_rho = tuple(float(v) for v in d.grasp_refine_rho.split(","))
         if len(refine_rho) != 3 or not all(math.isfinite(v) and v > 0 for v in refine_rho):
-            raise ValueError(f"--refine-rho needs three steps > 0 in m, got {args.refine_rho!r}")
-        if not (args.refine_deg == 0 or 0.1 <= args.refine_deg <= 30):
-            raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {args.refine_deg}")
+            raise ValueError(f"--refine-rho needs three steps > 0 in m, got {d.grasp_refine_rho!r}")
+        if not (d.grasp_refine_deg == 0 or 0.1 <= d.grasp_refine_deg <= 30):
+            raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {d.grasp_refine_deg}")
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None
     get_object(args.object)  # a CatalogueError is an AtgError: one line, exit 2
@@ -314,14 +253,14 @@ def _run(args) -> int:
     summary = build(
         out,
         actions,
-        args.seed,
-        args.step_deg,
-        args.validate,
+        d.seed,
+        d.step_deg,
+        d.validate,
         grid,
-        args.grasp_starts,
+        d.grasp_starts,
         not args.quiet,
         args.object,
-        Refinement(args.refine_deg, (refine_rho[0], refine_rho[1], refine_rho[2])),
+        Refinement(d.grasp_refine_deg, (refine_rho[0], refine_rho[1], refine_rho[2])),
     )
     print(json.dumps(summary, indent=2))
     return 0
