@@ -15,6 +15,7 @@ from pathlib import Path
 
 from analyze.trials.executors import Executor, executor_for
 from analyze.trials.plan import TrialDefaults, TrialError, TrialRun, run_root
+from analyze.trials.ray_executor import RayExecutor, RayUnavailable, ray_module
 from analyze.trials.runner import run_trials
 from analyze.truth.ground_truth import DEFAULT_DIR
 from atglab import cli
@@ -78,8 +79,6 @@ def executor_from(settings: ExecutorSettings, workers: int) -> Executor:
         if settings.address is not None:
             raise TrialError("--address joins a Ray cluster: it needs --executor ray")
         return executor_for(workers)
-    from analyze.trials.ray_executor import RayExecutor, RayUnavailable, ray_module
-
     if not settings.cpus_per_task > 0:
         raise TrialError(f"--cpus-per-task must be > 0, got {settings.cpus_per_task}")
     try:

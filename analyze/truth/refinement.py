@@ -1,5 +1,5 @@
 """Where the ground truth's grasp grid is refined: one bisection step at a time towards the
-boundaries where grasp outcomes change (analyze.truth.ground_truth.grasp_truth)."""
+boundaries where grasp outcomes change (analyze.truth.grasp_grid.grasp_truth)."""
 
 from __future__ import annotations
 
@@ -51,3 +51,6 @@ class Refinement:
 
     start_deg: float = 0.0
     rho: tuple[float, float, float] = (0.0125, 0.0125, 0.01)
+
+
+NO_REFINEMENT = Refinement()  # the regular grasp grid only
