@@ -11,7 +11,11 @@ read-only and gives DuckDB no file access outside the runs folder (`enable_exter
 from __future__ import annotations
 
 import argparse
+import base64
+import csv
 import errno
+import io
+import json
 import math
 import re
 import sys
@@ -41,6 +45,8 @@ __all__ = [
     "SqlTimeout",
     "add_views",
     "check_read_only",
+    "format_csv",
+    "format_json",
     "format_table",
     "query",
     "refresh_views",
@@ -161,11 +167,22 @@ def _sandbox(con: duckdb.DuckDBPyConnection, folders: list[str]) -> None:
     con.execute("SET lock_configuration = true")
 
 
+def truncation_note(table: pa.Table, max_rows: int) -> str | None:
+    """What `--max-rows` left out, naming the flag that shows the rest (None: nothing)."""
+    if max_rows == 0 or table.num_rows <= max_rows:
+        return None
+    return f"({max_rows} of {table.num_rows} rows shown; --max-rows 0 shows all)"
+
+
+def _shown(table: pa.Table, max_rows: int) -> pa.Table:
+    return table if max_rows == 0 else table.slice(0, max_rows)
+
+
 def format_table(table: pa.Table, max_rows: int = 50) -> str:
-    """A Markdown table, columns padded to line up, with at most `max_rows` rows."""
+    """A Markdown table, columns padded to line up, with at most `max_rows` rows (0: all)."""
     if table.num_columns == 0:
         return "(no result)"
-    shown = table.slice(0, max_rows)
+    shown = _shown(table, max_rows)
     header = [_escape(name) for name in table.column_names]
     body = [[_cell(v) for v in row.values()] for row in shown.to_pylist(maps_as_pydicts="strict")]
     numeric = [_is_numeric(f.type) for f in table.schema]
@@ -179,11 +196,55 @@ def format_table(table: pa.Table, max_rows: int = 50) -> str:
         )
     )
     lines += [_row(r, widths, numeric) for r in body]
-    if table.num_rows > max_rows:
-        lines.append(f"\n({max_rows} of {table.num_rows} rows shown)")
+    note = truncation_note(table, max_rows)
+    if note:
+        lines.append(f"\n{note}")
     else:
         lines.append(f"\n({table.num_rows} row{'' if table.num_rows == 1 else 's'})")
     return "\n".join(lines)
+
+
+def format_csv(table: pa.Table, max_rows: int = 0) -> str:
+    """CSV with a header row, every value whole: lists and structs as JSON, binary as base64,
+    NULL as an empty field; at most `max_rows` rows (0: all)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(table.column_names)
+    for row in _shown(table, max_rows).to_pylist(maps_as_pydicts="strict"):
+        writer.writerow([_csv_cell(v) for v in row.values()])
+    return out.getvalue().removesuffix("\n")
+
+
+def format_json(table: pa.Table, max_rows: int = 0) -> str:
+    """A JSON array with one object per row; binary as base64, NaN and infinities as null;
+    at most `max_rows` rows (0: all)."""
+    rows = _shown(table, max_rows).to_pylist(maps_as_pydicts="strict")
+    return json.dumps([{k: _json_value(v) for k, v in r.items()} for r in rows], default=str)
+
+
+FORMATS = {"markdown": format_table, "csv": format_csv, "json": format_json}
+
+
+def _csv_cell(value: object) -> object:
+    if value is None:
+        return ""
+    if isinstance(value, list | dict):
+        return json.dumps(_json_value(value), default=str)
+    if isinstance(value, bytes):
+        return base64.b64encode(value).decode("ascii")
+    return value
+
+
+def _json_value(value: object) -> object:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # JSON has no NaN
+    if isinstance(value, bytes):
+        return base64.b64encode(value).decode("ascii")
+    if isinstance(value, list):
+        return [_json_value(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _json_value(v) for k, v in value.items()}
+    return value
 
 
 def add_command(subparsers: argparse._SubParsersAction) -> None:
@@ -201,7 +262,13 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--db", type=Path, default=DEFAULT_DB, help="DuckDB database file")
     parser.add_argument("--runs", type=Path, default=DEFAULT_RUNS, help="folder of run folders")
     parser.add_argument(
-        "--max-rows", type=non_negative_int, default=50, help="rows to print at most (>= 0)"
+        "--format",
+        choices=list(FORMATS),
+        default="markdown",
+        help="markdown: a table to read; csv and json: every value whole, for other programs",
+    )
+    parser.add_argument(
+        "--max-rows", type=non_negative_int, default=50, help="rows to print at most; 0: all"
     )
     parser.add_argument(
         "--timeout",
@@ -241,7 +308,10 @@ def _run_command(args: argparse.Namespace) -> int:
     result = outcome[0]
     if isinstance(result, BaseException):
         raise result
-    print(format_table(result, args.max_rows))
+    print(FORMATS[args.format](result, args.max_rows))
+    note = truncation_note(result, args.max_rows)
+    if note and args.format != "markdown":  # stdout stays the data alone
+        print(f"analyze sql: {note}", file=sys.stderr)
     return 0
 
 
@@ -261,11 +331,45 @@ def _refresh_and_query(args: argparse.Namespace, cancel: Cancel) -> pa.Table:
             with tempfile.TemporaryDirectory() as scratch:
                 db = Path(scratch) / "atg.duckdb"
                 refresh_views(db, args.runs, warn=warn)
-                return query(args.sql, db, args.timeout, cancel)
-        return query(args.sql, args.db, args.timeout, cancel)
+                return _query(args, db, cancel)
+        return _query(args, args.db, cancel)
     except duckdb.Error as exc:
         # DuckDB messages span several lines (the SQL with a caret); the first says what failed.
         raise AtgError(str(exc).strip().splitlines()[0]) from exc
+
+
+def _query(args: argparse.Namespace, db_path: Path, cancel: Cancel) -> pa.Table:
+    try:
+        return query(args.sql, db_path, args.timeout, cancel)
+    except duckdb.CatalogException as exc:
+        raise AtgError(_catalog_message(exc, db_path)) from exc
+
+
+_NO_TABLE = re.compile(r"Table with name (?P<name>.+) does not exist!")
+
+
+def _catalog_message(exc: duckdb.Error, db_path: Path) -> str:
+    """A query naming a table that is not there: the views that are, not DuckDB's guess at a
+    system table (`Did you mean "pg_collation"?`)."""
+    first = str(exc).strip().splitlines()[0]
+    match = _NO_TABLE.search(first)
+    if not match:
+        return first
+    try:
+        names = view_names(db_path)
+    except (duckdb.Error, OSError):
+        return first
+    there = f"the views: {', '.join(names)}" if names else "the database has no views (no runs)"
+    return f'no table "{match.group("name")}"; {there}'
+
+
+def view_names(db_path: Path) -> list[str]:
+    """The views of the database, sorted."""
+    with connect(Path(db_path), read_only=True) as con:
+        rows = con.execute(
+            "SELECT view_name FROM duckdb_views() WHERE NOT internal ORDER BY 1"
+        ).fetchall()
+    return [name for (name,) in rows]
 
 
 def _is_numeric(type_: pa.DataType) -> bool:

@@ -18,7 +18,7 @@ import pyarrow as pa
 import pytest
 
 from analyze.__main__ import main
-from analyze.sql import add_views, format_table, query, refresh_views
+from analyze.sql import add_views, format_csv, format_json, format_table, query, refresh_views
 from atglab.parts import write_part
 
 ACTIONS = ["ORBIT", "GRASP", "RELEASE"]
@@ -155,10 +155,36 @@ def test_cli_bad_sql_is_one_line_and_exit_2(tmp_path: Path, runs: Path) -> None:
     assert proc.stderr.startswith("analyze sql: error: ") and proc.stderr.count("\n") == 1
 
 
-def test_cli_unknown_table_exit_2(tmp_path: Path, runs: Path, capsys) -> None:
+def test_cli_unknown_table_names_the_views(tmp_path: Path, runs: Path, capsys) -> None:
     args = ["sql", "SELECT * FROM frames", "--db", str(tmp_path / "a.duckdb"), "--runs", str(runs)]
     assert main(args) == 2
-    assert capsys.readouterr().err.startswith("analyze sql: error: Catalog Error")
+    assert capsys.readouterr().err == (
+        'analyze sql: error: no table "frames"; the views: experiences, wrenches\n'
+    )
+
+
+def test_cli_formats_and_all_rows(tmp_path: Path, runs: Path) -> None:
+    sql = "SELECT run_id, step, rho, NULL AS nothing FROM experiences ORDER BY ALL"
+    shown = _sql(tmp_path, runs, sql, "--max-rows", "2")
+    assert "(2 of 5 rows shown; --max-rows 0 shows all)" in shown.stdout
+    every = _sql(tmp_path, runs, sql, "--max-rows", "0")
+    rows = [line for line in every.stdout.splitlines() if line.startswith(("| r1 ", "| r2 "))]
+    assert len(rows) == 5 and "(5 rows)" in every.stdout
+    csv_ = _sql(tmp_path, runs, sql, "--format", "csv", "--max-rows", "0")
+    lines = csv_.stdout.splitlines()
+    assert lines[0] == "run_id,step,rho,nothing" and lines[1] == "r1,0,[0.0],"
+    assert len(lines) == 6 and csv_.stderr == ""
+    data = json.loads(_sql(tmp_path, runs, sql, "--format", "json", "--max-rows", "3").stdout)
+    assert data[0] == {"run_id": "r1", "step": 0, "rho": [0.0], "nothing": None}
+    assert len(data) == 3
+    cut = _sql(tmp_path, runs, sql, "--format", "json", "--max-rows", "3")
+    assert cut.stderr == "analyze sql: (3 of 5 rows shown; --max-rows 0 shows all)\n"
+
+
+def test_csv_and_json_keep_every_value_whole() -> None:
+    table = pa.table({"png": [b"\x89PNG"], "x": [float("nan")], "s": ["a,b\nc" * 20]})
+    assert format_json(table) == '[{"png": "iVBORw==", "x": null, "s": "%s"}]' % ("a,b\\nc" * 20)
+    assert format_csv(table).startswith('png,x,s\niVBORw==,nan,"a,b\nc')
 
 
 def test_format_table_cells_and_truncation() -> None:
@@ -172,7 +198,7 @@ def test_format_table_cells_and_truncation() -> None:
     )
     text = format_table(table, max_rows=1)
     assert "<40 bytes>" in text and "0.333333" in text and "a\\|b" in text
-    assert "[0.1, 0.2]" in text and "(1 of 2 rows shown)" in text
+    assert "[0.1, 0.2]" in text and "(1 of 2 rows shown; --max-rows 0 shows all)" in text
     assert "[0, 1, 2, 3, 4, 5, …]" in format_table(table)
     assert format_table(pa.table({})) == "(no result)"
 
