@@ -4,6 +4,8 @@
 parts of one table in every run, by absolute path, so the database works from any folder and in
 any DuckDB client (it is written in the v1.0.0 storage format, which DuckDB 1.0 and later read).
 A refresh lists the runs anew; moving the runs folder needs a refresh (`analyze sql` does one).
+Every command that writes a run's tables (collect, transform, learn replay) refreshes the database
+beside the runs folder it wrote into (`refresh_beside`), so the views are never stale.
 
 What a refresh takes in, run by run:
 - only files named `part-NNNNN.parquet` (for derived tables also in subfolders); in a run with a
@@ -225,6 +227,39 @@ def _create_runs_view(con: duckdb.DuckDBPyConnection, manifests: list[Path]) -> 
     paths = ", ".join(sql_literal(p.as_posix()) for p in manifests)
     con.execute(_RUNS_SQL.format(paths=paths))
     return True
+
+
+def database_beside(run_dir: Path) -> Path:
+    """The database that covers the runs folder of `run_dir`: the file `atg.duckdb` beside that
+    folder (data/atg.duckdb for data/runs/RUN_ID)."""
+    return Path(run_dir).resolve().parent.parent / DEFAULT_DB.name
+
+
+def refresh_beside(run_dir: Path, warn: Callable[[str], None] = _warn) -> str | None:
+    """Refresh the views over the runs next to `run_dir` and return one line saying which
+    database that was, or that none was. The database is data/atg.duckdb for a run in the
+    default data/runs (created if need be), else only one that already sits beside the runs
+    folder, so no file appears outside the runs of a scratch folder. The run's tables are
+    written by now: a failed refresh only warns (and returns None)."""
+    runs_root = Path(run_dir).resolve().parent
+    db_path = database_beside(run_dir)
+    if runs_root != DEFAULT_RUNS.resolve() and not db_path.exists():
+        return (
+            f"no database refreshed: none beside {shown_path(runs_root)} (python -m analyze sql "
+            f'--runs {shown_path(runs_root)} --db {shown_path(db_path)} "SELECT ..." makes one)'
+        )
+    try:
+        refresh_views(db_path=db_path, runs_root=runs_root, warn=warn)
+    except Exception as exc:  # any failure: the run's data is safe, the views are a convenience
+        warn(f"{shown_path(db_path)}: views not refreshed ({one_line(exc)})")
+        return None
+    return f'views refreshed in {shown_path(db_path)} (python -m analyze sql "SELECT ...")'
+
+
+def shown_path(path: Path) -> str:
+    """`path` as a user would type it here: relative to the working folder when inside it."""
+    path, here = Path(os.path.abspath(path)), Path(os.getcwd())  # abspath: symlinks as typed
+    return str(path.relative_to(here)) if path.is_relative_to(here) else str(path)
 
 
 def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:

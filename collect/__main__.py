@@ -13,10 +13,10 @@ from pathlib import Path
 
 from atglab.argtypes import int_in
 from atglab.cli import Parser
-from atglab.errors import cli_main, one_line
+from atglab.errors import cli_main
 from atglab.manifest import MANIFEST
 from atglab.objects import DEFAULT_OBJECT, get_object
-from atglab.views import DEFAULT_RUNS, refresh_views
+from atglab.views import DEFAULT_RUNS, refresh_beside, shown_path
 from collect.checks import load_config
 from collect.settings import DEFAULT_STEPS, action_set
 from learn import POLICIES
@@ -138,7 +138,7 @@ def _main(argv: Sequence[str] | None) -> int:
     )
     outcome = collect_run(request)
     manifest = outcome.manifest
-    _refresh_database(out)
+    refreshed = refresh_beside(out, warn=_warn)
     if outcome.interrupted:
         if not (out / MANIFEST).exists():
             print("collect: interrupted before the first action; nothing written", file=sys.stderr)
@@ -148,9 +148,29 @@ def _main(argv: Sequence[str] | None) -> int:
                 f"python -m collect --resume --out {out} (and the same flags)",
                 file=sys.stderr,
             )
+            if refreshed:
+                print(refreshed, file=sys.stderr)
         return 130
-    print(f"{manifest.status}: {manifest.steps_committed} actions in {out}")
+    print(f"{manifest.status}: {manifest.steps_committed} actions in {shown_path(out)}")
+    if refreshed:
+        print(refreshed)
+    print(next_commands(out, args.recording))
     return 0
+
+
+def next_commands(out: Path, recording: bool) -> str:
+    """What a finished run is for, as the commands that do it."""
+    run = shown_path(out)
+    lines = [
+        ("score", f"python -m analyze score {run}", "the learned ATG against the ground truth"),
+        ("report", f"python -m analyze report {run}", "the run on one HTML page"),
+    ]
+    if recording:
+        lines.append(("scrub", f"rerun {run}/*.rrd", "step through the run in the Rerun viewer"))
+    width = max(len(command) for _, command, _ in lines)
+    return "next:\n" + "\n".join(
+        f"  {name:<6} {command:<{width}}  {why}" for name, command, why in lines
+    )
 
 
 def _with_object(config, name: str | None, catalogue: Path | None):
@@ -162,20 +182,6 @@ def _with_object(config, name: str | None, catalogue: Path | None):
     name = name or world.object
     get_object(name, cat or None)  # one line naming the file, the object or the field
     return dataclasses.replace(config, world=dataclasses.replace(world, object=name, catalogue=cat))
-
-
-def _refresh_database(out: Path) -> None:
-    """Refresh the DuckDB views over the runs next to this one: data/atg.duckdb for a run in
-    the default data/runs, else only a database that already sits beside the runs folder (no
-    file appears outside the run). The run is complete by now: a failure here only warns."""
-    runs_root = out.resolve().parent
-    db_path = runs_root.parent / "atg.duckdb"
-    if runs_root != DEFAULT_RUNS.resolve() and not db_path.exists():
-        return
-    try:
-        refresh_views(db_path=db_path, runs_root=runs_root, warn=_warn)
-    except Exception as exc:  # any failure: the run's data is safe, the views are a convenience
-        _warn(f"{db_path}: views not refreshed ({one_line(exc)})")
 
 
 def _warn(message: str) -> None:

@@ -30,7 +30,7 @@ from typing import Any, SupportsFloat
 
 import gymnasium
 
-from collect.__main__ import _refresh_database
+from atglab.views import refresh_beside
 from collect.background import lower_priority
 from collect.collector import RunRequest, SegmentLog, open_run
 from collect.env import ARCubeEnv
@@ -148,4 +148,4 @@ class ExperienceLogger(gymnasium.Wrapper):
         finally:
             lock.close()
         if self.refresh_database:
-            _refresh_database(log.run.path)
+            refresh_beside(log.run.path)  # a library: it warns, it does not talk

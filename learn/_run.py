@@ -14,11 +14,14 @@ import json
 import sys
 from pathlib import Path
 
+import pyarrow.parquet as pq
+
 from atglab.config_io import to_dict
 from atglab.errors import one_line
 from atglab.manifest import manifest_path, read_manifest
 from atglab.parts import file_metadata, read_table, write_bytes_atomic, write_part
 from atglab.version import code_version
+from atglab.views import refresh_beside, shown_path
 from learn._config import LearnerConfig, stored_config
 from learn._export import atg_dot, atg_json, tables
 from learn._replay import ReplayError, ReplayMismatch, replay, validate, verify
@@ -117,5 +120,18 @@ def _run_command(args: argparse.Namespace) -> int:
     except ReplayMismatch as exc:  # not bad input: the log disagrees with this learner
         print(f"learn replay: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_MISMATCH
-    print(f"learn replay: wrote {len(written)} files under {args.run_dir}")
+    count = {p.parent.name: pq.read_metadata(p).num_rows for p in written if p.suffix == ".parquet"}
+    print(
+        f"learn replay: the ATG of {shown_path(args.run_dir)} with reward {args.reward}: "
+        f"{count['atg_nodes']} aspects, {count['atg_edges']} edges; wrote"
+    )
+    for path in written:
+        print(f"  {shown_path(path)}")
+    refreshed = refresh_beside(args.run_dir, warn=_warn)
+    if refreshed:
+        print(f"learn replay: {refreshed}")
     return 0
+
+
+def _warn(message: str) -> None:
+    print(f"learn replay: warning: {message}", file=sys.stderr)

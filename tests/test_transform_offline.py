@@ -87,7 +87,7 @@ def test_a_frames_query_gives_back_the_image_perception_used(run):
 
 def test_offline_derivation_equals_online_perception(run, tmp_path, capsys):
     code, out, err = _derive_cli([run.run_dir, "--out", tmp_path], capsys)
-    assert code == 0 and err == "" and "7 steps" in out
+    assert code == 0 and err == "" and "6 actions (7 observations, " in out
     online = percept_tables(run.percepts, run.run_id)
     for name in ("features", "aspects"):
         offline = read_table(tmp_path, name)

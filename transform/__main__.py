@@ -11,6 +11,7 @@ from pathlib import Path
 
 from atglab.cli import Parser
 from atglab.errors import cli_main
+from atglab.views import refresh_beside, shown_path
 from transform._offline import derive_tables, existing_outputs, write_tables
 from transform._raw import DeriveError
 
@@ -46,11 +47,20 @@ def _main(argv: Sequence[str] | None) -> int:
         raise DeriveError(f"{clash[0]}: {out_dir / clash[0]} already has parts (use --force)")
     tables = derive_tables(args.run_dir)
     write_tables(out_dir, tables, replace=args.force)
+    observations = tables["aspects"].num_rows  # one per action, and the one before the first
     print(
-        f"transform: {tables['aspects'].num_rows} steps, {tables['features'].num_rows} "
-        f"feature rows -> {out_dir}"
+        f"transform: {observations - 1} actions ({observations} observations, "
+        f"{tables['features'].num_rows} features): aspects and features written to "
+        f"{shown_path(out_dir)}"
     )
+    refreshed = refresh_beside(out_dir, warn=_warn)
+    if refreshed:
+        print(f"transform: {refreshed}")
     return 0
+
+
+def _warn(message: str) -> None:
+    print(f"transform: warning: {message}", file=sys.stderr)
 
 
 if __name__ == "__main__":
