@@ -79,7 +79,14 @@ class RunDir:
         if self.path.exists() and not self.path.is_dir():
             raise RunError(f"{self.path}: exists and is not a folder")
         if create:
-            durable.mkdir(self.path)
+            try:
+                durable.mkdir(self.path)
+            except OSError as exc:  # /proc/x, a read-only disk, a parent that is a file
+                why = "not a folder" if isinstance(exc, FileExistsError) else exc.strerror
+                where = f": {exc.filename}" if exc.filename not in (None, str(self.path)) else ""
+                raise RunError(
+                    f"{self.path}: the run folder cannot be created ({why}{where})"
+                ) from exc
         elif not self.path.is_dir():
             raise RunError(f"{self.path}: no such run folder, nothing to resume")
         fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)

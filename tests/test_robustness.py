@@ -401,3 +401,13 @@ def test_absurd_step_budget_is_refused(tmp_path, capsys) -> None:
         main(["--steps", "100000000000000000000000", "--out", str(tmp_path / "r")])
     assert exit_.value.code == 2 and "--steps" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("out", ["/proc/atg-run", "FILE/run"])
+def test_a_run_folder_that_cannot_be_created_is_named(tmp_path, tiny, capsys, out) -> None:
+    (tmp_path / "FILE").write_text("a file, not a folder\n")
+    out = out.replace("FILE", str(tmp_path / "FILE"))
+    assert main(_args(Path(out), tiny, steps=1)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"collect: error: {out}: the run folder cannot be created (")
+    assert err.count("\n") == 1
