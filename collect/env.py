@@ -11,16 +11,20 @@ One code path for the world: every step runs `collect.rollout.Rollout.act` on th
 produces the same rows for the raw tables (docs/gym.md). The contract, in Gymnasium's terms:
 
 - action: `Dict(type=Discrete(k), theta=Box(-pi, pi, (1,)), rho=Box(grasp_low, grasp_high, (3,)))`
-  in float64; `type` indexes `ARCubeEnv.action_types` (ORBIT, GRASP, RELEASE; ORBIT alone for
-  `actions="orbit"`). theta is ORBIT's angle (pi is the same angle as -pi), rho GRASP's offset
-  about the perceived centre; the parameter the chosen type does not use is ignored.
+  in float64; `type` indexes `env.action_names` (ORBIT, GRASP, RELEASE; ORBIT alone for
+  `actions="orbit"`), also `env.metadata["action_names"]` and `env.get_action_meanings()` (the
+  name Atari's environments give it); `action_types` is the same tuple. theta is ORBIT's angle
+  (pi is the same angle as -pi), rho GRASP's offset about the perceived centre; the parameter
+  the chosen type does not use is ignored.
 - an action outside the space (wrong keys, type out of range, a parameter out of its box, not
   finite, wrong shape) raises `gymnasium.error.InvalidAction` naming the key and value; nothing
   runs.
 - an unavailable combination (RELEASE while not grasping; ORBIT or GRASP while grasping) is a
   flagged no-op by default: nothing runs, nothing is logged, reward 0, the step budget is not
-  used, and `info["invalid_action"]` says why. `invalid_action="raise"` raises InvalidAction
-  instead. `info["action_mask"]` is the mask `action_space.sample(mask=...)` takes.
+  used, and `info["invalid_action"]` says why; the first such no-op of an env warns
+  (`InvalidActionWarning`, a UserWarning), so an agent that never reads `info` learns it scores
+  nothing. `invalid_action="raise"` raises InvalidAction instead. `info["action_mask"]` is the
+  mask `action_space.sample(mask=...)` takes.
 - observation: `tags` (MultiBinary(6) for the catalogue's objects: the tag ids in the current
   aspect), `grasp` (Discrete(2):
   holding a grasp, so only RELEASE is available); with `images=True` also `rgb` (H, W, 3 uint8)
@@ -44,6 +48,7 @@ import copy
 import math
 import os
 import re
+import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
@@ -75,6 +80,10 @@ INVALID_ACTION_MODES = ("noop", "raise")
 FORCE_LIMIT = 1000.0  # N
 TORQUE_LIMIT = 100.0  # N m
 _SEED_LIMIT = 2**31 - 1  # trial seeds drawn for unseeded resets lie in [0, 2^31 - 1)
+
+
+class InvalidActionWarning(UserWarning):
+    """An action the world cannot take now was a no-op (warned once per env)."""
 
 
 def _resolve_config(config: CollectConfig | Mapping | str | os.PathLike | None) -> CollectConfig:
@@ -135,6 +144,10 @@ class ARCubeEnv(gymnasium.Env):
         self.selection = selection  # the experiences row's `selection` label for this agent
         self.render_mode = render_mode
         self.action_types = self.actions + ((RELEASE,) if "GRASP" in self.actions else ())
+        # The names of action["type"]'s values; an instance's metadata, as they depend on actions.
+        self.action_names = self.action_types
+        self.metadata = {**type(self).metadata, "action_names": list(self.action_names)}
+        self._warned_invalid = False
 
         world = self.config.world
         self._grasp_low = np.array(world.grasp_low, dtype=np.float64)
@@ -205,6 +218,10 @@ class ARCubeEnv(gymnasium.Env):
             grasp = values
         return {"type": self.action_types.index(name), "theta": theta, "rho": grasp}
 
+    def get_action_meanings(self) -> list[str]:
+        """The action type of each value of action["type"] (ALE's name for it)."""
+        return list(self.action_names)
+
     @property
     def world(self) -> World | None:
         return self._world
@@ -272,6 +289,7 @@ class ARCubeEnv(gymnasium.Env):
             reason = f"{kind} is not available while {state}; available: {', '.join(available)}"
             if self.invalid_action == "raise":
                 raise InvalidAction(f"ARcube: {reason}")
+            self._warn_invalid(reason)
             self.last_rows = None
             return self._observation(), 0.0, False, False, self._info(None, reason)
         rows = self._rollout.act(Selection(kind, rho, self.selection))
@@ -297,6 +315,18 @@ class ARCubeEnv(gymnasium.Env):
         self._rollout = None
 
     # ---------------------------------------------------------------------------- helpers
+    def _warn_invalid(self, reason: str) -> None:
+        if self._warned_invalid:
+            return
+        self._warned_invalid = True
+        warnings.warn(
+            f"ARcube: {reason}: the step was a no-op with reward 0 (info['action_mask'] lists "
+            "what is available; further no-ops of this env are not warned about; "
+            "invalid_action='raise' raises instead)",
+            InvalidActionWarning,
+            stacklevel=3,
+        )
+
     def _available(self) -> tuple[str, ...]:
         # The learner's rule (docs/learner.md): RELEASE alone while grasping, never otherwise.
         assert self._world is not None  # only called after reset()

@@ -19,7 +19,7 @@ import collect
 from atglab.parts import read_table
 from collect.__main__ import main
 from collect.checks import load_config
-from collect.env import ENV_ID, ARCubeEnv
+from collect.env import ENV_ID, ARCubeEnv, InvalidActionWarning
 from collect.logbook import RAW_TABLES, RunError
 from collect.logging_wrapper import ExperienceLogger
 from collect.settings import learner_config
@@ -88,6 +88,13 @@ def test_registered_id_and_module_form(small_config) -> None:
         env.close()
     env = gymnasium.make(ENV_ID, config=small_config)
     assert env.unwrapped.action_types == ("ORBIT", "GRASP", "RELEASE")
+    # The names of action["type"]'s values, where Gymnasium users look for them.
+    assert env.unwrapped.action_names == ("ORBIT", "GRASP", "RELEASE")
+    assert env.metadata["action_names"] == ["ORBIT", "GRASP", "RELEASE"]
+    assert env.unwrapped.get_action_meanings() == ["ORBIT", "GRASP", "RELEASE"]
+    orbit = gymnasium.make(ENV_ID, config=small_config, actions="orbit")
+    assert orbit.metadata["action_names"] == ["ORBIT"]
+    assert ARCubeEnv.metadata.get("action_names") is None  # per instance, not the class's
     assert set(env.observation_space.keys()) == {"tags", "grasp"}
     env.close()
 
@@ -96,7 +103,13 @@ def _check(env: gymnasium.Env) -> list[str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    return [str(w.message) for w in caught if NORMALISED_BOX_ADVICE not in str(w.message)]
+    # check_env samples actions without the mask: a RELEASE while not grasping is its no-op,
+    # warned about as for any agent.
+    return [
+        str(w.message)
+        for w in caught
+        if NORMALISED_BOX_ADVICE not in str(w.message) and w.category is not InvalidActionWarning
+    ]
 
 
 def test_gymnasium_check_env_passes(small_config) -> None:
@@ -191,9 +204,13 @@ def test_bad_actions_have_the_documented_behaviour_and_leave_the_run_alone(
     assert not out.joinpath("experiences").exists()  # nothing committed yet
     before = _digest(out)
 
-    # Unavailable: a flagged no-op, nothing logged, the budget untouched.
-    obs2, reward, terminated, truncated, info = env.step(base.make_action("RELEASE"))
+    # Unavailable: a flagged no-op, nothing logged, the budget untouched, warned about once.
+    with pytest.warns(InvalidActionWarning, match="RELEASE is not available while not grasp"):
+        obs2, reward, terminated, truncated, info = env.step(base.make_action("RELEASE"))
     assert "RELEASE is not available while not grasping" in info["invalid_action"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the second no-op is flagged in info alone
+        assert env.step(base.make_action("RELEASE"))[4]["invalid_action"]
     assert (reward, terminated, truncated, info["experience"], base.steps_done) == (
         0.0,
         False,
