@@ -11,8 +11,8 @@ One code path for the world: every step runs `collect.rollout.Rollout.act` on th
 produces the same rows for the raw tables (docs/gym.md). The contract, in Gymnasium's terms:
 
 - action: `Dict(type=Discrete(k), theta=Box(-pi, pi, (1,)), rho=Box(grasp_low, grasp_high, (3,)))`
-  in float64; `type` indexes `env.action_names` (ORBIT, GRASP, RELEASE; ORBIT alone for
-  `actions="orbit"`), also `env.metadata["action_names"]` and `env.get_action_meanings()` (the
+  in float64; `type` indexes `env.unwrapped.action_names` (ORBIT, GRASP, RELEASE; ORBIT alone for
+  `actions="orbit"`), also `env.metadata["action_names"]` and `.get_action_meanings()` (the
   name Atari's environments give it); `action_types` is the same tuple. theta is ORBIT's angle
   (pi is the same angle as -pi), rho GRASP's offset about the perceived centre; the parameter
   the chosen type does not use is ignored.
