@@ -29,6 +29,7 @@ class Stream(enum.IntEnum):
     OFFLINE = 12  # the offline world built from ground truth (start angle, slip)
     BOOTSTRAP = 13  # analysis: resampling trials for confidence intervals
     IMAGE_NOISE = 14  # the head camera's pixel and depth noise, one sub-stream per (frame, camera)
+    PLAN = 15  # planning: episode placements and the random baseline's actions
 
 
 def _check_seed(seed: int) -> int:

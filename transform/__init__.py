@@ -33,6 +33,7 @@ _EXPORTS = {
     "DetectorConfig": "transform._tags",
     "TagDetection": "transform._tags",
     "EMPTY_VISUAL": "transform._aspect",
+    "MODALITY_SEPARATOR": "transform._aspect",
     "feature_columns": "transform._tables",
     "aspect_columns": "transform._tables",
     "percept_tables": "transform._tables",
@@ -54,6 +55,7 @@ __all__ = [
     "Feature",
     "GraspThresholds",
     "HandReading",
+    "MODALITY_SEPARATOR",
     "Percept",
     "Perception",
     "PerceptionConfig",
@@ -74,7 +76,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from transform._aspect import EMPTY_VISUAL
+    from transform._aspect import EMPTY_VISUAL, MODALITY_SEPARATOR
     from transform._offline import derive_tables, run_perception_config, write_tables
     from transform._perception import Perception
     from transform._raw import DeriveError, RawRun, read_raw_run
