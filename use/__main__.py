@@ -1,9 +1,10 @@
 """`python -m use COMMAND ...`: the learned models put to use.
 
 `identify` runs identification episodes on the simulator, `identify-report` draws their figures
-and table, `library-heldout` scores a library's models on runs they never saw. Each command lives
-in its module, which exposes `add_command(subparsers)` as `analyze`'s commands do; bad input is one
-line, `use COMMAND: error: ...`, and exit code 2.
+and table, `plan` reaches goal aspects with the models (docs/planning.md), `library-heldout`
+scores a library's models on runs they never saw. Each command lives in its module, which exposes
+`add_command(subparsers)` as `analyze`'s commands do; bad input is one line,
+`use COMMAND: error: ...`, and exit code 2.
 """
 
 from __future__ import annotations
@@ -13,13 +14,16 @@ from collections.abc import Sequence
 
 from atglab.cli import Parser
 from atglab.errors import cli_main
-from use import heldout, identify, report
+from use import heldout, identify, plan, report
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="python -m use", description="Put learned ATGs to use: identify objects.")
+    parser = Parser(
+        prog="python -m use",
+        description="Put learned ATGs to use: identify objects, plan towards goals.",
+    )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (identify, report, heldout):
+    for module in (identify, plan, report, heldout):
         module.add_command(subparsers)
     return parser
 

@@ -1,0 +1,180 @@
+"""Planning with the learned ATG: goals, the value-iteration planner on a hand-made graph, and
+real episodes on the simulator through `python -m use plan`."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from atglab.objects import get_object
+from atglab.parts import read_table
+from learn.__main__ import main as learn_main
+from learn.forward import ModelEdge
+from learn.library import load_library
+from use.__main__ import main as use_main
+from use.belief import Library
+from use.goals import GoalError, parse_goal
+from use.plan import EPISODES, TRACE, wilson
+from use.plan_episode import episode_seeds
+from use.planner import Planner, PlannerConfig, edge_means, with_release
+
+CUBE = get_object("ARcube")
+A, B, G = "ARtag:0 ARtag:4", "ARtag:1 ARtag:4", "ARtag:2 ARtag:4"
+ZERO = (0.0, 0.0, 0.0)
+GRASP_SIGMA = tuple(float(v) for v in (1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4))
+
+
+def test_goals_parse_into_predicates_over_aspects() -> None:
+    tag = parse_goal("tag=2", CUBE)
+    assert tag.holds(G) and tag.holds("ARtag:1 ARtag:2 ARtag:4 | grasp")
+    assert not tag.holds(B) and not tag.holds("?") and not tag.holds("-")
+    single = parse_goal("held-single-face", CUBE)
+    assert single.holds("ARtag:0 ARtag:4 | grasp")
+    assert not single.holds("ARtag:0 ARtag:1 ARtag:4 | grasp") and not single.holds(A)
+    assert parse_goal("single-face", CUBE).holds(A)
+    assert not parse_goal("single-face", CUBE).holds("ARtag:0 ARtag:4 | grasp")
+    both = parse_goal("held & tag=2", CUBE)
+    assert both.holds("ARtag:2 ARtag:4 | grasp") and not both.holds(G)
+    exact = parse_goal("aspect=ARtag:0 ARtag:4", CUBE)
+    assert exact.holds(A) and not exact.holds("ARtag:0 ARtag:4 | grasp")
+    # The sparse cube's bare sides: its only side tags are 0 and 2.
+    assert parse_goal("single-face", get_object("ARcube-sparse")).side_tags == {0, 2}
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [
+        ("tag=9", "has no tag '9'"),
+        ("tag", "is not a term"),
+        ("held=1", "is not a term"),
+        ("flying", "is not a term"),
+        ("aspect=ARtag:0 blob", "is not an aspect"),
+        ("aspect=ARtag:7 ARtag:4", "has no tag 7"),
+        ("held & ", "is not a term"),
+    ],
+)
+def test_a_bad_goal_names_itself(text: str, says: str) -> None:
+    with pytest.raises(GoalError, match=says) as info:
+        parse_goal(text, CUBE)
+    assert repr(text) in str(info.value) and "\n" not in str(info.value)
+
+
+def _hand_library() -> Library:
+    """A -GRASP-> G or A (even odds), A -ORBIT-> B, B -ORBIT-> G; nothing else learned."""
+    edges = (
+        ModelEdge(A, "GRASP", G, 2, ZERO, GRASP_SIGMA),
+        ModelEdge(A, "GRASP", A, 2, ZERO, GRASP_SIGMA),
+        ModelEdge(A, "ORBIT", B, 5, (1.0,), (0.01,)),
+        ModelEdge(B, "ORBIT", G, 5, (1.0,), (0.01,)),
+    )
+    return Library.build({"ARcube": ((A, B, G), edges)})
+
+
+def test_the_planner_matches_the_hand_computed_success_probabilities() -> None:
+    lib = _hand_library()
+    assert lib.vocab == (A, B, G, "?")
+    cands = with_release(edge_means(lib.out[0][(A, "GRASP")] + lib.out[0][(A, "ORBIT")], {
+        "ORBIT", "GRASP"}))  # fmt: skip
+    assert cands == [("ORBIT", (1.0,)), ("GRASP", ZERO), ("RELEASE", ())]
+    planner = Planner(lib, parse_goal("tag=2", CUBE), cands, horizon=3, cfg=PlannerConfig())
+    # p = (1 - floor) q + floor / K with floor 0.02 and K = 4 (A, B, G and UNKNOWN).
+    hi, lo, half = 0.98 + 0.005, 0.005, 0.49 + 0.005
+    # One action left: the even-odds GRASP from A, the sure ORBIT from B.
+    p1 = {A: half, B: hi, G: 1.0, "?": 0.25}
+    for s, want in p1.items():
+        assert planner.success(s, 1) == pytest.approx(want, abs=1e-9)
+    one = planner.decide(A, 1, grasping=False)
+    assert (one.action, one.rho) == ("GRASP", ZERO) and one.success == pytest.approx(half)
+    # Two left: ORBIT to B and then to G beats the GRASP and its second chance.
+    grasp2 = half * p1[A] + lo * p1[B] + half * 1.0 + lo * p1["?"]
+    orbit2 = lo * p1[A] + hi * p1[B] + lo * 1.0 + lo * p1["?"]
+    assert orbit2 > grasp2
+    two = planner.decide(A, 2, grasping=False)
+    assert (two.action, two.rho) == ("ORBIT", (1.0,))
+    assert two.success == pytest.approx(orbit2, abs=1e-9)
+    assert planner.success(A, 2) == pytest.approx(orbit2, abs=1e-9)
+    # The tie-break value: the discount once per action.
+    assert planner.v[1][lib.index(A)] == pytest.approx(0.9 * half, abs=1e-9)
+    # While holding, RELEASE is the only action; a GRASP tried from here is not chosen again.
+    assert planner.decide(A, 2, grasping=True).action == "RELEASE"
+    assert planner.decide(A, 1, grasping=False, exclude={1}).action == "ORBIT"
+    assert planner.reachable and not Planner(lib, parse_goal("tag=3", CUBE), cands, 1).reachable
+
+
+def test_the_tolerance_lets_the_discount_pick_the_sooner_of_two_near_plans() -> None:
+    # From A: ORBIT reaches G or stays at even odds; GRASP to B, then ORBIT to G, surely.
+    edges = (
+        ModelEdge(A, "ORBIT", G, 2, (1.0,), (0.01,)),
+        ModelEdge(A, "ORBIT", A, 2, (1.0,), (0.01,)),
+        ModelEdge(A, "GRASP", B, 5, ZERO, GRASP_SIGMA),
+        ModelEdge(B, "ORBIT", G, 5, (1.0,), (0.01,)),
+    )
+    lib = Library.build({"ARcube": ((A, B, G), edges)})
+    cands = [("ORBIT", (1.0,)), ("GRASP", ZERO)]
+    goal = parse_goal("tag=2", CUBE)
+    # Two actions left: the sure plan succeeds with 0.979, the risky one with 0.746 ...
+    sure = Planner(lib, goal, cands, 2, PlannerConfig(discount=0.5, tolerance=0.0))
+    assert sure.decide(A, 2, False).action == "GRASP"
+    assert sure.decide(A, 2, False).success == pytest.approx(0.979, abs=1e-3)
+    # ... but within a tolerance of 0.3 the discounted value (0.62 against 0.49) decides.
+    near = Planner(lib, goal, cands, 2, PlannerConfig(discount=0.5, tolerance=0.3))
+    quick = near.decide(A, 2, False)
+    assert quick.action == "ORBIT" and quick.value == pytest.approx(0.5 * 0.6206, abs=1e-3)
+
+
+def test_the_episode_seeds_are_the_same_for_every_planner_and_prefix_stable() -> None:
+    assert episode_seeds(5, 3) == episode_seeds(5, 3)
+    assert episode_seeds(3, 3) == episode_seeds(5, 3)[:3]
+    assert episode_seeds(5, 4) != episode_seeds(5, 3)
+    assert wilson(10, 10)[1] == 1.0 and 0.69 < wilson(10, 10)[0] < 0.73
+
+
+@pytest.fixture(scope="module")
+def tiny_library(tiny_collect, tmp_path_factory):
+    """The tiny collect's 6 actions as a one-object library."""
+    out = tmp_path_factory.mktemp("models")
+    assert learn_main(["library", str(tiny_collect.reference), "--out", str(out)]) == 0
+    return out
+
+
+def test_a_tiny_real_episode_plans_and_acts_end_to_end(tiny_library, tmp_path, capsys) -> None:
+    model = load_library(tiny_library)["ARcube"]
+    # Tag 2 is in the 6 actions' model and in neither first view of root seed 0.
+    assert "ARtag:2 ARtag:4" in dict(model.aspects)
+    goal = "tag=2"
+    runs = {}
+    for planner in ("value", "random"):
+        out = tmp_path / "plan" / planner
+        args = ["plan", "--models", str(tiny_library), "--goal", goal, "--episodes", "2"]
+        args += ["--budget", "3", "--planner", planner, "--out", str(out), "--quiet"]
+        assert use_main([*args, "--db", str(tmp_path / "atg.duckdb")]) == 0
+        episodes = read_table(out, "episodes", schema=EPISODES).to_pylist()
+        trace = read_table(out, "plan_trace", schema=TRACE).to_pylist()
+        assert len(episodes) == 2 and len(trace) == sum(e["actions"] for e in episodes)
+        for e in episodes:
+            assert e["actions"] <= 3 and e["goal"] == goal
+            steps = [r for r in trace if r["episode"] == e["episode"]]
+            assert e["success"] == (steps[-1]["goal"] if steps else True)
+            assert all(not r["goal"] for r in steps[:-1])  # it stops at the goal
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["episodes"] == 2 and 0.0 <= summary["success_rate"] <= 1.0
+        runs[planner] = episodes
+    # The same episodes: the same poses, the same first views.
+    assert [(e["seed"], e["start_aspect"]) for e in runs["value"]] == [
+        (e["seed"], e["start_aspect"]) for e in runs["random"]
+    ]
+    value_trace = read_table(tmp_path / "plan" / "value", "plan_trace", schema=TRACE).to_pylist()
+    assert all(r["success_p"] is not None for r in value_trace)
+    assert sum(e["actions"] for e in runs["value"]) >= 1  # the first views are not the goal
+
+
+def test_plan_bad_input_is_one_line_and_exit_2(tiny_library, tmp_path, capsys) -> None:
+    base = ["plan", "--models", str(tiny_library), "--out", str(tmp_path / "p"), "--quiet"]
+    for goal, says in (("tag=9", "has no tag"), ("aspect=ARtag:5 ARtag:3", "unreachable")):
+        assert use_main([*base, "--goal", goal]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("use plan: error: goal ") and "\n" not in err and says in err
+    assert use_main([*base, "--goal", "held", "--object", "ARbox"]) == 2
+    assert "ARbox" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists()

@@ -1,0 +1,148 @@
+"""One planning episode on the simulator: the object at a seeded pose, the robot perceiving its
+aspect and acting until it perceives the goal or the budget runs out (use/plan.py runs them).
+
+The planner (use.planner) replans after every action from the perceived aspect, so an outcome the
+plan did not expect costs one action, not the plan. A GRASP that left the aspect as it was is not
+tried again from the same place (until an ORBIT moves the robot): there its outcome repeats.
+The random baseline draws the action type, then its parameters uniformly over the action's box
+(RELEASE while holding), as the random learner does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from atglab.cli import option
+from atglab.seeding import Stream, make_rng
+from collect import WorldDriver
+from collect.config import WorldConfig
+from collect.settings import action_set, action_set_text
+from collect.world import World
+from use.belief import observed, outcomes
+from use.planner import Planner
+
+PLANNERS = ("value", "random")  # random: the baseline
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """A planning run: the `option` fields are flags of `python -m use plan`."""
+
+    planner: str = option(
+        "value", "value iteration over the learned ATG, or random actions", choices=PLANNERS
+    )
+    budget: int = option(10, "actions at most per episode")
+    actions: tuple[str, ...] = option(
+        ("ORBIT", "GRASP"),
+        "action set: ORBIT only, or ORBIT and GRASP",
+        type=action_set,
+        text=action_set_text,
+        metavar="{orbit|orbit,grasp}",
+    )
+    # ORBIT thetas evenly over the turn and the GRASP grid over the box (use.episode.candidates),
+    # besides every learned edge's mean.
+    orbit_candidates: int = 72
+    grasp_grid: tuple[int, int, int] = (3, 1, 3)
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {self.planner!r}")
+        if self.budget < 1:
+            raise ValueError(f"budget must be >= 1, got {self.budget!r}")
+
+
+@dataclass
+class PlanResult:
+    episode: dict
+    trace: list[dict]
+
+
+class _Run:
+    """One episode's robot, its choices and its trace rows."""
+
+    def __init__(self, planner: Planner, cfg: PlanConfig, obj: str, seed: int) -> None:
+        self.planner, self.cfg = planner, cfg
+        self.robot = WorldDriver(World(WorldConfig(object=obj), seed=seed))
+        self.robot.look()
+        self.rng = make_rng(seed, Stream.PLAN, 1)
+        self.box = self.robot.world.config
+        self.tried: set[int] = set()  # GRASP candidates tried since the last ORBIT
+        self.trace: list[dict] = []
+
+    def pick(self, remaining: int) -> tuple[str, tuple[float, ...], int | None, float | None]:
+        """(action, rho, candidate index, planned success probability)."""
+        grasping = self.robot.world.grasping
+        if self.cfg.planner == "random":
+            if grasping:
+                return "RELEASE", (), None, None
+            kind = self.cfg.actions[int(self.rng.integers(len(self.cfg.actions)))]
+            if kind == "ORBIT":
+                return "ORBIT", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
+            rho = self.rng.uniform(self.box.grasp_low, self.box.grasp_high)
+            return "GRASP", tuple(float(v) for v in rho), None, None
+        d = self.planner.decide(self.robot.aspect, remaining, grasping, self.tried)
+        return d.action, d.rho, d.index, d.success
+
+    def step(self, t: int, remaining: int) -> None:
+        before = self.robot.aspect
+        action, rho, index, success = self.pick(remaining)
+        self.robot.act(action, rho)
+        after = self.robot.aspect
+        if action == "ORBIT":
+            self.tried.clear()
+        elif action == "GRASP" and index is not None and after == before:
+            self.tried.add(index)
+        lib, b = self.planner.lib, self.planner.cfg.belief
+        pz = observed(outcomes(lib, 0, lib.vocab[lib.index(before)], action, rho, b), b)
+        self.trace.append(
+            {
+                "t": t,
+                "action": action,
+                "rho": [float(v) for v in rho],
+                "aspect_before": before,
+                "aspect_after": after,
+                "success_p": success,
+                "surprise": -math.log(float(pz[lib.index(after)])),
+                "goal": self.planner.goal.holds(after),
+            }
+        )
+
+
+def run_episode(planner: Planner, cfg: PlanConfig, episode: int, seed: int, obj: str) -> PlanResult:
+    """Act from the seeded start until the goal is perceived or `cfg.budget` actions are spent."""
+    run = _Run(planner, cfg, obj, seed)
+    goal = planner.goal
+    start = run.robot.aspect
+    started = time.perf_counter()
+    t = 0
+    while not goal.holds(run.robot.aspect) and t < cfg.budget:
+        t += 1
+        run.step(t, cfg.budget - t + 1)
+    wall = (time.perf_counter() - started) / max(t, 1)
+    final = run.robot.aspect
+    run.robot.close()
+    for row in run.trace:
+        row["episode"] = episode
+    row = {
+        "episode": episode,
+        "planner": cfg.planner,
+        "seed": seed,
+        "object": obj,
+        "goal": goal.text,
+        "start_aspect": start,
+        "final_aspect": final,
+        "success": goal.holds(final),
+        "actions": t,
+        "planned_success": planner.success(start, cfg.budget),
+        "budget": cfg.budget,
+        "wall_s_per_action": wall,
+    }
+    return PlanResult(row, run.trace)
+
+
+def episode_seeds(episodes: int, seed: int) -> list[int]:
+    """The world seed of each episode, from the root seed: the same for every planner."""
+    rng = make_rng(seed, Stream.PLAN, 0)
+    return [int(rng.integers(0, 2**31)) for _ in range(episodes)]
