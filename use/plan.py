@@ -36,6 +36,7 @@ from use.episode import IdentifyConfig, candidates
 from use.goals import GOAL_HELP, GoalError, parse_goal
 from use.plan_episode import PlanConfig, PlanResult, episode_seeds, run_episode
 from use.planner import Planner, edge_means, with_release
+from use.ring_belief import RingLibrary
 
 DEFAULT_ROOT = Path("data/plan")
 
@@ -107,6 +108,7 @@ def summarise(results: list[PlanResult], cfg: PlanConfig) -> dict:
         "wall_s_per_action": float(np.median([r["wall_s_per_action"] for r in rows])),
         "budget": cfg.budget,
         "actions": list(cfg.actions),
+        "belief": cfg.belief,
     }
 
 
@@ -134,8 +136,11 @@ def refresh_plan_views(db_path: Path, root: Path) -> None:
         add_views(Path(db_path), root, views)
 
 
-def build_planner(models: Path, obj: str, goal_text: str, cfg: PlanConfig) -> Planner:
-    """The planner for `goal_text` over `obj`'s learned model in the library at `models`."""
+def build_planner(
+    models: Path, obj: str, goal_text: str, cfg: PlanConfig
+) -> tuple[Planner, RingLibrary]:
+    """The planner for `goal_text` over `obj`'s learned model in the library at `models`, and
+    the library with the model's ring (None if it has none) for the bearing filter."""
     model = load_library(models, [obj])[obj]
     goal = parse_goal(goal_text, get_object(obj))
     lib = Library.build({obj: (tuple(a for a, _ in model.aspects), model.edges)})
@@ -151,7 +156,7 @@ def build_planner(models: Path, obj: str, goal_text: str, cfg: PlanConfig) -> Pl
             f"goal {goal_text!r}: no aspect of {obj}'s learned model satisfies it "
             "(unreachable under the model)"
         )
-    return planner
+    return planner, RingLibrary(lib, (model.ring,))
 
 
 def add_command(subparsers) -> None:
@@ -183,13 +188,13 @@ def _run(args) -> int:
     cfg = from_args(PlanConfig, args)
     if args.episodes < 1 or args.seed < 0:
         raise AtgError("--episodes must be >= 1 and --seed >= 0")
-    planner = build_planner(args.models, args.object, args.goal, cfg)
+    planner, rings = build_planner(args.models, args.object, args.goal, cfg)
     slug = re.sub(r"[^A-Za-z0-9]+", "-", args.goal).strip("-")
     out = args.out or DEFAULT_ROOT / f"{args.object}-{slug}-{cfg.planner}"
     results = []
     seeds = episode_seeds(args.episodes, args.seed)
     for episode, seed in enumerate(tqdm(seeds, desc="episodes", unit="ep", disable=args.quiet)):
-        results.append(run_episode(planner, cfg, episode, seed, args.object))
+        results.append(run_episode(planner, rings, cfg, episode, seed, args.object))
     summary = summarise(results, cfg)
     summary.update(object=args.object, goal=args.goal, seed=args.seed, models=str(args.models))
     write_outputs(out, results, summary)

@@ -14,16 +14,21 @@ import math
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from atglab.cli import option
 from atglab.seeding import Stream, make_rng
 from collect import WorldDriver
 from collect.config import WorldConfig
 from collect.settings import action_set, action_set_text
 from collect.world import World
+from use import ring_belief
 from use.belief import observed, outcomes
 from use.planner import Planner
+from use.ring_belief import RingLibrary
 
 PLANNERS = ("value", "random")  # random: the baseline
+BELIEFS = ("bearing", "aspect")
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,11 @@ class PlanConfig:
         text=action_set_text,
         metavar="{orbit|orbit,grasp}",
     )
+    belief: str = option(
+        "bearing",
+        "the next aspect's odds from the bearing filter (use.ring_belief), or from the aspect",
+        choices=BELIEFS,
+    )
     # ORBIT thetas evenly over the turn and the GRASP grid over the box (use.episode.candidates),
     # besides every learned edge's mean.
     orbit_candidates: int = 72
@@ -49,6 +59,8 @@ class PlanConfig:
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
             raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {self.planner!r}")
+        if self.belief not in BELIEFS:
+            raise ValueError(f"belief must be one of {', '.join(BELIEFS)}, got {self.belief!r}")
         if self.budget < 1:
             raise ValueError(f"budget must be >= 1, got {self.budget!r}")
 
@@ -62,10 +74,16 @@ class PlanResult:
 class _Run:
     """One episode's robot, its choices and its trace rows."""
 
-    def __init__(self, planner: Planner, cfg: PlanConfig, obj: str, seed: int) -> None:
-        self.planner, self.cfg = planner, cfg
+    def __init__(
+        self, planner: Planner, rings: RingLibrary, cfg: PlanConfig, obj: str, seed: int
+    ) -> None:
+        self.planner, self.rings, self.cfg = planner, rings, cfg
+        self.cands = planner.cands
         self.robot = WorldDriver(World(WorldConfig(object=obj), seed=seed))
         self.robot.look()
+        self.bcfg = planner.cfg.belief
+        # The bearing filter (or, without a ring, the aspect filter) of use.ring_belief.
+        self.bearing = ring_belief.initial(rings, self.robot.aspect, self.bcfg)[0]
         self.rng = make_rng(seed, Stream.PLAN, 1)
         self.box = self.robot.world.config
         self.tried: set[int] = set()  # GRASP candidates tried since the last ORBIT
@@ -82,7 +100,14 @@ class _Run:
                 return "ORBIT", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
             rho = self.rng.uniform(self.box.grasp_low, self.box.grasp_high)
             return "GRASP", tuple(float(v) for v in rho), None, None
-        d = self.planner.decide(self.robot.aspect, remaining, grasping, self.tried)
+        if self.cfg.belief == "aspect":
+            d = self.planner.decide(self.robot.aspect, remaining, grasping, self.tried)
+        else:
+            f = self.bearing.filters[0]
+            nxt = np.stack(
+                [ring_belief.predict(self.rings, f, 0, a, r, self.bcfg)[1] for a, r in self.cands]
+            )
+            d = self.planner.decide_from(nxt, remaining, grasping, self.tried)
         return d.action, d.rho, d.index, d.success
 
     def step(self, t: int, remaining: int) -> None:
@@ -90,6 +115,7 @@ class _Run:
         action, rho, index, success = self.pick(remaining)
         self.robot.act(action, rho)
         after = self.robot.aspect
+        self.bearing = ring_belief.step(self.rings, self.bearing, action, rho, after, self.bcfg)[0]
         if action == "ORBIT":
             self.tried.clear()
         elif action == "GRASP" and index is not None and after == before:
@@ -110,9 +136,12 @@ class _Run:
         )
 
 
-def run_episode(planner: Planner, cfg: PlanConfig, episode: int, seed: int, obj: str) -> PlanResult:
-    """Act from the seeded start until the goal is perceived or `cfg.budget` actions are spent."""
-    run = _Run(planner, cfg, obj, seed)
+def run_episode(
+    planner: Planner, rings: RingLibrary, cfg: PlanConfig, episode: int, seed: int, obj: str
+) -> PlanResult:
+    """Act from the seeded start until the goal is perceived or `cfg.budget` actions are spent
+    (`rings`: the planner's library with the object's ring, for the bearing filter)."""
+    run = _Run(planner, rings, cfg, obj, seed)
     goal = planner.goal
     start = run.robot.aspect
     started = time.perf_counter()

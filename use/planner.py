@@ -129,12 +129,17 @@ class Planner:
         """The best candidate from the perceived `aspect` with `remaining` actions left: RELEASE
         alone while the hands hold the object (`grasping`), the others else, none in `exclude`
         (unless that leaves nothing)."""
+        return self.decide_from(self.t[:, self.lib.index(aspect), :], remaining, grasping, exclude)
+
+    def decide_from(
+        self, nxt: np.ndarray, remaining: int, grasping: bool, exclude: Collection[int] = ()
+    ) -> Decision:
+        """As `decide`, with the next aspect's distribution after each candidate given
+        (`nxt[c, s']`, e.g. from the bearing filter) in place of the aspect's row of the MDP."""
         if remaining < 1:
             raise ValueError("no action left to plan")
         k = min(remaining, len(self.p) - 1)
-        s = self.lib.index(aspect)
-        row = self.t[:, s, :]
-        qp, qv = row @ self.p[k - 1], row @ self.v[k - 1]
+        qp, qv = nxt @ self.p[k - 1], nxt @ self.v[k - 1]
         ok = np.array([(a == "RELEASE") == grasping for a, _ in self.cands])
         fresh = ok.copy()
         fresh[list(exclude)] = False
