@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import os
 import re
 import shutil
@@ -128,7 +127,7 @@ def test_dvc_repro_dry_in_a_git_clone_lists_every_stage(tmp_path: Path) -> None:
 
     `--force` because dvc 3.67's plain `--dry` crashes when a stage's dependency is another
     stage's not-yet-built output (it hashes the missing file for the run cache); once the
-    pipeline has run, plain `dvc repro --dry` works too (test_dvc_repro_runs_in_a_git_clone).
+    stages have run, plain `dvc repro --dry` works too (test_dvc_repro_runs_a_trial_in_a_git_clone).
     """
     clone = git_clone(tmp_path)
     assert not (clone / "dvc.lock").exists()
@@ -158,17 +157,22 @@ TINY = {
 
 
 @pytest.mark.slow
-def test_dvc_repro_runs_in_a_git_clone(tmp_path: Path) -> None:
-    """`dvc repro` exactly as the README says, in a fresh clone, then up to date and listable."""
+def test_dvc_repro_runs_a_trial_in_a_git_clone(tmp_path: Path) -> None:
+    """`dvc repro` of one trial's chain (ground truth, collect, transform, learn) in a fresh
+    clone, then up to date. One trial, not the whole pipeline: its 63 stages are 63 fresh Python
+    processes, minutes of CI for what one chain shows (the table and figures stages run the same
+    commands as tests/test_analyze_pipeline.py, and the listing test above checks their wiring)."""
     clone = git_clone(tmp_path, TINY)
-    result = _dvc(["repro"], clone)
+    chain = [f"{kind}@imsl-actions0-trial0" for kind in ("collect", "transform", "learn")]
+    result = _dvc(["repro", "ground_truth", *chain], clone)
     assert result.returncode == 0, result.stdout + result.stderr
     ran = set(re.findall(r"Running stage '([^']+)'", result.stdout))
-    assert ran == expected_stages(TINY)
-    with (clone / "data" / "results" / "table_i.csv").open() as table:
-        assert [row["actions"] for row in csv.DictReader(table)] == ["2", "4"]
+    assert ran == {"ground_truth", *chain}
+    run = clone / "data" / "runs" / "dvc-imsl-orbit-t0"
+    for table in ("experiences", "features", "aspects", "atg_edges"):
+        assert any((run / table).glob("part-*.parquet")), table
     # dvc.lock is written (not git-ignored) and is the only thing git sees change.
     assert _git(["status", "--porcelain"], clone).split() == ["??", "dvc.lock"]
-    again = _dvc(["repro", "--dry"], clone)
+    again = _dvc(["repro", "--dry", "ground_truth", *chain], clone)
     assert again.returncode == 0, again.stderr
     assert "Running stage" not in again.stdout
