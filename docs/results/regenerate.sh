@@ -1,0 +1,130 @@
+#!/usr/bin/env bash
+# Regenerates every table and figure that README.md and docs/ publish, with the commands of
+# docs/results.md, and copies them to docs/results/ and docs/img/. Runs, ground truth, the model
+# library and identification folders that exist already (under data/) are reused.
+#
+#   docs/results/regenerate.sh [STEP...]     (from the repository root; default: every step)
+#   steps: truth orbit grasp figures library identify
+#   PYTHON (default: python) and WORKERS (runs at once, default: 1) are read from the environment.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+PY=${PYTHON:-python}
+WORKERS=${WORKERS:-1}
+RES=docs/results
+OBJECTS="ARcube ARcube-mirror ARcube-sparse ARbox ARslab"
+
+say() { echo "regenerate: $(date +%T) $*" >&2; }
+run() {
+    say "$*"
+    "$@"
+}
+complete_run() { # RUN_DIR STEPS: a complete run of that budget
+    grep -qs '"status": "complete"' "$1/manifest.json" && grep -qs "\"steps\": $2," "$1/manifest.json"
+}
+
+# Ground truth with ORBIT and GRASP (the ORBIT tables read only its ORBIT edges).
+truth() {
+    if grep -qs '"GRASP"' data/ground_truth/summary.json; then
+        say "data/ground_truth exists"
+    else
+        run "$PY" -m analyze ground-truth --out data/ground_truth --quiet
+    fi
+}
+
+# Table I, ORBIT, root seeds 0 and 1 (20 runs each, collected unless they exist).
+orbit() {
+    for r in 0 1; do
+        run "$PY" -m analyze table --trials 10 --steps 500 --imsl-steps 1000 --root-seed "$r" \
+            --workers "$WORKERS" --prefix "w$r" --out "data/results/root$r" --quiet
+        cp "data/results/root$r/table_i.md" "$RES/orbit_table_root$r.md"
+        cp "data/results/root$r/table_i.csv" "$RES/orbit_table_root$r.csv"
+        cp "data/results/root$r/table_metrics.json" "$RES/orbit_metrics_root$r.json"
+    done
+    cp data/results/root0/forward_model.png docs/img/results/forward_model.png
+}
+
+# ORBIT+GRASP, root seeds 0 and 1, 400 actions, and which transitions each run found.
+grasp() {
+    for r in 0 1; do
+        run "$PY" -m analyze table --actions orbit,grasp --trials 10 --steps 400 --root-seed "$r" \
+            --workers "$WORKERS" --prefix "g$r" --out "data/results/grasp$r" --quiet
+        cp "data/results/grasp$r/table_i.md" "$RES/orbit_grasp_table_root$r.md"
+        cp "data/results/grasp$r/table_i.csv" "$RES/orbit_grasp_table_root$r.csv"
+        cp "data/results/grasp$r/table_metrics.json" "$RES/orbit_grasp_metrics_root$r.json"
+    done
+    run "$PY" -m lab completeness data/runs/g0-*-t* data/runs/g1-*-t* --steps 400 \
+        --csv "$RES/orbit_grasp_completeness.csv"
+}
+
+# Figs. 2-5 from the root-seed-0 runs of the two steps above.
+figures() {
+    run "$PY" -m analyze figures --run-dirs data/runs/w0-imsl-orbit-t* data/runs/w0-random-orbit-t* \
+        data/runs/g0-imsl-orbit-grasp-t* --steps 400 --out data/results/figs --quiet
+    for f in fig2_q_heatmaps fig3_log_reward fig4_orbit_vs_grasp fig5_model_error; do
+        cp "data/results/figs/$f.png" "docs/img/results/$f.png"
+    done
+}
+
+# The identification library: ten 500-action imsl ORBIT+GRASP runs per object, and its rings
+# checked against the poses.
+library() {
+    for name in $OBJECTS; do
+        for k in 0 1 2 3 4 5 6 7 8 9; do
+            out="data/runs/$name-imsl-orbit-grasp-seed$k"
+            if complete_run "$out" 500; then
+                continue
+            fi
+            run "$PY" -m collect --steps 500 --object "$name" --no-recording --seed "$k" \
+                --out "$out" --force --quiet
+        done
+    done
+    run "$PY" -m learn library data/runs/*-imsl-orbit-grasp-seed[0-9] --out data/models
+    run "$PY" -m lab ring-widths data/runs/*-imsl-orbit-grasp-seed[0-9] --models data/models \
+        --out "$RES/ring_widths_10run.md"
+}
+
+# Identification episodes, identify seeds 0-9 (folders data/identify/sS-main, -swap, -box,
+# -random), the pooled table of docs/objects.md and the seed-1 figures.
+identify_one() { # FOLDER ARGS...: one identify command unless its folder has its summary
+    local out=$1
+    shift
+    if [ -f "$out/summary.json" ]; then
+        say "$out exists"
+        return
+    fi
+    run "$PY" -m use identify --models data/models "$@" --no-recording --quiet --out "$out"
+}
+identify() {
+    for s in 0 1 2 3 4 5 6 7 8 9; do
+        d="data/identify/s$s"
+        identify_one "$d-main" --episodes 50 --policy infogain --monitor 4 --seed "$s"
+        identify_one "$d-swap" --episodes 30 --policy infogain --monitor 4 --swap --seed "$s"
+        if [ "$s" -le 4 ]; then
+            identify_one "$d-box" --objects ARcube ARbox --actions orbit --episodes 20 \
+                --policy infogain --seed "$s"
+        fi
+        if [ "$s" = 1 ] || [ "$s" = 3 ]; then
+            identify_one "$d-random" --episodes 50 --policy random --seed "$s"
+        fi
+    done
+    run "$PY" -m use identify-report --root data/identify --folders s1-main s1-random s1-swap \
+        s1-box --out docs/img/identify
+    say "python -m analyze sql \"\$(cat $RES/identify_seeds.sql)\" > $RES/identify_seeds.md"
+    "$PY" -m analyze sql --max-rows 20 "$(cat "$RES/identify_seeds.sql")" >"$RES/identify_seeds.md"
+}
+
+steps=("$@")
+if [ ${#steps[@]} -eq 0 ]; then
+    steps=(truth orbit grasp figures library identify)
+fi
+for step in "${steps[@]}"; do
+    case $step in
+    truth | orbit | grasp | figures | library | identify) "$step" ;;
+    *)
+        echo "regenerate: error: unknown step '$step' (truth orbit grasp figures library identify)" >&2
+        exit 2
+        ;;
+    esac
+done
+say "done: ${steps[*]}"
