@@ -1,0 +1,275 @@
+"""README.md's headline numbers are the committed results files' (docs/results/, written by
+docs/results/regenerate.sh), to the printed digit. No simulation: the files are read as they are.
+
+Each check reads a number where README prints it (a table cell or a phrase of its Results
+section) and formats the committed value with as many decimals as README prints."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import statistics
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+ROOTS = (0, 1)
+NUMBER = r"-?\d+(?:\.\d+)?"
+
+
+def section(text: str, heading: str) -> str:
+    """The text from `heading` to the next heading of the same or a higher level."""
+    level = heading.split(" ")[0]
+    start = text.index(heading + "\n")
+    stop = re.compile(rf"^#{{1,{len(level)}}} ", re.M).search(text, start + len(heading))
+    return text[start : stop.start() if stop else len(text)]
+
+
+def table(text: str, header_start: str) -> list[list[str]]:
+    """The body rows (cells stripped) of the Markdown table whose header starts so."""
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith(header_start):
+            rows = []
+            for row in lines[i + 2 :]:
+                if not row.startswith("|"):
+                    break
+                rows.append([c.strip() for c in re.split(r"(?<!\\)\|", row)[1:-1]])
+            return rows
+    raise AssertionError(f"no table with a header starting {header_start!r}")
+
+
+def like(printed: str, value: float) -> str:
+    """`value` printed with as many decimals as `printed` has."""
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    return f"{value:.{decimals}f}"
+
+
+def assert_printed(printed: str, value: float, what: str) -> None:
+    assert printed == like(printed, value), f"{what}: README {printed}, results file {value!r}"
+
+
+def prose(text: str) -> str:
+    """`text` with every run of white space one blank: phrases broken across lines read whole."""
+    return " ".join(text.split())
+
+
+def find(pattern: str, text: str) -> tuple[str, ...]:
+    match = re.search(pattern, text, re.S)
+    assert match, f"README no longer says {pattern!r}"
+    return match.groups()
+
+
+def read_csv(name: str) -> list[dict[str, str]]:
+    with open(RESULTS / name, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def by_actions(name: str) -> dict[int, dict[str, float]]:
+    return {
+        int(r["actions"]): {k: float(v) for k, v in r.items() if v != ""} for r in read_csv(name)
+    }
+
+
+def p_values(name: str) -> dict[int, str]:
+    """The p-value column of a committed Table I (Markdown), as printed."""
+    rows = table((RESULTS / name).read_text(), "| \\|A\\| | p-value")
+    return {int(r[0]): r[1] for r in rows}
+
+
+@pytest.fixture(scope="module")
+def results() -> str:
+    return section((ROOT / "README.md").read_text(), "## Results")
+
+
+@pytest.fixture(scope="module")
+def orbit() -> dict[int, dict[int, dict[str, float]]]:
+    return {r: by_actions(f"orbit_table_root{r}.csv") for r in ROOTS}
+
+
+@pytest.fixture(scope="module")
+def metrics() -> dict[int, dict]:
+    return {r: json.loads((RESULTS / f"orbit_metrics_root{r}.json").read_text()) for r in ROOTS}
+
+
+def target(results: str, start: str) -> list[str]:
+    rows = [r for r in table(results, "| target |") if r[0].startswith(start)]
+    assert len(rows) == 1, f"README's target table has no single row starting {start!r}"
+    return rows[0]
+
+
+def test_table_i_rows(results, orbit):
+    rows = table(results, "| \\|A\\| | root 0: p")
+    assert [int(r[0]) for r in rows] == sorted(orbit[0])
+    for r in ROOTS:
+        printed_p = p_values(f"orbit_table_root{r}.md")
+        for row in rows:
+            k = int(row[0])
+            p, imsl, rand = row[1 + 3 * r : 4 + 3 * r]
+            assert p == printed_p[k], f"root {r}, {k} actions: p"
+            for cell, policy in ((imsl, "imsl"), (rand, "random")):
+                mean, std = cell.split(" +/- ")
+                assert_printed(mean, orbit[r][k][f"{policy}_mean"], f"root {r} {k} {policy}")
+                assert_printed(std, orbit[r][k][f"{policy}_std"], f"root {r} {k} {policy} std")
+
+
+def test_forward_model_table(results, orbit):
+    rows = table(results, "| \\|A\\| | root 0: imsl, predictive")
+    columns = [
+        (r, policy, score)
+        for score in ("orbit_student_ll", "orbit_ll")
+        for r in ROOTS
+        for policy in ("imsl", "random")
+    ]
+    for row in rows:
+        k = int(row[0])
+        for cell, (r, policy, score) in zip(row[1:], columns, strict=True):
+            assert_printed(cell, orbit[r][k][f"{policy}_{score}"], f"root {r} {k} {policy} {score}")
+
+
+def test_sample_efficiency_target(results, orbit, metrics):
+    row = target(results, "ORBIT: imsl reaches random's 500-action error")
+    for r in ROOTS:
+        efficiency = metrics[r]["sample_efficiency"]
+        at, imsl, rand, per_action, ratio, lo, hi = find(
+            rf"at the (\d+) checkpoint \(({NUMBER}) vs ({NUMBER})\); per action at (\d+): "
+            rf"({NUMBER}),[^\[]*\[({NUMBER}), ({NUMBER})\]",
+            row[1 + r],
+        )
+        assert int(at) == efficiency["imsl_actions_to_match"]
+        assert_printed(imsl, orbit[r][int(at)]["imsl_mean"], f"root {r} imsl at the match")
+        assert_printed(rand, orbit[r][500]["random_mean"], f"root {r} random at 500")
+        assert int(per_action) == efficiency["imsl_actions_to_match_per_action"]
+        assert_printed(ratio, efficiency["ratio"], f"root {r} ratio")
+        assert_printed(lo, efficiency["ratio_ci95"][0], f"root {r} interval")
+        assert_printed(hi, efficiency["ratio_ci95"][1], f"root {r} interval")
+
+
+def test_error_and_p_targets(results, orbit):
+    error = target(results, "ORBIT: imsl error at 500")
+    p = target(results, "ORBIT: p < 0.05")
+    for r in ROOTS:
+        mean, std = find(rf"({NUMBER}) \+/- ({NUMBER})", error[1 + r])
+        assert_printed(mean, orbit[r][500]["imsl_mean"], f"root {r} error at 500")
+        assert_printed(std, orbit[r][500]["imsl_std"], f"root {r} std at 500")
+        (largest,) = find(rf"largest ({NUMBER})", p[1 + r])
+        later = max(v["p_value"] for k, v in orbit[r].items() if k >= 150)
+        assert_printed(largest, later, f"root {r} largest p from 150")
+
+
+def test_forward_model_target(results, orbit):
+    row = target(results, "Forward model:")
+    for r in ROOTS:
+        pred, pred_rand, plug, plug_rand = find(
+            rf"predictive ({NUMBER}) against ({NUMBER}) \(plug-in ({NUMBER}) against ({NUMBER})\)",
+            row[1 + r],
+        )
+        assert_printed(pred, orbit[r][250]["imsl_orbit_student_ll"], f"root {r}")
+        assert_printed(pred_rand, orbit[r][500]["random_orbit_student_ll"], f"root {r}")
+        assert_printed(plug, orbit[r][250]["imsl_orbit_ll"], f"root {r}")
+        assert_printed(plug_rand, orbit[r][500]["random_orbit_ll"], f"root {r}")
+
+
+def test_stop_target(results, metrics):
+    row = target(results, "Algorithm 1 stops by itself")
+    for r in ROOTS:
+        stop = metrics[r]["stop"]
+        steps = [s for s in stop["stop_steps"] if s is not None]
+        stopped, trials, first, last = find(r"(\d+) of (\d+) \((?:at )?(\d+)-(\d+)", row[1 + r])
+        assert (int(stopped), int(trials)) == (stop["stopped"], stop["trials"])
+        assert (int(first), int(last)) == (min(steps), max(steps))
+        (median,) = find(rf"median ({NUMBER})", row[1 + r])
+        assert float(median) == statistics.median(steps)
+        lo, hi = find(rf"({NUMBER})-({NUMBER})$", row[1 + r])
+        assert_printed(lo, min(stop["error_at_stop"]), f"root {r} error at the stop")
+        assert_printed(hi, max(stop["error_at_stop"]), f"root {r} error at the stop")
+
+
+def completeness() -> dict[tuple[int, str], list[dict[str, str]]]:
+    """The committed completeness rows by (root seed, policy), from their run names gR-POLICY-."""
+    rows: dict[tuple[int, str], list[dict[str, str]]] = {}
+    for row in read_csv("orbit_grasp_completeness.csv"):
+        match = re.match(r"g(\d+)-(imsl|random)-", row["run"])
+        assert match, f"orbit_grasp_completeness.csv: run {row['run']} is not gR-POLICY-..."
+        rows.setdefault((int(match[1]), match[2]), []).append(row)
+    return rows
+
+
+def test_orbit_grasp_completeness(results):
+    runs = completeness()
+    row = target(results, "ORBIT+GRASP: every true transition")
+    for r in ROOTS:
+        imsl, rand = runs[r, "imsl"], runs[r, "random"]
+        cell = row[1 + r]
+        complete, lo, hi, truth = find(r"(\d+) of 10: (\d+)-(\d+) of (?:the )?(\d+)", cell)
+        assert int(complete) == sum(x["found"] == x["truth"] for x in imsl)
+        assert (int(lo), int(hi)) == (
+            min(int(x["found"]) for x in imsl),
+            max(int(x["found"]) for x in imsl),
+        )
+        assert {int(truth)} == {int(x["truth"]) for x in imsl}
+        (common,) = find(r"\*\*(\d+) of 10\*\*", cell)
+        assert int(common) == sum(x["common_found"] == x["common"] for x in imsl)
+        rlo, rhi, rcommon = find(r"random (\d+)-(\d+)(?: of \d+)?, (\d+) of 10", cell)
+        assert (int(rlo), int(rhi)) == (
+            min(int(x["found"]) for x in rand),
+            max(int(x["found"]) for x in rand),
+        )
+        assert int(rcommon) == sum(x["common_found"] == x["common"] for x in rand)
+    imsl0, imsl1, rand0, rand1 = find(
+        r"within 400 actions in \*\*(\d+) and (\d+) of 10 imsl runs\*\* "
+        r"\(random: (\d+) and (\d+)\)",
+        prose(results),
+    )
+    cases = ((0, "imsl"), (1, "imsl"), (0, "random"), (1, "random"))
+    for (r, policy), n in zip(cases, (imsl0, imsl1, rand0, rand1), strict=True):
+        assert int(n) == sum(x["common_found"] == x["common"] for x in runs[r, policy])
+
+
+def test_orbit_grasp_tables(results):
+    text = find(r"(ORBIT model error at 400 is .*?within 400\.)", prose(results))[0]
+    imsl = re.findall(rf"({NUMBER}) \+/- ({NUMBER})", text)
+    p = find(rf"\(p = ({NUMBER}) and ({NUMBER})\)", text)
+    ratios = re.findall(rf"({NUMBER}) \[({NUMBER}), ({NUMBER})\]", text)
+    for r in ROOTS:
+        row = by_actions(f"orbit_grasp_table_root{r}.csv")[400]
+        efficiency = json.loads((RESULTS / f"orbit_grasp_metrics_root{r}.json").read_text())[
+            "sample_efficiency"
+        ]
+        for (mean, std), policy in ((imsl[r], "imsl"), (imsl[2 + r], "random")):
+            assert_printed(mean, row[f"{policy}_mean"], f"ORBIT+GRASP root {r} {policy}")
+            assert_printed(std, row[f"{policy}_std"], f"ORBIT+GRASP root {r} {policy} std")
+        assert_printed(p[r], row["p_value"], f"ORBIT+GRASP root {r} p")
+        ratio, lo, hi = ratios[r]
+        assert_printed(ratio, efficiency["ratio"], f"ORBIT+GRASP root {r} ratio")
+        assert_printed(lo, efficiency["ratio_ci95"][0], f"ORBIT+GRASP root {r} interval")
+        assert_printed(hi, efficiency["ratio_ci95"][1], f"ORBIT+GRASP root {r} interval")
+
+
+def test_results_md_quotes_the_root0_table():
+    published = table((ROOT / "docs" / "results.md").read_text(), "| \\|A\\| | p-value")
+    assert published == table((RESULTS / "orbit_table_root0.md").read_text(), "| \\|A\\| | p-value")
+
+
+@pytest.mark.parametrize(
+    ("printed", "changed", "check"),
+    [
+        (
+            "| 100 | 1.1e-08 | 0.497 +/- 0.057",
+            "| 100 | 1.1e-08 | 0.498 +/- 0.057",
+            test_table_i_rows,
+        ),
+        ("per action at 276: 1.81", "per action at 276: 1.82", test_sample_efficiency_target),
+        ("largest 0.00065", "largest 0.00064", test_error_and_p_targets),
+    ],
+)
+def test_a_changed_number_fails(results, orbit, metrics, printed, changed, check):
+    """The probe: README with one number changed no longer passes its check."""
+    assert printed in results
+    arguments = {"results": results.replace(printed, changed), "orbit": orbit, "metrics": metrics}
+    names = check.__code__.co_varnames[: check.__code__.co_argcount]
+    with pytest.raises(AssertionError):
+        check(**{name: arguments[name] for name in names})
