@@ -28,9 +28,10 @@ def section(text: str, heading: str) -> str:
     return text[start : stop.start() if stop else len(text)]
 
 
-def table(text: str, header_start: str) -> list[list[str]]:
-    """The body rows (cells stripped) of the Markdown table whose header starts so."""
+def tables(text: str, header_start: str) -> list[list[list[str]]]:
+    """The body rows (cells stripped) of every Markdown table whose header starts so."""
     lines = text.splitlines()
+    found = []
     for i, line in enumerate(lines):
         if line.startswith(header_start):
             rows = []
@@ -38,8 +39,14 @@ def table(text: str, header_start: str) -> list[list[str]]:
                 if not row.startswith("|"):
                     break
                 rows.append([c.strip() for c in re.split(r"(?<!\\)\|", row)[1:-1]])
-            return rows
-    raise AssertionError(f"no table with a header starting {header_start!r}")
+            found.append(rows)
+    assert found, f"no table with a header starting {header_start!r}"
+    return found
+
+
+def table(text: str, header_start: str) -> list[list[str]]:
+    """The body rows of the first Markdown table whose header starts so."""
+    return tables(text, header_start)[0]
 
 
 def like(printed: str, value: float) -> str:
@@ -96,7 +103,7 @@ def metrics() -> dict[int, dict]:
 
 
 def target(results: str, start: str) -> list[str]:
-    rows = [r for r in table(results, "| target |") if r[0].startswith(start)]
+    rows = [r for t in tables(results, "| target |") for r in t if r[0].startswith(start)]
     assert len(rows) == 1, f"README's target table has no single row starting {start!r}"
     return rows[0]
 
@@ -254,6 +261,96 @@ def test_results_md_quotes_the_root0_table():
     assert published == table((RESULTS / "orbit_table_root0.md").read_text(), "| \\|A\\| | p-value")
 
 
+RATE = r"(\d+(?:\.\d+)?) % \((\d+)/(\d+); (\d+(?:\.\d+)?)-(\d+(?:\.\d+)?) %\)"
+
+
+def identify_rows() -> dict[str, dict[str, str]]:
+    """docs/results/identify_seeds.md by identify seed ('0'..'9', and '0-9' pooled)."""
+    text = (RESULTS / "identify_seeds.md").read_text()
+    header = next(line for line in text.splitlines() if line.startswith("| identify seed"))
+    names = [c.strip() for c in header.strip("|").split("|")]
+    rows = table(text, "| identify seed")
+    return {row[0]: dict(zip(names, row, strict=True)) for row in rows}
+
+
+def rate(cell: str) -> tuple[float, int, int, float, float]:
+    """'0.962 (481/500; 0.941-0.976)' as (rate, k, n, low, high)."""
+    r, k, n, lo, hi = find(rf"({NUMBER}) \((\d+)/(\d+); ({NUMBER})-({NUMBER})\)", cell)
+    return float(r), int(k), int(n), float(lo), float(hi)
+
+
+def assert_rate(printed: tuple[str, ...], cell: str, what: str) -> None:
+    """README's 'P % (k/n; L-H %)' against the file's rate cell."""
+    value, k, n, lo, hi = rate(cell)
+    assert (int(printed[1]), int(printed[2])) == (k, n), what
+    for shown, v in zip((printed[0], printed[3], printed[4]), (value, lo, hi), strict=True):
+        assert_printed(shown, 100 * v, what)
+
+
+def per_seed(text: str) -> list[int]:
+    return [int(x) for x in re.findall(r"\d+", text)]
+
+
+def test_identification_targets(results):
+    rows = identify_rows()
+    seeds = [str(s) for s in range(10)]
+    accuracy = target(results, "accuracy >= 95 %")[1]
+    assert_rate(find(rf"\*\*{RATE}\*\*", accuracy), rows["0-9"]["accuracy"], "accuracy")
+    first, second = find(r"\*\*: ([\d, ]+) % on seeds 0-4, ([\d, ]+) % on seeds 5-9", accuracy)
+    assert per_seed(first + "," + second) == [
+        round(100 * rate(rows[s]["accuracy"])[0]) for s in seeds
+    ]
+
+    versus = target(results, "infogain in <= half")[1]
+    lo, hi, random_median = find(r"median (\d+)-(\d+) vs (\d+)", versus)
+    medians = [float(rows[s]["median actions"]) for s in seeds]
+    assert (float(lo), float(hi)) == (min(medians), max(medians))
+    for s in ("1", "3"):
+        ours, theirs = find(rf"(\d+) % vs (\d+) % \(seed {s}\)", versus)
+        assert int(ours) == round(100 * rate(rows[s]["accuracy"])[0])
+        assert int(theirs) == round(100 * rate(rows[s]["random policy"])[0])
+        assert float(random_median) == float(rows[s]["random: median actions"])
+
+    pairs = target(results, "look-alike pairs")[1]
+    (alike,) = find(r"the tag look-alikes (\d+/\d+) each", pairs)
+    assert rows["0-9"]["ARcube-mirror"] == rows["0-9"]["ARcube-sparse"] == alike
+    found = find(r"the ARcube (\d+/\d+), the ARslab (\d+/\d+), the ARbox (\d+/\d+)", pairs)
+    assert found == (rows["0-9"]["ARcube"], rows["0-9"]["ARslab"], rows["0-9"]["ARbox"])
+
+    box_pair = target(results, "box pair told apart")[1]
+    (counts,) = find(r"([\d, ]+) of 20 on seeds 0-4", box_pair)
+    assert per_seed(counts) == [rate(rows[s]["box pair, ORBIT only"])[1] for s in seeds[:5]]
+    printed = find(r"(\d+) % \((\d+)/(\d+); (\d+)-(\d+) %\)", box_pair)
+    assert_rate(printed, rows["0-9"]["box pair, ORBIT only"], "box pair")
+
+    swaps = target(results, "swaps flagged within 3")[1]
+    first, second = find(r"swaps ([\d, ]+) of 30 on seeds 0-4, ([\d, ]+) on seeds 5-9", swaps)
+    assert per_seed(first + "," + second) == [rate(rows[s]["swaps within 3"])[1] for s in seeds]
+    assert_rate(find(rf"\*\*{RATE}\*\*", swaps), rows["0-9"]["swaps within 3"], "swaps")
+    k, n, pct, lo, hi = find(
+        rf"false alarms (\d+)/(\d+) \(({NUMBER}) %; ({NUMBER})-({NUMBER}) %\)", swaps
+    )
+    assert_rate((pct, k, n, lo, hi), rows["0-9"]["false alarms"], "false alarms")
+    (after_correct,) = find(r"(\d+) after a correct decision", swaps)
+    assert int(after_correct) == int(rows["0-9"]["after correct"].split("/")[0])
+
+
+def test_ring_widths(results):
+    header = "| object | runs | from the poses"
+    rows = table((RESULTS / "ring_widths_10run.md").read_text(), header)
+    assert table((ROOT / "docs" / "objects.md").read_text(), header) == rows
+    rms = [float(r[5]) for r in rows if r[5]]
+    lo, hi = find(rf"their rms error is ({NUMBER})-({NUMBER}) deg", prose(results))
+    assert_printed(lo, min(rms), "ring width rms")
+    assert_printed(hi, max(rms), "ring width rms")
+
+
+def test_objects_md_quotes_the_identification_table():
+    header = "| identify seed"
+    published = table((ROOT / "docs" / "objects.md").read_text(), header)
+    assert published == table((RESULTS / "identify_seeds.md").read_text(), header)
+
+
 @pytest.mark.parametrize(
     ("printed", "changed", "check"),
     [
@@ -264,6 +361,7 @@ def test_results_md_quotes_the_root0_table():
         ),
         ("per action at 276: 1.81", "per action at 276: 1.82", test_sample_efficiency_target),
         ("largest 0.00065", "largest 0.00064", test_error_and_p_targets),
+        ("**95.2 % (476/500", "**95.3 % (476/500", test_identification_targets),
     ],
 )
 def test_a_changed_number_fails(results, orbit, metrics, printed, changed, check):

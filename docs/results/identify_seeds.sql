@@ -2,7 +2,10 @@
 -- pooled row 0-9, from the folders data/identify/sS-main, -swap, -box and -random; rates with
 -- their Wilson 95 % intervals. docs/results/regenerate.sh runs it through python -m analyze sql.
 WITH e AS (
-    SELECT seed, regexp_extract(filename, '/s[0-9]+-([a-z]+)/episodes/', 1) AS folder,
+    -- the identify seed and the experiment from the folder name (the table's seed column is
+    -- each episode's world seed)
+    SELECT regexp_extract(filename, '/s([0-9]+)-[a-z]+/episodes/', 1)::INTEGER AS seed,
+           regexp_extract(filename, '/s[0-9]+-([a-z]+)/episodes/', 1) AS folder,
            object, correct, actions, flagged, flag_delay,
            object IN ('ARcube', 'ARbox', 'ARslab') AND swap_to IN ('ARcube', 'ARbox', 'ARslab')
                AS triple
@@ -27,13 +30,17 @@ c AS (
            count(*) FILTER (folder = 'random') AS rn,
            count(*) FILTER (folder = 'random' AND correct) AS rn_ok,
            median(actions) FILTER (folder = 'random') AS rn_med,
-           count(*) FILTER (folder = 'main' AND object = 'ARbox') AS box_n,
+           -- correct of the main episodes, per hidden object
+           count(*) FILTER (folder = 'main' AND object = 'ARcube' AND correct) AS cube_ok,
+           count(*) FILTER (folder = 'main' AND object = 'ARcube') AS cube_n,
+           count(*) FILTER (folder = 'main' AND object = 'ARcube-mirror' AND correct) AS mirror_ok,
+           count(*) FILTER (folder = 'main' AND object = 'ARcube-mirror') AS mirror_n,
+           count(*) FILTER (folder = 'main' AND object = 'ARcube-sparse' AND correct) AS sparse_ok,
+           count(*) FILTER (folder = 'main' AND object = 'ARcube-sparse') AS sparse_n,
            count(*) FILTER (folder = 'main' AND object = 'ARbox' AND correct) AS box_ok,
-           count(*) FILTER (folder = 'main' AND object = 'ARslab') AS slab_n,
+           count(*) FILTER (folder = 'main' AND object = 'ARbox') AS box_n,
            count(*) FILTER (folder = 'main' AND object = 'ARslab' AND correct) AS slab_ok,
-           count(*) FILTER (folder = 'main' AND object NOT IN ('ARbox', 'ARslab')) AS rest_n,
-           count(*) FILTER (folder = 'main' AND object NOT IN ('ARbox', 'ARslab') AND correct)
-               AS rest_ok
+           count(*) FILTER (folder = 'main' AND object = 'ARslab') AS slab_n
     FROM e
     GROUP BY GROUPING SETS ((seed), ())
 ),
@@ -65,8 +72,10 @@ SELECT seed_label AS "identify seed",
        rates[4] AS "box pair, ORBIT only",
        rates[5] AS "random policy",
        coalesce(rn_med::VARCHAR, '') AS "random: median actions",
+       printf('%d/%d', cube_ok, cube_n) AS ARcube,
+       printf('%d/%d', mirror_ok, mirror_n) AS "ARcube-mirror",
+       printf('%d/%d', sparse_ok, sparse_n) AS "ARcube-sparse",
        printf('%d/%d', box_ok, box_n) AS ARbox,
-       printf('%d/%d', slab_ok, slab_n) AS ARslab,
-       printf('%d/%d', rest_ok, rest_n) AS "the rest"
+       printf('%d/%d', slab_ok, slab_n) AS ARslab
 FROM r
 ORDER BY pooled, first_seed
