@@ -1,7 +1,8 @@
 """Run selection for the tables and figures: which runs, checked against each other and the truth.
 
-Explicit run folders (`--run-dirs`) or planned trials give `RunInfo`s; these check that they share
-one action set and that the ground truth was built for it, and trace them grouped by policy.
+Explicit run folders (the `RUN_DIR` positionals) or planned trials give `RunInfo`s; these check
+that they share one action set and that the ground truth was built for it, and trace them grouped
+by policy.
 """
 
 from __future__ import annotations
