@@ -24,6 +24,7 @@ every run; reading them (the read-only, sandboxed `query`) is analyze.sql's job.
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import shutil
@@ -285,6 +286,22 @@ def add_views(db_path: Path, folder: Path, views: dict[str, str]) -> None:
         durable.commit_file(tmp, db_path)
     finally:
         _remove_db(tmp)
+
+
+def add_folder_views(db_path: Path, root: Path, tables: dict[str, str]) -> None:
+    """Views `{view: table}` over `root/*/TABLE/*.parquet`, every output folder under `root` (one
+    per identification or planning command), for the tables some folder has; add_views adds them."""
+    root = Path(root).resolve()
+    views = {}
+    for view, table in tables.items():
+        pattern = f"{root.as_posix()}/*/{table}/*.parquet"
+        if glob.glob(pattern):
+            views[view] = (
+                f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "
+                "filename = true)"
+            )
+    if views:
+        add_views(Path(db_path), root, views)
 
 
 def view_folders(con: duckdb.DuckDBPyConnection) -> list[str]:

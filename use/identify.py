@@ -24,7 +24,6 @@ recording per episode (camera image, aspect and belief bars), and DuckDB views
 
 from __future__ import annotations
 
-import glob
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,7 +37,7 @@ from atglab.objects import get_object
 from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.seeding import Stream, make_rng
 from atglab.version import code_version
-from atglab.views import DEFAULT_DB, add_views, sql_literal
+from atglab.views import DEFAULT_DB, add_folder_views
 from learn.library import DEFAULT_LIBRARY, load_library
 from use import ring_belief
 from use.belief import Library
@@ -152,17 +151,9 @@ def summarise(results: list[EpisodeResult], cfg: IdentifyConfig) -> dict:
 
 def refresh_identify_views(db_path: Path, root: Path) -> None:
     """DuckDB views over every identification folder under `root` (next to the run views)."""
-    root = Path(root).resolve()
-    views = {}
-    for view, table in (("identify_episodes", "episodes"), ("identify_trace", "belief_trace")):
-        pattern = f"{root.as_posix()}/*/{table}/*.parquet"
-        if glob.glob(pattern):
-            views[view] = (
-                f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "
-                "filename = true)"
-            )
-    if views:
-        add_views(Path(db_path), root, views)
+    add_folder_views(
+        db_path, root, {"identify_episodes": "episodes", "identify_trace": "belief_trace"}
+    )
 
 
 def add_command(subparsers) -> None:

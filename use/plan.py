@@ -13,7 +13,6 @@ planning folder next to it.
 
 from __future__ import annotations
 
-import glob
 import json
 import math
 import re
@@ -28,7 +27,7 @@ from atglab.errors import AtgError
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import file_metadata, write_bytes_atomic, write_part
 from atglab.version import code_version
-from atglab.views import DEFAULT_DB, add_views, sql_literal
+from atglab.views import DEFAULT_DB, add_folder_views
 from collect.config import WorldConfig
 from learn.library import DEFAULT_LIBRARY, load_library
 from use.belief import Library
@@ -123,17 +122,7 @@ def write_outputs(out: Path, results: list[PlanResult], summary: dict) -> None:
 
 def refresh_plan_views(db_path: Path, root: Path) -> None:
     """DuckDB views over every planning folder under `root`."""
-    root = Path(root).resolve()
-    views = {}
-    for view, table in (("plan_episodes", "episodes"), ("plan_trace", "plan_trace")):
-        pattern = f"{root.as_posix()}/*/{table}/*.parquet"
-        if glob.glob(pattern):
-            views[view] = (
-                f"SELECT * FROM read_parquet({sql_literal(pattern)}, union_by_name = true, "
-                "filename = true)"
-            )
-    if views:
-        add_views(Path(db_path), root, views)
+    add_folder_views(db_path, root, {"plan_episodes": "episodes", "plan_trace": "plan_trace"})
 
 
 def build_planner(
