@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from atglab.angles import wrap_scalar as wrap
+from collect.config import NoiseConfig, WorldConfig
 from collect.observation import Observation
 from collect.scene import TAG_FACES
 from collect.world import World
@@ -146,8 +147,6 @@ def add_command(subparsers) -> None:
 
 
 def _main(args) -> int:
-    from collect.config import NoiseConfig, WorldConfig
-
     for steps, step_deg in ((72, 5.0), (360, 1.0)):
         with World(WorldConfig(noise=NoiseConfig(enabled=False)), seed=0) as world:
             survey = orbit_survey(world, steps, step_deg)

@@ -30,7 +30,7 @@ from atglab.angles import TWO_PI, circular_mean, wrap
 from atglab.errors import AtgError
 from atglab.manifest import ManifestError, read_manifest
 from atglab.objects import DEFAULT_OBJECT, CatalogueError, get_object
-from atglab.parts import TableError, read_table
+from atglab.parts import TableError, read_table, write_bytes_atomic
 from learn.library import load_model
 
 
@@ -279,8 +279,6 @@ def add_command(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from atglab.parts import write_bytes_atomic
-
     rows = ring_widths(args.run_dirs, args.models)
     table = markdown(rows)
     print(table, end="")

@@ -28,11 +28,6 @@ LAZY = {
 IN_FUNCTION = {
     ("collect/__main__.py", "_main"): "the simulator loads once the flags are good (0.8 s)",
     ("collect/recorder.py", "_serve"): "Rerun loads after the writer ignores SIGINT and SIGTERM",
-    # Command functions: their imports go with the command-line registration code.
-    ("use/heldout.py", "add_command"): "command registration",
-    ("use/heldout.py", "_run"): "command registration",
-    ("lab/aspect_survey.py", "_main"): "command registration",
-    ("lab/ring_widths.py", "_run"): "command registration",
 }
 
 

@@ -20,6 +20,7 @@ from atglab.errors import AtgError, one_line
 from atglab.manifest import ManifestError, read_manifest
 from atglab.objects import DEFAULT_OBJECT
 from atglab.parts import TableError, read_table
+from learn.library import DEFAULT_LIBRARY, load_library
 from use.belief import BeliefConfig, Library, outcomes
 
 
@@ -84,8 +85,6 @@ def score_runs(lib: Library, runs: Sequence[Path], cfg: BeliefConfig) -> list[He
 
 
 def add_command(subparsers) -> None:
-    from learn.library import DEFAULT_LIBRARY
-
     parser = subparsers.add_parser(
         "library-heldout",
         help="mean log-likelihood of held-out runs' transitions under each library model",
@@ -108,8 +107,6 @@ def add_command(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from learn.library import load_library
-
     cfg = BeliefConfig()
     models = load_library(args.models)
     lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
