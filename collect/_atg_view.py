@@ -5,7 +5,11 @@ return). The layout is a top view of where the robot stands around the cube: tag
 k (0 +x, 1 +y, 2 -x, 3 -y, 4 top, 5 bottom; collect/scene.py, repeated here because importing the
 scene would pull in mujoco), so a visual aspect goes on a circle at the mean azimuth of the side
 faces it shows, counter-clockwise as an ORBIT with theta > 0 travels. Aspects that show no top tag
-sit on an inner circle, and each grasp aspect sits just outside its visual aspect.
+sit on an inner circle, and each grasp aspect sits just outside its visual aspect (a lifted one
+further out). Once a run has lifted the object (a `| grasp lifted` aspect), it may rest on any
+face, and each aspect goes on the circle of the face on top, which is its last tag (the canonical
+order puts the top tag last, docs/perception.md): the upright circle where it always is, the
+others beside it at fixed places, one per face.
 """
 
 from __future__ import annotations
@@ -23,9 +27,21 @@ from atglab.images import encode_drawing_png
 
 SIDE_AZIMUTH_DEG = {0: 0.0, 1: 90.0, 2: 180.0, 3: 270.0}  # face k's outward normal, cube frame
 TOP_TAG = 4
+FACE_NORMAL = {
+    0: (1, 0, 0),
+    1: (0, 1, 0),
+    2: (-1, 0, 0),
+    3: (0, -1, 0),
+    4: (0, 0, 1),
+    5: (0, 0, -1),
+}
 RING_RADIUS = 300.0  # graph-view units (points at zoom 1)
 INNER_RADIUS = 0.72 * RING_RADIUS  # side faces only, no top tag
 GRASP_OFFSET = 0.30 * RING_RADIUS  # a grasp aspect, radially outside its visual aspect
+LIFTED_OFFSET = 0.60 * RING_RADIUS  # a lifted aspect, outside its grasp aspect
+RING_SPACING = 4.2 * RING_RADIUS  # between the centres of two faces' circles
+# Where each face's circle is centred, in units of RING_SPACING: the upright one at the origin.
+RING_CELL = {4: (0, 0), 0: (1, 0), 1: (2, 0), 2: (0, 1), 3: (1, 1), 5: (2, 1)}
 NUDGE_DEG = 9.0  # two aspects that would share a place are spread along the circle by this
 ACTION_ORDER = ("ORBIT", "GRASP", "RELEASE", "LIFT", "PLACE")
 Q_RANGE = (0.01, 1.0)  # the colour scale of the paper's Fig. 2 (analyze/paper/figures.py), log
@@ -79,6 +95,7 @@ class AtgSnapshot:
 class _Parsed:
     tags: tuple[int, ...]
     grasp: bool
+    lifted: bool = False
 
 
 @cache  # a run has a few dozen aspects, parsed again for every edge of every step's views
@@ -89,7 +106,29 @@ def _parse(aspect: str) -> _Parsed:
         _, _, tag = token.partition(":")
         if tag.isdigit():
             tags.append(int(tag))
-    return _Parsed(tuple(tags), bool(tactile.strip()))
+    return _Parsed(tuple(tags), bool(tactile.strip()), "lifted" in tactile.split())
+
+
+@cache
+def side_azimuths(top: int) -> dict[int, float]:
+    """The azimuth (degrees) of each side face while face `top` is up, counter-clockwise about
+    its normal from the lowest-numbered side face: for the upright cube, SIDE_AZIMUTH_DEG."""
+    n = np.array(FACE_NORMAL[top])
+    sides = sorted(f for f, v in FACE_NORMAL.items() if np.dot(v, n) == 0)
+    ref = np.array(FACE_NORMAL[sides[0]])
+    left = np.cross(n, ref)
+    out = {}
+    for f in sides:
+        v = np.array(FACE_NORMAL[f])
+        out[f] = math.degrees(math.atan2(float(v @ left), float(v @ ref))) % 360.0
+    return out
+
+
+def face_up(aspect: str) -> int:
+    """The face on top as the aspect shows it: its last tag when it has two or more (the top tag
+    sorts last), else the upright cube's top."""
+    tags = _parse(aspect).tags
+    return tags[-1] if len(tags) >= 2 and tags[-1] in FACE_NORMAL else TOP_TAG
 
 
 def short_label(aspect: str) -> str:
@@ -101,26 +140,37 @@ def short_label(aspect: str) -> str:
     return (text or "-") + (" +L" if lifted else " +G" if parsed.grasp else "")
 
 
-def _place(aspect: str) -> tuple[float | None, float]:
-    """(azimuth in degrees or None for the centre, radius) of an aspect before nudging."""
+def _place(aspect: str, turned: bool = False) -> tuple[int, float | None, float]:
+    """(the face on top, azimuth in degrees or None for the centre, radius) of an aspect before
+    nudging; `turned`: the object may rest on any face (the run has lifted it)."""
     parsed = _parse(aspect)
-    sides = [SIDE_AZIMUTH_DEG[t] for t in parsed.tags if t in SIDE_AZIMUTH_DEG]
-    grasp = GRASP_OFFSET if parsed.grasp else 0.0
+    top = face_up(aspect) if turned else TOP_TAG
+    azimuths = side_azimuths(top)
+    sides = [azimuths[t] for t in parsed.tags if t in azimuths]
+    grasp = (LIFTED_OFFSET if parsed.lifted else GRASP_OFFSET) if parsed.grasp else 0.0
     if not sides:
-        return None, grasp  # only the top (or no) tag: the centre of the circle
+        return top, None, grasp  # only the top (or no) tag: the centre of the circle
     s = sum(math.sin(math.radians(a)) for a in sides)
     c = sum(math.cos(math.radians(a)) for a in sides)
     azimuth = math.degrees(math.atan2(s, c)) % 360.0
-    radius = RING_RADIUS if TOP_TAG in parsed.tags else INNER_RADIUS
-    return azimuth, radius + grasp
+    radius = RING_RADIUS if top in parsed.tags else INNER_RADIUS
+    return top, azimuth, radius + grasp
+
+
+def _turned(nodes: Sequence[str]) -> bool:
+    return any(_parse(n).lifted for n in nodes)
 
 
 def node_order(nodes: Sequence[str]) -> list[str]:
-    """Aspects around the cube: by azimuth, visual before grasp, the centre ones last."""
+    """Aspects around the cube: by the face on top (upright first), then azimuth, visual before
+    grasp, the centre ones last."""
+    nodes = list(nodes)
+    turned = _turned(nodes)
+    cells = list(RING_CELL)
 
     def key(aspect: str) -> tuple:
-        azimuth, radius = _place(aspect)
-        return (azimuth is None, azimuth or 0.0, radius, aspect)
+        top, azimuth, radius = _place(aspect, turned)
+        return (cells.index(top), azimuth is None, azimuth or 0.0, radius, aspect)
 
     return sorted(nodes, key=key)
 
@@ -133,19 +183,39 @@ def layout(nodes: Sequence[str]) -> dict[str, tuple[float, float]]:
 
 @cache  # the node set changes a few dozen times a run; the views ask for it every step
 def _layout(nodes: tuple[str, ...]) -> dict[str, tuple[float, float]]:
-    taken: dict[tuple[float | None, float], int] = {}
+    turned = _turned(nodes)
+    taken: dict[tuple[int, float | None, float], int] = {}
     out = {}
     for aspect in node_order(nodes):
-        azimuth, radius = _place(aspect)
-        k = taken.get((azimuth, radius), 0)
-        taken[(azimuth, radius)] = k + 1
+        place = _place(aspect, turned)
+        top, azimuth, radius = place
+        k = taken.get(place, 0)
+        taken[place] = k + 1
+        col, row = RING_CELL[top]
+        x0, y0 = col * RING_SPACING, row * RING_SPACING
         if azimuth is None:
             # The centre: spread to the right (a grasp is already offset by GRASP_OFFSET).
-            out[aspect] = (radius + 0.25 * RING_RADIUS * k, 0.0)
+            out[aspect] = (x0 + radius + 0.25 * RING_RADIUS * k, y0)
             continue
         a = math.radians(azimuth + NUDGE_DEG * k)
-        out[aspect] = (radius * math.cos(a), -radius * math.sin(a))
+        out[aspect] = (x0 + radius * math.cos(a), y0 - radius * math.sin(a))
     return out
+
+
+def ring_label_places(nodes: Sequence[str]) -> dict[int, tuple[float, float]]:
+    """Where each face's circle is named: off its upper left, beyond its lifted aspects."""
+    r = 1.15 * (RING_RADIUS + LIFTED_OFFSET)
+    return {
+        t: (x - r * math.sqrt(0.5), y - r * math.sqrt(0.5))
+        for t, (x, y) in ring_centres(nodes).items()
+    }
+
+
+def ring_centres(nodes: Sequence[str]) -> dict[int, tuple[float, float]]:
+    """The centre of each face's circle that holds an aspect of `nodes` (the face on top)."""
+    turned = _turned(nodes)
+    tops = sorted({_place(n, turned)[0] for n in nodes}, key=list(RING_CELL).index)
+    return {t: (RING_CELL[t][0] * RING_SPACING, RING_CELL[t][1] * RING_SPACING) for t in tops}
 
 
 def mean_text(action: str, mu: Sequence[float], short: bool = False) -> str:
@@ -415,10 +485,13 @@ def _edge_geometry(nodes: tuple[str, ...], keys: tuple[tuple[str, str, str], ...
             origins.append(start)
             vectors.append(end - start)
     loop_lines = []
+    centres = ring_centres(nodes)
+    turned = _turned(nodes)
     for k, i in enumerate(loops):
         source = keys[i][0]
         p = pos[source]
-        out = p / np.linalg.norm(p) if np.linalg.norm(p) > 1e-9 else np.array([0.0, -1.0])
+        rel = p - np.asarray(centres[_place(source, turned)[0]])  # from its circle's centre
+        out = rel / np.linalg.norm(rel) if np.linalg.norm(rel) > 1e-9 else np.array([0.0, -1.0])
         if not _parse(source).grasp:
             # Beside the node along the circle: outwards sits the node's grasp aspect.
             out = np.array([out[1], -out[0]])

@@ -451,3 +451,15 @@ def _log_atg_drawn(
             draw_order=50.0,  # over the arrows
         ),
     )
+    places = _atg_view.ring_label_places(atg.nodes)
+    if len(places) > 1:  # the object has been turned: name each face's circle
+        stream.log(
+            f"{ATG_DRAWN}/faces",
+            rr.Points2D(
+                list(places.values()),
+                radii=1.0,
+                colors=[[150, 150, 150]],
+                labels=[f"tag {top} on top" for top in places],
+                show_labels=True,
+            ),
+        )

@@ -9,16 +9,21 @@ import numpy as np
 from PIL import Image
 
 from collect._atg_view import (
+    GRASP_OFFSET,
+    SIDE_AZIMUTH_DEG,
     AtgEdge,
     AtgSnapshot,
     edge_drawing,
     edge_table,
     edge_width,
+    face_up,
     layout,
     node_order,
     q_matrix,
     q_matrix_png,
+    ring_centres,
     short_label,
+    side_azimuths,
 )
 
 SIDES = ["ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4", "ARtag:1 ARtag:4", "ARtag:3 ARtag:0 ARtag:4"]
@@ -50,6 +55,34 @@ def test_aspects_that_would_coincide_are_spread_apart() -> None:
     nodes = ["ARtag:0", "ARtag:0 ARtag:5", "ARtag:4", "-", "ARtag:4 | grasp", "- | grasp"]
     pos = layout(nodes)
     assert len({(round(x, 3), round(y, 3)) for x, y in pos.values()}) == len(nodes)
+
+
+def test_the_upright_faces_azimuths_are_the_cubes() -> None:
+    assert side_azimuths(4) == SIDE_AZIMUTH_DEG
+    # Tag 0 up: counter-clockwise about +x from +y (1) to +z (4), -y (3) and -z (5).
+    assert side_azimuths(0) == {1: 0.0, 3: 180.0, 4: 90.0, 5: 270.0}
+
+
+def test_once_lifted_each_aspect_sits_on_the_circle_of_the_face_on_top() -> None:
+    upright = ["ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4", "ARtag:1 ARtag:4 | grasp"]
+    turned = ["ARtag:4 ARtag:0", "ARtag:1 ARtag:4 ARtag:0", "ARtag:4 ARtag:0 | grasp lifted"]
+    before = layout(upright)
+    after = layout(upright + turned)
+    assert all(after[a] == before[a] for a in upright)  # the upright circle stays where it is
+    assert face_up("ARtag:1 ARtag:4 ARtag:0") == 0 and face_up("ARtag:4") == 4
+    centres = ring_centres(upright + turned)
+    assert list(centres) == [4, 0]
+    cx, cy = centres[0]
+    rel = {a: (after[a][0] - cx, after[a][1] - cy) for a in turned}
+    # Tag 4 is at azimuth 90 deg while tag 0 is up; the corner of tags 1 and 4 at 45 deg.
+    assert round(_azimuth(rel["ARtag:4 ARtag:0"])) == 90
+    assert round(_azimuth(rel["ARtag:1 ARtag:4 ARtag:0"])) == 45
+    lifted = rel["ARtag:4 ARtag:0 | grasp lifted"]
+    assert math.hypot(*lifted) > math.hypot(*rel["ARtag:4 ARtag:0"]) + GRASP_OFFSET
+    # Without a lifted aspect the cube was never turned: every aspect is upright.
+    assert ring_centres(upright + turned[:2]) == {4: (0.0, 0.0)}
+    order = node_order(upright + turned)
+    assert order[: len(upright)] == node_order(upright)  # the upright face's rows first
 
 
 def test_short_labels() -> None:
