@@ -1,9 +1,11 @@
 """The learner explores with LIFT and PLACE: the availability rules, a short real collect whose
 experiences hold LIFT and PLACE rows (PLACE only after a lift, rho shapes () and (psi,)), the
-held-and-lifted aspect, and `analyze score` refusing a run it has no ground truth for."""
+held-and-lifted aspect, a resume from a commit while the cube is held or lifted, and `analyze
+score` refusing a run it has no ground truth for."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -115,3 +117,38 @@ def test_score_refuses_a_lift_run_in_one_line(run: Path, capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert err.startswith("analyze score: error:") and "no ground truth exists for LIFT" in err
+
+
+def _first_lift(run: Path) -> int:
+    rows = read_table(run, "experiences").to_pylist()
+    return next(
+        r["step"] for r in rows if r["action"] == "LIFT" and r["aspect_after"].endswith(LIFTED_TAG)
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("state", ["held", "lifted"])
+def test_resume_while_held_or_lifted_equals_uninterrupted(run: Path, tmp_path, state) -> None:
+    """A run killed right after the commit that left the cube in the hands (after the GRASP
+    before the first LIFT) or in the air (after that LIFT) resumes to the uninterrupted run:
+    the checkpoint carries the hold and the lift, and the world goes on from there."""
+    lift = _first_lift(run)
+    every = lift if state == "held" else lift + 1  # a commit boundary right there
+    config = tmp_path / "collect.toml"
+    config.write_text(f"commit_every = {every}\n")
+    out = tmp_path / "runs" / "run"  # the same folder name, so the same run_id as `run`
+    args = ["--actions", "orbit,grasp,lift,place", "--steps", str(STEPS), "--seed", "0"]
+    common = [*args, "--out", str(out), "--config", str(config), "--no-recording", "--quiet"]
+    assert collect_main(common) == 0
+    tables = ("experiences", "poses", "wrenches")
+    for table in tables:  # where the commits fall changes nothing
+        assert read_table(out, table).equals(read_table(run, table))
+    last = read_table(out, "experiences").to_pylist()[every - 1]
+    assert last["action"] == ("GRASP" if state == "held" else "LIFT")
+    manifest_path = out / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest.update(segments=1, steps_committed=every, status="interrupted")
+    manifest_path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    assert collect_main([*common, "--resume"]) == 0
+    for table in tables:
+        assert read_table(out, table).equals(read_table(run, table))
