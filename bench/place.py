@@ -8,6 +8,12 @@ controllers alone. Prints the share of lifts that held, the wrists' vertical for
 and per psi bin the face on top afterwards (where it was before the grasp, seen from the robot:
 top, far = the face away from the robot, near, side, bottom), the object's yaw change and its
 displacement, then the time per action (simulated, and wall).
+
+The cost of each new action against an ORBIT, side by side: `--pairs K` cycles on a fresh world
+(seed + 1), each an ORBIT of a quarter turn (alternating in sense, so the robot stays face-on)
+then a centred GRASP, its LIFT and PLACE(0), every action with the observation that follows it;
+`lift_over_orbit` and `place_over_orbit` are the medians over the cycles of the action's time over
+that cycle's ORBIT's, in wall and in process CPU time (which counts the renderer's threads).
 """
 
 from __future__ import annotations
@@ -117,6 +123,51 @@ def main(n: int = N_GRASPS, obj: str = DEFAULT_OBJECT, seed: int = 1) -> None:
     _report(obj, n, held, lifts, ratios, rises, bins, times)
 
 
+def _timed(world: World, action: str, *args) -> tuple[float, float]:
+    """Wall and process CPU seconds of one world action and the observation after it."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    getattr(world, action)(*args)
+    world.observe()
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def _square_turn(world: World, turn: float) -> float:
+    """The ORBIT theta that ends face-on to the face `turn` away from the current view (the
+    cube's yaw corrects for the drift of earlier actions)."""
+    w, x, y, z = _pose(world)[1]
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    base, cube = world.base_pose(), world.object_position()
+    view = math.atan2(base[1] - cube[1], base[0] - cube[0]) + turn
+    face = yaw + round((view - yaw) / (math.pi / 2)) * math.pi / 2
+    return math.remainder(face - view + turn, 2 * math.pi)
+
+
+def paired_costs(obj: str, seed: int, pairs: int) -> None:
+    """Each new action's time over an ORBIT's, cycle by cycle (module docstring)."""
+    world = World(WorldConfig(object=obj), seed=seed)
+    world.orbit(_square_turn(world, 0.0), world.object_position())
+    ratios: dict[str, list[tuple[float, float]]] = {"GRASP": [], "LIFT": [], "PLACE": []}
+    for k in range(pairs):
+        turn = math.pi / 2 if k % 2 == 0 else -math.pi / 2
+        orbit = _timed(world, "orbit", _square_turn(world, turn), world.object_position())
+        centre = world.object_position()
+        costs = {"GRASP": _timed(world, "grasp", np.zeros(3), centre)}
+        if world.grasping:
+            costs["LIFT"] = _timed(world, "lift", centre)
+            if world.lifted:
+                costs["PLACE"] = _timed(world, "place", 0.0, centre)
+            elif world.grasping:
+                world.release(centre)
+        for action, (wall, cpu) in costs.items():
+            ratios[action].append((wall / orbit[0], cpu / max(orbit[1], 1e-9)))
+    world.close()
+    for action, rows in ratios.items():
+        if rows:
+            wall, cpu = np.median(rows, axis=0)
+            name = action.lower()
+            print(f"{name}_over_orbit: {wall:.2f} x wall, {cpu:.2f} x CPU ({len(rows)} cycles)")
+
+
 def _report(obj, n, held, lifts, ratios, rises, bins, times) -> None:
     print(f"object: {obj}")
     print(f"grasps: {n} ({held} held)")
@@ -147,5 +198,10 @@ if __name__ == "__main__":
     parser.add_argument("--grasps", type=int, default=N_GRASPS, help="number of grasps")
     parser.add_argument("--object", default=DEFAULT_OBJECT, help="catalogue object")
     parser.add_argument("--seed", type=int, default=1, help="world seed")
+    parser.add_argument(
+        "--pairs", type=int, default=20, help="cycles of the cost against an ORBIT (0: none)"
+    )
     args = parser.parse_args()
     main(args.grasps, args.object, args.seed)
+    if args.pairs:
+        paired_costs(args.object, args.seed + 1, args.pairs)
