@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from atglab.angles import wrap_scalar
-from bench.place import face_up
+from bench.place import face_up, paired_costs
 from collect.config import LiftConfig, NoiseConfig, WorldConfig
 from collect.world import ActionError, World
 
@@ -115,3 +115,11 @@ def test_lift_and_place_are_refused_when_not_available() -> None:
 def test_lift_config_ranges_are_checked(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=f"lift.{field}"):
         LiftConfig(**{field: value})
+
+
+def test_the_cost_benchmark_pairs_each_new_action_with_an_orbit(capsys) -> None:
+    paired_costs("ARcube", 2, 2)
+    lines = capsys.readouterr().out.splitlines()
+    names = [line.split(":")[0] for line in lines]
+    assert names == ["grasp_over_orbit", "lift_over_orbit", "place_over_orbit"]
+    assert all(line.endswith("(2 cycles)") for line in lines)  # every face-on grasp held
