@@ -16,6 +16,7 @@ from collect.world import ActionError, World
 
 QUIET = WorldConfig(noise=NoiseConfig(enabled=False))
 TOP = 4
+FAR = 2  # the face opposite face 0, which the robot grasps face-on (tag 2 on -x)
 
 
 def _cube_pose(world: World) -> tuple[np.ndarray, np.ndarray]:
@@ -72,15 +73,19 @@ def test_only_place_is_available_while_lifted(lifted) -> None:
 
 
 def test_place_a_quarter_turn_brings_a_side_up_and_no_turn_keeps_the_top(lifted) -> None:
+    """Held face-on to face 0 (+x, tag 0 in the catalogue), PLACE(-pi/2) turns the far face,
+    -x (tag 2), up; +pi/2 is clipped to the arms' +20 degrees and keeps the top, as psi = 0 does."""
     world, state, centre, _ = lifted
     world.set_state(state)
     result = world.place(-math.pi / 2, centre)
     assert result.converged and result.turn == world.config.lift.turn_min
-    assert face_up(_cube_pose(world)[1]) in (0, 1, 2, 3)
+    assert face_up(_cube_pose(world)[1]) == FAR
     assert not world.grasping and world.available_actions() == ("ORBIT", "GRASP")
-    world.set_state(state)
-    assert world.place(0.0, centre).converged
-    assert face_up(_cube_pose(world)[1]) == TOP
+    for psi in (math.pi / 2, 0.0):
+        world.set_state(state)
+        result = world.place(psi, centre)
+        assert result.converged and result.turn <= world.config.lift.turn_max
+        assert face_up(_cube_pose(world)[1]) == TOP
     assert abs(world.object_position()[2] - world.object.half[2]) < 0.002
 
 
