@@ -353,6 +353,9 @@ class EdgeDrawing:
     loops: list[np.ndarray]  # each (m, 2)
     loop_radii: np.ndarray
     loop_colors: np.ndarray
+    # Which of the snapshot's edges each arrow and loop draws (indices into its edges).
+    arrow_edges: tuple[int, ...] = ()
+    loop_edges: tuple[int, ...] = ()
 
 
 def edge_width(n: int) -> float:
@@ -376,6 +379,8 @@ def edge_drawing(snapshot: AtgSnapshot) -> EdgeDrawing:
         list(geometry.loops),
         np.asarray([edge_width(e.n) for e in loops]),
         colours([e.value for e in loops]),
+        geometry.arrow_edges,
+        geometry.loop_edges,
     )
 
 

@@ -88,16 +88,7 @@ def _scene_tab() -> rrb.Horizontal:
 def _atg_tab() -> rrb.Horizontal:
     """The graph (and its weighted drawing), the value image and the current aspect's edges."""
     graph = rrb.Tabs(
-        rrb.GraphView(
-            name=ATG_TABS[0],
-            origin=ATG,
-            # Positions are pinned; no forces, so nothing drifts.
-            force_link=rrb.archetypes.ForceLink(enabled=False),
-            force_many_body=rrb.archetypes.ForceManyBody(enabled=False),
-            force_position=rrb.archetypes.ForcePosition(enabled=False),
-            force_collision_radius=rrb.archetypes.ForceCollisionRadius(enabled=False),
-            force_center=rrb.archetypes.ForceCenter(enabled=False),
-        ),
+        pinned_graph_view(ATG_TABS[0], ATG),
         rrb.Spatial2DView(name=ATG_TABS[1], origin=ATG_DRAWN),
         active_tab=0,
         name="ATG: aspects where the robot stands around the cube (top view)",
@@ -111,6 +102,19 @@ def _atg_tab() -> rrb.Horizontal:
         ),
         column_shares=[1.2, 1.0],
         name=TABS[1],
+    )
+
+
+def pinned_graph_view(name: str, origin: str) -> rrb.GraphView:
+    """A graph view of nodes logged with positions: no forces, so nothing drifts."""
+    return rrb.GraphView(
+        name=name,
+        origin=origin,
+        force_link=rrb.archetypes.ForceLink(enabled=False),
+        force_many_body=rrb.archetypes.ForceManyBody(enabled=False),
+        force_position=rrb.archetypes.ForcePosition(enabled=False),
+        force_collision_radius=rrb.archetypes.ForceCollisionRadius(enabled=False),
+        force_center=rrb.archetypes.ForceCenter(enabled=False),
     )
 
 

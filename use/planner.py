@@ -53,6 +53,17 @@ class Decision:
     value: float  # the discounted tie-break value V_k
 
 
+@dataclass(frozen=True)
+class PlanStep:
+    """One step of the plan as the planner expects it to unfold (Planner.path)."""
+
+    aspect: str  # the state the step acts from
+    action: str
+    rho: tuple[float, ...]
+    successor: str  # its most likely outcome
+    success: float  # P_k from `aspect` with the step's k actions left
+
+
 def edge_means(edges: Sequence[ModelEdge], actions: Collection[str]) -> list[Candidate]:
     """The means of the learned edges of `actions`, each once, in the edges' order."""
     out: list[Candidate] = []
@@ -147,6 +158,31 @@ class Planner:
         c = int(_choose(qp[:, None], qv[:, None], ok[:, None], self.cfg.tolerance)[0])
         action, rho = self.cands[c]
         return Decision(c, action, rho, float(qp[c]), float(self.cfg.discount * qv[c]))
+
+    def path(
+        self, aspect: str, remaining: int, first: Decision, first_next: np.ndarray
+    ) -> list[PlanStep]:
+        """The plan from `aspect` with `remaining` actions left: `first` (the decision taken, whose
+        next-aspect distribution is `first_next`), then the policy's choice c_k(s) from each most
+        likely successor, until the goal, a state without an action, a state already on the path
+        or the end of the budget."""
+        s = self.lib.index(aspect)
+        c, nxt, success = first.index, first_next, first.success
+        seen, out = {s}, []
+        for k in range(remaining, 0, -1):
+            if k < remaining:
+                if self.goal_mask[s] or not self.allowed[:, s].any():
+                    break
+                c = int(self.choice[min(k, len(self.choice) - 1)][s])
+                nxt, success = self.t[c, s], float(self.p[min(k, len(self.p) - 1)][s])
+            after = int(np.argmax(nxt))  # the first of equally likely outcomes
+            action, rho = self.cands[c]
+            out.append(PlanStep(self.states[s], action, rho, self.states[after], success))
+            if after in seen:
+                break
+            seen.add(after)
+            s = after
+        return out
 
 
 def _choose(qp: np.ndarray, qv: np.ndarray, allowed: np.ndarray, tol: float) -> np.ndarray:
