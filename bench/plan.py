@@ -2,13 +2,13 @@
 
 Run as `python -m bench.plan --models data/models [--steps 40] [--episodes 10] [--goal G]`.
 Times `python -m collect --steps N --no-recording` (less the interpreter start-up and imports,
-over its actions) and `python -m use plan --episodes E` (the default planner: value iteration
-over the learned ATG with the bearing filter's first step, the surprise trigger on), whose
-episodes time their own action loop (choosing and acting, not the episode's set-up: the world's
-reset and first view); prints both per action, their ratio, and the planning run's wall time per
-action set-up included. Both act in the real world with online
-perception; planning adds choosing each action over every candidate, the collector learning and
-the Parquet writes.
+over its actions) and `python -m use plan --episodes E --no-recording` (the default planner:
+value iteration over the learned ATG with the bearing filter's first step, the surprise trigger
+on), whose episodes time their own action loop (choosing and acting, not the episode's set-up:
+the world's reset and first view); prints both per action, their ratio, and the planning run's
+wall time per action set-up included. Both act in the real world with online perception;
+planning adds choosing each action over every candidate, the collector learning and the Parquet
+writes.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def main() -> None:
         out = tmp / "plan" / "bench"
         plan_wall = timed(
             [py, "-m", "use", "plan", "--models", str(args.models), "--goal", args.goal]
-            + ["--episodes", str(args.episodes), "--quiet", "--out", str(out)]
+            + ["--episodes", str(args.episodes), "--no-recording", "--quiet", "--out", str(out)]
             + ["--db", str(tmp / "bench.duckdb")]
         )
         episodes = read_table(out, "episodes", schema=EPISODES).to_pylist()

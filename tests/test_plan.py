@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import rerun as rr
 
 from atglab.objects import get_object
 from atglab.parts import read_table
@@ -19,6 +21,7 @@ from use.belief import Library
 from use.goals import GoalError, parse_goal
 from use.plan import EPISODES, TRACE, wilson
 from use.plan_episode import episode_seeds
+from use.plan_recording import _CURRENT, _ON_PATH, ACTION_LOG, CAMERA, GRAPH, PATH, STEPS
 from use.planner import Planner, PlannerConfig, edge_means, with_release
 
 CUBE = get_object("ARcube")
@@ -102,6 +105,23 @@ def test_the_planner_matches_the_hand_computed_success_probabilities() -> None:
     assert planner.decide(A, 2, grasping=True).action == "RELEASE"
     assert planner.decide(A, 1, grasping=False, exclude={1}).action == "ORBIT"
     assert planner.reachable and not Planner(lib, parse_goal("tag=3", CUBE), cands, 1).reachable
+
+
+def test_the_plan_follows_the_policy_along_the_most_likely_outcomes() -> None:
+    lib = _hand_library()
+    cands = [("ORBIT", (1.0,)), ("GRASP", ZERO)]
+    planner = Planner(lib, parse_goal("tag=2", CUBE), cands, horizon=4)
+    for remaining in (2, 4):  # two steps to the goal, however many are left
+        d = planner.decide(A, remaining, grasping=False)
+        path = planner.path(A, remaining, d, planner.t[d.index, lib.index(A)])
+        assert [(s.aspect, s.action, s.successor) for s in path] == [
+            (A, "ORBIT", B), (B, "ORBIT", G)]  # fmt: skip
+        assert path[0].success == d.success
+        assert path[1].success == pytest.approx(planner.success(B, remaining - 1))
+    # One action left: the even-odds GRASP, its first likeliest outcome G (ties: the first).
+    d = planner.decide(A, 1, grasping=False)
+    path = planner.path(A, 1, d, planner.t[d.index, lib.index(A)])
+    assert [(s.action, s.successor) for s in path] == [("GRASP", A)]
 
 
 def test_the_tolerance_lets_the_discount_pick_the_sooner_of_two_near_plans() -> None:
@@ -210,3 +230,68 @@ def test_the_planning_benchmark_prints_its_figures(tiny_library) -> None:
     figures = dict(line.split(": ", 1) for line in done.stdout.splitlines())
     assert {"startup", "collect_action", "plan_action", "plan_over_collect"} <= set(figures)
     assert float(figures["plan_over_collect"]) > 0
+
+
+def _packed(rgb: list[int]) -> int:
+    """A colour as the recording stores it (RGBA in one u32)."""
+    return (rgb[0] << 24) | (rgb[1] << 16) | (rgb[2] << 8) | 0xFF
+
+
+def _rows(path: Path, entity: str, column: str) -> dict[int, list]:
+    """{t: the column's value} of one entity's non-static rows in a recording."""
+    out = {}
+    for chunk in rr.chunk.RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == f"/{entity}" and column in batch.schema.names:
+            out.update(
+                zip(batch.column("t").to_pylist(), batch.column(column).to_pylist(), strict=True)
+            )
+    return out
+
+
+def test_episodes_are_recorded_with_the_plan_on_the_graph_and_decide_alike(
+    tiny_library, tmp_path
+) -> None:
+    base = ["plan", "--models", str(tiny_library), "--goal", "tag=2", "--episodes", "2"]
+    base += ["--budget", "3", "--quiet", "--db", str(tmp_path / "atg.duckdb")]
+    on, off = tmp_path / "plan" / "on", tmp_path / "plan" / "off"
+    assert use_main([*base, "--out", str(on)]) == 0
+    assert use_main([*base, "--out", str(off), "--no-recording"]) == 0
+    assert not (off / "recordings").exists()
+    # Pure logging: the same decisions, the same rows (wall times aside).
+    trace = read_table(on, "plan_trace", schema=TRACE)
+    assert trace.replace_schema_metadata(None).equals(
+        read_table(off, "plan_trace", schema=TRACE).replace_schema_metadata(None)
+    )
+    episodes = [
+        read_table(d, "episodes", schema=EPISODES).drop(["wall_s_per_action"]) for d in (on, off)
+    ]
+    bare = [t.replace_schema_metadata(None) for t in episodes]
+    assert bare[0].equals(bare[1])
+    paths = sorted((on / "recordings").iterdir())
+    assert [p.name for p in paths] == ["episode-00000.rrd", "episode-00001.rrd"]
+    rerun = Path(sys.executable).with_name("rerun")
+    subprocess.run([str(rerun), "rrd", "verify", *map(str, paths)], check=True, timeout=120)
+    rows = trace.to_pylist()
+    for path, e in zip(paths, episodes[0].to_pylist(), strict=True):
+        steps = {r["t"]: r for r in rows if r["episode"] == e["episode"]}
+        every = range(e["actions"] + 1)  # after 0 .. all the actions
+        assert set(_rows(path, CAMERA, "EncodedImage:blob")) == set(every)
+        nodes = _rows(path, GRAPH, "GraphNodes:node_ids")
+        colours = _rows(path, GRAPH, "GraphNodes:colors")
+        assert set(nodes) == set(every) and _rows(path, GRAPH, "GraphEdges:edges")
+        labels = _rows(path, PATH, "Arrows2D:labels")
+        loops = _rows(path, f"{PATH}_loops", "LineStrips2D:labels")
+        for t in every:
+            here = steps[t]["aspect_after"] if t else e["start_aspect"]
+            current = here if here in nodes[t] else "?"
+            assert colours[t][nodes[t].index(current)] == _packed(_CURRENT)
+            plan = labels[t] + loops[t]
+            if t == e["actions"]:
+                assert not plan  # the goal, or the budget spent: nothing left to plan
+                continue
+            # The plan starts with the action the episode took next, drawn on the graph.
+            assert any(p.startswith(f"1. {steps[t + 1]['action']} ") for p in plan)
+            assert _packed(_ON_PATH) in colours[t] or len(plan) == 1
+        assert set(_rows(path, ACTION_LOG, "TextLog:text")) == set(every) - {0}
+        assert set(_rows(path, STEPS, "TextDocument:text")) == set(every)

@@ -7,8 +7,9 @@ it perceives now, until it perceives the goal or the budget runs out; --planner 
 random instead, on the same episodes.
 
 Outputs under --out: episodes/ and plan_trace/ (Parquet parts), summary.json (success rate and
-mean actions with 95 % intervals), and DuckDB views `plan_episodes` and `plan_trace` over every
-planning folder next to it.
+mean actions with 95 % intervals), recordings/episode-NNNNN.rrd (Rerun: the camera, the actions
+and the plan on the learned ATG per step; use.plan_recording), and DuckDB views `plan_episodes`
+and `plan_trace` over every planning folder next to it.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from use.belief import Library
 from use.episode import IdentifyConfig, candidates
 from use.goals import GOAL_HELP, GoalError, parse_goal
 from use.plan_episode import PlanConfig, PlanResult, episode_seeds, run_episode
+from use.plan_recording import write_plan_recording
 from use.planner import Planner, edge_means, with_release
 from use.ring_belief import RingLibrary
 from use.surprise import Model, parse_disturbance
@@ -196,6 +198,12 @@ def add_command(subparsers) -> None:
         help=f"output folder (default: {DEFAULT_ROOT}/OBJECT-GOAL-PLANNER)",
     )
     parser.add_argument("--db", type=Path, default=DEFAULT_DB, help="DuckDB file for the views")
+    parser.add_argument(
+        "--no-recording",
+        dest="recording",
+        action="store_false",
+        help="skip the Rerun recordings (one per episode)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(run=_run)
 
@@ -211,9 +219,16 @@ def _run(args) -> int:
     slug = re.sub(r"[^A-Za-z0-9]+", "-", args.goal).strip("-")
     out = args.out or DEFAULT_ROOT / f"{args.object}-{slug}-{cfg.planner}"
     results = []
+    planners = {args.object: planner, **{m.name: m.planner for m in others}}
     seeds = episode_seeds(args.episodes, args.seed)
     for episode, seed in enumerate(tqdm(seeds, desc="episodes", unit="ep", disable=args.quiet)):
-        results.append(run_episode(planner, rings, cfg, episode, seed, args.object, others))
+        result = run_episode(
+            planner, rings, cfg, episode, seed, args.object, others, keep_frames=args.recording
+        )
+        if args.recording:
+            write_plan_recording(out, result, planners)
+            result.frames.clear()  # written: the images need not wait for the summary
+        results.append(result)
     summary = summarise(results, cfg)
     summary.update(object=args.object, goal=args.goal, seed=args.seed, models=str(args.models))
     write_outputs(out, results, summary)

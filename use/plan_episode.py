@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from collect.settings import action_set, action_set_text
 from collect.world import World
 from use import ring_belief
 from use.belief import observed, outcomes
-from use.planner import Planner
+from use.planner import Planner, PlanStep
 from use.ring_belief import RingLibrary
 from use.surprise import DISTURB_HELP, TRIGGERS, Model, Tracker, disturb, parse_disturbance
 
@@ -75,17 +75,32 @@ class PlanConfig:
         parse_disturbance(self.disturb)
 
 
+@dataclass(frozen=True)
+class Frame:
+    """What the recording shows after `t` actions (use.plan_recording): the camera image, the
+    aspect the next action starts from, the plan for it, and whose model made the plan."""
+
+    t: int
+    rgb: np.ndarray | None
+    aspect: str
+    plan: list[PlanStep]  # empty: no plan (the goal, the budget spent, or the random baseline)
+    model: str
+
+
 @dataclass
 class PlanResult:
     episode: dict
     trace: list[dict]
+    frames: list[Frame] = field(default_factory=list)  # with keep_frames only
 
 
 class _Run:
     """One episode's robot, its choices and its trace rows."""
 
-    def __init__(self, models: list[Model], cfg: PlanConfig, obj: str, seed: int) -> None:
-        self.cfg, self.seed = cfg, seed
+    def __init__(
+        self, models: list[Model], cfg: PlanConfig, obj: str, seed: int, keep_frames: bool
+    ) -> None:
+        self.cfg, self.seed, self.keep_frames = cfg, seed, keep_frames
         self.robot = WorldDriver(World(WorldConfig(object=obj), seed=seed))
         self.robot.look()
         self.bcfg = models[0].planner.cfg.belief
@@ -98,6 +113,8 @@ class _Run:
         self.box = self.robot.world.config
         self.tried: set[int] = set()  # GRASP candidates tried since the last ORBIT
         self.trace: list[dict] = []
+        self.frames: list[Frame] = []
+        self.plan: list[PlanStep] = []  # the latest decision's plan, kept for the frames
 
     @property
     def planner(self) -> Planner:
@@ -120,7 +137,15 @@ class _Run:
             [ring_belief.predict(rings, f, 0, a, r, self.bcfg)[1] for a, r in self.planner.cands]
         )
         d = self.planner.decide_from(nxt, remaining, grasping, self.tried)
+        if self.keep_frames:  # read-only: the plan the decision starts
+            self.plan = self.planner.path(self.robot.aspect, remaining, d, nxt[d.index])
         return d.action, d.rho, d.index, d.success
+
+    def keep_frame(self, t: int, plan: list[PlanStep]) -> None:
+        if self.keep_frames:
+            rgb = None if self.robot.observation is None else self.robot.observation.rgb
+            name = _name(self, self.planner)
+            self.frames.append(Frame(t, rgb, self.robot.aspect, plan, name))
 
     def maybe_disturb(self, done: int) -> None:
         """The disturbance, once, before the next action: after action K (`done` actions so
@@ -135,6 +160,7 @@ class _Run:
         self.maybe_disturb(t - 1)
         before, planner = self.robot.aspect, self.planner
         action, rho, index, success = self.pick(remaining)
+        self.keep_frame(t - 1, self.plan)
         self.robot.act(action, rho)
         after = self.robot.aspect
         belief_surprise, surprised = self.tracker.step(action, rho, after)
@@ -173,11 +199,13 @@ def run_episode(
     seed: int,
     obj: str,
     others: Sequence[Model] = (),
+    keep_frames: bool = False,
 ) -> PlanResult:
     """Act from the seeded start until the goal is perceived or `cfg.budget` actions are spent
     (`rings`: the planner's library with the object's ring, for the bearing filter; `others`:
-    the library's other objects a surprise lets the robot consider, use.surprise)."""
-    run = _Run([Model(obj, planner, rings), *others], cfg, obj, seed)
+    the library's other objects a surprise lets the robot consider, use.surprise; `keep_frames`:
+    keep what the recording shows, which changes no decision)."""
+    run = _Run([Model(obj, planner, rings), *others], cfg, obj, seed, keep_frames)
     goal = planner.goal
     start = run.robot.aspect
     started = time.perf_counter()
@@ -186,6 +214,7 @@ def run_episode(
         t += 1
         run.step(t, cfg.budget - t + 1)
     wall = (time.perf_counter() - started) / max(t, 1)
+    run.keep_frame(t, [])
     final = run.robot.aspect
     run.robot.close()
     for row in run.trace:
@@ -208,7 +237,7 @@ def run_episode(
         "surprises": sum(r["surprised"] for r in run.trace),
         "final_model": run.tracker.model.name,
     }
-    return PlanResult(row, run.trace)
+    return PlanResult(row, run.trace, run.frames)
 
 
 def episode_seeds(episodes: int, seed: int) -> list[int]:
