@@ -229,6 +229,7 @@ def test_the_planning_benchmark_prints_its_figures(tiny_library) -> None:
     )
     figures = dict(line.split(": ", 1) for line in done.stdout.splitlines())
     assert {"startup", "collect_action", "plan_action", "plan_over_collect"} <= set(figures)
+    assert "kB an episode" in figures["recording_per_episode"]
     assert float(figures["plan_over_collect"]) > 0
 
 
@@ -272,6 +273,7 @@ def test_episodes_are_recorded_with_the_plan_on_the_graph_and_decide_alike(
     assert [p.name for p in paths] == ["episode-00000.rrd", "episode-00001.rrd"]
     rerun = Path(sys.executable).with_name("rerun")
     subprocess.run([str(rerun), "rrd", "verify", *map(str, paths)], check=True, timeout=120)
+    assert all(rr.chunk.RrdReader(p).blueprints() for p in paths)  # the layout travels along
     rows = trace.to_pylist()
     for path, e in zip(paths, episodes[0].to_pylist(), strict=True):
         steps = {r["t"]: r for r in rows if r["episode"] == e["episode"]}
