@@ -32,10 +32,12 @@ from collect.driver import StepRows, WorldDriver
 from collect.rollout import Rollout
 from collect.settings import CollectConfig, learner_config, parse_actions
 from collect.world import World
-from learn import Learner, Selection
+from learn import Learner, Selection, available_actions
 
 ENV_ID = "atg-lab/ARcube-v0"
 RELEASE = "RELEASE"
+LIFT = "LIFT"
+PLACE = "PLACE"
 # The visual tokens of an aspect string (docs/data.md): `ARtag:0 ARtag:4 | grasp`.
 _TAG_TOKEN = re.compile(r"\bARtag:(\d+)\b")
 INVALID_ACTION_MODES = ("noop", "raise")
@@ -61,12 +63,29 @@ def _resolve_config(config: CollectConfig | Mapping | str | os.PathLike | None) 
 
 
 def _resolve_actions(actions: str | Sequence[str]) -> tuple[str, ...]:
-    """ "orbit", "orbit,grasp" or the tuple of names collect uses."""
+    """ "orbit", "orbit,grasp", "orbit,grasp,lift,place" or the tuple of names collect uses."""
     text = actions if isinstance(actions, str) else ",".join(str(a) for a in actions)
-    resolved = parse_actions(text)
-    if "LIFT" in resolved:  # its action space has no LIFT/PLACE type (collect runs them)
-        raise ValueError("the Gymnasium environment takes 'orbit' or 'orbit,grasp'")
-    return resolved
+    return parse_actions(text)
+
+
+def _action_types(actions: tuple[str, ...]) -> tuple[str, ...]:
+    """The values of action["type"]: ORBIT, GRASP and RELEASE keep their indices in every set
+    that has them (an agent written for "orbit,grasp" steps the same types), LIFT and PLACE
+    come after."""
+    grasp = ("GRASP", RELEASE) if "GRASP" in actions else ()
+    return ("ORBIT", *grasp, *(a for a in actions if a in (LIFT, PLACE)))
+
+
+def _action_space(types: tuple[str, ...], low: np.ndarray, high: np.ndarray) -> spaces.Dict:
+    """type, ORBIT's theta and GRASP's rho; with PLACE also its psi (the world's whole domain)."""
+    action = {
+        "type": spaces.Discrete(len(types)),
+        "theta": spaces.Box(-math.pi, math.pi, shape=(1,), dtype=np.float64),
+        "rho": spaces.Box(low, high, dtype=np.float64),
+    }
+    if PLACE in types:
+        action["psi"] = spaces.Box(-math.pi, math.pi, shape=(1,), dtype=np.float64)
+    return spaces.Dict(action)
 
 
 class ARCubeEnv(gymnasium.Env):
@@ -110,7 +129,7 @@ class ARCubeEnv(gymnasium.Env):
         self.invalid_action = invalid_action
         self.selection = selection  # the experiences row's `selection` label for this agent
         self.render_mode = render_mode
-        self.action_types = self.actions + ((RELEASE,) if "GRASP" in self.actions else ())
+        self.action_types = _action_types(self.actions)
         # The names of action["type"]'s values; an instance's metadata, as they depend on actions.
         self.action_names = self.action_types
         self.metadata = {**type(self).metadata, "action_names": list(self.action_names)}
@@ -119,17 +138,15 @@ class ARCubeEnv(gymnasium.Env):
         world = self.config.world
         self._grasp_low = np.array(world.grasp_low, dtype=np.float64)
         self._grasp_high = np.array(world.grasp_high, dtype=np.float64)
-        self.action_space = spaces.Dict(
-            {
-                "type": spaces.Discrete(len(self.action_types)),
-                "theta": spaces.Box(-math.pi, math.pi, shape=(1,), dtype=np.float64),
-                "rho": spaces.Box(self._grasp_low, self._grasp_high, dtype=np.float64),
-            }
-        )
+        self.action_space = _action_space(self.action_types, self._grasp_low, self._grasp_high)
+        # In the order the messages name them (the Dict space sorts its keys).
+        self._action_keys = ("type", "theta", "rho", *(("psi",) if PLACE in self.actions else ()))
         # One bit per tag id of the configured object (ids 0..5 on every catalogue object).
         spec = get_object(world.object, world.catalogue or None)
         self.n_tags = max(spec.tag_normals(), default=-1) + 1
         observation = {"tags": spaces.MultiBinary(self.n_tags), "grasp": spaces.Discrete(2)}
+        if LIFT in self.action_types:
+            observation["lifted"] = spaces.Discrete(2)
         cam = world.camera
         if self.images:
             observation["rgb"] = spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8)
@@ -173,17 +190,24 @@ class ARCubeEnv(gymnasium.Env):
 
     def make_action(self, name: str, rho: Sequence[float] | np.ndarray = ()) -> dict[str, Any]:
         """The action dict for action type `name` with its parameters (theta for ORBIT, the
-        grasp offset for GRASP, none for RELEASE); the unused parameter gets a neutral value."""
+        grasp offset for GRASP, psi for PLACE, none for RELEASE and LIFT); the unused
+        parameters get neutral values."""
         if name not in self.action_types:
             known = ", ".join(self.action_types)
             raise ValueError(f"unknown action {name!r}; this env has {known}")
         values = np.array(rho, dtype=np.float64).reshape(-1)
         theta, grasp = np.zeros(1), (self._grasp_low + self._grasp_high) / 2
+        psi = np.zeros(1)
         if name == "ORBIT":
             theta = values
         elif name == "GRASP":
             grasp = values
-        return {"type": self.action_types.index(name), "theta": theta, "rho": grasp}
+        elif name == PLACE:
+            psi = values
+        action = {"type": self.action_types.index(name), "theta": theta, "rho": grasp}
+        if "psi" in self._action_keys:
+            action["psi"] = psi
+        return action
 
     def get_action_meanings(self) -> list[str]:
         """The action type of each value of action["type"] (ALE's name for it)."""
@@ -252,7 +276,8 @@ class ARCubeEnv(gymnasium.Env):
         available = self._available()
         assert self._world is not None  # reset() made it before the rollout
         if kind not in available:
-            state = "grasping" if self._world.grasping else "not grasping"
+            world = self._world
+            state = "lifted" if world.lifted else "grasping" if world.grasping else "not grasping"
             reason = f"{kind} is not available while {state}; available: {', '.join(available)}"
             if self.invalid_action == "raise":
                 raise InvalidAction(f"ARcube: {reason}")
@@ -295,21 +320,22 @@ class ARCubeEnv(gymnasium.Env):
         )
 
     def _available(self) -> tuple[str, ...]:
-        # The learner's rule (docs/learner.md): RELEASE alone while grasping, never otherwise.
+        # The learner's rule (docs/learner.md): PLACE alone while lifted; RELEASE (and LIFT, when
+        # the set has it) while grasping; else ORBIT and GRASP.
         assert self._world is not None  # only called after reset()
-        return (RELEASE,) if self._world.grasping else self.actions
+        world = self._world
+        return available_actions(self.actions, world.grasping, world.lifted)
 
     def _parse(self, action: Any) -> tuple[str, np.ndarray]:
         """Check `action` against the action space; the chosen type and its rho."""
+        names = ", ".join(self._action_keys)
         if not isinstance(action, Mapping):
-            raise InvalidAction(
-                f"ARcube: an action is a dict with keys type, theta, rho; got {action!r}"
-            )
+            raise InvalidAction(f"ARcube: an action is a dict with keys {names}; got {action!r}")
         keys = set(action)
-        if keys != {"type", "theta", "rho"}:
-            odd = sorted(keys ^ {"type", "theta", "rho"})
+        if keys != set(self._action_keys):
+            odd = sorted(keys ^ set(self._action_keys))
             raise InvalidAction(
-                f"ARcube: action keys must be type, theta, rho; {odd[0]!r} is "
+                f"ARcube: action keys must be {names}; {odd[0]!r} is "
                 f"{'unknown' if odd[0] in keys else 'missing'}"
             )
         kind = action["type"]
@@ -321,14 +347,19 @@ class ARCubeEnv(gymnasium.Env):
         ):
             names = ", ".join(f"{i} {name}" for i, name in enumerate(self.action_types))
             raise InvalidAction(f"ARcube: action['type'] = {kind!r} is not one of {names}")
-        theta = self._vector(action, "theta", 1, np.array([-math.pi]), np.array([math.pi]))
+        half_turn = (np.array([-math.pi]), np.array([math.pi]))
+        theta = self._vector(action, "theta", 1, *half_turn)
         rho = self._vector(action, "rho", 3, self._grasp_low, self._grasp_high)
+        psi = self._vector(action, "psi", 1, *half_turn) if "psi" in self._action_keys else None
         name = self.action_types[int(kind)]
         if name == "ORBIT":
             # Box bounds are closed; ORBIT's angle is half-open: pi is the angle -pi.
             return name, np.array([-math.pi if theta[0] == math.pi else theta[0]])
         if name == "GRASP":
             return name, rho
+        if name == PLACE:
+            assert psi is not None  # the space has psi whenever it has PLACE
+            return name, psi  # closed and not wrapped: -pi and pi are both ends of the reach
         return name, np.empty(0)
 
     @staticmethod
@@ -361,6 +392,8 @@ class ARCubeEnv(gymnasium.Env):
         tags = np.zeros(self.n_tags, dtype=np.int8)
         tags[[int(i) for i in _TAG_TOKEN.findall(aspect)]] = 1
         obs: dict[str, Any] = {"tags": tags, "grasp": np.int64(self._world.grasping)}
+        if LIFT in self.action_types:
+            obs["lifted"] = np.int64(self._world.lifted)
         observation = self._driver.observation
         if self.images:
             assert observation is not None and self._driver.frame is not None
@@ -385,6 +418,7 @@ class ARCubeEnv(gymnasium.Env):
             "aspect": aspect,
             "aspect_index": index,  # into this episode's vocabulary, order of first appearance
             "grasping": bool(self._world.grasping),
+            "lifted": bool(self._world.lifted),
             "steps_done": self._steps,
             "trial_seed": self.trial_seed,
             "action_mask": {"type": mask, "theta": None, "rho": None},

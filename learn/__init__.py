@@ -8,6 +8,7 @@ import atglab  # noqa: F401  (first: it pins the BLAS kernels before numpy loads
 
 # isort: split
 
+from learn._actions import available_actions
 from learn._config import POLICIES, LearnerConfig, stored_config
 from learn._experience import experience_row
 from learn._learner import Learner
@@ -19,6 +20,7 @@ from learn._rewards import REWARDS, get_reward
 from learn._run import replay_run
 
 __all__ = [
+    "available_actions",
     "closed_loop",
     "POLICIES",
     "REWARDS",

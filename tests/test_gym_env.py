@@ -71,11 +71,25 @@ def random_agent(env: gymnasium.Env, seed: int) -> None:
     obs, info = env.reset(seed=seed)
     done = False
     while not done:
-        selection = learner.select(info["aspect"], bool(obs["grasp"]))
+        selection = learner.select(info["aspect"], bool(obs["grasp"]), bool(obs.get("lifted")))
         obs, _, terminated, truncated, info = env.step(
             base.make_action(selection.action, selection.rho)
         )
         done = terminated or truncated
+
+
+def assert_same_run(ours: Path, theirs: Path) -> None:
+    """Every table, the manifest and checkpoints byte for byte, the recordings' contents."""
+    for table in RAW_TABLES:
+        assert read_table(theirs, table).equals(read_table(ours, table)), table
+    a, b = _digest(ours), _digest(theirs)
+    assert a.keys() == b.keys()
+    parquet_and_json = [k for k in a if not k.endswith(".rrd")]
+    assert {k: a[k] for k in parquet_and_json} == {k: b[k] for k in parquet_and_json}
+    for rrd in sorted(k for k in a if k.endswith(".rrd")):
+        mine, other = _recording(ours / rrd), _recording(theirs / rrd)
+        assert [p for p, _ in mine] == [p for p, _ in other]
+        assert all(x.equals(y) for (_, x), (_, y) in zip(mine, other, strict=True)), rrd
 
 
 def test_registered_id_and_module_form(small_config) -> None:
@@ -150,16 +164,7 @@ def test_logged_random_agent_equals_collect_random(tmp_path, small_config) -> No
     assert len(read_table(cut, "experiences")) == 2
 
     theirs = tmp_path / "gym" / "runs" / name
-    for table in RAW_TABLES:
-        assert read_table(theirs, table).equals(read_table(ours, table)), table
-    a, b = _digest(ours), _digest(theirs)
-    assert a.keys() == b.keys()
-    parquet_and_json = [k for k in a if not k.endswith(".rrd")]
-    assert {k: a[k] for k in parquet_and_json} == {k: b[k] for k in parquet_and_json}
-    for rrd in sorted(k for k in a if k.endswith(".rrd")):
-        mine, other = _recording(ours / rrd), _recording(theirs / rrd)
-        assert [p for p, _ in mine] == [p for p, _ in other]
-        assert all(x.equals(y) for (_, x), (_, y) in zip(mine, other, strict=True)), rrd
+    assert_same_run(ours, theirs)
     # ... and our tools read it: replay reproduces the logged rewards, DuckDB sees the run.
     replay_run(theirs, load_config(small_config).reward, check=True)  # the run's own reward
     from analyze.sql import query, refresh_views
@@ -168,6 +173,102 @@ def test_logged_random_agent_equals_collect_random(tmp_path, small_config) -> No
     refresh_views(db, tmp_path / "gym" / "runs")
     rows = query("SELECT run_id, count(*) AS n FROM experiences GROUP BY ALL ORDER BY 1", db)
     assert rows.to_pylist() == [{"run_id": name, "n": STEPS}, {"run_id": cut.name, "n": 2}]
+
+
+LIFT_ACTIONS = "orbit,grasp,lift,place"
+# Seed 1's random policy grasps (held), releases, grasps again (held), lifts and places within
+# its first five actions (small camera); a centred grasp holds at its start.
+LIFT_SEED = 1
+CENTRED_GRASP = [0.0, 0.0, 0.05]
+
+
+def test_the_lift_set_grows_the_spaces_and_keeps_the_shared_indices(small_config) -> None:
+    env = gymnasium.make(ENV_ID, config=small_config, actions=LIFT_ACTIONS)
+    base = env.unwrapped
+    assert base.action_types == ("ORBIT", "GRASP", "RELEASE", "LIFT", "PLACE")
+    assert env.metadata["action_names"] == list(base.action_types)
+    assert set(env.action_space.keys()) == {"type", "theta", "rho", "psi"}
+    assert env.action_space["type"].n == 5
+    psi = env.action_space["psi"]
+    assert (psi.low.tolist(), psi.high.tolist(), psi.dtype) == ([-np.pi], [np.pi], np.float64)
+    assert set(env.observation_space.keys()) == {"tags", "grasp", "lifted"}
+    assert base.make_action("PLACE", [-1.0])["psi"].tolist() == [-1.0]
+    assert set(base.make_action("LIFT")) == {"type", "theta", "rho", "psi"}
+    env.close()
+    default = gymnasium.make(ENV_ID, config=small_config)
+    assert set(default.action_space.keys()) == {"type", "theta", "rho"}
+    default.unwrapped.reset(seed=LIFT_SEED)
+    with pytest.raises(InvalidAction, match="'psi' is unknown"):
+        default.unwrapped.step({**default.unwrapped.make_action("ORBIT", [0.0]), "psi": [0.0]})
+    default.close()
+
+
+def test_gymnasium_check_env_passes_with_lift_and_place(small_config) -> None:
+    env = gymnasium.make(ENV_ID, config=small_config, actions=LIFT_ACTIONS)
+    assert _check(env) == []
+    env.close()
+
+
+def test_grasp_lift_place_and_the_unavailable_ones(small_config) -> None:
+    env = gymnasium.make(ENV_ID, config=small_config, actions=LIFT_ACTIONS, max_steps=10)
+    base = env.unwrapped
+    obs, info = env.reset(seed=LIFT_SEED)
+    assert info["action_mask"]["type"].tolist() == [1, 1, 0, 0, 0] and not info["lifted"]
+    with pytest.warns(InvalidActionWarning, match="LIFT is not available while not grasping"):
+        _, reward, _, _, info = env.step(base.make_action("LIFT"))
+    assert (reward, info["experience"], base.steps_done) == (0.0, None, 0)
+    obs, *_, info = env.step(base.make_action("GRASP", CENTRED_GRASP))
+    assert (obs["grasp"], obs["lifted"]) == (1, 0) and info["aspect"].endswith("| grasp")
+    assert info["action_mask"]["type"].tolist() == [0, 0, 1, 1, 0]
+    obs, *_, info = env.step(base.make_action("LIFT"))
+    assert (obs["grasp"], obs["lifted"], info["lifted"]) == (1, 1, True)
+    assert info["aspect"].endswith("| grasp lifted") and info["experience"]["rho"] == []
+    assert info["action_mask"]["type"].tolist() == [0, 0, 0, 0, 1]
+    for name in ("LIFT", "RELEASE", "ORBIT"):
+        info = env.step(base.make_action(name, [0.0] if name == "ORBIT" else []))[4]
+        assert info["invalid_action"] == (f"{name} is not available while lifted; available: PLACE")
+    obs, *_, info = env.step(base.make_action("PLACE", [-np.pi / 2]))
+    row = info["experience"]
+    assert (row["action"], row["rho"], obs["grasp"], obs["lifted"]) == (
+        "PLACE",
+        [-np.pi / 2],
+        0,
+        0,
+    )
+    assert base.steps_done == 3 and info["action_mask"]["type"].tolist() == [1, 1, 0, 0, 0]
+    strict = gymnasium.make(
+        ENV_ID, config=small_config, actions=LIFT_ACTIONS, invalid_action="raise"
+    )
+    strict.reset(seed=LIFT_SEED)
+    with pytest.raises(InvalidAction, match="LIFT is not available while not grasping"):
+        strict.step(strict.unwrapped.make_action("LIFT"))
+    strict.close()
+    env.close()
+
+
+def test_logged_random_agent_with_lift_and_place_equals_collect(tmp_path, small_config) -> None:
+    steps = 6
+    pattern = "random-orbit-grasp-lift-place-seed{seed}"
+    name = pattern.format(seed=LIFT_SEED)
+    ours = tmp_path / "collect" / "runs" / name
+    args = ["--steps", str(steps), "--seed", str(LIFT_SEED), "--policy", "random"]
+    args += ["--actions", LIFT_ACTIONS, "--config", str(small_config)]
+    assert main([*args, "--out", str(ours), "--quiet"]) == 0
+    env = gymnasium.make(
+        ENV_ID,
+        config=load_config(small_config),
+        actions=LIFT_ACTIONS,
+        max_steps=steps,
+        selection="random",
+    )
+    logged = ExperienceLogger(env, tmp_path / "gym" / "runs" / pattern)
+    random_agent(logged, LIFT_SEED)
+    logged.close()
+    theirs = tmp_path / "gym" / "runs" / name
+    actions = read_table(theirs, "experiences").column("action").to_pylist()
+    assert {"LIFT", "PLACE", "RELEASE"} <= set(actions)  # every type the set has, once at least
+    assert_same_run(ours, theirs)
+    replay_run(theirs, load_config(small_config).reward, check=True)
 
 
 def test_info_carries_the_experience_and_reward_options(small_config) -> None:
