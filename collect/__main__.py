@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--actions",
         type=action_set,
         default="orbit,grasp",  # parsed by action_set like a given value
-        metavar="{orbit|orbit,grasp}",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
         help="action set: ORBIT only, ORBIT and GRASP, or those with LIFT and PLACE",
     )
     parser.add_argument(
@@ -154,17 +154,17 @@ def _main(argv: Sequence[str] | None) -> int:
     print(f"{manifest.status}: {manifest.steps_committed} actions in {shown_path(out)}")
     if refreshed:
         print(refreshed)
-    print(next_commands(out, args.recording))
+    print(next_commands(out, args.recording, scored="LIFT" not in args.actions))
     return 0
 
 
-def next_commands(out: Path, recording: bool) -> str:
-    """What a finished run is for, as the commands that do it."""
+def next_commands(out: Path, recording: bool, scored: bool = True) -> str:
+    """What a finished run is for, as the commands that do it (`scored`: a ground truth covers
+    its action set; none covers LIFT and PLACE, and `analyze score` refuses such a run)."""
     run = shown_path(out)
-    lines = [
-        ("score", f"python -m analyze score {run}", "the learned ATG against the ground truth"),
-        ("report", f"python -m analyze report {run}", "the run on one HTML page"),
-    ]
+    score = ("score", f"python -m analyze score {run}", "the learned ATG against the ground truth")
+    lines = [score] if scored else []
+    lines.append(("report", f"python -m analyze report {run}", "the run on one HTML page"))
     if recording:
         lines.append(("scrub", f"rerun {run}/*.rrd", "step through the run in the Rerun viewer"))
     width = max(len(command) for _, command, _ in lines)

@@ -1,26 +1,33 @@
 """The learner explores with LIFT and PLACE: the availability rules, a short real collect whose
 experiences hold LIFT and PLACE rows (PLACE only after a lift, rho shapes () and (psi,)), the
-held-and-lifted aspect, and `analyze score` refusing a run it has no ground truth for."""
+held-and-lifted aspect, `analyze score` refusing a run it has no ground truth for, and the run's
+downstream: `learn replay` reproduces it and docs/data.md's SQL runs on it."""
 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from analyze.__main__ import main as analyze_main
+from analyze.sql import query, refresh_views
 from atglab.parts import read_table
+from bench.place import face_up
 from collect.__main__ import main as collect_main
-from learn import Learner, LearnerConfig
+from collect.__main__ import next_commands
+from learn import Learner, LearnerConfig, replay_run
 from learn._actions import LIFTED_TAG, action_spaces, available_actions, check_action_set
 from transform.tactile import GraspThresholds, tactile_percept
 
 FOUR = ("ORBIT", "GRASP", "LIFT", "PLACE")
 HELD = "ARtag:0 ARtag:4 | grasp"
 LIFTED = f"ARtag:0 ARtag:4 {LIFTED_TAG}"
-STEPS = 36  # seed 0's imsl run lifts at step 33 and places at step 34
+# Seed 0's imsl run grasps at step 12 (held), lifts at 13 and places at 14, turning a new face up.
+STEPS = 16
+DATA_MD = Path(__file__).resolve().parents[1] / "docs" / "data.md"
 
 
 def _squeeze(net_z: float):
@@ -115,3 +122,46 @@ def test_score_refuses_a_lift_run_in_one_line(run: Path, capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert err.startswith("analyze score: error:") and "no ground truth exists for LIFT" in err
+
+
+def test_collect_offers_no_score_for_a_lift_run(run: Path) -> None:
+    assert "analyze score" not in next_commands(run, False, scored=False)
+    assert "analyze report" in next_commands(run, False, scored=False)
+    assert "analyze score" in next_commands(run, False)
+
+
+def test_learn_replay_reproduces_a_lift_run(run: Path) -> None:
+    replay_run(run, "meanvar", check=True)  # the run's own reward: every logged reward and value
+
+
+def _last_pose_faces(run: Path) -> dict[int, int]:
+    """The face on top at the end of each step, from the poses table (simulator truth)."""
+    last: dict[int, dict] = {}
+    for row in read_table(run, "poses").to_pylist():
+        if row["step"] not in last or row["sim_time"] >= last[row["step"]]["sim_time"]:
+            last[row["step"]] = row
+    return {step: face_up(np.array(row["object_quat"])) for step, row in last.items()}
+
+
+def test_the_documented_sql_runs_on_a_lift_run(run: Path, tmp_path: Path) -> None:
+    """Every SQL example of docs/data.md runs; the face-change one counts what bench.place's
+    face_up finds in the poses."""
+    db = tmp_path / "atg.duckdb"
+    refresh_views(db, run.parent)
+    blocks = re.findall(r"```sql\n(.*?)```", DATA_MD.read_text(), re.S)
+    results = [query(sql, db) for sql in blocks]
+    assert all(r.num_rows > 0 for r in results)
+    (faces,) = [r for sql, r in zip(blocks, results, strict=True) if "'PLACE'" in sql]
+    up = _last_pose_faces(run)
+    places = [r for r in read_table(run, "experiences").to_pylist() if r["action"] == "PLACE"]
+    changed = [r for r in places if up[r["step"]] != up[r["step"] - 3]]
+    assert changed  # the fixture's run turns a face up
+    assert faces.to_pylist() == [
+        {
+            "run_id": run.name,
+            "places": len(places),
+            "face_changed": len(changed),
+            "new_top": [up[r["step"]] for r in changed],
+            "psi": [round(r["rho"][0], 2) for r in changed],
+        }
+    ]
