@@ -180,6 +180,9 @@ def test_plan_bad_input_is_one_line_and_exit_2(tiny_library, tmp_path, capsys) -
         assert err.startswith("use plan: error: goal ") and "\n" not in err and says in err
     assert use_main([*base, "--goal", "held", "--object", "ARbox"]) == 2
     assert "ARbox" in capsys.readouterr().err
+    assert use_main([*base, "--goal", "held", "--actions", "orbit,grasp,lift,place"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("use plan: error: actions: ") and "\n" not in err
     assert not (tmp_path / "p").exists()
 
 

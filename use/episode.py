@@ -25,6 +25,16 @@ from use.belief import BeliefConfig, cusum_update
 POLICIES = ("infogain", "random")  # random: the baseline
 
 
+def check_use_actions(actions: Sequence[str]) -> None:
+    """ORBIT, or ORBIT and GRASP: the bearing filter has no state for a lifted object, nor a ring
+    for the orientation a PLACE leaves (docs/objects.md, *Identification*)."""
+    if "LIFT" in actions or "PLACE" in actions:
+        raise ValueError(
+            "actions: identification and planning take orbit or orbit,grasp (the bearing "
+            "filter has no state for a lifted or re-placed object; docs/objects.md)"
+        )
+
+
 @dataclass(frozen=True)
 class IdentifyConfig:
     """An identification: the `option` fields are the flags of `python -m use identify`."""
@@ -58,6 +68,7 @@ class IdentifyConfig:
     localise: float = 0.3
 
     def __post_init__(self) -> None:
+        check_use_actions(self.actions)
         if not self.localise >= 0.0:
             raise ValueError("localise must be >= 0")
         if self.policy not in POLICIES:

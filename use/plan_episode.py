@@ -27,6 +27,7 @@ from collect.settings import action_set, action_set_text
 from collect.world import World
 from use import ring_belief
 from use.belief import observed, outcomes
+from use.episode import check_use_actions
 from use.planner import Planner
 from use.ring_belief import RingLibrary
 from use.surprise import DISTURB_HELP, TRIGGERS, Model, Tracker, disturb, parse_disturbance
@@ -64,6 +65,7 @@ class PlanConfig:
     grasp_grid: tuple[int, int, int] = (3, 1, 3)
 
     def __post_init__(self) -> None:
+        check_use_actions(self.actions)
         if self.planner not in PLANNERS:
             raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {self.planner!r}")
         if self.budget < 1:
