@@ -30,7 +30,15 @@ from learn._atg import ATG
 from learn._replay import ReplayError, replay, validate
 from learn._run import load_config
 from learn.forward import ModelEdge, predict
-from learn.ring import Ring, RingError, fit_ring, fit_ring_sequence, ring_loglik, sequence_loglik
+from learn.ring import (
+    Ring,
+    RingError,
+    fit_ring,
+    fit_ring_sequence,
+    ring_loglik,
+    sequence_loglik,
+    smooth_bearings,
+)
 
 MODEL_NODES = pa.schema([("object", pa.string()), ("aspect", pa.string()), ("visits", pa.int64())])
 MODEL_EDGES = pa.schema([("object", pa.string()), *EDGE_FIELDS])
@@ -56,6 +64,38 @@ class Provenance:
 
 
 @dataclass(frozen=True)
+class GraspSample:
+    """One GRASP experience with where the robot stood: its bearing on the model's ring (rad,
+    the ring's frame) and that estimate's std, from the run's whole action sequence
+    (learn.ring.smooth_bearings; 0 where the bearing is known, as in the ground truth)."""
+
+    aspect_from: str
+    rho: tuple[float, ...]
+    aspect_to: str
+    bearing: float
+    bearing_std: float
+
+    def to_dict(self) -> dict:
+        return {
+            "aspect_from": self.aspect_from,
+            "rho": list(self.rho),
+            "aspect_to": self.aspect_to,
+            "bearing": self.bearing,
+            "bearing_std": self.bearing_std,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GraspSample:
+        return cls(
+            str(d["aspect_from"]),
+            tuple(float(v) for v in d["rho"]),
+            str(d["aspect_to"]),
+            float(d["bearing"]),
+            float(d["bearing_std"]),
+        )
+
+
+@dataclass(frozen=True)
 class ObjectModel:
     """One object's forward model: aspects (with visit counts) and edges, from one run or pooled
     from several (`runs`, in run-id order)."""
@@ -67,6 +107,9 @@ class ObjectModel:
     # better than the ATG itself (ring_note says why): identification's bearing filter.
     ring: Ring | None = None
     ring_note: str = ""
+    # Every GRASP of the runs with its bearing on `ring` (none without a ring): what ties a
+    # grasp's outcome to where around the object it was made (use.grasp_bearing).
+    grasps: tuple[GraspSample, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.runs or len({p.object for p in self.runs}) != 1:
@@ -107,6 +150,8 @@ class _Replayed:
     # The run's actions in order (first aspect; action, ORBIT theta or 0, aspect after): what
     # the sequence ring fit tracks the bearing along (learn.ring.fit_ring_sequence).
     sequence: tuple[str, tuple[tuple[str, float, str], ...]] = ("", ())
+    # Its GRASPs: (position in the sequence, rho, aspect before, aspect after).
+    grasps: tuple[tuple[int, tuple[float, ...], str, str], ...] = ()
 
 
 def _replay_run(run_dir: Path, budget: int | None = None) -> _Replayed:
@@ -154,7 +199,12 @@ def _replay_run(run_dir: Path, budget: int | None = None) -> _Replayed:
             for r in rows
         ),
     )
-    return _Replayed(provenance, result.model.atg, config.prior_width, sequence)
+    grasps = tuple(
+        (i, tuple(float(v) for v in r["rho"]), r["aspect_before"], r["aspect_after"])
+        for i, r in enumerate(rows)
+        if r["action"] == "GRASP"
+    )
+    return _Replayed(provenance, result.model.atg, config.prior_width, sequence, grasps)
 
 
 def _settings(r: _Replayed) -> str:
@@ -176,7 +226,23 @@ def _pool(replayed: list[_Replayed]) -> ATG:
     return pooled
 
 
-def _model(runs: tuple[Provenance, ...], atg: ATG, sequences: tuple = ()) -> ObjectModel:
+def _grasp_samples(ring: Ring | None, replayed: list[_Replayed]) -> tuple[GraspSample, ...]:
+    """Every GRASP of the runs with the bearing the run's smoothed filter puts it at."""
+    if ring is None:
+        return ()
+    out = []
+    for r in replayed:
+        if not r.grasps:
+            continue
+        bearings = smooth_bearings(ring, r.sequence)
+        for i, rho, s, s2 in r.grasps:
+            out.append(GraspSample(s, rho, s2, *bearings[i]))
+    return tuple(out)
+
+
+def _model(
+    runs: tuple[Provenance, ...], atg: ATG, replayed: list[_Replayed] | None = None
+) -> ObjectModel:
     edges = tuple(
         ModelEdge(
             k[0],
@@ -189,8 +255,10 @@ def _model(runs: tuple[Provenance, ...], atg: ATG, sequences: tuple = ()) -> Obj
         for k, e in sorted(atg.edges.items())
     )
     aspects = tuple((a, int(atg.nodes[a].visits)) for a in sorted(atg.nodes))
+    replayed = replayed or []
+    sequences = tuple(r.sequence for r in replayed)
     ring, note = _ring(atg, edges, [a for a, _ in aspects], sequences)
-    return ObjectModel(runs, aspects, edges, ring, note)
+    return ObjectModel(runs, aspects, edges, ring, note, _grasp_samples(ring, replayed))
 
 
 def _ring(
@@ -256,15 +324,14 @@ def _pooled(replayed: list[_Replayed]) -> ObjectModel:
     twice = sorted({i for i in ids if ids.count(i) > 1})
     if twice:
         raise LibraryError(f"run {twice[0]!r} given twice for object {runs[0].object!r}")
-    sequences = tuple(r.sequence for r in replayed)
     if len(replayed) == 1:
-        return _model(runs, replayed[0].atg, sequences)
+        return _model(runs, replayed[0].atg, replayed)
     if len({_settings(r) for r in replayed}) != 1:
         raise LibraryError(
             f"runs of {runs[0].object!r} differ in their ATG settings (action boxes or prior "
             f"width) and cannot be pooled: {', '.join(ids)}"
         )
-    return _model(runs, _pool(replayed), sequences)
+    return _model(runs, _pool(replayed), replayed)
 
 
 def model_json(model: ObjectModel) -> str:
@@ -307,6 +374,7 @@ def write_model(out: Path, model: ObjectModel) -> list[Path]:
         "code_version": model.runs[0].code_version,
         "ring": None if model.ring is None else model.ring.to_dict(),
         "note": model.ring_note,
+        "grasps": [g.to_dict() for g in model.grasps],
     }
     write_bytes_atomic(folder / "ring.json", (json.dumps(ring, indent=2) + "\n").encode())
     return [*written, folder / "model.json", folder / "ring.json"]
@@ -347,15 +415,18 @@ def load_model(folder: Path) -> ObjectModel:
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise LibraryError(f"{path}: not a usable model ({exc})") from exc
     ring, note = None, "no ring.json (a library built before rings)"
+    grasps: tuple[GraspSample, ...] = ()
     ring_path = Path(folder) / "ring.json"
     if ring_path.exists():
         try:
             data = json.loads(ring_path.read_text())
             ring = None if data["ring"] is None else Ring.from_dict(data["ring"])
             note = str(data.get("note", ""))
+            # A library built before grasps had bearings has none: the planner's aspect model.
+            grasps = tuple(GraspSample.from_dict(g) for g in data.get("grasps", ()))
         except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
             raise LibraryError(f"{ring_path}: not a usable ring ({exc})") from exc
-    return ObjectModel(runs, aspects, edges, ring, note)
+    return ObjectModel(runs, aspects, edges, ring, note, grasps)
 
 
 def load_library(root: Path, objects: list[str] | None = None) -> dict[str, ObjectModel]:

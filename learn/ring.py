@@ -350,3 +350,41 @@ def fit_ring_sequence(
         init.experiences,
         -float(res.fun) / n_obs,
     )
+
+
+def smooth_bearings(
+    ring: Ring, seq: Sequence_, cells: int = DEFAULT_CELLS, eps: float = FIT_EPS
+) -> list[tuple[float, float]]:
+    """The bearing before each action of one run given the whole run (forward-backward under
+    fit_ring_sequence's model): per action, the circular mean and the circular std (rad) of the
+    smoothed posterior. What a GRASP's outcome is tied to where the robot stood."""
+    ((obs, kf),) = _prepare([seq], ring.labels, cells)
+    r = _membership(np.asarray(ring.starts), ring.softness, grid(cells))
+    lik = (1 - eps) * r + eps / (r.shape[1] + 1)
+    ones = np.ones(cells)
+
+    def evidence(t: int) -> np.ndarray:
+        return ones if obs[t] < 0 else lik[:, obs[t]]
+
+    fwd = np.empty((len(obs), cells))
+    f = np.full(cells, 1.0 / cells)
+    for t in range(len(obs)):
+        if t:
+            f = np.fft.irfft(np.fft.rfft(f) * kf[t - 1], n=cells)
+            f = (1 - SEQ_RESET) * np.clip(f, 0.0, None) + SEQ_RESET / cells
+        f = f * evidence(t)
+        f /= f.sum()
+        fwd[t] = f
+    b = np.ones(cells)
+    out = [(0.0, 0.0)] * (len(obs) - 1)
+    for t in range(len(obs) - 1, 0, -1):
+        # The transpose of the step: the kernel's correlation, and the reset's uniform share.
+        m = b * evidence(t)
+        b = np.fft.irfft(np.fft.rfft(m) * np.conj(kf[t - 1]), n=cells)
+        b = (1 - SEQ_RESET) * np.clip(b, 0.0, None) + SEQ_RESET * m.mean()
+        b /= b.max()
+        post = fwd[t - 1] * b
+        z = complex(np.exp(1j * grid(cells)) @ (post / post.sum()))
+        spread = math.sqrt(-2.0 * math.log(min(max(abs(z), 1e-12), 1.0)))
+        out[t - 1] = (float(np.mod(np.angle(z), 2 * math.pi)), spread)
+    return out

@@ -208,6 +208,7 @@ def test_ring_round_trips_through_json_and_old_libraries_load_without(tmp_path) 
     assert load_model(folder).ring is None  # a library built before rings
     (folder / "ring.json").write_text(json.dumps({"ring": BOX.to_dict(), "note": "fitted"}))
     assert load_model(folder).ring == BOX
+    assert load_model(folder).grasps == ()  # a library built before grasps had bearings
 
 
 def _library(rings: dict[str, Ring], grasp: dict[str, list[ModelEdge]] | None = None):

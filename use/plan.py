@@ -30,9 +30,12 @@ from atglab.version import code_version
 from atglab.views import DEFAULT_DB, add_folder_views
 from collect.config import WorldConfig
 from learn.library import DEFAULT_LIBRARY, load_library
+from learn.ring import Ring
+from use.bearing_plan import BearingPlanner, view_reachable
 from use.belief import Library
 from use.episode import IdentifyConfig, candidates
 from use.goals import GOAL_HELP, GoalError, parse_goal
+from use.grasp_bearing import BearingGrasp, BearingRings
 from use.plan_episode import PlanConfig, PlanResult, episode_seeds, run_episode
 from use.planner import Planner, edge_means, with_release
 from use.ring_belief import RingLibrary
@@ -151,13 +154,29 @@ def build_planner(
     )
     cands = candidates(grid, box.grasp_low, box.grasp_high)
     cands += [c for c in edge_means(model.edges, cfg.actions) if c not in cands]
-    planner = Planner(lib, goal, with_release(cands), cfg.budget)
+    rings = RingLibrary(lib, (model.ring,))
+    aspects = [a for a, _ in model.aspects]
+    planner: Planner
+    if bearing_grasps(cfg, model.ring, model.grasps) and not view_reachable(goal, aspects):
+        assert model.ring is not None
+        grasp = BearingGrasp(lib, model.ring, model.grasps, rings.cells)
+        # The filter reads a GRASP's outcome given the bearing too.
+        rings = BearingRings(lib, (model.ring,), grasp=grasp)
+        planner = BearingPlanner(lib, goal, with_release(cands), cfg.budget, rings, grasp)
+    else:
+        planner = Planner(lib, goal, with_release(cands), cfg.budget)
     if not planner.reachable:
         raise GoalError(
             f"goal {goal_text!r}: no aspect of {obj}'s learned model satisfies it "
             "(unreachable under the model)"
         )
-    return planner, RingLibrary(lib, (model.ring,))
+    return planner, rings
+
+
+def bearing_grasps(cfg: PlanConfig, ring: Ring | None, grasps: tuple) -> bool:
+    """Whether GRASP goals plan over the bearing: asked for, and the model has a ring and
+    GRASPs with bearings on it (a library built before they were kept has none)."""
+    return cfg.grasp_model == "bearing" and ring is not None and bool(grasps)
 
 
 def other_models(models: Path, obj: str, goal_text: str, cfg: PlanConfig) -> list[Model]:

@@ -26,12 +26,14 @@ from collect.config import WorldConfig
 from collect.settings import action_set, action_set_text
 from collect.world import World
 from use import ring_belief
+from use.bearing_plan import BearingPlanner
 from use.belief import observed, outcomes
 from use.planner import Planner
 from use.ring_belief import RingLibrary
 from use.surprise import DISTURB_HELP, TRIGGERS, Model, Tracker, disturb, parse_disturbance
 
 PLANNERS = ("value", "random")  # random: the baseline
+GRASP_MODELS = ("aspect", "bearing")
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,12 @@ class PlanConfig:
         choices=TRIGGERS,
         metavar="{" + "|".join(TRIGGERS) + "}",
     )
+    grasp_model: str = option(
+        "aspect",
+        "for a goal only a grasp reaches: GRASP's outcome per aspect, or given the bearing "
+        "too, planned over where to stand (use.bearing_plan)",
+        choices=GRASP_MODELS,
+    )
     # ORBIT thetas evenly over the turn and the GRASP grid over the box (use.episode.candidates),
     # besides every learned edge's mean.
     orbit_candidates: int = 72
@@ -71,6 +79,10 @@ class PlanConfig:
         if self.surprise not in TRIGGERS:
             raise ValueError(
                 f"surprise must be one of {', '.join(TRIGGERS)}, got {self.surprise!r}"
+            )
+        if self.grasp_model not in GRASP_MODELS:
+            raise ValueError(
+                f"grasp_model must be one of {', '.join(GRASP_MODELS)}, got {self.grasp_model!r}"
             )
         parse_disturbance(self.disturb)
 
@@ -114,8 +126,11 @@ class _Run:
                 return "ORBIT", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
             rho = self.rng.uniform(self.box.grasp_low, self.box.grasp_high)
             return "GRASP", tuple(float(v) for v in rho), None, None
-        # The first step's outcome odds from the bearing filter, the rest over aspects.
         f, rings = self.tracker.belief.filters[0], self.tracker.model.rings
+        if isinstance(self.planner, BearingPlanner) and not grasping and f.size == rings.cells:
+            d = self.planner.decide_bearing(f, remaining, self.tried)
+            return d.action, d.rho, d.index, d.success
+        # The first step's outcome odds from the bearing filter, the rest over aspects.
         nxt = np.stack(
             [ring_belief.predict(rings, f, 0, a, r, self.bcfg)[1] for a, r in self.planner.cands]
         )

@@ -30,7 +30,7 @@ from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.version import code_version
 from collect.settings import action_set
 from learn.forward import ModelEdge
-from learn.library import ObjectModel, Provenance, write_model
+from learn.library import GraspSample, ObjectModel, Provenance, write_model
 from learn.ring import Ring
 
 DEFAULT_OUT = Path("data/models-truth")
@@ -88,6 +88,7 @@ def truth_model(truth_dir: Path) -> ObjectModel:
     for a in {*truth.aspects, *(e.aspect_from for e in edges)}:
         visits.setdefault(a, 0)
     ring, note = map_ring(cells, float(summary["step_deg"]))
+    grasps = truth_grasps(Path(truth_dir), ring, lines)
     version = code_version()
     provenance = Provenance(
         run_id=f"truth-{Path(truth_dir).name}",
@@ -100,7 +101,29 @@ def truth_model(truth_dir: Path) -> ObjectModel:
         run_code_version=version,
         code_version=version,
     )
-    return ObjectModel((provenance,), tuple(sorted(visits.items())), edges, ring, note)
+    model = ObjectModel((provenance,), tuple(sorted(visits.items())), edges, ring, note, grasps)
+    return model
+
+
+def truth_grasps(truth_dir: Path, ring: Ring | None, map_lines: list[str]) -> tuple:
+    """The grasp grid's grasps (grasp_grid.jsonl) with their start bearings on the map's ring
+    (map_ring's origin is the first cell of its first arc; bearings are known: std 0)."""
+    path = truth_dir / "grasp_grid.jsonl"
+    if ring is None or not path.exists():
+        return ()
+    aspects = [line.split(",", 1)[1] for line in map_lines]
+    phis = [math.radians(float(line.split(",", 1)[0])) for line in map_lines]
+    first = next(i for i in range(len(aspects)) if aspects[i] != aspects[i - 1])
+    out = []
+    for line in path.read_text().splitlines():
+        row = json.loads(line)
+        bearing = (math.radians(row["phi_deg"]) - phis[first]) % (2 * math.pi)
+        out.append(
+            GraspSample(
+                row["aspect_from"], tuple(row["rho"]), row["aspect_to"], float(bearing), 0.0
+            )
+        )
+    return tuple(out)
 
 
 def add_command(subparsers) -> None:
