@@ -61,7 +61,7 @@ class PlanConfig:
         metavar="{" + "|".join(TRIGGERS) + "}",
     )
     grasp_model: str = option(
-        "aspect",
+        "bearing",
         "for a goal only a grasp reaches: GRASP's outcome per aspect, or given the bearing "
         "too, planned over where to stand (use.bearing_plan)",
         choices=GRASP_MODELS,

@@ -101,8 +101,7 @@ def truth_model(truth_dir: Path) -> ObjectModel:
         run_code_version=version,
         code_version=version,
     )
-    model = ObjectModel((provenance,), tuple(sorted(visits.items())), edges, ring, note, grasps)
-    return model
+    return ObjectModel((provenance,), tuple(sorted(visits.items())), edges, ring, note, grasps)
 
 
 def truth_grasps(truth_dir: Path, ring: Ring | None, map_lines: list[str]) -> tuple:
