@@ -17,7 +17,7 @@ robot the value above would draw the failed GRASP's outcome afresh.
 The choice from the bearing filter b(j) is the candidate maximising sum_j b(j) Q_k(j, c) (the
 bearing taken as known after this action), with the aspect planner's tie-break: among
 candidates within `tolerance` of the best, the larger discounted value, the same backup with
-every action's value times `discount` (docs/planning.md, *The bearing GRASP model*).
+every action's value times `discount` (docs/planning.md, *GRASP given the bearing*).
 """
 
 from __future__ import annotations
