@@ -31,6 +31,7 @@ class Stream(enum.IntEnum):
     IMAGE_NOISE = 14  # the head camera's pixel and depth noise, one sub-stream per (frame, camera)
     PLAN = 15  # planning: episode placements and the random baseline's actions
     DISTURB = 16  # planning: the direction of a nudge and the sense of its turn
+    LIFT_TRUTH = 17  # the lift ground truth's validation chains (view, rho, psi)
 
 
 def _check_seed(seed: int) -> int:

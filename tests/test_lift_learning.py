@@ -1,17 +1,21 @@
 """The learner explores with LIFT and PLACE: the availability rules, a short real collect whose
 experiences hold LIFT and PLACE rows (PLACE only after a lift, rho shapes () and (psi,)), the
-held-and-lifted aspect, and `analyze score` refusing a run it has no ground truth for."""
+held-and-lifted aspect, and `analyze score` on such a run against a lift truth (completeness
+over the transitions of mass >= 1 %, the ORBIT error per resting face)."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from analyze.__main__ import main as analyze_main
-from atglab.parts import read_table
+from analyze.truth.tables import GT_EDGES, GT_MASS, GT_NODES
+from atglab.parts import read_table, write_part
 from collect.__main__ import main as collect_main
 from learn import Learner, LearnerConfig
 from learn._actions import LIFTED_TAG, action_spaces, available_actions, check_action_set
@@ -110,8 +114,64 @@ def test_collect_logs_lift_and_place_rows_with_their_rho(run: Path) -> None:
             assert "grasp" not in r["aspect_after"]  # set down and let go
 
 
-def test_score_refuses_a_lift_run_in_one_line(run: Path, capsys) -> None:
-    assert analyze_main(["score", str(run), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1
-    assert err.startswith("analyze score: error:") and "no ground truth exists for LIFT" in err
+def _lift_truth(run: Path, out: Path) -> None:
+    """A hand-made lift truth: the run's own transitions, ORBIT at theta 0 on one face, half of
+    them of mass 0.5 and the rest of mass 0.001."""
+    rows = read_table(run, "experiences").to_pylist()
+    keys = sorted({(r["aspect_before"], r["action"], r["aspect_after"]) for r in rows})
+    edges = [
+        {"aspect_from": s, "action": a, "aspect_to": s2, "n": 1, "mu": [0.0], "sigma": [0.0]}
+        for s, a, s2 in keys
+    ]
+    mass = [
+        {
+            "face": "+z",
+            "aspect_from": s,
+            "action": a,
+            "aspect_to": s2,
+            "mass": 0.5 - 0.499 * (i % 2),
+        }
+        for i, (s, a, s2) in enumerate(keys)
+    ]
+    aspects = sorted({k[0] for k in keys} | {k[2] for k in keys})
+    nodes = [
+        {"aspect": a, "kind": "visual", "width_deg": None, "centre_deg": None} for a in aspects
+    ]
+    meta = {"actions": "orbit,grasp,lift,place"}
+    for name, table, schema in (("gt_nodes", nodes, GT_NODES), ("gt_edges", edges, GT_EDGES)):
+        write_part(out, name, 0, pa.Table.from_pylist(table, schema=schema), meta, schema=schema)
+    write_part(out, "gt_mass", 0, pa.Table.from_pylist(mass, schema=GT_MASS), meta, schema=GT_MASS)
+    summary = {"seed": 0, "step_deg": 2.0, "actions": ["ORBIT", "GRASP", "LIFT", "PLACE"]}
+    (out / "summary.json").write_text(json.dumps(summary))
+
+
+def test_score_a_lift_run_against_the_lift_truth(run: Path, tmp_path: Path, capsys) -> None:
+    _lift_truth(run, tmp_path / "truth")
+    csv_path = tmp_path / "score.csv"
+    assert (
+        analyze_main(
+            [
+                "score",
+                str(run),
+                "--truth",
+                str(tmp_path / "truth"),
+                "--quiet",
+                "--csv",
+                str(csv_path),
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    made = len(
+        {
+            (r["aspect_before"], r["action"], r["aspect_after"])
+            for r in read_table(run, "experiences").to_pylist()
+        }
+    )
+    heavy = (made + 1) // 2
+    assert f"Transitions of mass >= 1 % found ({heavy} in the truth)" in out
+    assert f"| {STEPS} | {heavy} of {heavy} |" in out
+    assert "| +z |" in out  # the ORBIT error of the one face
+    last = csv_path.read_text().splitlines()[-1].split(",")
+    assert last[-2:] == [str(heavy), str(heavy)]

@@ -31,7 +31,7 @@ from analyze.scores.score import (
     markdown,
     score_run,
 )
-from analyze.truth.ground_truth import TRUTH_ACTIONS
+from analyze.truth.ground_truth import UPRIGHT_ACTIONS
 from atglab.parts import TableError, read_table, write_bytes_atomic
 from collect._atg_view import mean_text
 from learn import replay, validate
@@ -206,9 +206,10 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    # A run with LIFT and PLACE is scored against the truth of its ORBIT and GRASP part (none
-    # exists for the rest): its LIFT and PLACE edges show as not in the truth.
-    part = tuple(a for a in read_run_info(args.run_dir).actions if a in TRUTH_ACTIONS)
+    # The page shows the upright truth: a run with LIFT and PLACE is scored against the truth
+    # of its ORBIT and GRASP part, its LIFT and PLACE edges not in it (analyze score scores it
+    # against the lift truth).
+    part = tuple(a for a in read_run_info(args.run_dir).actions if a in UPRIGHT_ACTIONS)
     score = score_run(
         args.run_dir, args.truth, args.truth_root, args.every, not args.quiet, part or None
     )

@@ -100,6 +100,8 @@ class RunTrace:
     forward: Mapping[str, np.ndarray] = field(default_factory=dict)
     # Ground-truth edges of every action type discovered after action i (None: not asked).
     all_truth_found: np.ndarray | None = None
+    # The learned ORBIT edges' mean theta after the last action.
+    final_orbit_means: Mapping[tuple[str, str], float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.reward)
@@ -261,6 +263,7 @@ def error_trace(
         ),
         forward=scores,
         all_truth_found=all_found,
+        final_orbit_means=dict(model.atg.orbit_means()),
     )
 
 

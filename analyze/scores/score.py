@@ -27,6 +27,7 @@ from analyze.scores.error_trace import (
     read_run_info,
     trace_run,
 )
+from analyze.scores.lift_score import LiftScore, lift_score, markdown_lines
 from analyze.trials.selection import check_truth
 from analyze.truth.cache import cached_truth
 from analyze.truth.ground_truth import (
@@ -36,6 +37,7 @@ from analyze.truth.ground_truth import (
     check_buildable,
     read_truth,
 )
+from analyze.truth.lift_truth import read_masses
 from atglab.argtypes import positive_int
 from atglab.errors import AtgError
 from atglab.objects import DEFAULT_OBJECT
@@ -76,10 +78,14 @@ class RunScore:
     missing: tuple[EdgeKey, ...]  # true transitions never made
     unknown: tuple[EdgeKey, ...]  # made but not in the truth (a perception slip, a rare outcome)
     trace: RunTrace | None = field(default=None, repr=False, compare=False)
+    lift: LiftScore | None = None  # against the lift truth only
 
     def to_dict(self) -> dict:
         out = asdict(self)
         out.pop("trace")
+        out.pop("lift")
+        if self.lift is not None:
+            out["lift"] = self.lift.to_dict()
         for key in ("missing", "unknown"):
             out[key] = [list(e) for e in out[key]]
         out["actions"] = list(self.actions)
@@ -171,6 +177,15 @@ def score_run(
         for k in points
     )
     made = made_edges(run_dir)
+    lift = None
+    if "LIFT" in found.actions:
+        try:
+            masses = read_masses(folder)
+        except TruthError as exc:
+            raise ScoreError(" ".join(str(exc).split())) from exc
+        lift = lift_score(
+            masses, made_in_order(run_dir), points, found.orbit, trace.final_orbit_means
+        )
     return RunScore(
         run_id=info.run_id,
         run_dir=str(run_dir),
@@ -188,18 +203,24 @@ def score_run(
         missing=tuple(e for e in true_edges if e not in made),
         unknown=tuple(sorted(set(made) - set(true_edges))),
         trace=trace,
+        lift=lift,
     )
 
 
-def made_edges(run_dir: Path) -> dict[EdgeKey, int]:
-    """(s, a, s') -> how often the run made that transition, in order of first appearance."""
+def made_in_order(run_dir: Path) -> list[EdgeKey]:
+    """The run's transitions (s, a, s'), one per action, in order."""
     try:
         table = read_table(run_dir, "experiences")
     except PartError as exc:
         raise TraceError(" ".join(str(exc).split())) from exc
-    counts: dict[EdgeKey, int] = {}
     columns = [table.column(c).to_pylist() for c in ("aspect_before", "action", "aspect_after")]
-    for key in zip(*columns, strict=True):
+    return list(zip(*columns, strict=True))
+
+
+def made_edges(run_dir: Path) -> dict[EdgeKey, int]:
+    """(s, a, s') -> how often the run made that transition, in order of first appearance."""
+    counts: dict[EdgeKey, int] = {}
+    for key in made_in_order(run_dir):
         counts[key] = counts.get(key, 0) + 1
     return counts
 
@@ -228,6 +249,8 @@ def markdown(score: RunScore) -> str:
             f"| {c.actions} | {c.model_error:.3f} | {c.orbit_found} of {score.truth_orbit_edges} "
             f"| {c.found} of {score.truth_edges} | {c.learned} |"
         )
+    if score.lift is not None:
+        lines += markdown_lines(score.lift, [c.actions for c in score.checkpoints])
     lines += ["", f"Missing transitions ({len(score.missing)} of {score.truth_edges}):"]
     lines += [f"- {edge_name(e)}" for e in score.missing] or ["- none"]
     if score.unknown:
@@ -252,16 +275,24 @@ CSV_FIELDS = (
 )
 
 
+LIFT_CSV_FIELDS = ("found_mass_min", "truth_edges_mass_min")  # mass >= 1 %, lift truth only
+
+
 def csv_text(scores: Sequence[RunScore]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(CSV_FIELDS)
+    lift = any(s.lift is not None for s in scores)  # the columns of the lift truth's score
+    writer.writerow(CSV_FIELDS + (LIFT_CSV_FIELDS if lift else ()))
     for s in scores:
-        for c in s.checkpoints:
+        for i, c in enumerate(s.checkpoints):
+            extra: list[object] = []
+            if lift:
+                extra = ["", ""] if s.lift is None else [s.lift.heavy_found[i], s.lift.heavy_edges]
             writer.writerow(
                 [s.run_id, s.policy, s.seed, s.object, ",".join(a.lower() for a in s.actions)]
                 + [c.actions, f"{c.model_error:.6f}", c.orbit_found, s.truth_orbit_edges]
                 + [c.found, s.truth_edges, c.learned]
+                + extra
             )
     return out.getvalue()
 

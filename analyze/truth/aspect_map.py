@@ -12,6 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from analyze.truth.observer import Observer
+from analyze.truth.resting import RESTING_FACES, UPRIGHT
 from atglab.angles import circular_difference, circular_mean, wrap_scalar
 from atglab.objects import DEFAULT_OBJECT
 from atglab.seeding import Stream, make_rng
@@ -57,19 +58,23 @@ def regions(amap: AspectMap) -> dict[str, tuple[float, float]]:
     return out
 
 
-def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OBJECT) -> AspectMap:
-    """Orbit a full turn in small steps, then put each grid angle's nearest view on the grid.
+def aspect_map(
+    seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OBJECT, face: str = UPRIGHT
+) -> AspectMap:
+    """Orbit a full turn in small steps, then put each grid angle's nearest view on the grid
+    (the object resting on `face`, analyze.truth.resting).
 
     The views land a little off the commanded angles (the orbit converges within a tolerance and
     circles the perceived centre), so they are matched to the grid by their measured angle.
     """
-    observer = Observer(seed, obj)
+    observer = Observer(seed, obj, face=face)
     observer.act("ORBIT", (0.0,))  # onto the circle, facing the cube
     phis, aspects = [], []
     start = observer.phi()
     travelled = 0.0
     # Counted in whole degrees of the turn (the orbits move a little more or less than asked).
-    bar = tqdm(total=360, desc="aspect map", disable=not progress, unit="deg")
+    desc = "aspect map" if face == UPRIGHT else f"aspect map {face} up"
+    bar = tqdm(total=360, desc=desc, disable=not progress, unit="deg")
     while travelled < 2 * math.pi + math.radians(step_deg):
         phi = observer.phi()
         phis.append(phi)
@@ -87,11 +92,18 @@ def aspect_map(seed: int, step_deg: float, progress: bool, obj: str = DEFAULT_OB
 
 
 def validate_orbits(
-    amap: AspectMap, seed: int, samples: int, progress: bool, obj: str = DEFAULT_OBJECT
+    amap: AspectMap,
+    seed: int,
+    samples: int,
+    progress: bool,
+    obj: str = DEFAULT_OBJECT,
+    face: str = UPRIGHT,
 ) -> float:
-    """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts."""
-    observer = Observer(seed, obj)
-    rng = make_rng(seed, Stream.GROUND_TRUTH)
+    """Execute seeded (start, theta) pairs for real; the fraction whose outcome the map predicts.
+    Each resting face draws its own pairs (the upright face the stream itself)."""
+    observer = Observer(seed, obj, face=face)
+    k = RESTING_FACES.index(face)
+    rng = make_rng(seed, Stream.GROUND_TRUTH, *((k,) if k else ()))
     observer.execute("ORBIT", (0.0,))
     agree = 0
     for _ in tqdm(range(samples), desc="validate", disable=not progress, unit="orbit"):

@@ -3,7 +3,8 @@
 ORBIT: the robot (noise off) circles the cube in small steps through the collector's perception,
 and every (start, theta) outcome follows from that aspect map. GRASP: a grid of rho executed from
 start poses over each aspect, then RELEASE. The map and grid are analyze/truth/aspect_map.py and
-grasp_grid.py; this module builds the truth from them, writes it and reads it back.
+grasp_grid.py; this module builds the truth from them, writes it and reads it back. With LIFT
+and PLACE the truth covers every resting face (analyze/truth/lift_truth.py).
 """
 
 from __future__ import annotations
@@ -18,26 +19,17 @@ import pyarrow as pa
 
 from analyze.truth.aspect_map import AspectMap, aspect_map, orbit_truth, regions, validate_orbits
 from analyze.truth.grasp_grid import grasp_truth
+from analyze.truth.lift_truth import LiftDesign, build_lift
 from analyze.truth.refinement import NO_REFINEMENT, Refinement
 from analyze.truth.regions_plot import plot_regions
+from analyze.truth.tables import GT_EDGES, GT_NODES, TruthError
 from atglab.cli import add_options, from_args, option
 from atglab.errors import AtgError, one_line
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic, write_part
-from atglab.schemas import EDGE_FIELDS
 from collect.settings import parse_actions
 
 DEFAULT_DIR = Path("data/ground_truth")
-
-GT_NODES = pa.schema(
-    [
-        ("aspect", pa.string()),
-        ("kind", pa.string()),
-        ("width_deg", pa.float64()),
-        ("centre_deg", pa.float64()),
-    ]
-)
-GT_EDGES = pa.schema(EDGE_FIELDS)
 
 
 def truth_dir(obj: str = DEFAULT_OBJECT, root: Path = DEFAULT_DIR) -> Path:
@@ -45,20 +37,17 @@ def truth_dir(obj: str = DEFAULT_OBJECT, root: Path = DEFAULT_DIR) -> Path:
     return Path(root) if obj == DEFAULT_OBJECT else Path(root) / obj
 
 
-class TruthError(AtgError, ValueError):
-    """Ground truth is missing, incomplete, or was built for another action set."""
-
-
-TRUTH_ACTIONS = ("ORBIT", "GRASP")  # the action sets a truth is built for (RELEASE implied)
+TRUTH_ACTIONS = ("ORBIT", "GRASP", "LIFT", "PLACE")  # what a truth covers (RELEASE implied)
+UPRIGHT_ACTIONS = ("ORBIT", "GRASP")  # the truth of the object upright only
 
 
 def check_buildable(actions: tuple[str, ...]) -> None:
-    """A TruthError for an action set the truth does not cover (LIFT and PLACE: no truth yet)."""
+    """A TruthError for an action set the truth does not cover."""
     beyond = [a for a in actions if a not in TRUTH_ACTIONS]
     if beyond:
         raise TruthError(
-            f"no ground truth exists for {', '.join(beyond)}: the truth covers ORBIT, GRASP "
-            "and RELEASE only"
+            f"no ground truth exists for {', '.join(beyond)}: the truth covers ORBIT, GRASP, "
+            "RELEASE, LIFT and PLACE"
         )
 
 
@@ -146,8 +135,14 @@ def build(
     progress: bool,
     obj: str = DEFAULT_OBJECT,
     refine: Refinement = NO_REFINEMENT,
+    lift: LiftDesign | None = None,
 ) -> dict:
+    """Build the truth of `actions` into `out` and return its summary; with LIFT, every resting
+    face's (analyze.truth.lift_truth, with `lift`'s design, the defaults' if None)."""
     check_buildable(actions)
+    if "LIFT" in actions:
+        design = lift or lift_design(BuildDefaults(), grasp_grid)
+        return build_lift(out, seed, step_deg, validate, design, progress, obj)
     amap = aspect_map(seed, step_deg, progress, obj)
     orbit_rows = [
         {
@@ -192,7 +187,9 @@ class BuildDefaults:
     """What `python -m analyze ground-truth` builds: its flags, and their defaults."""
 
     actions: str = option(
-        "orbit,grasp", "the action sets the truth covers", metavar="{orbit|orbit,grasp}"
+        "orbit,grasp",
+        "the action sets the truth covers",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
     )
     seed: int = option(0, "world seed (cube placement)")
     step_deg: float = option(2.0, "angular step of the aspect map in degrees")
@@ -212,6 +209,20 @@ class BuildDefaults:
     grasp_refine_rho: str = option(
         "0.0125,0.0125,0.01", "... and rho down to these steps x,y,z in m", flag="--refine-rho"
     )
+    lift_starts: int = option(
+        1,
+        "with LIFT: chain start poses per aspect region on each resting face (GRASP, then "
+        "RELEASE, LIFT and PLACE over the psi grid)",
+    )
+    psi_points: int = option(6, "with LIFT: PLACE psi grid points over the arms' reach")
+    validate_chains: int = option(
+        30, "with LIFT: fresh GRASP-LIFT-PLACE chains per resting face executed to check the truth"
+    )
+
+
+def lift_design(d: BuildDefaults, grid: tuple[int, int, int]) -> LiftDesign:
+    """The lift truth's design from the flags."""
+    return LiftDesign(grid, d.lift_starts, d.psi_points, d.validate_chains)
 
 
 def add_command(subparsers) -> None:
@@ -250,6 +261,10 @@ def _run(args) -> int:
             raise ValueError(f"--refine-rho needs three steps > 0 in m, got {d.grasp_refine_rho!r}")
         if not (d.grasp_refine_deg == 0 or 0.1 <= d.grasp_refine_deg <= 30):
             raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {d.grasp_refine_deg}")
+        if d.lift_starts < 1 or d.psi_points < 2 or d.validate_chains < 0:
+            raise ValueError(
+                "--lift-starts must be >= 1, --psi-points >= 2, --validate-chains >= 0"
+            )
     except ValueError as exc:
         raise AtgError(one_line(exc)) from None
     get_object(args.object)  # a CatalogueError is an AtgError: one line, exit 2
@@ -265,6 +280,7 @@ def _run(args) -> int:
         not args.quiet,
         args.object,
         Refinement(d.grasp_refine_deg, (refine_rho[0], refine_rho[1], refine_rho[2])),
+        lift_design(d, (grid[0], grid[1], grid[2])),
     )
     print(json.dumps(summary, indent=2))
     return 0

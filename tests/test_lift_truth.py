@@ -1,0 +1,113 @@
+"""The lift ground truth: the resting faces, the psi grid's masses, the masses of the chains'
+transitions, the lift part of a score, and (slow) a reduced real build on two faces."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from analyze.scores.lift_score import first_found, lift_score
+from analyze.truth.ground_truth import read_truth
+from analyze.truth.lift_edges import chain_samples, merge_edges
+from analyze.truth.lift_truth import LiftDesign, Masses, build_lift, read_masses
+from analyze.truth.resting import RESTING_FACES, PsiPoint, face_up_quat, psi_grid
+from atglab.objects import FACES
+from collect.config import LiftConfig
+
+
+@pytest.mark.parametrize("face", RESTING_FACES)
+def test_face_up_quat_turns_that_face_up_and_keeps_the_yaw(face: str) -> None:
+    matrix = np.empty(9)
+    mujoco.mju_quat2Mat(matrix, face_up_quat(face, 0.7))
+    up = matrix.reshape(3, 3) @ np.array(FACES[face])
+    assert up == pytest.approx([0.0, 0.0, 1.0], abs=1e-9)
+
+
+def test_psi_grid_spans_the_reach_and_its_ends_carry_the_clipped_psi() -> None:
+    lift = LiftConfig()
+    grid = psi_grid(6, lift)
+    assert [p.psi for p in grid] == pytest.approx(np.linspace(lift.turn_min, lift.turn_max, 6))
+    assert sum(p.mass for p in grid) == pytest.approx(1.0)
+    step = (lift.turn_max - lift.turn_min) / 5
+    assert grid[0].mass == pytest.approx((lift.turn_min + step / 2 + math.pi) / (2 * math.pi))
+    assert grid[-1].mass == pytest.approx((math.pi - lift.turn_max + step / 2) / (2 * math.pi))
+    assert grid[2].mass == pytest.approx(step / (2 * math.pi))
+
+
+def _row(view: str, weight: float, held: bool, places: list[str]) -> dict:
+    grasp = f"{view} | grasp" if held else view
+    return {
+        "face": "+z",
+        "phi_deg": 0.0,
+        "weight": weight,
+        "aspect_from": view,
+        "rho": [0.0, 0.0, 0.0],
+        "aspect_to": grasp,
+        "aspect_released": view if held else "",
+        "aspect_lifted": f"{view} | grasp lifted" if places else (view if held else ""),
+        "lifted": bool(places),
+        "places": [
+            {"psi": psi, "aspect": a, "face": "+z"} for psi, a in zip((-1, 1), places, strict=False)
+        ],
+    }
+
+
+def test_chain_masses_are_probabilities_per_action() -> None:
+    psis = [PsiPoint(-1, 0.25), PsiPoint(1, 0.75)]
+    rows = [
+        _row("A", 0.5, held=True, places=["B", "A"]),
+        _row("A", 0.25, held=False, places=[]),
+        _row("C", 0.25, held=True, places=[]),  # held, but the lift did not
+    ]
+    samples, mass, grasped, lifted = chain_samples(rows, psis)
+    for action in ("GRASP", "RELEASE", "LIFT", "PLACE"):
+        assert sum(m for k, m in mass.items() if k[1] == action) == pytest.approx(1.0)
+    assert mass[("A", "GRASP", "A | grasp")] == pytest.approx(0.5)
+    assert mass[("A | grasp", "LIFT", "A | grasp lifted")] == pytest.approx(2 / 3)
+    assert mass[("A | grasp lifted", "PLACE", "B")] == pytest.approx(0.25)
+    assert grasped == {"A | grasp", "C | grasp"} and lifted == {"A | grasp lifted"}
+    place = {(r["aspect_from"], r["aspect_to"]): r for r in merge_edges([samples, samples])}
+    assert place[("A | grasp lifted", "B")]["n"] == 2  # pooled over the two faces
+    assert place[("A | grasp lifted", "B")]["mu"] == [-1.0]
+
+
+def test_lift_score_counts_heavy_transitions_and_orbit_error_per_face() -> None:
+    masses = Masses(
+        {("a", "ORBIT", "b"): 0.5, ("c", "ORBIT", "d"): 0.005, ("b", "GRASP", "b"): 0.02},
+        {("a", "b"): "+z", ("c", "d"): "+x"},
+    )
+    made = [("a", "ORBIT", "b"), ("x", "ORBIT", "y"), ("b", "GRASP", "b"), ("c", "ORBIT", "d")]
+    assert first_found(made, masses.heavy()) == [1, 1, 2, 2]
+    score = lift_score(masses, made, [2, 4], {("a", "b"): 1.0, ("c", "d"): -1.0}, {("a", "b"): 1.5})
+    assert score.heavy_edges == 2 and score.heavy_found == (1, 2) and not score.missing_heavy
+    assert score.face_orbit_error == pytest.approx({"+z": 0.5, "+x": math.pi})
+    assert score.face_orbit_edges == {"+z": 1, "+x": 1}
+
+
+@pytest.mark.slow
+def test_reduced_build_on_two_faces(tmp_path: Path) -> None:
+    design = LiftDesign((3, 1, 3), 1, 3, 4, ("+z", "+x"))
+    summary = build_lift(tmp_path, 0, 6.0, 10, design, progress=False)
+    truth = read_truth(tmp_path)
+    assert truth.actions == ("ORBIT", "GRASP", "LIFT", "PLACE")
+    masses = read_masses(tmp_path)
+    faces = set(masses.orbit_face.values())
+    assert faces == {"+z", "+x"} and summary["faces"] == ["+z", "+x"]
+    # With +x up tag 0 is on top: every view of that face shows it.
+    assert all("ARtag:0" in s for (s, _), f in masses.orbit_face.items() if f == "+x")
+    actions = {k[1] for k in masses.mass}
+    assert actions == {"ORBIT", "GRASP", "RELEASE", "LIFT", "PLACE"}
+    assert summary["edges"] == truth.edges.num_rows == len(masses.mass)
+    assert summary["edges_of_mass_min"] == len(masses.heavy())
+    chains = [
+        json.loads(line) for line in (tmp_path / "lift_chains.jsonl").read_text().splitlines()
+    ]
+    assert any(p["face"] != r["face"] for r in chains for p in r["places"])  # PLACE turns it
+    validation = summary["chain_validation"]
+    assert validation["executed"]["GRASP"] == 8
+    assert 0.0 <= validation["agreement"] <= 1.0
