@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from analyze.scores.lift_score import first_found, lift_score
+from analyze.truth.grasp_model import GraspRule
 from analyze.truth.ground_truth import read_truth
-from analyze.truth.lift_edges import chain_samples, merge_edges
+from analyze.truth.lift_edges import chain_samples, merge_edges, reweighted
 from analyze.truth.lift_truth import LiftDesign, Masses, build_lift, read_masses
 from analyze.truth.resting import RESTING_FACES, PsiPoint, face_up_quat, psi_grid
 from atglab.objects import FACES
@@ -74,6 +75,29 @@ def test_chain_masses_are_probabilities_per_action() -> None:
     place = {(r["aspect_from"], r["aspect_to"]): r for r in merge_edges([samples, samples])}
     assert place[("A | grasp lifted", "B")]["n"] == 2  # pooled over the two faces
     assert place[("A | grasp lifted", "B")]["mu"] == [-1.0]
+
+
+def test_a_views_hold_mass_comes_from_the_model_and_its_held_chains_share_it() -> None:
+    rows = [
+        _row("A", 0.3, held=True, places=[]),
+        _row("A", 0.3, held=False, places=[]),
+        _row("A", 0.3, held=False, places=[]),
+        _row("B", 0.1, held=False, places=[]),  # no hold to carry B's: its failures keep it all
+    ]
+    out = reweighted(rows, {"A": 0.1, "B": 0.5})
+    assert [r["weight"] for r in out] == pytest.approx([0.09, 0.405, 0.405, 0.1])
+
+
+def test_grasp_rule_finds_face_on_from_the_views_that_hold() -> None:
+    rows = [dict(_row("A", 1.0, held=True, places=[]), phi_deg=100.0)]
+    rows += [dict(_row("C", 1.0, held=False, places=[]), phi_deg=145.0) for _ in range(20)]
+    rows += [dict(_row("C", 1.0, held=True, places=[]), phi_deg=145.0)]  # rare: 1 of 21
+    rule = GraspRule.of(rows)
+    assert math.degrees(rule.face_on) == pytest.approx(10.0)  # 100 degrees, modulo 90
+    assert rule.predict("A", math.radians(105), np.array([0.0, 0.0, 0.0])) == "A | grasp"
+    assert rule.predict("A", math.radians(120), np.array([0.0, 0.0, 0.0])) == "A"
+    assert rule.predict("C", math.radians(145), np.array([0.0, 0.0, 0.0])) == "C | grasp"
+    assert rule.predict("C", math.radians(145), np.array([0.05, 0.0, 0.0])) == "C"
 
 
 def test_lift_score_counts_heavy_transitions_and_orbit_error_per_face() -> None:

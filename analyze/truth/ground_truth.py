@@ -216,7 +216,7 @@ class BuildDefaults:
     )
     psi_points: int = option(6, "with LIFT: PLACE psi grid points over the arms' reach")
     validate_chains: int = option(
-        30, "with LIFT: fresh GRASP-LIFT-PLACE chains per resting face executed to check the truth"
+        60, "with LIFT: fresh GRASP-LIFT-PLACE chains per resting face executed to check the truth"
     )
 
 

@@ -4,7 +4,9 @@ The mass of a transition (s, a, s') is its probability under the pose distributi
 resting face and action (docs/results.md, *Ground truth with LIFT and PLACE*): ORBIT from a
 uniform view with theta ~ U[-pi, pi); GRASP from a uniform view with rho uniform in the grasp
 box; RELEASE and LIFT from those grasps that held; PLACE from those lifts that held, psi ~
-U[-pi, pi]. Each face's masses of one action sum to 1.
+U[-pi, pi]. Each face's masses of one action sum to 1. How often a view's grasps hold comes from
+the view-angle model (analyze.truth.grasp_model.hold_probability): the chains' grid is too coarse
+for a hold window a few degrees wide; the view's held chains share its hold mass equally.
 """
 
 from __future__ import annotations
@@ -58,6 +60,26 @@ def orbit_edges(amap: AspectMap) -> tuple[list[dict], dict[Key, float]]:
     return rows, mass
 
 
+def reweighted(rows: list[dict], hold: dict[str, float]) -> list[dict]:
+    """The rows with each view's weight split by `hold` (view -> hold probability) between its
+    held and its failed chains; a view with only one kind keeps its weight on it."""
+    total: dict[str, float] = defaultdict(float)
+    count: dict[tuple[str, bool], int] = defaultdict(int)
+    for r in rows:
+        total[r["aspect_from"]] += r["weight"]
+        count[(r["aspect_from"], bool(r["aspect_released"]))] += 1
+    out = []
+    for r in rows:
+        view, held = r["aspect_from"], bool(r["aspect_released"])
+        if count[(view, not held)] == 0:
+            share = 1.0
+        else:
+            p = hold.get(view, 0.0)
+            share = p if held else 1.0 - p
+        out.append(dict(r, weight=total[view] * share / count[(view, held)]))
+    return out
+
+
 def chain_samples(
     rows: list[dict], psis: list[PsiPoint]
 ) -> tuple[dict[Key, list[np.ndarray]], dict[Key, float], set[str], set[str]]:
@@ -92,7 +114,9 @@ def chain_samples(
                 np.array([p["psi"]]),
                 w * share[p["psi"]],
             )
-    mass = {key: weights[key] / totals[key[1]] for key in sorted(samples)}
+    mass = {
+        key: weights[key] / totals[key[1]] if totals[key[1]] else 0.0 for key in sorted(samples)
+    }
     return dict(samples), mass, grasp_aspects, lifted_aspects
 
 

@@ -16,7 +16,8 @@ import pyarrow as pa
 
 from analyze.truth.aspect_map import AspectMap, aspect_map, regions, validate_orbits
 from analyze.truth.grasp_grid import rho_grid
-from analyze.truth.lift_edges import Key, chain_samples, merge_edges, orbit_edges
+from analyze.truth.grasp_model import GraspRule, hold_probability
+from analyze.truth.lift_edges import Key, chain_samples, merge_edges, orbit_edges, reweighted
 from analyze.truth.lift_grid import chain_rows
 from analyze.truth.lift_validate import validate_chains
 from analyze.truth.resting import RESTING_FACES, UPRIGHT, psi_grid
@@ -76,7 +77,8 @@ def build_lift(
             amap, seed, face, rho_grid(design.grid), design.starts, psis, progress, obj
         )
         faces.chains[face] = chains
-        samples, chain_mass, grasped, lifted = chain_samples(chains, psis)
+        hold = hold_probability(amap, GraspRule.of(chains))
+        samples, chain_mass, grasped, lifted = chain_samples(reweighted(chains, hold), psis)
         faces.samples.append(samples)
         faces.mass += [_mass_row(face, k, m) for k, m in chain_mass.items()]
         faces.grasp_aspects |= grasped
@@ -180,6 +182,7 @@ def _write(out: Path, faces: _Faces, edges: list[dict], info: dict) -> None:
         edges_per_action=per_action,
         edges_mass_min=MASS_MIN,
         edges_of_mass_min=len(heavy),
+        edges_of_mass_min_per_action={a: sum(1 for k in heavy if k[1] == a) for a in per_action},
     )
     write_bytes_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
 

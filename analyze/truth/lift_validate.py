@@ -2,11 +2,14 @@
 LIFT -> PLACE, each from a uniform view with rho uniform in the grasp box and psi uniform on
 [-pi, pi], executed for real on each resting face (noise off, the truth's world seed).
 
-What the truth predicts for an executed action: GRASP, the outcome of the chain grasp from the
-same aspect nearest in start angle, then in rho (box-normalised); RELEASE and LIFT, that of the
-held chain grasp with the same grasp aspect nearest so; PLACE, that of the lifted chain grasp with
-the same lifted aspect nearest so, at the psi grid point nearest psi clipped to the arms' reach.
-Also counted: whether the executed transition is one of the truth's at all.
+What the truth predicts for an executed action: GRASP, held or not by the view angle off face-on
+and rho (analyze.truth.grasp_model, the offline world's rule; face-on from the face's chains: the
+views whose chain grasps hold at least RARE_HOLD of the time face one side square), a hold giving
+the grasp aspect the view's chains show most; RELEASE and LIFT, the outcome of the held chain
+grasp with the same grasp aspect nearest in start angle, then in rho (box-normalised); PLACE,
+that of the lifted chain grasp with the same lifted aspect nearest so, at the psi grid point
+nearest psi clipped to the arms' reach. Also counted: whether the executed transition is one of
+the truth's at all.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
+from analyze.truth.grasp_model import GraspRule
 from analyze.truth.lift_edges import Key
 from analyze.truth.observer import Observer
 from analyze.truth.resting import RESTING_FACES
@@ -97,9 +101,10 @@ def validate_chains(
         observer = Observer(seed, obj, face=face)
         observer.execute("ORBIT", (0.0,))
         fresh = observer.snapshot()
+        rule = GraspRule.of(rows)
         for _ in range(per_face):
             observer.resume(fresh)
-            _one_chain(observer, rows, rng, tally, truth)
+            _one_chain(observer, rows, rule, rng, tally, truth)
             bar.update(1)
         observer.close()
     bar.close()
@@ -107,7 +112,12 @@ def validate_chains(
 
 
 def _one_chain(
-    observer: Observer, rows: list[dict], rng: np.random.Generator, tally: Tally, truth: set[Key]
+    observer: Observer,
+    rows: list[dict],
+    rule: GraspRule,
+    rng: np.random.Generator,
+    tally: Tally,
+    truth: set[Key],
 ) -> None:
     """GRASP from a uniform view, then RELEASE, LIFT and PLACE as far as the grasp goes."""
     world = observer.world
@@ -119,8 +129,7 @@ def _one_chain(
     observer.start()
     at, s = observer.phi(), observer.aspect
     s2 = observer.act("GRASP", rho).aspect
-    grid = nearest(rows, lambda r: r["aspect_from"] == s, at, rho)
-    tally.add((s, "GRASP", s2), grid.get("aspect_to"), truth)
+    tally.add((s, "GRASP", s2), rule.predict(s, at, rho), truth)
     if not world.grasping:
         return
     held_row = nearest(rows, lambda r: r["aspect_to"] == s2 and bool(r["aspect_released"]), at, rho)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from analyze.truth.grasp_model import RARE_HOLD, GraspModel
 from analyze.truth.ground_truth import DEFAULT_DIR, TruthError
 from analyze.truth.observer import Observer
 from atglab.errors import AtgError
@@ -28,7 +29,7 @@ from collect.config import WorldConfig
 
 GRASP_TAG = "| grasp"
 GRASP_WORLDS = ("angle", "grid")
-RARE_HOLD = 0.1  # a view whose grid grasps hold less often than this has a "rare" hold
+DEFAULT_GRASP_MODEL = GraspModel()
 
 
 @dataclass(frozen=True)
@@ -61,33 +62,6 @@ class WorldData:
 
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@dataclass(frozen=True)
-class GraspModel:
-    """Whether a GRASP holds, from the view angle off face-on and rho (x, y, z).
-
-    Each boundary is the midpoint between the last value that held and the first that failed in
-    `python -m lab grasp-map` (noise off, true centre, world seed 0; docs/world.md, measured
-    over delta 0-13 and 42.5-45 degrees, x -0.08..0.08, z -0.08..0.20):
-    face-on every x held up to 9 degrees and z 0.15, failed from 10 degrees (4 of 30 held) or
-    z 0.16; corner-on |x| <= 0.01 held at 44.5 degrees up to z 0.12, failed at 43.5 degrees
-    (1 of 28), at |x| 0.015 and at z 0.16. y never mattered.
-    """
-
-    face_deg: float = 9.5
-    face_top: float = 0.155
-    corner_deg: float = 1.0
-    corner_x: float = 0.0125
-    corner_top: float = 0.14
-
-    def holds(self, off_deg: float, rho: np.ndarray) -> bool:
-        """`off_deg`: the view angle off the nearest face-on, degrees (0 face-on, 45 corner-on)."""
-        x, z = abs(float(rho[0])), float(rho[2])
-        off = abs(off_deg)
-        if off <= self.face_deg:
-            return z <= self.face_top
-        return off >= 45.0 - self.corner_deg and x <= self.corner_x and z <= self.corner_top
 
 
 def rare_hold_views(data: WorldData) -> set[str]:
@@ -152,7 +126,7 @@ class OfflineWorld:
         slip_min: float = 0.01,
         noise: bool = True,
         grasp: str = "angle",
-        grasp_model: GraspModel = GraspModel(),
+        grasp_model: GraspModel = DEFAULT_GRASP_MODEL,
     ) -> None:
         if grasp not in GRASP_WORLDS:
             raise ValueError(f"offline world: grasp must be one of {', '.join(GRASP_WORLDS)}")
