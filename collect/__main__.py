@@ -154,17 +154,17 @@ def _main(argv: Sequence[str] | None) -> int:
     print(f"{manifest.status}: {manifest.steps_committed} actions in {shown_path(out)}")
     if refreshed:
         print(refreshed)
-    print(next_commands(out, args.recording, scored="LIFT" not in args.actions))
+    print(next_commands(out, args.recording))
     return 0
 
 
-def next_commands(out: Path, recording: bool, scored: bool = True) -> str:
-    """What a finished run is for, as the commands that do it (`scored`: a ground truth covers
-    its action set; none covers LIFT and PLACE, and `analyze score` refuses such a run)."""
+def next_commands(out: Path, recording: bool) -> str:
+    """What a finished run is for, as the commands that do it."""
     run = shown_path(out)
-    score = ("score", f"python -m analyze score {run}", "the learned ATG against the ground truth")
-    lines = [score] if scored else []
-    lines.append(("report", f"python -m analyze report {run}", "the run on one HTML page"))
+    lines = [
+        ("score", f"python -m analyze score {run}", "the learned ATG against the ground truth"),
+        ("report", f"python -m analyze report {run}", "the run on one HTML page"),
+    ]
     if recording:
         lines.append(("scrub", f"rerun {run}/*.rrd", "step through the run in the Rerun viewer"))
     width = max(len(command) for _, command, _ in lines)
