@@ -12,6 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from analyze.truth.aspect_map import AspectMap, regions
+from analyze.truth.lift_edges import edge_row
 from analyze.truth.observer import Observer
 from analyze.truth.refinement import NO_REFINEMENT, Refinement, changed_midpoints, rho_refinements
 from atglab.angles import wrap_scalar
@@ -189,22 +190,5 @@ def _grasp_edges(outcomes: list[dict]) -> tuple[list[dict], set[str]]:
             stats[(r["aspect_to"], "RELEASE", r["aspect_released"])][refined].append(np.empty(0))
     rows = []
     for (s, action, s2), split in sorted(stats.items()):
-        samples = split[False] or split[True]
-        array = np.array(samples)
-        mu = array.mean(axis=0) if array.size else np.empty(0)
-        cov = (
-            np.cov(array.T, ddof=0).reshape(-1)
-            if array.size and len(array) > 1
-            else np.zeros(mu.size**2)
-        )
-        rows.append(
-            {
-                "aspect_from": s,
-                "action": action,
-                "aspect_to": s2,
-                "n": len(samples),
-                "mu": mu.tolist(),
-                "sigma": np.asarray(cov).reshape(-1).tolist(),
-            }
-        )
+        rows.append(edge_row(s, action, s2, split[False] or split[True]))
     return rows, grasp_aspects

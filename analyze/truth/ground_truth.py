@@ -17,8 +17,9 @@ from typing import Any
 
 import pyarrow as pa
 
-from analyze.truth.aspect_map import AspectMap, aspect_map, orbit_truth, regions, validate_orbits
+from analyze.truth.aspect_map import AspectMap, aspect_map, regions, validate_orbits
 from analyze.truth.grasp_grid import grasp_truth
+from analyze.truth.lift_edges import orbit_edges
 from analyze.truth.lift_truth import LiftDesign, build_lift
 from analyze.truth.refinement import NO_REFINEMENT, Refinement
 from analyze.truth.regions_plot import plot_regions
@@ -144,17 +145,7 @@ def build(
         design = lift or lift_design(BuildDefaults(), grasp_grid)
         return build_lift(out, seed, step_deg, validate, design, progress, obj)
     amap = aspect_map(seed, step_deg, progress, obj)
-    orbit_rows = [
-        {
-            "aspect_from": s,
-            "action": "ORBIT",
-            "aspect_to": s2,
-            "n": n,
-            "mu": [mu],
-            "sigma": [std * std],
-        }
-        for (s, s2), (mu, n, std) in orbit_truth(amap).items()
-    ]
+    orbit_rows, _ = orbit_edges(amap)
     info: dict[str, Any] = {"seed": seed, "step_deg": step_deg}
     if obj != DEFAULT_OBJECT:  # the ARcube's summary stays as it was before the catalogue
         info["object"] = obj
