@@ -25,7 +25,6 @@ from PIL import Image, ImageDraw, ImageFont
 
 from atglab.images import encode_drawing_png
 
-SIDE_AZIMUTH_DEG = {0: 0.0, 1: 90.0, 2: 180.0, 3: 270.0}  # face k's outward normal, cube frame
 TOP_TAG = 4
 FACE_NORMAL = {
     0: (1, 0, 0),
@@ -112,7 +111,7 @@ def _parse(aspect: str) -> _Parsed:
 @cache
 def side_azimuths(top: int) -> dict[int, float]:
     """The azimuth (degrees) of each side face while face `top` is up, counter-clockwise about
-    its normal from the lowest-numbered side face: for the upright cube, SIDE_AZIMUTH_DEG."""
+    its normal from the lowest-numbered side face: upright, face k at 90 k degrees."""
     n = np.array(FACE_NORMAL[top])
     sides = sorted(f for f, v in FACE_NORMAL.items() if np.dot(v, n) == 0)
     ref = np.array(FACE_NORMAL[sides[0]])

@@ -10,7 +10,6 @@ from PIL import Image
 
 from collect._atg_view import (
     GRASP_OFFSET,
-    SIDE_AZIMUTH_DEG,
     AtgEdge,
     AtgSnapshot,
     edge_drawing,
@@ -58,7 +57,7 @@ def test_aspects_that_would_coincide_are_spread_apart() -> None:
 
 
 def test_the_upright_faces_azimuths_are_the_cubes() -> None:
-    assert side_azimuths(4) == SIDE_AZIMUTH_DEG
+    assert side_azimuths(4) == {0: 0.0, 1: 90.0, 2: 180.0, 3: 270.0}
     # Tag 0 up: counter-clockwise about +x from +y (1) to +z (4), -y (3) and -z (5).
     assert side_azimuths(0) == {1: 0.0, 3: 180.0, 4: 90.0, 5: 270.0}
 
