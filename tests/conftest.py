@@ -46,6 +46,51 @@ def coarse_truth(tmp_path_factory) -> Path:
     return out
 
 
+def _hand_lift_truth(runs: Sequence[Path], out: Path) -> Path:
+    """A hand-made lift truth at OUT: the runs' own transitions, ORBIT at theta 0 on one face,
+    half of them (alternately, in sorted order) of mass 0.5 and the rest of mass 0.001."""
+    import json
+
+    import pyarrow as pa
+
+    from analyze.truth.tables import GT_EDGES, GT_MASS, GT_NODES
+    from atglab.parts import read_table, write_part
+
+    rows = [r for run in runs for r in read_table(run, "experiences").to_pylist()]
+    keys = sorted({(r["aspect_before"], r["action"], r["aspect_after"]) for r in rows})
+    edges = [
+        {"aspect_from": s, "action": a, "aspect_to": s2, "n": 1, "mu": [0.0], "sigma": [0.0]}
+        for s, a, s2 in keys
+    ]
+    mass = [
+        {
+            "face": "+z",
+            "aspect_from": s,
+            "action": a,
+            "aspect_to": s2,
+            "mass": 0.5 - 0.499 * (i % 2),
+        }
+        for i, (s, a, s2) in enumerate(keys)
+    ]
+    aspects = sorted({k[0] for k in keys} | {k[2] for k in keys})
+    nodes = [
+        {"aspect": a, "kind": "visual", "width_deg": None, "centre_deg": None} for a in aspects
+    ]
+    meta = {"actions": "orbit,grasp,lift,place"}
+    for name, table, schema in (("gt_nodes", nodes, GT_NODES), ("gt_edges", edges, GT_EDGES)):
+        write_part(out, name, 0, pa.Table.from_pylist(table, schema=schema), meta, schema=schema)
+    write_part(out, "gt_mass", 0, pa.Table.from_pylist(mass, schema=GT_MASS), meta, schema=GT_MASS)
+    summary = {"seed": 0, "step_deg": 2.0, "actions": ["ORBIT", "GRASP", "LIFT", "PLACE"]}
+    (out / "summary.json").write_text(json.dumps(summary))
+    return out
+
+
+@pytest.fixture(scope="session")
+def hand_lift_truth() -> Callable[[Sequence[Path], Path], Path]:
+    """`hand_lift_truth(runs, out)`: see _hand_lift_truth."""
+    return _hand_lift_truth
+
+
 @pytest.fixture(scope="session")
 def ray_local():
     """A local Ray with 2 CPUs for the whole session; skipped when the extra is not installed.

@@ -13,13 +13,11 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pytest
 
 from analyze.__main__ import main as analyze_main
 from analyze.sql import query, refresh_views
-from analyze.truth.tables import GT_EDGES, GT_MASS, GT_NODES
-from atglab.parts import read_table, write_part
+from atglab.parts import read_table
 from bench.place import face_up
 from collect.__main__ import main as collect_main
 from learn import Learner, LearnerConfig, replay_run
@@ -193,39 +191,10 @@ def test_the_documented_sql_runs_on_a_lift_run(run: Path, tmp_path: Path) -> Non
     ]
 
 
-def _lift_truth(run: Path, out: Path) -> None:
-    """A hand-made lift truth: the run's own transitions, ORBIT at theta 0 on one face, half of
-    them of mass 0.5 and the rest of mass 0.001."""
-    rows = read_table(run, "experiences").to_pylist()
-    keys = sorted({(r["aspect_before"], r["action"], r["aspect_after"]) for r in rows})
-    edges = [
-        {"aspect_from": s, "action": a, "aspect_to": s2, "n": 1, "mu": [0.0], "sigma": [0.0]}
-        for s, a, s2 in keys
-    ]
-    mass = [
-        {
-            "face": "+z",
-            "aspect_from": s,
-            "action": a,
-            "aspect_to": s2,
-            "mass": 0.5 - 0.499 * (i % 2),
-        }
-        for i, (s, a, s2) in enumerate(keys)
-    ]
-    aspects = sorted({k[0] for k in keys} | {k[2] for k in keys})
-    nodes = [
-        {"aspect": a, "kind": "visual", "width_deg": None, "centre_deg": None} for a in aspects
-    ]
-    meta = {"actions": "orbit,grasp,lift,place"}
-    for name, table, schema in (("gt_nodes", nodes, GT_NODES), ("gt_edges", edges, GT_EDGES)):
-        write_part(out, name, 0, pa.Table.from_pylist(table, schema=schema), meta, schema=schema)
-    write_part(out, "gt_mass", 0, pa.Table.from_pylist(mass, schema=GT_MASS), meta, schema=GT_MASS)
-    summary = {"seed": 0, "step_deg": 2.0, "actions": ["ORBIT", "GRASP", "LIFT", "PLACE"]}
-    (out / "summary.json").write_text(json.dumps(summary))
-
-
-def test_score_a_lift_run_against_the_lift_truth(run: Path, tmp_path: Path, capsys) -> None:
-    _lift_truth(run, tmp_path / "truth")
+def test_score_a_lift_run_against_the_lift_truth(
+    run: Path, tmp_path: Path, capsys, hand_lift_truth
+) -> None:
+    hand_lift_truth([run], tmp_path / "truth")
     csv_path = tmp_path / "score.csv"
     assert (
         analyze_main(

@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from analyze.report.graph import ACTION_COLOURS, OTHER_COLOUR
-from analyze.scores.score import RunScore
+from analyze.scores.run_score import RunScore
 
 DPI = 110
 

@@ -4,7 +4,8 @@ Each run's experiences are replayed (analyze.scores.error_trace) against the gro
 object and action set (analyze.truth.cache: found, or built on first use): the model error (rad,
 analyze.scores.model_error) and the true transitions found after every `--every` actions and the
 last, and the true transitions the run never made, by name. Markdown goes to the terminal;
-`--csv FILE` writes one row per run and checkpoint, `--json FILE` everything.
+`--csv FILE` writes one row per run and checkpoint, `--json FILE` everything, `--summary FILE`
+the table over the runs per policy (analyze.scores.summary), also printed last.
 """
 
 from __future__ import annotations
@@ -15,19 +16,19 @@ import io
 import json
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from analyze.paper.stats import TableError, checkpoints_for
 from analyze.scores.error_trace import (
     EdgeKey,
     RunInfo,
-    RunTrace,
     TraceError,
     read_run_info,
     trace_run,
 )
-from analyze.scores.lift_score import LiftScore, lift_score, markdown_lines
+from analyze.scores.lift_score import lift_score, markdown_lines
+from analyze.scores.run_score import Checkpoint, RunScore
+from analyze.scores.summary import summarise, summary_markdown
 from analyze.trials.selection import check_truth
 from analyze.truth.cache import cached_truth
 from analyze.truth.ground_truth import (
@@ -49,47 +50,6 @@ EVERY = 50
 
 class ScoreError(AtgError, ValueError):
     """A run cannot be scored as asked; the message is one line."""
-
-
-@dataclass(frozen=True)
-class Checkpoint:
-    actions: int
-    model_error: float  # rad, over the truth's ORBIT edges (pi for one not found)
-    orbit_found: int  # true ORBIT edges among the learned ones
-    found: int  # true transitions (every action type) the run has made
-    learned: int  # edges in the learned ATG, true or not
-
-
-@dataclass(frozen=True)
-class RunScore:
-    run_id: str
-    run_dir: str
-    policy: str
-    seed: int
-    object: str
-    actions: tuple[str, ...]
-    status: str
-    steps: int  # actions executed (committed)
-    stop_step: int | None  # Algorithm 1 stopped it after this many actions; None: it never did
-    truth_dir: str
-    truth_orbit_edges: int
-    truth_edges: int
-    checkpoints: tuple[Checkpoint, ...]
-    missing: tuple[EdgeKey, ...]  # true transitions never made
-    unknown: tuple[EdgeKey, ...]  # made but not in the truth (a perception slip, a rare outcome)
-    trace: RunTrace | None = field(default=None, repr=False, compare=False)
-    lift: LiftScore | None = None  # against the lift truth only
-
-    def to_dict(self) -> dict:
-        out = asdict(self)
-        out.pop("trace")
-        out.pop("lift")
-        if self.lift is not None:
-            out["lift"] = self.lift.to_dict()
-        for key in ("missing", "unknown"):
-            out[key] = [list(e) for e in out[key]]
-        out["actions"] = list(self.actions)
-        return out
 
 
 def run_object(info: RunInfo) -> str:
@@ -341,6 +301,14 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--json", type=Path, default=None, help="also write JSON here (default: none)"
     )
+    parser.add_argument(
+        "--summary",
+        type=Path,
+        default=None,
+        help="also write the table over the runs here and print it last: per policy, true "
+        "transitions found (of mass >= 1 %% against the lift truth) as mean (min-max) and the "
+        "mean ORBIT error at each checkpoint (default: none)",
+    )
     parser.set_defaults(run=_run)
 
 
@@ -349,7 +317,11 @@ def _run(args: argparse.Namespace) -> int:
         score_run(run_dir, args.truth, args.truth_root, args.every, not args.quiet)
         for run_dir in args.run_dirs
     ]
+    summary = summary_markdown(summarise(scores)) if args.summary is not None else None
     print("\n".join(markdown(s) for s in scores), end="")
+    if summary is not None:
+        print("\n## Summary\n\n" + summary, end="")
+        write_bytes_atomic(args.summary, summary.encode())
     if args.csv is not None:
         write_bytes_atomic(args.csv, csv_text(scores).encode())
     if args.json is not None:
