@@ -1,6 +1,7 @@
 """Trials over the action sets: `analyze score --summary` tabulates lift runs per policy (mean
-(min-max) of the transitions of mass >= 1 % found, mean ORBIT error) from real tiny runs of each
-set and policy; bad input is one line and exit code 2."""
+(min-max) of the transitions of mass >= 1 % found, mean ORBIT error), and `analyze figures` draws
+Fig. 4 over the three action sets from real tiny runs of each set and policy, or says in one line
+why it does not; bad input is one line and exit code 2."""
 
 from __future__ import annotations
 
@@ -9,8 +10,11 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from PIL import Image
 
 from analyze.__main__ import main
+from analyze.paper.action_sets import FILE
+from analyze.paper.figures import FILES
 from analyze.scores.run_score import Checkpoint, RunScore
 from analyze.scores.summary import SummaryError, summarise, summary_markdown
 from collect.__main__ import main as collect_main
@@ -125,3 +129,43 @@ def test_summary_of_runs_of_two_budgets_is_one_line_exit_2(runs, tmp_path, capsy
     line = _one_line_error(capsys, [*argv, "--every", "4", "--summary", str(tmp_path / "s.md")])
     assert line.startswith("analyze score: error: --summary: run ") and "at 8 actions" in line
     assert not (tmp_path / "s.md").exists()
+
+
+def _figures(runs: dict[str, Path], out: Path, *names: str, lift: Path | None = None) -> list:
+    truth = str(runs["truth"])  # it knows every set's transitions: the truth of all three
+    return [
+        "figures",
+        *(str(runs[n]) for n in names),
+        *("--truth", truth, "--lift-truth", str(lift or truth), "--every", "4"),
+        *("--out", str(out), "--quiet"),
+    ]
+
+
+ALL = [f"{p}-{a.replace(',', '-')}" for a in SETS for p in ("imsl", "random")]
+
+
+def test_figures_draws_fig4_over_the_three_action_sets(runs, tmp_path: Path, capsys) -> None:
+    assert main(_figures(runs, tmp_path, *ALL)) == 0
+    assert "skipped" not in capsys.readouterr().out
+    for name in (*FILES.values(), FILE):
+        assert (tmp_path / name).stat().st_size > 0
+    with Image.open(tmp_path / FILE) as image:
+        assert image.format == "PNG" and image.size[0] > 2 * image.size[1]  # panels side by side
+
+
+def test_figures_without_lift_runs_says_why_in_one_line(runs, tmp_path: Path, capsys) -> None:
+    assert main(_figures(runs, tmp_path, *ALL[:4])) == 0
+    skipped = [line for line in capsys.readouterr().out.splitlines() if "skipped" in line]
+    assert skipped == [
+        f"skipped {FILE}: no runs of imsl orbit,grasp,lift,place, random orbit,grasp,lift,place "
+        "(it needs imsl and random runs of each set)"
+    ]
+    assert not (tmp_path / FILE).exists() and (tmp_path / FILES["fig4"]).exists()
+
+
+def test_figures_with_an_unusable_lift_truth_is_one_line_exit_2(runs, tmp_path, capsys) -> None:
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "summary.json").write_text("{}")  # a folder that says it is a truth, with no tables
+    line = _one_line_error(capsys, _figures(runs, tmp_path / "out", *ALL, lift=bad))
+    assert line.startswith("analyze figures: error: --lift-truth: ")

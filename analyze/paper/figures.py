@@ -3,7 +3,9 @@
 `python -m analyze figures` runs (or reuses) the ORBIT trials of both policies, the run folders
 `table` uses, and the ORBIT+GRASP trials of imsl, and draws fig2_q_heatmaps.png (Fig. 2),
 fig3_log_reward.png (Fig. 3), fig4_orbit_vs_grasp.png (Fig. 4) and fig5_model_error.png; an imsl
-run that stopped early keeps its final model (docs/results.md).
+run that stopped early keeps its final model (docs/results.md). Given run folders of both
+policies for every action set (ORBIT+GRASP+LIFT+PLACE too) it also draws fig4_action_sets.png
+(analyze.paper.action_sets); otherwise one line says why not.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from analyze.paper import action_sets
+from analyze.paper.action_sets import Panel
 from analyze.paper.stats import BASELINE, LABELS, PROPOSED, TableError, checkpoints_for
 from analyze.scores.error_trace import EdgeKey, RunTrace, TraceError, read_run_info
 from analyze.trials import options as cli_options
@@ -35,6 +39,7 @@ ORBIT_GRASP = ACTION_SETS["orbit,grasp"]
 Q_RANGE = (0.01, 1.0)  # the paper's heatmap range
 REWARD_FLOOR = 1e-8
 COLOURS = {PROPOSED: "tab:blue", BASELINE: "tab:orange", "grasp": "tab:green"}
+TOTAL_STYLES = ("--", "-.")  # the ground truth's totals in fig4_action_sets.png
 DPI = 130
 
 
@@ -228,6 +233,36 @@ def fig_model_error(traces: Mapping[str, Sequence[RunTrace]], steps: int, path: 
     return _save(fig, path)
 
 
+def fig_action_sets(panel_list: Sequence[Panel], path: Path) -> Path:
+    """One panel per action set: true transitions found, imsl and random, the truth's totals."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(
+        1, len(panel_list), figsize=(5.0 * len(panel_list), 4.4), layout="constrained"
+    )
+    for ax, panel in zip(np.atleast_1d(axes), panel_list, strict=True):
+        x = np.arange(1, panel.steps + 1)
+        for policy in action_sets.POLICIES:
+            runs = panel.traces[policy]
+            try:
+                found = np.array([t.curve("all_truth_found", panel.steps) for t in runs])
+            except TraceError as exc:
+                raise TableError(str(exc)) from exc
+            label = f"{LABELS[policy]} ({policy}), {len(runs)} trials"
+            _band(ax, x, found, COLOURS[policy], label)
+        for (label, count), style in zip(panel.totals, TOTAL_STYLES, strict=False):
+            ax.axhline(count, color="0.3", ls=style, lw=0.9, label=label)
+        names = ", ".join(panel.actions)
+        ax.set_title(f"A = {{{names}}}", fontsize=10)
+        ax.set_xlabel("actions executed")
+        ax.set_xlim(1, panel.steps)
+        ax.set_ylim(0, 1.05 * max(count for _, count in panel.totals))
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
+    np.atleast_1d(axes)[0].set_ylabel("true transitions found (mean ± std)")
+    fig.suptitle("Ground-truth transitions found against actions executed", fontsize=11)
+    return _save(fig, path)
+
+
 def _save(fig, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -290,10 +325,17 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
         default=0,
         help="which imsl ORBIT trial Fig. 2 shows",
     )
+    parser.add_argument(
+        "--lift-truth",
+        type=Path,
+        default=action_sets.DEFAULT_LIFT_TRUTH,
+        help=f"the ORBIT+GRASP+LIFT+PLACE ground truth of {action_sets.FILE}",
+    )
     cli_options.add_run_dirs_option(
         parser,
         "use these runs instead of planning trials (implies --reuse-only); "
-        "needs imsl and random ORBIT runs and imsl ORBIT+GRASP runs",
+        "needs imsl and random ORBIT runs and imsl ORBIT+GRASP runs, and for "
+        f"{action_sets.FILE} random ORBIT+GRASP and both policies' ORBIT+GRASP+LIFT+PLACE runs",
     )
     parser.set_defaults(run=_run_command)
 
@@ -303,20 +345,29 @@ def _run_command(args: argparse.Namespace) -> int:
     truth = read_truth_checked(args.truth, ORBIT)  # before any (long) collection
     if args.run_dirs:
         infos = explicit_runs(args.run_dirs)
-        steps = args.steps or min(i.steps for i in infos)
+        budgets = [i.steps for i in infos if i.actions in (ORBIT, ORBIT_GRASP)]
+        steps = args.steps or min(budgets, default=DEFAULT_STEPS)  # lift runs: their own panel
     else:
         steps = args.steps or DEFAULT_STEPS
         runs = cli_options.trial_runs_from_args(args, (PROPOSED, BASELINE), ORBIT, steps)
         runs += cli_options.trial_runs_from_args(args, (PROPOSED,), ORBIT_GRASP, steps)
         infos = [read_run_info(r.run_dir) for r in runs]
+    reason = action_sets.why_not(infos, truth, args.lift_truth)
+    lift = action_sets.read_lift_truth(args.lift_truth) if reason is None else None
     checkpoints = checkpoints_for(steps, args.every)
     traces: dict[tuple[str, tuple[str, ...]], list[RunTrace]] = {}
     for actions in (ORBIT, ORBIT_GRASP):
         group = [i for i in infos if i.actions == actions]
-        # Model error is an ORBIT-table quantity; the ORBIT+GRASP runs are traced without it.
-        by_policy = trace_by_policy(group, truth if actions == ORBIT else None, checkpoints)
+        # Model error is an ORBIT-table quantity; the ORBIT+GRASP runs are traced without it (the
+        # truth gives them only the true transitions found, for fig4_action_sets.png).
+        by_policy = trace_by_policy(group, truth, checkpoints, orbit_error=actions == ORBIT)
         for policy, found in by_policy.items():
             traces[(policy, actions)] = found
     written = make_figures(traces, steps, checkpoints, args.out, truth, args.heatmap_trial)
+    if lift is None:
+        print(f"skipped {action_sets.FILE}: {reason}")
+    else:
+        panels = action_sets.panels(infos, traces, truth, lift)
+        written.append(fig_action_sets(panels, args.out / action_sets.FILE))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -96,11 +96,13 @@ def trace_by_policy(
     truth: TruthLike | None,
     snapshot_at: Sequence[int] = (),
     forward: Sequence = (),
+    orbit_error: bool = True,
 ) -> dict[str, list[RunTrace]]:
     """Trace every run (in the given order), grouped by policy; `forward` are held-out queries
-    (analyze.scores.forward_model) to score the learned forward model on."""
+    (analyze.scores.forward_model) to score the learned forward model on. Without `orbit_error`
+    the truth gives only the true transitions found (`all_truth_found`), not the model error."""
     grouped: dict[str, list[RunTrace]] = {}
-    orbit = truth.orbit if truth is not None else None
+    orbit = truth.orbit if truth is not None and orbit_error else None
     edges = getattr(truth, "edges", None)
     truth_edges = (
         {(r["aspect_from"], r["action"], r["aspect_to"]) for r in edges.to_pylist()}
