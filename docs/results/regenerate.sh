@@ -4,7 +4,7 @@
 # library and identification folders that exist already (under data/) are reused.
 #
 #   docs/results/regenerate.sh [STEP...]     (from the repository root; default: every step)
-#   steps: truth orbit grasp figures objects library identify plan
+#   steps: truth orbit grasp lift figures objects library identify plan
 #   PYTHON (default: python) and WORKERS (runs at once, default: 1) are read from the environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -21,6 +21,9 @@ run() {
 }
 complete_run() { # RUN_DIR STEPS: a complete run of that budget
     grep -qs '"status": "complete"' "$1/manifest.json" && grep -qs "\"steps\": $2," "$1/manifest.json"
+}
+trial_seeds() { # ROOT TRIALS: Table I's trial seeds of that root seed, one a line
+    "$PY" -m analyze seeds --root-seed "$1" --trials "$2" | grep -o 'seed: [0-9]*}' | tr -dc '0-9\n'
 }
 
 # Ground truth with ORBIT and GRASP (the ORBIT tables read only its ORBIT edges).
@@ -57,12 +60,50 @@ grasp() {
         --csv "$RES/orbit_grasp_completeness.csv"
 }
 
-# Figs. 2-5 from the root-seed-0 runs of the two steps above.
+# ORBIT+GRASP+LIFT+PLACE (docs/learner.md, Lift and place), root seeds 0 and 1: ten 1000-action
+# trials per policy on Table I's trial seeds, WORKERS at once, scored against the lift truth.
+LIFT_TRUTH=data/ground_truth/ARcube-orbit-grasp-lift-place
+lift() {
+    if [ -f "$LIFT_TRUTH/summary.json" ]; then
+        say "$LIFT_TRUTH exists"
+    else
+        run "$PY" -m analyze ground-truth --actions orbit,grasp,lift,place --out "$LIFT_TRUTH" \
+            --quiet
+    fi
+    local r k s p out seeds
+    for r in 0 1; do
+        k=0
+        seeds=$(trial_seeds "$r" 10)
+        for s in $seeds; do
+            for p in imsl random; do
+                out="data/runs/l$r-$p-orbit-grasp-lift-place-t$k"
+                complete_run "$out" 1000 || echo "--seed $s --policy $p --out $out"
+            done
+            k=$((k + 1))
+        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 1000 \
+            --actions orbit,grasp,lift,place --no-recording --force --quiet
+        # The per-run sections (every missing transition by name) would drown the log.
+        run "$PY" -m analyze score data/runs/l$r-*-orbit-grasp-lift-place-t* --truth "$LIFT_TRUTH" \
+            --every 250 --quiet --csv "$RES/lift_trials_root$r.csv" \
+            --summary "$RES/lift_trials_root$r.md" >/dev/null
+    done
+}
+
+# Figs. 2-5 from the root-seed-0 runs of the steps above, and Fig. 4 over the three action sets.
 figures() {
+    local lifted=() # the lift step's runs; without them the figure over the action sets is skipped
+    shopt -s nullglob
+    lifted=(data/runs/l0-*-orbit-grasp-lift-place-t*)
+    shopt -u nullglob
+    rm -f data/results/figs/fig4_action_sets.png # copied below only if drawn now
     run "$PY" -m analyze figures data/runs/w0-imsl-orbit-t* data/runs/w0-random-orbit-t* \
-        data/runs/g0-imsl-orbit-grasp-t* --steps 400 --out data/results/figs --quiet
-    for f in fig2_q_heatmaps fig3_log_reward fig4_orbit_vs_grasp fig5_model_error; do
-        cp "data/results/figs/$f.png" "docs/img/results/$f.png"
+        data/runs/g0-imsl-orbit-grasp-t* data/runs/g0-random-orbit-grasp-t* \
+        ${lifted[@]+"${lifted[@]}"} --steps 400 --out data/results/figs --quiet
+    for f in fig2_q_heatmaps fig3_log_reward fig4_orbit_vs_grasp fig5_model_error \
+        fig4_action_sets; do
+        if [ -f "data/results/figs/$f.png" ]; then
+            cp "data/results/figs/$f.png" "docs/img/results/$f.png"
+        fi
     done
 }
 
@@ -150,9 +191,8 @@ plan() {
     local r k s p n runs seeds
     for r in 0 1; do
         k=0
-        seeds=$("$PY" -m analyze seeds --root-seed "$r" --trials 3 |
-            grep -o '{t: [0-9]*, seed: [0-9]*')
-        for s in $(echo "$seeds" | cut -d' ' -f4); do
+        seeds=$(trial_seeds "$r" 3)
+        for s in $seeds; do
             for p in imsl random; do
                 if ! complete_run "data/runs/p$r-$p-orbit-grasp-t$k" 500; then
                     run "$PY" -m collect --steps 500 --seed "$s" --policy "$p" --no-recording \
@@ -179,13 +219,13 @@ plan() {
 
 steps=("$@")
 if [ ${#steps[@]} -eq 0 ]; then
-    steps=(truth orbit grasp figures objects library identify plan)
+    steps=(truth orbit grasp lift figures objects library identify plan)
 fi
 for step in "${steps[@]}"; do
     case $step in
-    truth | orbit | grasp | figures | objects | library | identify | plan) "$step" ;;
+    truth | orbit | grasp | lift | figures | objects | library | identify | plan) "$step" ;;
     *)
-        echo "regenerate: error: unknown step '$step' (truth orbit grasp figures objects library identify plan)" >&2
+        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify plan)" >&2
         exit 2
         ;;
     esac
