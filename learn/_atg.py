@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learn._actions import ActionSpace
+from learn._actions import LIFT, PLACE, ActionSpace, is_grasping
 from learn._gaussian import RunningCircular, RunningGaussian
 
 EdgeKey = tuple[str, str, str]  # (aspect_from, action, aspect_to)
@@ -75,13 +75,42 @@ class ATG:
         self.nodes: dict[str, Node] = {}
         self.edges: dict[EdgeKey, Edge] = {}
         self.out: dict[str, list[Edge]] = {}  # out-edges per node, for O(out-degree) maxima
+        # Orientations: aspects joined by edges on the floor (ORBIT, GRASP, RELEASE) share a
+        # resting orientation. LIFT and PLACE do not join: PLACE can turn the object over, and
+        # one lifted aspect (a single tag of the raised cube) follows views of several
+        # orientations. Union-find, with each root's count of visual aspects.
+        self._parent: dict[str, str] = {}
+        self._visual: dict[str, int] = {}
 
     def _node(self, aspect: str, step: int) -> bool:
         if aspect in self.nodes:
             return False
         self.nodes[aspect] = Node(aspect, step)
         self.out[aspect] = []
+        self._parent[aspect] = aspect
+        self._visual[aspect] = 0 if is_grasping(aspect) else 1
         return True
+
+    def _root(self, aspect: str) -> str:
+        parent = self._parent
+        while parent[aspect] != aspect:
+            parent[aspect] = parent[parent[aspect]]  # path halving
+            aspect = parent[aspect]
+        return aspect
+
+    def _join(self, a: str, b: str) -> None:
+        ra, rb = self._root(a), self._root(b)
+        if ra != rb:
+            self._parent[rb] = ra
+            self._visual[ra] += self._visual.pop(rb)
+
+    def orientation_visual(self, aspect: str) -> int:
+        """Visual aspects known in `aspect`'s resting orientation: those an ORBIT from it may
+        reach (every visual aspect unless a PLACE has led to another orientation); 0 for an
+        aspect not in the graph yet."""
+        if aspect not in self._parent:
+            return 0
+        return self._visual[self._root(aspect)]
 
     def observe(self, s: str, action: str, rho: np.ndarray, s2: str, step: int) -> Observed:
         """Add the experience <s, action, rho, s'>; rho must already be projected to the box."""
@@ -97,6 +126,8 @@ class ATG:
             edge = Edge(key, space, self._priors[action], step)
             self.edges[key] = edge
             self.out[s].append(edge)
+            if action not in (LIFT, PLACE):
+                self._join(s, s2)
         before = edge.sigma
         edge.push(rho)
         return Observed(edge, new_edge, new_node, before, edge.sigma, self._priors[action])

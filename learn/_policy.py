@@ -97,19 +97,36 @@ class ImslPolicy:
             return 1.0 + LOOKAHEAD
         f = self._model.q.f
         counts = np.array([*(float(e.n) for e in edges), UNKNOWN_COUNT])
+        # The value waiting at each outcome is what acting there is expected to be worth, not
+        # its best edge: one rare outcome's fresh f would otherwise pull the robot back to a
+        # view without end (RELEASE over LIFT, then GRASP again, docs/learner.md).
         values = [
             f.get((aspect, action, e.target), 0.0)
-            + (LOOKAHEAD * self._v(e.target) if e.target != aspect else 0.0)
+            + (LOOKAHEAD * self._v_expected(e.target) if e.target != aspect else 0.0)
             for e in edges
         ]
         return float(np.array([*values, 1.0]) @ (counts / counts.sum()))
+
+    def _v_expected(self, aspect: str) -> float:
+        """The best action type's expected f out of `aspect`: its outcomes weighted by their
+        counts, the unknown outcome at 1 by UNKNOWN_COUNT (1 if never acted from)."""
+        out = self._model.atg.out.get(aspect)
+        if not out:
+            return 1.0
+        f = self._model.q.f
+        totals: dict[str, list[float]] = {}
+        for e in out:
+            total = totals.setdefault(e.key[1], [UNKNOWN_COUNT, UNKNOWN_COUNT])
+            total[0] += e.n * f.get(e.key, 0.0)
+            total[1] += e.n
+        return max(value / count for value, count in totals.values())
 
     def _best_point(self, aspect: str, action: str) -> tuple[int, float]:
         """The index of the best remaining coverage point of (aspect, action) and its score."""
         model, atg = self._model, self._model.atg
         edges = out_edges(atg, aspect, action)
-        visual = sum(1 for a in atg.nodes if not is_grasping(a))
-        discovering = action == "ORBIT" and len(edges) < visual
+        # An ORBIT keeps the resting orientation: it may reach that orientation's aspects only.
+        discovering = action == "ORBIT" and len(edges) < atg.orientation_visual(aspect)
         if discovering and self._config.coverage == "sobol":
             # Several points of the unexplored stratum may come next, the block kept whole.
             self._coverage.extend(aspect, action, DISCOVERY_BATCH)

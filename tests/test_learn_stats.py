@@ -91,3 +91,26 @@ def test_edge_sigma_is_prior_for_one_sample_then_sample_covariance():
     np.testing.assert_array_equal(obs.sigma_after, spaces["GRASP"].prior_cov(0.1))
     obs = atg.observe("a", "GRASP", np.array([0.02, 0.0, 0.04]), "b", 1)
     np.testing.assert_allclose(obs.sigma_after, np.cov(np.array(obs.edge.rhos), rowvar=False))
+
+
+def test_orientations_join_on_the_floor_only() -> None:
+    """ORBIT may reach only its orientation's visual aspects: edges on the floor join aspects,
+    LIFT and PLACE do not (a PLACE can turn the cube over, a lifted aspect follows several)."""
+    atg = ATG(action_spaces(), 0.5)
+    zero, none = np.zeros(1), np.empty(0)
+    atg.observe("ARtag:0 ARtag:4", "ORBIT", zero, "ARtag:1 ARtag:4", 0)
+    atg.observe("ARtag:1 ARtag:4", "GRASP", np.zeros(3), "ARtag:1 ARtag:4 | grasp", 1)
+    atg.observe("ARtag:1 ARtag:4 | grasp", "LIFT", none, "ARtag:1 | grasp lifted", 2)
+    atg.observe("ARtag:1 | grasp lifted", "PLACE", zero, "ARtag:4 ARtag:1", 3)
+    assert atg.orientation_visual("ARtag:0 ARtag:4") == 2  # the held aspect is not visual
+    assert atg.orientation_visual("ARtag:1 ARtag:4 | grasp") == 2
+    assert atg.orientation_visual("ARtag:4 ARtag:1") == 1  # turned over: a new orientation
+    atg.observe("ARtag:4 ARtag:1", "ORBIT", zero, "ARtag:4 ARtag:5 ARtag:1", 4)
+    atg.observe("ARtag:4 ARtag:5 ARtag:1", "GRASP", np.zeros(3), "ARtag:4 ARtag:5 ARtag:1", 5)
+    assert atg.orientation_visual("ARtag:4 ARtag:1") == 2
+    assert atg.orientation_visual("ARtag:0 ARtag:4") == 2
+    # A lift from the new orientation to the same lifted aspect joins nothing.
+    atg.observe("ARtag:4 ARtag:5 ARtag:1", "GRASP", np.ones(3), "ARtag:4 ARtag:1 | grasp", 6)
+    atg.observe("ARtag:4 ARtag:1 | grasp", "LIFT", none, "ARtag:1 | grasp lifted", 7)
+    assert atg.orientation_visual("ARtag:0 ARtag:4") == 2
+    assert atg.orientation_visual("ARtag:4 ARtag:1") == 2

@@ -95,6 +95,28 @@ def test_learner_selects_place_alone_while_lifted_and_lift_or_release_while_held
     assert learner.select("ARtag:0 ARtag:4").action in ("ORBIT", "GRASP")
 
 
+def test_a_rare_fresh_outcome_at_the_view_does_not_keep_the_hold_from_lifting() -> None:
+    """A held view whose RELEASE was taken 20 times and LIFT 3: one GRASP there once went
+    elsewhere (a fresh edge, f = 1). RELEASE is worth what acting at the view is expected to be,
+    not that one edge, so LIFT is chosen; with the edge's f as the view's value RELEASE won
+    without end, a GRASP/RELEASE loop."""
+    learner = Learner(LearnerConfig(), actions=FOUR, seed=3)
+    view, elsewhere = "ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4"
+    rng = np.random.default_rng(0)
+    experiences = []
+    for i in range(23):
+        grip = rng.uniform((-0.05, -0.04, -0.05), (0.05, 0.04, 0.10))
+        experiences.append((view, "GRASP", grip, HELD))
+        if i < 20:
+            experiences.append((HELD, "RELEASE", (), view))
+        else:
+            experiences += [(HELD, "LIFT", (), LIFTED), (LIFTED, "PLACE", (0.1 * i,), view)]
+    experiences.append((view, "GRASP", np.zeros(3), elsewhere))
+    for step, (s, action, rho, s2) in enumerate(experiences):
+        learner.update(s, action, np.asarray(rho, float), s2, step)
+    assert learner.select(HELD).action == "LIFT"
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("lift") / "run"
