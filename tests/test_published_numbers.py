@@ -398,6 +398,17 @@ def test_objects_md_quotes_the_identification_table():
     assert published == table((RESULTS / "identify_seeds.md").read_text(), header)
 
 
+LIFT_HEADER = "| actions | imsl | random |"
+
+
+def test_the_lift_tables_are_the_lift_steps() -> None:
+    """docs/learner.md's ten-trial lift tables, root seed 0 then 1, are the `lift` step's."""
+    published = tables((ROOT / "docs" / "learner.md").read_text(), LIFT_HEADER)
+    assert published == [
+        table((RESULTS / f"lift_trials_root{r}.md").read_text(), LIFT_HEADER) for r in ROOTS
+    ]
+
+
 @pytest.mark.parametrize(
     ("printed", "changed", "check"),
     [
