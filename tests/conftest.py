@@ -22,6 +22,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 TESTS = Path(__file__).resolve().parent
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Files with slow tests first, each file's tests kept in order: with the README's two
+    workers (`--dist loadfile` hands out whole files in this order) the long files start at once
+    and the many short ones fill the end, instead of one long file running alone at the end."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)
+
+
 @pytest.fixture(scope="session")
 def repo_files() -> list[str]:
     """The tree's files as a clone of it would hold them (tracked, and untracked but not ignored,
