@@ -23,9 +23,9 @@ TESTS = Path(__file__).resolve().parent
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Files with slow tests first, each file's tests kept in order: with the README's two
-    workers (`--dist loadfile` hands out whole files in this order) the long files start at once
-    and the many short ones fill the end, instead of one long file running alone at the end."""
+    """Files with slow tests first, each file's tests kept in order: with the README's workers
+    (`--dist loadfile` hands out whole files in this order) the long files start at once and the
+    many short ones fill the end, instead of one long file running alone at the end."""
     slow = {item.path for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: item.path not in slow)
 

@@ -30,6 +30,11 @@ if TYPE_CHECKING:
 EdgeKey = tuple[str, str, str]  # (aspect_from, action, aspect_to)
 
 
+def edge_name(edge: EdgeKey) -> str:
+    """'ARtag:0 ARtag:4' -ORBIT-> 'ARtag:1 ARtag:4'."""
+    return f"'{edge[0]}' -{edge[1]}-> '{edge[2]}'"
+
+
 class TraceError(AtgError, ValueError):
     """A run cannot be traced as asked (unreadable, or too short for a checkpoint)."""
 

@@ -8,10 +8,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from analyze.scores.error_trace import EdgeKey, edge_name
 from analyze.scores.model_error import model_error
 from analyze.truth.lift_truth import MASS_MIN, Masses
-
-EdgeKey = tuple[str, str, str]
 
 
 @dataclass(frozen=True)
@@ -87,5 +86,5 @@ def markdown_lines(score: LiftScore, checkpoints: Sequence[int]) -> list[str]:
         for f in score.face_orbit_edges
     ]
     lines += ["", f"Missing transitions of mass >= {percent} ({len(score.missing_heavy)}):"]
-    lines += [f"- '{e[0]}' -{e[1]}-> '{e[2]}'" for e in score.missing_heavy] or ["- none"]
+    lines += [f"- {edge_name(e)}" for e in score.missing_heavy] or ["- none"]
     return lines

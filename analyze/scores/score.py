@@ -23,6 +23,7 @@ from analyze.scores.error_trace import (
     EdgeKey,
     RunInfo,
     TraceError,
+    edge_name,
     read_run_info,
     trace_run,
 )
@@ -136,16 +137,15 @@ def score_run(
         )
         for k in points
     )
-    made = made_edges(run_dir)
+    order = made_in_order(run_dir)
+    made = edge_counts(order)
     lift = None
     if "LIFT" in found.actions:
         try:
             masses = read_masses(folder)
         except TruthError as exc:
             raise ScoreError(" ".join(str(exc).split())) from exc
-        lift = lift_score(
-            masses, made_in_order(run_dir), points, found.orbit, trace.final_orbit_means
-        )
+        lift = lift_score(masses, order, points, found.orbit, trace.final_orbit_means)
     return RunScore(
         run_id=info.run_id,
         run_dir=str(run_dir),
@@ -177,20 +177,20 @@ def made_in_order(run_dir: Path) -> list[EdgeKey]:
     return list(zip(*columns, strict=True))
 
 
-def made_edges(run_dir: Path) -> dict[EdgeKey, int]:
-    """(s, a, s') -> how often the run made that transition, in order of first appearance."""
+def edge_counts(order: Sequence[EdgeKey]) -> dict[EdgeKey, int]:
+    """(s, a, s') -> how often it was made, in order of first appearance."""
     counts: dict[EdgeKey, int] = {}
-    for key in made_in_order(run_dir):
+    for key in order:
         counts[key] = counts.get(key, 0) + 1
     return counts
 
 
+def made_edges(run_dir: Path) -> dict[EdgeKey, int]:
+    """(s, a, s') -> how often the run made that transition, in order of first appearance."""
+    return edge_counts(made_in_order(run_dir))
+
+
 # ------------------------------------------------------------------------------ output
-def edge_name(edge: EdgeKey) -> str:
-    """'ARtag:0 ARtag:4' -ORBIT-> 'ARtag:1 ARtag:4'."""
-    return f"'{edge[0]}' -{edge[1]}-> '{edge[2]}'"
-
-
 def markdown(score: RunScore) -> str:
     stop = f"Algorithm 1 stopped it after {score.stop_step}" if score.stop_step else "no stop"
     lines = [
