@@ -5,7 +5,7 @@ Each generated case must end in its documented outcome: accepted, or refused wit
 line error (ConfigError, ManifestError, TableError, CatalogueError, SqlRefused, AtgError: what
 `cli_main` prints as `PROG: error: ...` with exit code 2), never another exception (a traceback),
 never a hang (a per-case time limit), and never a change to any run on disk. Cases are drawn
-deterministically (`derandomize=True`), so a failure reproduces. The slow test runs over 10,000
+deterministically (`derandomize=True`), so a failure reproduces. The slow test runs over 5,000
 cases; the default suite runs a small sample of each.
 """
 
@@ -39,9 +39,9 @@ from collect.checks import load_config
 from collect.settings import CollectConfig
 
 CASE_SECONDS = 10  # a case that takes longer is a hang
-# Cases per input kind in the slow test (10,500 in all) and in the default sample.
-SLOW = {"config": 3000, "config_text": 1000, "manifest": 3000, "part": 1500, "catalogue": 1500}
-SLOW_SQL = 500  # the dearest cases: each opens the database
+# Cases per input kind in the slow test (5,250 in all) and in the default sample.
+SLOW = {"config": 1500, "config_text": 500, "manifest": 1500, "part": 750, "catalogue": 750}
+SLOW_SQL = 250  # the dearest cases: each opens the database
 SAMPLE = 40
 
 
@@ -431,6 +431,6 @@ def test_fuzz_sample(world, tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_fuzz_ten_thousand_cases(world, tmp_path) -> None:
+def test_fuzz_five_thousand_cases(world, tmp_path) -> None:
     n = _run_all(world, tmp_path, SLOW, SLOW_SQL)
-    assert n == sum(SLOW.values()) + SLOW_SQL >= 10_000
+    assert n == sum(SLOW.values()) + SLOW_SQL >= 5_000

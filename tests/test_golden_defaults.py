@@ -1,14 +1,15 @@
 """Golden fingerprints of the default outputs: a change to any default output fails here.
 
-The commands, on the defaults with 100 actions (run by two worker processes, each running its
-commands one after another as `python -m` runs them, so the imports are paid twice, not once a
-command; the outputs are those of one fresh process per command):
+The commands, on the defaults (run by two worker processes, each running its commands one after
+another as `python -m` runs them, so the imports are paid twice, not once a command; the outputs
+are those of one fresh process per command):
 
-- `collect --steps 100 --seed S --actions A --no-recording` for S = 0, 1, 2 and A = orbit,
-  orbit,grasp (imsl), and `--policy random --actions orbit` for seed 0;
+- `collect --steps 100 --seed 0 --actions A --no-recording` for A = orbit, orbit,grasp (imsl),
+  and `--policy random --actions orbit`; the same imsl runs with `--steps 40` for seeds 1 and 2
+  (the seeds' own draws, at less than half the cost);
 - `learn replay RUN --reward R` on each of those runs for R = meanvar (the default) and diffvar;
-- `collect --object O ...` (imsl, orbit,grasp, seed 0) for every other catalogue object, then
-  `learn library` over one run per object (the ARcube's is the seed-0 run above);
+- `collect --object O --steps 40 ...` (imsl, orbit,grasp, seed 0) for every other catalogue
+  object, then `learn library` over one run per object (the ARcube's is the seed-0 run above);
 - `use identify --episodes 5` on that library (one episode per object), and again with the
   swap monitor on (`--monitor 4 --swap`).
 
@@ -27,9 +28,7 @@ output; say so in its commit):
     python tests/test_golden_defaults.py
 
 `--out FILE` writes elsewhere, `--work DIR` keeps the runs, and `--seeds 3 --out FILE`
-fingerprints other seeds (a negative twin: every table differs from seed 0's). The slow tests
-below cost 130-160 s of CPU over the two workers: 107 s of wall time on 2 cores at a load
-average of 4 (`python -m pytest -q -m slow tests/test_golden_defaults.py`).
+fingerprints other seeds (a negative twin: every table differs from seed 0's).
 """
 
 from __future__ import annotations
@@ -53,7 +52,8 @@ import pytest
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "defaults-seed0-2.json"
 SEEDS = (0, 1, 2)
-STEPS = 100
+STEPS = 100  # the first seed's runs
+SHORT_STEPS = 40  # the other seeds' runs and the other objects' library runs
 ACTION_SETS = ("orbit", "orbit,grasp")
 REWARDS = ("meanvar", "diffvar")
 OBJECTS = ("ARcube", "ARcube-mirror", "ARcube-sparse", "ARbox", "ARslab")  # atglab/objects.toml
@@ -254,10 +254,10 @@ class _Workers:
 
 
 def _collect_argv(
-    work: Path, policy: str, actions: str, seed: int, obj: str = "ARcube"
+    work: Path, policy: str, actions: str, seed: int, obj: str = "ARcube", steps: int = STEPS
 ) -> tuple[Path, list[str]]:
     out = work / "runs" / run_id(policy, actions, seed, obj)
-    argv = ["collect", "--steps", str(STEPS), "--seed", str(seed), "--actions", actions]
+    argv = ["collect", "--steps", str(steps), "--seed", str(seed), "--actions", actions]
     if policy != "imsl":
         argv += ["--policy", policy]
     if obj != "ARcube":
@@ -324,7 +324,7 @@ def fingerprints(work: Path, seeds: tuple[int, ...] = SEEDS) -> dict[str, dict[s
     # identification on it, the other runs, the replays.
     tasks: dict[str, tuple[list[str], list[str]]] = {}
     for r in [cube, *objects]:
-        out, argv = _collect_argv(work, *r)
+        out, argv = _collect_argv(work, *r, steps=STEPS if r == cube else SHORT_STEPS)
         tasks[str(out)] = (argv, [])
     argv = ["learn", "library", *map(str, library), "--out", str(models)]
     tasks["library"] = (argv, [str(r) for r in library])
@@ -333,7 +333,7 @@ def fingerprints(work: Path, seeds: tuple[int, ...] = SEEDS) -> dict[str, dict[s
         argv = ["use", "identify", *flags, *extra, "--out", str(work / section)]
         tasks[section] = ([*argv, "--db", str(work / f"{section}.duckdb")], ["library"])
     for r in golden_runs:
-        out, argv = _collect_argv(work, *r)
+        out, argv = _collect_argv(work, *r, steps=STEPS if r[2] == seeds[0] else SHORT_STEPS)
         tasks.setdefault(str(out), (argv, []))
     for run in runs:
         for reward in REWARDS:
@@ -446,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
         prints = fingerprints(work, tuple(args.seeds))
     doc = {
         "regenerate": "python tests/test_golden_defaults.py",
-        "steps": STEPS,
+        "steps": {"first_seed": STEPS, "other_seeds_and_objects": SHORT_STEPS},
         "seeds": args.seeds,
         "fingerprints": prints,
     }

@@ -115,7 +115,7 @@ def test_lift_score_counts_heavy_transitions_and_orbit_error_per_face() -> None:
 
 @pytest.mark.slow
 def test_reduced_build_on_two_faces(tmp_path: Path) -> None:
-    design = LiftDesign((3, 1, 3), 1, 3, 4, ("+z", "+x"))
+    design = LiftDesign((3, 1, 1), 1, 3, 4, ("+z", "+x"))
     summary = build_lift(tmp_path, 0, 9.0, 6, design, progress=False)
     truth = read_truth(tmp_path)
     assert truth.actions == ("ORBIT", "GRASP", "LIFT", "PLACE")

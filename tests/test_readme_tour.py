@@ -9,6 +9,7 @@ viewer needs a display) and the database in the DuckDB CLI.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -54,12 +55,22 @@ def test_readme_tour_runs_as_written(tmp_path, repo_files):
     tree = fresh_copy(tmp_path / "atg-lab", repo_files)
     bindir = str(Path(sys.executable).parent)
     env = dict(os.environ, PATH=bindir + os.pathsep + os.environ["PATH"], PYTHONPATH=str(tree))
+    scores = []
     for command in commands:
         done = subprocess.run(
             command, shell=True, cwd=tree, env=env, capture_output=True, text=True, timeout=900
         )
         assert done.returncode == 0, f"{command}\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
         assert "Traceback" not in done.stderr, f"{command}\n{done.stderr[-2000:]}"
+        if command.startswith("python -m analyze score "):
+            scores.append(done.stderr)
+    # The first score builds the ground truth under data/ground_truth/, the second reuses it.
+    assert len(scores) == 2 and "building the ground truth of ARcube with orbit" in scores[0]
+    assert "building" not in scores[1]
+    truths = tree / "data" / "ground_truth"
+    assert [p.name for p in truths.iterdir()] == ["ARcube-orbit"]  # no staging folder left
+    summary = json.loads((truths / "ARcube-orbit" / "summary.json").read_text())
+    assert summary["orbit_edges"] == 64 and summary["actions"] == ["ORBIT"]
 
     page = re.search(r"Open `([^`]+\.html)`", section)
     assert page and (tree / page[1]).stat().st_size > 0

@@ -104,20 +104,3 @@ def test_a_truth_is_reused_only_when_built_for_the_object_and_actions(
     assert find_truth("ARcube", ("ORBIT",), root) == place
     assert find_truth("ARcube", ("ORBIT", "GRASP"), root) is None
     assert find_truth("ARcube-mirror", ("ORBIT",), root) is None
-
-
-@pytest.mark.slow
-def test_the_truth_is_built_on_first_use_and_reused(
-    short_orbit_run: Path, tmp_path: Path, capsys
-) -> None:
-    root = tmp_path / "gt"
-    argv = ["score", str(short_orbit_run), "--truth-root", str(root), "--quiet"]
-    assert main(argv) == 0
-    first = capsys.readouterr()
-    assert "building the ground truth of ARcube with orbit" in first.err
-    summary = json.loads((root / "ARcube-orbit" / "summary.json").read_text())
-    assert summary["orbit_edges"] == 64 and summary["actions"] == ["ORBIT"]
-    assert [p.name for p in root.iterdir()] == ["ARcube-orbit"]  # no staging folder left
-    assert main(argv) == 0
-    second = capsys.readouterr()
-    assert "building" not in second.err and second.out == first.out
