@@ -22,6 +22,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 TESTS = Path(__file__).resolve().parent
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    # pytest-xdist's `--dist loadfile` hands out the files with the most tests first unless told
+    # otherwise; the order below is the one wanted.
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Files with slow tests first, each file's tests kept in order: with the README's workers
     (`--dist loadfile` hands out whole files in this order) the long files start at once and the
