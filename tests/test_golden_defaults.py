@@ -254,9 +254,11 @@ class _Workers:
 
 
 def _collect_argv(
-    work: Path, policy: str, actions: str, seed: int, obj: str = "ARcube", steps: int = STEPS
+    work: Path, first_seed: int, policy: str, actions: str, seed: int, obj: str = "ARcube"
 ) -> tuple[Path, list[str]]:
+    """The run's folder and argv: STEPS for the ARcube at the first seed, SHORT_STEPS else."""
     out = work / "runs" / run_id(policy, actions, seed, obj)
+    steps = STEPS if seed == first_seed and obj == "ARcube" else SHORT_STEPS
     argv = ["collect", "--steps", str(steps), "--seed", str(seed), "--actions", actions]
     if policy != "imsl":
         argv += ["--policy", policy]
@@ -324,7 +326,7 @@ def fingerprints(work: Path, seeds: tuple[int, ...] = SEEDS) -> dict[str, dict[s
     # identification on it, the other runs, the replays.
     tasks: dict[str, tuple[list[str], list[str]]] = {}
     for r in [cube, *objects]:
-        out, argv = _collect_argv(work, *r, steps=STEPS if r == cube else SHORT_STEPS)
+        out, argv = _collect_argv(work, seeds[0], *r)
         tasks[str(out)] = (argv, [])
     argv = ["learn", "library", *map(str, library), "--out", str(models)]
     tasks["library"] = (argv, [str(r) for r in library])
@@ -333,7 +335,7 @@ def fingerprints(work: Path, seeds: tuple[int, ...] = SEEDS) -> dict[str, dict[s
         argv = ["use", "identify", *flags, *extra, "--out", str(work / section)]
         tasks[section] = ([*argv, "--db", str(work / f"{section}.duckdb")], ["library"])
     for r in golden_runs:
-        out, argv = _collect_argv(work, *r, steps=STEPS if r[2] == seeds[0] else SHORT_STEPS)
+        out, argv = _collect_argv(work, seeds[0], *r)
         tasks.setdefault(str(out), (argv, []))
     for run in runs:
         for reward in REWARDS:

@@ -235,7 +235,7 @@ def test_the_planning_benchmark_prints_its_figures(tiny_library) -> None:
     assert {"startup", "collect_action", "plan_action", "plan_over_collect"} <= set(figures)
     assert "kB an episode" in figures["recording_per_episode"]
     # Three actions less a start-up timed apart: a figure, not one whose sign means anything.
-    assert math.isfinite(float(figures["plan_over_collect"].split()[0]))
+    assert math.isfinite(float(figures["plan_over_collect"]))
 
 
 def _packed(rgb: list[int]) -> int:
