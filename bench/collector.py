@@ -1,7 +1,7 @@
 """Collector speed: `python -m collect --steps 500` wall time and its overhead over simulation.
 
-Run as `python -m bench.collector [--steps N] [--pairs K]`. The overhead ratio divides the
-collector's wall time by that of the same action sequence (the logged actions and centre
+Run as `python -m bench.collector [--steps N] [--pairs K] [--actions SET]`. The overhead ratio
+divides the collector's wall time by that of the same action sequence (the logged actions and centre
 estimates, same seed) executed with physics and rendering alone (World actions + observe, nothing
 else). A shared VM moves one wall time by 5-10 % from run to run, more than the effect measured,
 so the bench runs K pairs (collect, then its simulate-only replay, one right after the other) and
@@ -39,6 +39,8 @@ import pyarrow.parquet as pq
 from atglab.cli import Parser
 from atglab.parts import read_table
 from atglab.processes import descendants, process_table
+from collect.driver import execute
+from collect.settings import action_set, action_set_text
 from collect.world import World
 
 
@@ -63,13 +65,7 @@ def simulate_only(run_dir: Path, seed: int) -> float:
     start = time.perf_counter()
     world.observe()
     for row in log:
-        centre = np.asarray(row["centre"])
-        if row["action"] == "ORBIT":
-            world.orbit(row["rho"][0], centre)
-        elif row["action"] == "GRASP":
-            world.grasp(np.asarray(row["rho"]), centre)
-        else:
-            world.release(centre)
+        execute(world, row["action"], row["rho"], np.asarray(row["centre"]))
         world.observe()
     elapsed = time.perf_counter() - start
     world.close()
@@ -132,10 +128,18 @@ def main() -> None:
     parser = Parser(prog="python -m bench.collector")
     parser.add_argument("--steps", type=int, default=500, help="actions of each collect")
     parser.add_argument("--pairs", type=int, default=3, help="collect + replay pairs (median)")
+    parser.add_argument(
+        "--actions",
+        type=action_set,
+        default="orbit,grasp",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
+        help="the collects' action set (collect's --actions)",
+    )
     args = parser.parse_args()
+    actions = action_set_text(args.actions)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "runs" / "bench"
-        command = _collect_command(args.steps, out)
+        command = _collect_command(args.steps, out, actions)
         tree_peak = [0.0]
         wall, peak = _measured(command, tree_peak)
         resume_wall, resume_rss = resume_peak(command, out)
@@ -153,7 +157,7 @@ def main() -> None:
         walls, sims, ratios = [], [], []
         for pair in range(args.pairs):
             out = Path(tmp) / "runs" / f"pair{pair}"
-            wall, _ = _measured(_collect_command(args.steps, out))
+            wall, _ = _measured(_collect_command(args.steps, out, actions))
             sim = simulate_only(out, seed=0)
             walls.append(wall)
             sims.append(sim)
@@ -168,8 +172,11 @@ def main() -> None:
             print(line)
 
 
-def _collect_command(steps: int, out: Path) -> list[str]:
-    return [sys.executable, "-m", "collect", "--steps", str(steps), "--out", str(out), "--quiet"]
+def _collect_command(steps: int, out: Path, actions: str) -> list[str]:
+    return [
+        *(sys.executable, "-m", "collect", "--steps", str(steps), "--out", str(out)),
+        *("--actions", actions, "--quiet"),
+    ]
 
 
 if __name__ == "__main__":

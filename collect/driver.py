@@ -179,15 +179,7 @@ class WorldDriver:
 
     def execute(self, action: str, rho: Sequence[float] | np.ndarray) -> ActionResult:
         """Execute `action` aimed at the centre estimate, without observing."""
-        if action == "ORBIT":
-            return self.world.orbit(float(np.asarray(rho).reshape(-1)[0]), self.centre)
-        if action == "GRASP":
-            return self.world.grasp(np.asarray(rho, float), self.centre)
-        if action == "LIFT":
-            return self.world.lift(self.centre)
-        if action == "PLACE":
-            return self.world.place(float(np.asarray(rho).reshape(-1)[0]), self.centre)
-        return self.world.release(self.centre)
+        return execute(self.world, action, rho, self.centre)
 
     def perceive(
         self, frame: SensorFrame, detections: tuple[TagDetection, ...] | None = None
@@ -250,3 +242,18 @@ class WorldDriver:
             TagOutline(step, tag.tag_id, tuple(map(tuple, np.asarray(tag.corners, float))))
             for tag in percept.tags
         )
+
+
+def execute(
+    world: World, action: str, rho: Sequence[float] | np.ndarray, centre: np.ndarray
+) -> ActionResult:
+    """Execute one action of any type on `world`, aimed at `centre`, without observing."""
+    if action == "ORBIT":
+        return world.orbit(float(np.asarray(rho).reshape(-1)[0]), centre)
+    if action == "GRASP":
+        return world.grasp(np.asarray(rho, float), centre)
+    if action == "LIFT":
+        return world.lift(centre)
+    if action == "PLACE":
+        return world.place(float(np.asarray(rho).reshape(-1)[0]), centre)
+    return world.release(centre)
