@@ -245,3 +245,21 @@ def test_score_a_lift_run_against_the_lift_truth(
     assert "| +z |" in out  # the ORBIT error of the one face
     last = csv_path.read_text().splitlines()[-1].split(",")
     assert last[-2:] == [str(heavy), str(heavy)]
+
+
+def test_report_a_lift_run_against_the_lift_truth(run: Path, tmp_path: Path, hand_lift_truth):
+    # The page scores against the truth of the run's own action set, as `analyze score` does.
+    truth = hand_lift_truth([run], tmp_path / "truth")
+    out = tmp_path / "page"
+    argv = ["report", str(run), "--truth", str(truth), "--out", str(out), "--quiet"]
+    assert analyze_main(argv) == 0
+    page = (out / "index.html").read_text()
+    made = {
+        (r["aspect_before"], r["action"], r["aspect_after"])
+        for r in read_table(run, "experiences").to_pylist()
+    }
+    heavy = (len(made) + 1) // 2
+    assert "<th>of mass &gt;= 1 % found</th>" in page
+    assert f"<td>{heavy} of {heavy}</td>" in page
+    assert "<td class=l>+z</td>" in page  # the ORBIT error of the one face
+    assert "<td>no</td>" not in page  # every learned edge, LIFT and PLACE too, is in the truth

@@ -2,10 +2,9 @@
 
 RUN_DIR/report/ (or `--out DIR`) gets index.html and the PNGs it shows: the learned ATG as a
 graph, model error and transitions found against actions (`python -m analyze score`, also written
-as score.csv and score.json beside it; a run with LIFT and PLACE against the truth of its ORBIT and
-GRASP part), the value matrix f(s, a, s') over time (the paper's Fig. 2,
-analyze.paper.figures), the action mix, the learned edges as a table, and links (relative paths)
-to the run's tables and recordings.
+as score.csv and score.json beside it, against the truth of the run's action set), the value
+matrix f(s, a, s') over time (the paper's Fig. 2, analyze.paper.figures), the action mix, the
+learned edges as a table, and links (relative paths) to the run's tables and recordings.
 """
 
 from __future__ import annotations
@@ -31,7 +30,6 @@ from analyze.scores.score import (
     markdown,
     score_run,
 )
-from analyze.truth.ground_truth import UPRIGHT_ACTIONS
 from atglab.parts import TableError, read_table, write_bytes_atomic
 from collect._atg_view import mean_text
 from learn import replay, validate
@@ -143,7 +141,7 @@ def render(
     head = markdown(score).splitlines()[2]  # the score's one-line description of the run
     checkpoints = [
         [str(c.actions), f"{c.model_error:.3f}", f"{c.orbit_found} of {score.truth_orbit_edges}"]
-        + [f"{c.found} of {score.truth_edges}", str(c.learned)]
+        + [f"{c.found} of {score.truth_edges}"]
         for c in score.checkpoints
     ]
     edge_rows = [
@@ -152,6 +150,21 @@ def render(
         for e in edges
     ]
     columns = ["actions", "model error (rad)", "ORBIT edges found", "transitions found"]
+    lift, faces = score.lift, ""
+    if lift is not None:  # the lift truth: completeness over its common transitions, per face
+        heavy = f"of mass >= {100 * lift.mass_min:g} % found"
+        columns.append(heavy)
+        for row, n in zip(checkpoints, lift.heavy_found, strict=True):
+            row.append(f"{n} of {lift.heavy_edges}")
+        face_rows = [
+            [face, str(n), f"{lift.face_orbit_error[face]:.3f}"]
+            for face, n in lift.face_orbit_edges.items()
+        ]
+        faces = "<p>ORBIT model error per resting face, at the end:</p>" + _table(
+            ["face on top", "ORBIT edges", "model error (rad)"], face_rows, 1
+        )
+    for row, c in zip(checkpoints, score.checkpoints, strict=True):
+        row.append(str(c.learned))
     score_table = _table([*columns, "learned edges"], checkpoints)
     edge_table = _table(["s", "action", "s'", "n", "mean rho", "f", "in truth"], edge_rows, 3)
     missing = "".join(f"<li><code>{html.escape(edge_name(e))}</code></li>" for e in score.missing)
@@ -170,6 +183,7 @@ def render(
 <h2>Model error and transitions found</h2>
 <img src="score.png" alt="model error and transitions found against actions">
 {score_table}
+{faces}
 <p>Missing transitions ({len(score.missing)} of {score.truth_edges}):</p>
 <ul>{missing or "<li>none</li>"}</ul>
 <h2>Values f(s, a, s') over time</h2>
@@ -206,13 +220,7 @@ def add_command(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    # The page shows the upright truth: a run with LIFT and PLACE is scored against the truth
-    # of its ORBIT and GRASP part, its LIFT and PLACE edges not in it (analyze score scores it
-    # against the lift truth).
-    part = tuple(a for a in read_run_info(args.run_dir).actions if a in UPRIGHT_ACTIONS)
-    score = score_run(
-        args.run_dir, args.truth, args.truth_root, args.every, not args.quiet, part or None
-    )
+    score = score_run(args.run_dir, args.truth, args.truth_root, args.every, not args.quiet)
     page = write_report(args.run_dir, args.out or args.run_dir / "report", score, args.every)
     print(f"wrote {page}")
     return 0
