@@ -44,7 +44,7 @@ class Learner:
         self.seed = seed
         self.model = Model(config, reward)
         rng = make_rng(seed, Stream.POLICY)
-        self._policy = POLICIES[config.policy](config, self.model, rng, seed)
+        self._policy = POLICIES[config.policy](config, self.model, rng, seed, self.actions)
 
     def select(self, aspect: str, grasping: bool = False, lifted: bool = False) -> Selection:
         """Choose the next action at `aspect`: RELEASE (and LIFT) while grasping (the flag or

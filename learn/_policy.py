@@ -6,7 +6,9 @@ same select/update calls give the same selections (the collector rebuilds policy
 --resume from that). Neither rule refines an edge: every rho is a coverage point, and `plan` lets
 the forward model and the values choose which point of the current batch to spend next, and on
 which action type, a parameterless type (RELEASE and LIFT while grasping) by the same sum over
-its outcomes weighted by their counts (docs/learner.md, *Action selection*, *Lift and place*).
+its outcomes weighted by their counts. With PLACE in the action set the value waiting at an
+outcome is its travel value through the whole graph (learn/_travel.py); otherwise it is the
+outcome's best edge (docs/learner.md, *Action selection*, *Lift and place*).
 """
 
 from __future__ import annotations
@@ -18,11 +20,12 @@ import numpy as np
 
 from atglab.schemas import SELECTIONS
 from learn import _config
-from learn._actions import is_grasping
+from learn._actions import PLACE, is_grasping
 from learn._config import DISCOVERY_BATCH, GRASP_TRIES, LOOKAHEAD, LearnerConfig
 from learn._coverage import Coverage
 from learn._forward import log_density, out_edges
 from learn._model import Model
+from learn._travel import GAMMA, V_MAX, travel_values
 
 UNKNOWN_COUNT = 1.0  # pseudo-count of the unknown outcome, spread uniformly over the box
 GRASP_STREAK = 2  # GRASPs in a row from one pose before a grasp without success moves on
@@ -42,8 +45,21 @@ class Selection:
 
 
 class ImslPolicy:
-    def __init__(self, config: LearnerConfig, model: Model, rng: np.random.Generator, seed: int):
+    def __init__(
+        self,
+        config: LearnerConfig,
+        model: Model,
+        rng: np.random.Generator,
+        seed: int,
+        actions: tuple[str, ...],
+    ):
         self._config = config
+        self._actions = actions
+        # With PLACE the value waiting at an outcome is its travel value through the whole
+        # graph (learn/_travel.py); without it the robot never leaves one resting orientation
+        # and the one-step look-ahead is the measured default.
+        self._deep = PLACE in actions
+        self._travel: dict[str, float] = {}
         self._model = model
         self._rng = rng
         self._coverage = Coverage(
@@ -74,6 +90,9 @@ class ImslPolicy:
             self._last_aspect, self._streak = aspect, 0
         if len(available) == 1 and self._model.spaces[available[0]].dim == 0:
             return Selection(available[0], np.empty(0), "coverage")  # RELEASE alone: no choice
+        if self._deep:
+            model = self._model
+            self._travel = travel_values(model.atg, model.q.f, self._actions, UNKNOWN_COUNT)
         best: tuple[float, str, int] | None = None
         for action in available:
             if self._model.spaces[action].dim == 0:  # RELEASE or LIFT: only the type to choose
@@ -90,36 +109,28 @@ class ImslPolicy:
         return Selection(action, self._coverage.take(aspect, action, index), "coverage")
 
     def _type_score(self, aspect: str, action: str) -> float:
-        """A parameterless action's score, as a point's: its outcomes weighted by their counts,
-        the unknown outcome by UNKNOWN_COUNT (the top if never tried here)."""
+        """A parameterless action's score (LIFT or RELEASE while grasping, lift runs only), as a
+        point's: its outcomes weighted by their counts, the unknown outcome by UNKNOWN_COUNT
+        (the top if never tried here), each worth its f plus the travel value waiting there."""
         edges = out_edges(self._model.atg, aspect, action)
         if not edges:
-            return 1.0 + LOOKAHEAD
+            return self._top()
         f = self._model.q.f
         counts = np.array([*(float(e.n) for e in edges), UNKNOWN_COUNT])
-        # The value waiting at each outcome is what acting there is expected to be worth, not
-        # its best edge: one rare outcome's fresh f would otherwise pull the robot back to a
-        # view without end (RELEASE over LIFT, then GRASP again, docs/learner.md).
         values = [
             f.get((aspect, action, e.target), 0.0)
-            + (LOOKAHEAD * self._v_expected(e.target) if e.target != aspect else 0.0)
+            + (GAMMA * self._travel[e.target] if e.target != aspect else 0.0)
             for e in edges
         ]
-        return float(np.array([*values, 1.0]) @ (counts / counts.sum()))
+        return float(np.array([*values, self._unknown()]) @ (counts / counts.sum()))
 
-    def _v_expected(self, aspect: str) -> float:
-        """The best action type's expected f out of `aspect`: its outcomes weighted by their
-        counts, the unknown outcome at 1 by UNKNOWN_COUNT (1 if never acted from)."""
-        out = self._model.atg.out.get(aspect)
-        if not out:
-            return 1.0
-        f = self._model.q.f
-        totals: dict[str, list[float]] = {}
-        for e in out:
-            total = totals.setdefault(e.key[1], [UNKNOWN_COUNT, UNKNOWN_COUNT])
-            total[0] += e.n * f.get(e.key, 0.0)
-            total[1] += e.n
-        return max(value / count for value, count in totals.values())
+    def _top(self) -> float:
+        """The score no point can beat: a type or an outcome never seen here."""
+        return V_MAX if self._deep else 1.0 + LOOKAHEAD
+
+    def _unknown(self) -> float:
+        """What the unknown outcome is worth: an edge's top f, or R-max's V_MAX with travel."""
+        return V_MAX if self._deep else 1.0
 
     def _best_point(self, aspect: str, action: str) -> tuple[int, float]:
         """The index of the best remaining coverage point of (aspect, action) and its score."""
@@ -131,7 +142,7 @@ class ImslPolicy:
             # Several points of the unexplored stratum may come next, the block kept whole.
             self._coverage.extend(aspect, action, DISCOVERY_BATCH)
         candidates = self._coverage.remaining(aspect, action)
-        top = 1.0 + LOOKAHEAD  # no point can score more
+        top = self._top()  # no point can score more
         if not edges:
             return 0, top  # never tried here: every outcome is unknown
         space = model.spaces[action]
@@ -152,14 +163,15 @@ class ImslPolicy:
                 # its value competes badly (it travels nowhere), so look for it in the least
                 # explored stratum, as ORBIT does for its missing edges.
                 return int(np.argmax(weights[-1])), top
-        f, look = model.q.f, LOOKAHEAD
+        f = model.q.f
+        look, waiting = (GAMMA, self._travel.__getitem__) if self._deep else (LOOKAHEAD, self._v)
         # A self-loop travels nowhere: only another aspect adds the value waiting there.
         values = [
             f.get((aspect, action, e.target), 0.0)
-            + (look * self._v(e.target) if e.target != aspect else 0.0)
+            + (look * waiting(e.target) if e.target != aspect else 0.0)
             for e in edges
         ]
-        scores = np.array([*values, 1.0]) @ weights
+        scores = np.array([*values, self._unknown()]) @ weights
         if discovering:
             i = int(np.argmax(weights[-1]))  # discovering: the least explored stratum
         else:
@@ -194,7 +206,14 @@ class ImslPolicy:
 class RandomPolicy:
     """Baseline: uniform action type, uniform rho in the box; the model memorises the outcomes."""
 
-    def __init__(self, config: LearnerConfig, model: Model, rng: np.random.Generator, seed: int):
+    def __init__(
+        self,
+        config: LearnerConfig,
+        model: Model,
+        rng: np.random.Generator,
+        seed: int,
+        actions: tuple[str, ...],
+    ):
         self._model = model
         self._rng = rng
 

@@ -27,8 +27,8 @@ from transform.tactile import GraspThresholds, tactile_percept
 FOUR = ("ORBIT", "GRASP", "LIFT", "PLACE")
 HELD = "ARtag:0 ARtag:4 | grasp"
 LIFTED = f"ARtag:0 ARtag:4 {LIFTED_TAG}"
-# Seed 0's imsl run grasps at step 12 (held), lifts at 13 and places at 14, turning a new face up.
-STEPS = 16
+# Seed 0's imsl run grasps at step 14 (held), lifts at 15 and places at 16, turning a new face up.
+STEPS = 18
 DATA_MD = Path(__file__).resolve().parents[1] / "docs" / "data.md"
 
 
@@ -96,14 +96,14 @@ def test_learner_selects_place_alone_while_lifted_and_lift_or_release_while_held
 
 
 def test_a_rare_fresh_outcome_at_the_view_does_not_keep_the_hold_from_lifting() -> None:
-    """A held view whose RELEASE was taken 20 times and LIFT 3: one GRASP there once went
-    elsewhere (a fresh edge, f = 1). RELEASE is worth what acting at the view is expected to be,
-    not that one edge, so LIFT is chosen; with the edge's f as the view's value RELEASE won
-    without end, a GRASP/RELEASE loop."""
+    """A held view, orbited before, whose RELEASE was taken 20 times and LIFT 3: one GRASP there
+    once went elsewhere (a fresh edge, f = 1). RELEASE is worth what acting at the view is
+    expected to be, not that one edge, so LIFT is chosen; with the edge's f as the view's value
+    RELEASE won without end, a GRASP/RELEASE loop."""
     learner = Learner(LearnerConfig(), actions=FOUR, seed=3)
     view, elsewhere = "ARtag:0 ARtag:4", "ARtag:0 ARtag:1 ARtag:4"
     rng = np.random.default_rng(0)
-    experiences = []
+    experiences = [(view, "ORBIT", (rng.uniform(-0.3, 0.3),), view) for _ in range(8)]
     for i in range(23):
         grip = rng.uniform((-0.05, -0.04, -0.05), (0.05, 0.04, 0.10))
         experiences.append((view, "GRASP", grip, HELD))
