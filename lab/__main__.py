@@ -6,14 +6,14 @@ import sys
 from collections.abc import Sequence
 
 from atglab.cli import Parser, command_parser, run_command
-from lab import aspect_survey, completeness, grasp_map, offline_study, ring_widths
+from lab import aspect_survey, completeness, grasp_map, lift_offline, offline_study, ring_widths
 
 
 def build_parser() -> Parser:
     return command_parser(
         "lab",
         __doc__.split("\n")[0],
-        (offline_study, aspect_survey, grasp_map, completeness, ring_widths),
+        (offline_study, lift_offline, aspect_survey, grasp_map, completeness, ring_widths),
     )
 
 
