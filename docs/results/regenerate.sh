@@ -61,7 +61,8 @@ grasp() {
 }
 
 # ORBIT+GRASP+LIFT+PLACE (docs/learner.md, Lift and place), root seeds 0 and 1: ten 1000-action
-# trials per policy on Table I's trial seeds, WORKERS at once, scored against the lift truth.
+# trials per policy on Table I's trial seeds, WORKERS at once, scored against the lift truth;
+# then both policies on the offline lift world.
 LIFT_TRUTH=data/ground_truth/ARcube-orbit-grasp-lift-place
 lift() {
     if [ -f "$LIFT_TRUTH/summary.json" ]; then
@@ -87,6 +88,9 @@ lift() {
             --every 250 --quiet --csv "$RES/lift_trials_root$r.csv" \
             --summary "$RES/lift_trials_root$r.md" >/dev/null
     done
+    # The same policies on the offline lift world, on seeds disjoint from the simulator's.
+    run "$PY" -m lab lift-offline --truth "$LIFT_TRUTH" --seeds 20 --first-seed 1000 --budget 2000 \
+        --workers "$WORKERS" --out "$RES/lift_offline.md" --quiet >/dev/null
 }
 
 # Figs. 2-5 from the root-seed-0 runs of the steps above, and Fig. 4 over the three action sets.
