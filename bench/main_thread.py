@@ -1,9 +1,10 @@
-"""The collector's main-thread CPU per action: `python -m bench.main_thread [--steps N] [--seed S]`.
+"""The collector's main-thread CPU per action: `python -m bench.main_thread [--steps N] [--seed S]
+[--actions SET]`.
 
 The main thread is the collector's critical path (docs/collector.md, Speed): whatever it spends
 beyond the World calls (physics, rendering, the sensor noise, which a simulate-only replay pays
-as well) adds to the wall time one for one. This bench runs one collect in process (ORBIT+GRASP,
-imsl, recordings on unless `--no-recording`) and measures the main thread with
+as well) adds to the wall time one for one. This bench runs one collect in process (ORBIT+GRASP
+unless `--actions`, imsl, recordings on unless `--no-recording`) and measures the main thread with
 `time.thread_time`, which counts only that thread's own CPU, not its waits for a core or the
 GIL: far less sensitive to other jobs than a wall time, though on a loaded VM it still grows
 (shared caches, the hypervisor: the World's part, the same code, moved by a quarter between runs
@@ -40,7 +41,7 @@ from atglab.cli import Parser
 from collect import collector
 from collect.checks import load_config
 from collect.collector import RunRequest, SegmentLog, collect_run
-from collect.settings import ACTION_SETS
+from collect.settings import action_set
 from collect.world import World
 from learn import Learner
 from transform import Perception
@@ -79,12 +80,17 @@ class _Clock:
         return lambda: setattr(owner, name, original)
 
 
-def measure(steps: int, seed: int, recording: bool) -> tuple[dict[str, float], dict[str, float]]:
+WORLD_CALLS = ("orbit", "grasp", "release", "lift", "place", "observe")
+
+
+def measure(
+    steps: int, seed: int, recording: bool, actions: tuple[str, ...] = action_set("orbit,grasp")
+) -> tuple[dict[str, float], dict[str, float]]:
     """Main-thread CPU and wall seconds by bucket over one collect's loop (the CPU's dict also
     holds the actions it ran)."""
     clock = _Clock()
     restore = [
-        *(clock.wrap(World, name, "world") for name in ("orbit", "grasp", "release", "observe")),
+        *(clock.wrap(World, name, "world") for name in WORLD_CALLS),
         clock.wrap(Perception, "detect", "detect"),
         clock.wrap(Perception, "observe", "perception"),
         clock.wrap(Learner, "select", "learner"),
@@ -100,7 +106,7 @@ def measure(steps: int, seed: int, recording: bool) -> tuple[dict[str, float], d
                 steps=steps,
                 seed=seed,
                 policy="imsl",
-                actions=ACTION_SETS["orbit,grasp"],
+                actions=actions,
                 config=load_config(None),
                 recording=recording,
                 progress=False,
@@ -117,10 +123,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=500, help="actions of the collect")
     parser.add_argument("--seed", type=int, default=0, help="collect seed")
     parser.add_argument(
+        "--actions",
+        type=action_set,
+        default="orbit,grasp",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
+        help="the collect's action set (collect's --actions)",
+    )
+    parser.add_argument(
         "--no-recording", dest="recording", action="store_false", help="collect without recordings"
     )
     args = parser.parse_args()
-    spent, wall = measure(args.steps, args.seed, args.recording)
+    spent, wall = measure(args.steps, args.seed, args.recording, args.actions)
     n = spent.pop("actions")
     per = {name: seconds / n * 1e3 for name, seconds in spent.items()}
     own = sum(v for k, v in per.items() if k not in ("world", "flush"))
