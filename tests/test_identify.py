@@ -331,7 +331,7 @@ def test_identify_config_refuses_bad_settings() -> None:
         IdentifyConfig(policy="test")  # the monitor's choice, not an identification policy
     with pytest.raises(ValueError, match="--swap needs --monitor"):
         IdentifyConfig(swap=True)
-    with pytest.raises(ValueError, match="take orbit or orbit,grasp"):
+    with pytest.raises(ValueError, match="takes orbit or orbit,grasp"):
         IdentifyConfig(actions=("ORBIT", "GRASP", "LIFT", "PLACE"))
     assert len(candidates(IdentifyConfig(orbit_candidates=32), (0, 0, 0), (1, 1, 1))) == 32 + 9
 

@@ -21,8 +21,11 @@ from atglab.parts import read_table
 from bench.place import face_up
 from collect.__main__ import main as collect_main
 from learn import Learner, LearnerConfig, replay_run
+from learn.__main__ import main as learn_main
 from learn._actions import LIFTED_TAG, action_spaces, available_actions, check_action_set
 from transform.tactile import GraspThresholds, tactile_percept
+from use.__main__ import main as use_main
+from use.plan import EPISODES, TRACE
 
 FOUR = ("ORBIT", "GRASP", "LIFT", "PLACE")
 HELD = "ARtag:0 ARtag:4 | grasp"
@@ -263,3 +266,27 @@ def test_report_a_lift_run_against_the_lift_truth(run: Path, tmp_path: Path, han
     assert f"<td>{heavy} of {heavy}</td>" in page
     assert "<td class=l>+z</td>" in page  # the ORBIT error of the one face
     assert "<td>no</td>" not in page  # every learned edge, LIFT and PLACE too, is in the truth
+
+
+def test_plan_takes_lift_and_place_and_goals_on_top_with_the_runs_library(
+    run: Path, tmp_path: Path
+) -> None:
+    """`use plan --actions orbit,grasp,lift,place` on the run's library: tag 0 on top is an
+    aspect of the model (the run's PLACE turned it up), the planner plans from the simulator's
+    views, and the same command gives the same decisions."""
+    models = tmp_path / "models"
+    assert learn_main(["library", str(run), "--out", str(models)]) == 0
+    traces = []
+    for k in range(2):
+        out = tmp_path / f"plan{k}"
+        args = ["plan", "--models", str(models), "--goal", "top=0", "--episodes", "2"]
+        args += ["--actions", "orbit,grasp,lift,place", "--budget", "4", "--out", str(out)]
+        args += ["--quiet", "--no-recording", "--db", str(tmp_path / "atg.duckdb")]
+        assert use_main(args) == 0
+        episodes = read_table(out, "episodes", schema=EPISODES).to_pylist()
+        trace = read_table(out, "plan_trace", schema=TRACE).to_pylist()
+        assert len(trace) == sum(e["actions"] for e in episodes) and all(
+            r["success_p"] is not None for r in trace
+        )
+        traces.append(trace)
+    assert traces[0] == traces[1]

@@ -14,6 +14,7 @@ import rerun as rr
 
 from atglab.objects import get_object
 from atglab.parts import read_table
+from collect.config import LiftConfig
 from learn.__main__ import main as learn_main
 from learn.forward import ModelEdge
 from learn.library import load_library
@@ -21,7 +22,7 @@ from use.__main__ import main as use_main
 from use.belief import Library
 from use.goals import GoalError, parse_goal
 from use.plan import EPISODES, TRACE, wilson
-from use.plan_episode import episode_seeds
+from use.plan_episode import episode_seeds, same_turns
 from use.plan_recording import _CURRENT, _ON_PATH, ACTION_LOG, CAMERA, GRAPH, PATH, STEPS
 from use.planner import Planner, PlannerConfig, edge_means, with_release
 
@@ -44,6 +45,13 @@ def test_goals_parse_into_predicates_over_aspects() -> None:
     assert both.holds("ARtag:2 ARtag:4 | grasp") and not both.holds(G)
     exact = parse_goal("aspect=ARtag:0 ARtag:4", CUBE)
     assert exact.holds(A) and not exact.holds("ARtag:0 ARtag:4 | grasp")
+    # On top: the last tag of a resting view (perception's order), never while held or lifted.
+    top = parse_goal("top=2", CUBE)
+    assert top.holds("ARtag:4 ARtag:2") and top.holds("ARtag:0 ARtag:4 ARtag:2")
+    assert not top.holds(G) and not top.holds("ARtag:2")
+    for held in ("grasp", "grasp lifted"):
+        assert not top.holds(f"ARtag:4 ARtag:2 | {held}")
+    assert parse_goal("held", CUBE).holds("ARtag:4 | grasp lifted")
     # The sparse cube's bare sides: its only side tags are 0 and 2.
     assert parse_goal("single-face", get_object("ARcube-sparse")).side_tags == {0, 2}
 
@@ -53,6 +61,8 @@ def test_goals_parse_into_predicates_over_aspects() -> None:
     [
         ("tag=9", "has no tag '9'"),
         ("tag", "is not a term"),
+        ("top=7", "has no tag '7'"),
+        ("top", "is not a term"),
         ("held=1", "is not a term"),
         ("flying", "is not a term"),
         ("aspect=ARtag:0 blob", "is not an aspect"),
@@ -106,6 +116,51 @@ def test_the_planner_matches_the_hand_computed_success_probabilities() -> None:
     assert planner.decide(A, 2, grasping=True).action == "RELEASE"
     assert planner.decide(A, 1, grasping=False, exclude={1}).action == "ORBIT"
     assert planner.reachable and not Planner(lib, parse_goal("tag=3", CUBE), cands, 1).reachable
+
+
+def test_the_planner_turns_the_cube_over_through_grasp_lift_and_place() -> None:
+    """A -GRASP-> H -LIFT-> L -PLACE(-0.9)-> T (tag 2 on top), PLACE(+0.3) back to A, H -RELEASE->
+    A: only the chain reaches the goal, each action where the world offers it."""
+    H, L, T = f"{A} | grasp", f"{A} | grasp lifted", "ARtag:4 ARtag:2"
+    edges = (
+        ModelEdge(A, "GRASP", H, 5, ZERO, GRASP_SIGMA),
+        ModelEdge(H, "LIFT", L, 5, (), ()),
+        ModelEdge(H, "RELEASE", A, 5, (), ()),
+        ModelEdge(L, "PLACE", T, 5, (-0.9,), (0.01,)),
+        ModelEdge(L, "PLACE", A, 5, (0.3,), (0.01,)),
+    )
+    lib = Library.build({"ARcube": ((A, H, L, T), edges)})
+    cands = with_release(edge_means(edges, {"GRASP", "PLACE"}) + [("LIFT", ())])
+    assert cands == [("GRASP", ZERO), ("RELEASE", ()), ("LIFT", ()), ("PLACE", (-0.9,)),
+                     ("PLACE", (0.3,))]  # fmt: skip
+    planner = Planner(lib, parse_goal("top=2", CUBE), cands, horizon=3)
+    # K = 5 (A, H, L, T, UNKNOWN): one edge's outcome 0.98 + 0.004, any other 0.004; UNKNOWN
+    # counts as hands empty, and its GRASP (no edge) is uniform: P_1 = 0.2. (The other PLACE
+    # edge's predictive tail at psi = -0.9 takes ~5e-7: the tolerance.)
+    hi, lo = 0.984, 0.004
+    assert planner.success(L, 1) == pytest.approx(hi, abs=1e-5)
+    p1 = {A: lo, H: lo, L: hi, T: 1.0, "?": 0.2}
+    lift2 = hi * p1[L] + lo * (p1[A] + p1[H] + p1[T] + p1["?"])
+    assert planner.success(H, 2) == pytest.approx(lift2, abs=1e-5)
+    assert planner.decide(A, 3, grasping=False).action == "GRASP"
+    assert planner.decide(H, 2, grasping=True).action == "LIFT"
+    place = planner.decide(L, 1, grasping=True, lifted=True)
+    assert (place.action, place.rho) == ("PLACE", (-0.9,))
+    assert planner.success(A, 3) > 0.95
+    # What the hands' state does not offer is never chosen: no PLACE unlifted, no GRASP held.
+    assert planner.decide(A, 3, grasping=False, exclude={0}).action == "GRASP"
+    assert planner.decide(H, 1, grasping=True).action in ("RELEASE", "LIFT")
+
+
+def test_a_place_that_left_the_object_as_it_was_rules_out_every_psi_that_turns_alike() -> None:
+    # The world clips psi to the forearms' reach [-0.96, 0.35]: beyond an end, every psi is it.
+    psis = (-3.14, -2.0, -0.96, -0.5, 0.35, 1.0, 3.0)
+    cands = [("ORBIT", (-2.0,)), *(("PLACE", (p,)) for p in psis)]
+    lift = LiftConfig()
+    assert same_turns(cands, -2.5, lift) == {1, 2, 3}
+    assert same_turns(cands, 2.0, lift) == {5, 6, 7}
+    assert same_turns(cands, -0.5, lift) == {4}
+    assert same_turns(cands, 0.0, lift) == set()
 
 
 def test_the_plan_follows_the_policy_along_the_most_likely_outcomes() -> None:
@@ -201,9 +256,10 @@ def test_plan_bad_input_is_one_line_and_exit_2(tiny_library, tmp_path, capsys) -
         assert err.startswith("use plan: error: goal ") and "\n" not in err and says in err
     assert use_main([*base, "--goal", "held", "--object", "ARbox"]) == 2
     assert "ARbox" in capsys.readouterr().err
-    assert use_main([*base, "--goal", "held", "--actions", "orbit,grasp,lift,place"]) == 2
+    # The tiny ORBIT+GRASP model never turned the cube: no aspect of it has tag 3 on top.
+    assert use_main([*base, "--goal", "top=3", "--actions", "orbit,grasp,lift,place"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("use plan: error: actions: ") and "\n" not in err
+    assert err.startswith("use plan: error: goal 'top=3'") and "unreachable" in err
     assert not (tmp_path / "p").exists()
 
 

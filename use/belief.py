@@ -17,8 +17,9 @@ from learn.forward import DEFAULT_FLOOR, DEFAULT_MIN_STD, ModelEdge, pooled_prio
 
 UNKNOWN = "?"  # any aspect outside the library's vocabulary
 # The prior width of an action type none of whose edges was seen 3 times (hand-made libraries):
-# a quarter turn's sixth for ORBIT (about a region's spread), a third of the GRASP box per axis.
-FALLBACK_PRIOR = {"ORBIT": (0.25,), "GRASP": (0.07, 0.03, 0.09)}
+# a quarter turn's sixth for ORBIT (about a region's spread) and PLACE, a third of the GRASP box
+# per axis.
+FALLBACK_PRIOR = {"ORBIT": (0.25,), "GRASP": (0.07, 0.03, 0.09), "PLACE": (0.25,)}
 
 
 @dataclass(frozen=True)

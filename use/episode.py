@@ -30,7 +30,7 @@ def check_use_actions(actions: Sequence[str]) -> None:
     for the orientation a PLACE leaves (docs/objects.md, *Identification*)."""
     if "LIFT" in actions or "PLACE" in actions:
         raise ValueError(
-            "actions: identification and planning take orbit or orbit,grasp (the bearing "
+            "actions: identification takes orbit or orbit,grasp (the bearing "
             "filter has no state for a lifted or re-placed object; docs/objects.md)"
         )
 

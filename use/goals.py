@@ -7,6 +7,7 @@ A goal is one or more terms joined by ` & ` (all must hold):
     held                        a valid grasp is held (the tactile feature)
     single-face                 not held, one side face's tag in view (the top's may be too)
     held-single-face            held, one side face's tag in view
+    top=3                       resting with tag 3 on top (LIFT and PLACE turn the object over)
 
 `parse_goal(text, spec)` checks every term against the object (its tag ids, its side faces) and
 gives a pure predicate `Goal.holds(aspect)`; a bad goal is one line naming it (GoalError).
@@ -21,8 +22,11 @@ from atglab.objects import ObjectSpec
 from transform import EMPTY_VISUAL, MODALITY_SEPARATOR
 
 SIDE_FACES = ("+x", "+y", "-x", "-y")  # the faces an ORBIT turns past; +z is the top
-KINDS = ("aspect", "tag", "held", "single-face", "held-single-face")
-GOAL_HELP = "aspect=ASPECT, tag=N, held, single-face or held-single-face, terms joined by ' & '"
+KINDS = ("aspect", "tag", "top", "held", "single-face", "held-single-face")
+VALUED = ("aspect", "tag", "top")  # the kinds written KIND=VALUE
+GOAL_HELP = (
+    "aspect=ASPECT, tag=N, top=N, held, single-face or held-single-face, terms joined by ' & '"
+)
 
 
 class GoalError(AtgError, ValueError):
@@ -31,10 +35,18 @@ class GoalError(AtgError, ValueError):
 
 @dataclass(frozen=True)
 class Parsed:
-    """An aspect's parts: the tag ids in view (in the aspect's order) and whether held."""
+    """An aspect's parts: the tag ids in view (in the aspect's order), whether held and whether
+    lifted (held off the floor)."""
 
     tags: tuple[int, ...]
     held: bool
+    lifted: bool = False
+
+    @property
+    def top(self) -> int | None:
+        """The tag on top of a resting object: perception's order puts it last, and every view
+        from the floor shows it with a side tag or two (None: held, or one tag alone)."""
+        return self.tags[-1] if not self.held and len(self.tags) >= 2 else None
 
 
 def parse_aspect(aspect: str) -> Parsed | None:
@@ -49,16 +61,16 @@ def parse_aspect(aspect: str) -> Parsed | None:
             return None
         tags.append(int(value))
     touch = tactile.split()
-    if any(t != "grasp" for t in touch):
+    if touch not in ([], ["grasp"], ["grasp", "lifted"]):
         return None
-    return Parsed(tuple(tags), "grasp" in touch)
+    return Parsed(tuple(tags), bool(touch), "lifted" in touch)
 
 
 @dataclass(frozen=True)
 class Term:
     kind: str  # one of KINDS
     aspect: str = ""  # kind "aspect"
-    tag: int = -1  # kind "tag"
+    tag: int = -1  # kinds "tag" and "top"
 
 
 @dataclass(frozen=True)
@@ -79,6 +91,8 @@ class Goal:
             return aspect == term.aspect
         if term.kind == "tag":
             return term.tag in parsed.tags
+        if term.kind == "top":
+            return parsed.top == term.tag
         if term.kind == "held":
             return parsed.held
         if term.kind == "single-face":
@@ -94,15 +108,15 @@ def parse_goal(text: str, spec: ObjectSpec) -> Goal:
         word = raw.strip()
         name, eq, value = word.partition("=")
         name, value = name.strip(), value.strip()
-        if name not in KINDS or (eq != "") != (name in ("aspect", "tag")):
+        if name not in KINDS or (eq != "") != (name in VALUED):
             raise GoalError(f"goal {text!r}: {word!r} is not a term ({GOAL_HELP})")
-        if name == "tag":
+        if name in ("tag", "top"):
             if not value.isdigit() or int(value) not in tags:
                 raise GoalError(
                     f"goal {text!r}: {spec.name} has no tag {value!r} "
                     f"(its tags: {', '.join(map(str, sorted(tags)))})"
                 )
-            terms.append(Term("tag", tag=int(value)))
+            terms.append(Term(name, tag=int(value)))
         elif name == "aspect":
             parsed = parse_aspect(value)
             if not value or parsed is None:

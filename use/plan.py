@@ -151,15 +151,22 @@ def build_planner(
     goal = parse_goal(goal_text, get_object(obj))
     lib = Library.build({obj: (tuple(a for a, _ in model.aspects), model.edges)})
     box = WorldConfig()
+    hands_empty = tuple(a for a in cfg.actions if a in ("ORBIT", "GRASP"))
     grid = IdentifyConfig(
-        actions=cfg.actions, orbit_candidates=cfg.orbit_candidates, grasp_grid=cfg.grasp_grid
+        actions=hands_empty, orbit_candidates=cfg.orbit_candidates, grasp_grid=cfg.grasp_grid
     )
-    cands = candidates(grid, box.grasp_low, box.grasp_high)
+    cands = candidates(grid, box.grasp_low, box.grasp_high) + lift_candidates(cfg)
     cands += [c for c in edge_means(model.edges, cfg.actions) if c not in cands]
-    rings = RingLibrary(lib, (model.ring,))
+    # With LIFT and PLACE the filter is over aspects: the ring is the upright cube's only.
+    turns = "PLACE" in cfg.actions
+    rings = RingLibrary(lib, (None if turns else model.ring,))
     aspects = [a for a, _ in model.aspects]
     planner: Planner
-    if bearing_grasps(cfg, model.ring, model.grasps) and not view_reachable(goal, aspects):
+    if (
+        not turns
+        and bearing_grasps(cfg, model.ring, model.grasps)
+        and not view_reachable(goal, aspects)
+    ):
         assert model.ring is not None
         grasp = BearingGrasp(lib, model.ring, model.grasps, rings.cells)
         # The filter reads a GRASP's outcome given the bearing too.
@@ -173,6 +180,17 @@ def build_planner(
             "(unreachable under the model)"
         )
     return planner, rings
+
+
+def lift_candidates(cfg: PlanConfig) -> list[tuple[str, tuple[float, ...]]]:
+    """LIFT, and PLACE at `place_candidates` psi evenly over [-pi, pi), when in the action set."""
+    out: list[tuple[str, tuple[float, ...]]] = []
+    if "LIFT" in cfg.actions:
+        out.append(("LIFT", ()))
+    if "PLACE" in cfg.actions:
+        n = cfg.place_candidates
+        out += [("PLACE", (-math.pi + 2 * math.pi * k / n,)) for k in range(n)]
+    return out
 
 
 def bearing_grasps(cfg: PlanConfig, ring: Ring | None, grasps: tuple) -> bool:

@@ -3,9 +3,12 @@ aspect and acting until it perceives the goal or the budget runs out (use/plan.p
 
 The planner (use.planner) replans after every action from the perceived aspect, so an outcome the
 plan did not expect costs one action, not the plan. A GRASP that left the aspect as it was is not
-tried again from the same place (until an ORBIT moves the robot): there its outcome repeats.
-The random baseline draws the action type, then its parameters uniformly over the action's box
-(RELEASE while holding), as the random learner does. A disturbance (use.surprise) happens between
+tried again from the same place (until an ORBIT moves the robot): there its outcome repeats. Nor
+is a PLACE turn that set the object down as it was picked up, since the retreat returns the robot
+to where the grasp began.
+The random baseline draws the action type the hands' state offers, then its parameters uniformly
+over the action's box (RELEASE or LIFT while holding, PLACE while lifted), as the random learner
+does. A disturbance (use.surprise) happens between
 two actions; an outcome the trigger finds surprising re-localises the robot and lets the
 library's other objects' models compete for the planning.
 """
@@ -22,18 +25,18 @@ import numpy as np
 from atglab.cli import option
 from atglab.seeding import Stream, make_rng
 from collect import WorldDriver
-from collect.config import WorldConfig
+from collect.config import LiftConfig, WorldConfig
 from collect.settings import action_set, action_set_text
 from collect.world import World
 from use import ring_belief
 from use.bearing_plan import BearingPlanner
 from use.belief import observed, outcomes
-from use.episode import check_use_actions
-from use.planner import Planner, PlanStep
+from use.planner import Candidate, Planner, PlanStep
 from use.ring_belief import RingLibrary
 from use.surprise import DISTURB_HELP, TRIGGERS, Model, Tracker, disturb, parse_disturbance
 
 PLANNERS = ("value", "random")  # random: the baseline
+SAME_TURN = math.radians(2.0)  # two PLACE turns closer than this repeat each other
 GRASP_MODELS = ("aspect", "bearing")
 
 
@@ -47,10 +50,11 @@ class PlanConfig:
     budget: int = option(10, "actions at most per episode")
     actions: tuple[str, ...] = option(
         ("ORBIT", "GRASP"),
-        "action set: ORBIT only, or ORBIT and GRASP",
+        "action set: ORBIT only, ORBIT and GRASP, or with LIFT and PLACE (planned over aspects: "
+        "the bearing filter has no state for a lifted or turned object)",
         type=action_set,
         text=action_set_text,
-        metavar="{orbit|orbit,grasp}",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
     )
     disturb: str = option(
         "none", f"disturb the world mid-episode: {DISTURB_HELP}", metavar="none|nudge|swap:OBJECT"
@@ -71,9 +75,10 @@ class PlanConfig:
     # besides every learned edge's mean.
     orbit_candidates: int = 72
     grasp_grid: tuple[int, int, int] = (3, 1, 3)
+    # With PLACE, psi at as many points evenly over [-pi, pi), the learner's domain for it.
+    place_candidates: int = 24
 
     def __post_init__(self) -> None:
-        check_use_actions(self.actions)
         if self.planner not in PLANNERS:
             raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {self.planner!r}")
         if self.budget < 1:
@@ -125,7 +130,10 @@ class _Run:
         self.disturbed_at: int | None = None  # the action after which it happened
         self.rng = make_rng(seed, Stream.PLAN, 1)
         self.box = self.robot.world.config
-        self.tried: set[int] = set()  # GRASP candidates tried since the last ORBIT
+        # Candidates whose outcome repeats from here: GRASPs that left the aspect as it was since
+        # the last ORBIT, and PLACE turns that set the object down as it was picked up.
+        self.tried: set[int] = set()
+        self.held_from: str | None = None  # the resting aspect the latest hold was taken from
         self.trace: list[dict] = []
         self.frames: list[Frame] = []
         self.plan: list[PlanStep] = []  # the latest decision's plan, kept for the frames
@@ -136,11 +144,15 @@ class _Run:
 
     def pick(self, remaining: int) -> tuple[str, tuple[float, ...], int | None, float | None]:
         """(action, rho, candidate index, planned success probability)."""
-        grasping = self.robot.world.grasping
+        grasping, lifted = self.robot.world.grasping, self.robot.world.lifted
         if self.cfg.planner == "random":
+            if lifted:
+                return "PLACE", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
             if grasping:
-                return "RELEASE", (), None, None
-            kind = self.cfg.actions[int(self.rng.integers(len(self.cfg.actions)))]
+                held = ("RELEASE", "LIFT") if "LIFT" in self.cfg.actions else ("RELEASE",)
+                return held[int(self.rng.integers(len(held)))], (), None, None
+            empty = [a for a in self.cfg.actions if a in ("ORBIT", "GRASP")]
+            kind = empty[int(self.rng.integers(len(empty)))]
             if kind == "ORBIT":
                 return "ORBIT", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
             rho = self.rng.uniform(self.box.grasp_low, self.box.grasp_high)
@@ -153,7 +165,7 @@ class _Run:
         nxt = np.stack(
             [ring_belief.predict(rings, f, 0, a, r, self.bcfg)[1] for a, r in self.planner.cands]
         )
-        d = self.planner.decide_from(nxt, remaining, grasping, self.tried)
+        d = self.planner.decide_from(nxt, remaining, grasping, self.tried, lifted)
         if self.keep_frames:  # read-only: the plan the decision starts
             self.plan = self.planner.path(self.robot.aspect, remaining, d, nxt[d.index])
         return d.action, d.rho, d.index, d.success
@@ -181,10 +193,20 @@ class _Run:
         self.robot.act(action, rho)
         after = self.robot.aspect
         belief_surprise, surprised = self.tracker.step(action, rho, after)
+        if action == "GRASP" and after != before:
+            self.held_from = before
         if action == "ORBIT" or self.planner is not planner:  # indices are the planner's
             self.tried.clear()
         elif action == "GRASP" and index is not None and after == before:
             self.tried.add(index)
+        elif action == "PLACE":
+            # The retreat ends where the grasp began: a turn that left the object as it was
+            # repeats from here (the same hold, the same turn), and so does every psi the world
+            # clips to the same turn; a turn that changed the aspect starts afresh.
+            if after == self.held_from:
+                self.tried |= same_turns(self.planner.cands, rho[0], self.box.lift)
+            else:
+                self.tried.clear()
         lib, b = planner.lib, planner.cfg.belief
         pz = observed(outcomes(lib, 0, lib.vocab[lib.index(before)], action, rho, b), b)
         self.trace.append(
@@ -202,6 +224,20 @@ class _Run:
                 "surprised": surprised,
             }
         )
+
+
+def same_turns(cands: Sequence[Candidate], psi: float, lift: LiftConfig) -> set[int]:
+    """The indices of the PLACE candidates the world turns as it turns psi: it clips psi to the
+    forearms' reach (collect.config.LiftConfig), so every psi beyond an end is that end."""
+
+    def turn(v: float) -> float:
+        return min(max(v, lift.turn_min), lift.turn_max)
+
+    return {
+        i
+        for i, (a, r) in enumerate(cands)
+        if a == "PLACE" and abs(turn(r[0]) - turn(psi)) < SAME_TURN
+    }
 
 
 def _name(run: _Run, planner: Planner) -> str:

@@ -1,8 +1,9 @@
 """The learned ATG as an MDP over aspects, planned by finite-horizon value iteration. Pure logic.
 
 States are the library's vocabulary (the model's aspects and UNKNOWN), actions a fixed candidate
-set of (action, rho): identification's grid (use.episode.candidates) and the mean of every
-learned edge, RELEASE the only action from a held aspect and not one from any other. The
+set of (action, rho): identification's grid (use.episode.candidates), a PLACE grid with LIFT and
+PLACE, and the mean of every learned edge, each offered where the world offers it (`offered`):
+ORBIT and GRASP with the hands empty, RELEASE and LIFT while holding, PLACE while lifted. The
 transition p(s' | s, a, rho) is identification's (use.belief.transition: learn.forward's posterior
 predictive with its floor). With P_0(s) = [goal(s)],
 
@@ -74,12 +75,23 @@ def edge_means(edges: Sequence[ModelEdge], actions: Collection[str]) -> list[Can
     return out
 
 
+def offered(action: str, grasping: bool, lifted: bool) -> bool:
+    """Whether the world offers `action` in this state of the hands (docs/world.md)."""
+    if lifted:
+        return action == "PLACE"
+    if grasping:
+        return action in ("RELEASE", "LIFT")
+    return action in ("ORBIT", "GRASP")
+
+
 def with_release(cands: Sequence[Candidate]) -> list[Candidate]:
-    """The candidates, ORBIT's first, then GRASP's, then RELEASE (when GRASP is among them)."""
-    order = {"ORBIT": 0, "GRASP": 1}
+    """The candidates, ORBIT's first, then GRASP's, then RELEASE (when GRASP is among them), then
+    LIFT's and PLACE's (when given)."""
+    order = {"ORBIT": 0, "GRASP": 1, "LIFT": 3, "PLACE": 4}
     out = sorted((c for c in cands if c[0] in order), key=lambda c: order[c[0]])
     if any(a == "GRASP" for a, _ in out):
-        out.append(("RELEASE", ()))
+        grasps = sum(a in ("ORBIT", "GRASP") for a, _ in out)
+        out.insert(grasps, ("RELEASE", ()))
     return out
 
 
@@ -101,10 +113,14 @@ class Planner:
             raise ValueError("a planner needs a horizon >= 1 and at least one candidate")
         self.states = lib.vocab
         self.goal_mask = np.array([goal.holds(s) for s in self.states])
-        held = np.array([(p := parse_aspect(s)) is not None and p.held for s in self.states])
-        release = np.array([a == "RELEASE" for a, _ in self.cands])
-        # allowed[c, s]: RELEASE from the held aspects, anything else from the others.
-        self.allowed = release[:, None] == held[None, :]
+        parsed = [parse_aspect(s) for s in self.states]
+        # allowed[c, s]: what the world offers in the hands' state aspect s shows.
+        self.allowed = np.array(
+            [
+                [offered(a, p is not None and p.held, p is not None and p.lifted) for p in parsed]
+                for a, _ in self.cands
+            ]
+        )
         b = self.cfg.belief
         self.t = np.stack([transition(lib, obj, a, rho, b) for a, rho in self.cands])
         self.p = [self.goal_mask.astype(float)]  # P_k per k
@@ -123,7 +139,7 @@ class Planner:
         qv = self.t @ self.v[-1]
         c = _choose(qp, qv, self.allowed, self.cfg.tolerance)
         cols = np.arange(len(self.states))
-        stuck = ~self.allowed.any(axis=0)  # a held aspect without RELEASE among the candidates
+        stuck = ~self.allowed.any(axis=0)  # e.g. a held aspect without RELEASE among the candidates
         p = np.where(self.goal_mask, 1.0, np.where(stuck, 0.0, qp[c, cols]))
         v = np.where(self.goal_mask, 1.0, np.where(stuck, 0.0, self.cfg.discount * qv[c, cols]))
         self.p.append(p)
@@ -135,15 +151,26 @@ class Planner:
         return float(self.p[min(remaining, len(self.p) - 1)][self.lib.index(aspect)])
 
     def decide(
-        self, aspect: str, remaining: int, grasping: bool, exclude: Collection[int] = ()
+        self,
+        aspect: str,
+        remaining: int,
+        grasping: bool,
+        exclude: Collection[int] = (),
+        lifted: bool = False,
     ) -> Decision:
-        """The best candidate from the perceived `aspect` with `remaining` actions left: RELEASE
-        alone while the hands hold the object (`grasping`), the others else, none in `exclude`
+        """The best candidate from the perceived `aspect` with `remaining` actions left among
+        those the hands' state offers (`grasping`, `lifted`: `offered`), none in `exclude`
         (unless that leaves nothing)."""
-        return self.decide_from(self.t[:, self.lib.index(aspect), :], remaining, grasping, exclude)
+        nxt = self.t[:, self.lib.index(aspect), :]
+        return self.decide_from(nxt, remaining, grasping, exclude, lifted)
 
     def decide_from(
-        self, nxt: np.ndarray, remaining: int, grasping: bool, exclude: Collection[int] = ()
+        self,
+        nxt: np.ndarray,
+        remaining: int,
+        grasping: bool,
+        exclude: Collection[int] = (),
+        lifted: bool = False,
     ) -> Decision:
         """As `decide`, with the next aspect's distribution after each candidate given
         (`nxt[c, s']`, e.g. from the bearing filter) in place of the aspect's row of the MDP."""
@@ -151,7 +178,7 @@ class Planner:
             raise ValueError("no action left to plan")
         k = min(remaining, len(self.p) - 1)
         qp, qv = nxt @ self.p[k - 1], nxt @ self.v[k - 1]
-        ok = np.array([(a == "RELEASE") == grasping for a, _ in self.cands])
+        ok = np.array([offered(a, grasping, lifted) for a, _ in self.cands])
         fresh = ok.copy()
         fresh[list(exclude)] = False
         ok = fresh if fresh.any() else ok
