@@ -4,7 +4,7 @@
 # library and identification folders that exist already (under data/) are reused.
 #
 #   docs/results/regenerate.sh [STEP...]     (from the repository root; default: every step)
-#   steps: truth orbit grasp lift figures objects library identify plan
+#   steps: truth orbit grasp lift figures objects library identify plan turn
 #   PYTHON (default: python) and WORKERS (runs at once, default: 1) are read from the environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -221,15 +221,56 @@ plan() {
     cp data/results/plan-budget/plan_budget.png docs/img/results/plan_budget.png
 }
 
+# Planning to turn the cube over (docs/planning.md, *Turning the cube over*): per root seed r,
+# three imsl and three random runs of 1000 actions with LIFT and PLACE on Table I's trial seeds of
+# r (prefix tR), pooled per policy; each goal top=N x 20 episodes of seed r, budget 15, planned on
+# both libraries, and random actions on the same episodes.
+TURN_GOALS="0 1 2 3 5"
+turn() {
+    local r k s p g seeds
+    for r in 0 1; do
+        k=0
+        seeds=$(trial_seeds "$r" 3)
+        for s in $seeds; do
+            for p in imsl random; do
+                complete_run "data/runs/t$r-$p-lift-t$k" 1000 ||
+                    echo "--seed $s --policy $p --out data/runs/t$r-$p-lift-t$k"
+            done
+            k=$((k + 1))
+        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 1000 \
+            --actions orbit,grasp,lift,place --no-recording --force --quiet
+        for p in imsl random; do
+            [ -f "data/models-turn/t$r-$p/ARcube/model.json" ] ||
+                run "$PY" -m learn library data/runs/t$r-$p-lift-t[0-2] --out "data/models-turn/t$r-$p"
+        done
+        for g in $TURN_GOALS; do
+            for p in imsl random actions; do
+                [ -f "data/plan-turn/r$r-$p-top$g/summary.json" ] && continue
+                if [ "$p" = actions ]; then
+                    echo "--models data/models-turn/t$r-imsl --planner random --goal top=$g --out data/plan-turn/r$r-$p-top$g"
+                else
+                    echo "--models data/models-turn/t$r-$p --planner value --goal top=$g --out data/plan-turn/r$r-$p-top$g"
+                fi
+            done
+        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m use plan --actions orbit,grasp,lift,place \
+            --episodes 20 --budget 15 --seed "$r" --no-recording --quiet
+    done
+    # The plan_episodes view over data/plan-turn, whichever planning folders were written last.
+    "$PY" -c 'from pathlib import Path; from use.plan import refresh_plan_views as r
+r(Path("data/atg.duckdb"), Path("data/plan-turn"))'
+    say "python -m analyze sql \"\$(cat $RES/plan_turn.sql)\" > $RES/plan_turn.md"
+    "$PY" -m analyze sql --max-rows 40 "$(cat "$RES/plan_turn.sql")" >"$RES/plan_turn.md"
+}
+
 steps=("$@")
 if [ ${#steps[@]} -eq 0 ]; then
-    steps=(truth orbit grasp lift figures objects library identify plan)
+    steps=(truth orbit grasp lift figures objects library identify plan turn)
 fi
 for step in "${steps[@]}"; do
     case $step in
-    truth | orbit | grasp | lift | figures | objects | library | identify | plan) "$step" ;;
+    truth | orbit | grasp | lift | figures | objects | library | identify | plan | turn) "$step" ;;
     *)
-        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify plan)" >&2
+        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify plan turn)" >&2
         exit 2
         ;;
     esac
