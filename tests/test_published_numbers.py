@@ -409,6 +409,13 @@ def test_the_lift_tables_are_the_lift_steps() -> None:
     ]
 
 
+def test_planning_md_quotes_the_turn_table() -> None:
+    """docs/planning.md's table of plans that turn the cube over is the `turn` step's."""
+    header = "| root seed | goal"
+    published = table((ROOT / "docs" / "planning.md").read_text(), header)
+    assert published == table((RESULTS / "plan_turn.md").read_text(), header)
+
+
 @pytest.mark.parametrize(
     ("printed", "changed", "check"),
     [
