@@ -60,6 +60,21 @@ grasp() {
         --csv "$RES/orbit_grasp_completeness.csv"
 }
 
+lift_runs() { # ROOT TRIALS NAME: imsl and random 1000-action lift runs on Table I's trial seeds
+    # of ROOT, data/runs/NAME with NAME a printf format of the policy and the trial, WORKERS at once,
+    # each unless it is complete
+    local k=0 s p out
+    for s in $(trial_seeds "$1" "$2"); do
+        for p in imsl random; do
+            # shellcheck disable=SC2059 # the format is the caller's
+            out="data/runs/$(printf "$3" "$p" "$k")"
+            complete_run "$out" 1000 || echo "--seed $s --policy $p --out $out"
+        done
+        k=$((k + 1))
+    done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 1000 \
+        --actions orbit,grasp,lift,place --no-recording --force --quiet
+}
+
 # ORBIT+GRASP+LIFT+PLACE (docs/learner.md, Lift and place), root seeds 0 and 1: ten 1000-action
 # trials per policy on Table I's trial seeds, WORKERS at once, scored against the lift truth;
 # then both policies on the offline lift world.
@@ -71,18 +86,9 @@ lift() {
         run "$PY" -m analyze ground-truth --actions orbit,grasp,lift,place --out "$LIFT_TRUTH" \
             --quiet
     fi
-    local r k s p out seeds
+    local r
     for r in 0 1; do
-        k=0
-        seeds=$(trial_seeds "$r" 10)
-        for s in $seeds; do
-            for p in imsl random; do
-                out="data/runs/l$r-$p-orbit-grasp-lift-place-t$k"
-                complete_run "$out" 1000 || echo "--seed $s --policy $p --out $out"
-            done
-            k=$((k + 1))
-        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 1000 \
-            --actions orbit,grasp,lift,place --no-recording --force --quiet
+        lift_runs "$r" 10 "l$r-%s-orbit-grasp-lift-place-t%d"
         # The per-run sections (every missing transition by name) would drown the log.
         run "$PY" -m analyze score data/runs/l$r-*-orbit-grasp-lift-place-t* --truth "$LIFT_TRUTH" \
             --every 250 --quiet --csv "$RES/lift_trials_root$r.csv" \
@@ -227,18 +233,9 @@ plan() {
 # both libraries, and random actions on the same episodes.
 TURN_GOALS="0 1 2 3 5"
 turn() {
-    local r k s p g seeds
+    local r p g
     for r in 0 1; do
-        k=0
-        seeds=$(trial_seeds "$r" 3)
-        for s in $seeds; do
-            for p in imsl random; do
-                complete_run "data/runs/t$r-$p-lift-t$k" 1000 ||
-                    echo "--seed $s --policy $p --out data/runs/t$r-$p-lift-t$k"
-            done
-            k=$((k + 1))
-        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 1000 \
-            --actions orbit,grasp,lift,place --no-recording --force --quiet
+        lift_runs "$r" 3 "t$r-%s-lift-t%d"
         for p in imsl random; do
             [ -f "data/models-turn/t$r-$p/ARcube/model.json" ] ||
                 run "$PY" -m learn library data/runs/t$r-$p-lift-t[0-2] --out "data/models-turn/t$r-$p"
