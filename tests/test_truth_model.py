@@ -10,7 +10,7 @@ import pytest
 
 from analyze.__main__ import main as analyze_main
 from analyze.truth.ground_truth import read_truth
-from analyze.truth.truth_model import map_ring
+from analyze.truth.truth_model import map_ring, place_edges
 from learn.library import load_library
 from use.__main__ import main as use_main
 
@@ -70,3 +70,20 @@ def test_truth_model_bad_input_is_one_line_and_exit_2(tmp_path, capsys) -> None:
     assert analyze_main(["truth-model", "--object", "ARnothing"]) == 2
     assert "ARnothing" in capsys.readouterr().err
     assert not (tmp_path / "none").exists()
+
+
+def test_the_lift_truths_place_edges_are_over_the_commanded_psi() -> None:
+    """Each executed psi point stands for the psi nearer to it, the ends for all they clip to."""
+    lifted = "ARtag:0 ARtag:4 | grasp lifted"
+    chain = {
+        "aspect_lifted": lifted,
+        "places": [{"aspect": "A", "psi": -0.96}, {"aspect": "B", "psi": 0.35}],
+    }
+    rows = place_edges([chain, {"aspect_lifted": lifted, "places": [chain["places"][0]]}])
+    cut = (-0.96 + 0.35) / 2
+    low, high = (-math.pi, cut), (cut, math.pi)
+    assert [(r["aspect_from"], r["action"], r["aspect_to"], r["n"]) for r in rows] == [
+        (lifted, "PLACE", "A", 2), (lifted, "PLACE", "B", 1)]  # fmt: skip
+    for row, (a, b) in zip(rows, (low, high), strict=True):
+        assert row["mu"] == [pytest.approx((a + b) / 2)]
+        assert row["sigma"] == [pytest.approx((b - a) ** 2 / 12)]  # a uniform's variance

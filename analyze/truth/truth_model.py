@@ -5,8 +5,10 @@ action set, analyze.truth.cache: built on first use, like `analyze score`) in th
 -m learn library` writes, so `python -m use plan --models DIR` plans on the truth with the very
 code that plans on a learned model:
 
-- edges: the truth's own (gt_edges): every (s, a, s') its ORBIT map and grasp grid showed, with
-  the count, mean and covariance of the rhos that did it (analyze.truth.aspect_map, grasp_grid);
+- edges: the truth's own (gt_edges): every (s, a, s') its ORBIT map and grasp grid showed (with
+  LIFT and PLACE, its maps and chains on every resting face: analyze.truth.lift_truth), with the
+  count, mean and covariance of the rhos that did it (analyze.truth.aspect_map, grasp_grid);
+  PLACE's over the psi a learner commands (`place_edges`);
 - aspects: every aspect of the truth, its visits the map cells it covers plus the executed
   grasps and releases that ended in it;
 - ring: the aspect map's arcs themselves (their order, starts and widths as measured, the map's
@@ -63,6 +65,10 @@ def truth_model(truth_dir: Path) -> ObjectModel:
     summary = json.loads((Path(truth_dir) / "summary.json").read_text())
     obj = str(summary.get("object", DEFAULT_OBJECT))  # the ARcube's summary names no object
     rows = truth.edges.to_pylist()
+    chains = Path(truth_dir) / "lift_chains.jsonl"
+    if chains.exists():
+        place = place_edges([json.loads(line) for line in chains.read_text().splitlines()])
+        rows = [r for r in rows if r["action"] != "PLACE"] + place
     edges = tuple(
         sorted(
             (
@@ -104,6 +110,41 @@ def truth_model(truth_dir: Path) -> ObjectModel:
     return ObjectModel((provenance,), tuple(sorted(visits.items())), edges, ring, note, grasps)
 
 
+def place_edges(chains: list[dict]) -> list[dict]:
+    """The lift truth's PLACE edges over the psi a learner commands: each executed psi point
+    stands for the psi nearer to it than to its neighbours, the ends for every psi the world
+    clips to them (analyze.truth.resting.psi_grid), so a PLACE sample is that interval of
+    U[-pi, pi]; an edge's mean and variance are its samples' intervals pooled (a learned edge's
+    psi are commanded ones, and the truth's points alone would put its ends' edges at the reach,
+    far from where a learner saw them)."""
+    places = [(c["aspect_lifted"], p["aspect"], p["psi"]) for c in chains for p in c["places"]]
+    points = sorted({psi for _, _, psi in places})
+    cuts = [-math.pi, *((a + b) / 2 for a, b in zip(points, points[1:], strict=False)), math.pi]
+    span = {psi: (cuts[k], cuts[k + 1]) for k, psi in enumerate(points)}
+    pooled: dict[tuple[str, str], list[float]] = {}
+    for s, s2, psi in places:
+        pooled.setdefault((s, s2), []).append(psi)
+    rows = []
+    for (s, s2), psis in sorted(pooled.items()):
+        lo = [span[p][0] for p in psis]
+        hi = [span[p][1] for p in psis]
+        width = sum(h - low for low, h in zip(lo, hi, strict=True))
+        mean = sum((h * h - low * low) / 2 for low, h in zip(lo, hi, strict=True)) / width
+        second = sum((h**3 - low**3) / 3 for low, h in zip(lo, hi, strict=True)) / width
+        var = max(second - mean * mean, 0.0)
+        rows.append(
+            {
+                "aspect_from": s,
+                "action": "PLACE",
+                "aspect_to": s2,
+                "n": len(psis),
+                "mu": [mean],
+                "sigma": [var],
+            }
+        )
+    return rows
+
+
 def truth_grasps(truth_dir: Path, ring: Ring | None, map_lines: list[str]) -> tuple:
     """The grasp grid's grasps (grasp_grid.jsonl) with their start bearings on the map's ring
     (map_ring's origin is the first cell of its first arc; bearings are known: std 0)."""
@@ -138,7 +179,7 @@ def add_command(subparsers) -> None:
         "--actions",
         type=action_set,
         default="orbit,grasp",
-        metavar="{orbit|orbit,grasp}",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
         help="the action set of the truth",
     )
     parser.add_argument(

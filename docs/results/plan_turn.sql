@@ -1,7 +1,7 @@
 -- The turning table of docs/planning.md (*Turning the cube over*): per root seed and goal top=N,
 -- the episodes that perceived the goal within the budget and their mean actions (a failure
 -- counts the whole budget, 15), for the value planner on the imsl-learned and on the
--- random-learned library and for random actions, from the folders data/plan-turn/rR-ARM-topN;
+-- random-learned library and on the lift ground truth (the oracle) and for random actions, from the folders data/plan-turn/rR-ARM-topN;
 -- the `all` rows pool the goals, with the Wilson 95 % interval of the success rate.
 -- docs/results/regenerate.sh runs it through python -m analyze sql.
 WITH e AS (
@@ -34,6 +34,7 @@ cell AS (
 SELECT root_label AS "root seed", goal_label AS goal,
        max(text) FILTER (arm = 'imsl') AS "plan, imsl-learned",
        max(text) FILTER (arm = 'random') AS "plan, random-learned",
+       max(text) FILTER (arm = 'truth') AS "plan, ground truth",
        max(text) FILTER (arm = 'actions') AS "random actions"
 FROM cell
 GROUP BY root_label, goal_label, pooled_roots, pooled_goals

@@ -230,10 +230,14 @@ plan() {
 # Planning to turn the cube over (docs/planning.md, *Turning the cube over*): per root seed r,
 # three imsl and three random runs of 1000 actions with LIFT and PLACE on Table I's trial seeds of
 # r (prefix tR), pooled per policy; each goal top=N x 20 episodes of seed r, budget 15, planned on
-# both libraries, and random actions on the same episodes.
+# both libraries and on the lift truth (the oracle), and random actions on the same episodes.
 TURN_GOALS="0 1 2 3 5"
 turn() {
     local r p g
+    # The oracle's library: the lift truth (built on first use, as the lift step does).
+    [ -f data/models-truth-lift/ARcube/model.json ] ||
+        run "$PY" -m analyze truth-model --actions orbit,grasp,lift,place \
+            --out data/models-truth-lift --quiet
     for r in 0 1; do
         lift_runs "$r" 3 "t$r-%s-lift-t%d"
         for p in imsl random; do
@@ -241,10 +245,12 @@ turn() {
                 run "$PY" -m learn library data/runs/t$r-$p-lift-t[0-2] --out "data/models-turn/t$r-$p"
         done
         for g in $TURN_GOALS; do
-            for p in imsl random actions; do
+            for p in imsl random truth actions; do
                 [ -f "data/plan-turn/r$r-$p-top$g/summary.json" ] && continue
                 if [ "$p" = actions ]; then
                     echo "--models data/models-turn/t$r-imsl --planner random --goal top=$g --out data/plan-turn/r$r-$p-top$g"
+                elif [ "$p" = truth ]; then
+                    echo "--models data/models-truth-lift --planner value --goal top=$g --out data/plan-turn/r$r-$p-top$g"
                 else
                     echo "--models data/models-turn/t$r-$p --planner value --goal top=$g --out data/plan-turn/r$r-$p-top$g"
                 fi
