@@ -28,6 +28,7 @@ from collect import WorldDriver
 from collect.config import LiftConfig, WorldConfig
 from collect.settings import action_set, action_set_text
 from collect.world import World
+from learn import available_actions
 from use import ring_belief
 from use.bearing_plan import BearingPlanner
 from use.belief import observed, outcomes
@@ -146,17 +147,17 @@ class _Run:
         """(action, rho, candidate index, planned success probability)."""
         grasping, lifted = self.robot.world.grasping, self.robot.world.lifted
         if self.cfg.planner == "random":
-            if lifted:
-                return "PLACE", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
-            if grasping:
-                held = ("RELEASE", "LIFT") if "LIFT" in self.cfg.actions else ("RELEASE",)
-                return held[int(self.rng.integers(len(held)))], (), None, None
-            empty = [a for a in self.cfg.actions if a in ("ORBIT", "GRASP")]
-            kind = empty[int(self.rng.integers(len(empty)))]
-            if kind == "ORBIT":
-                return "ORBIT", (float(self.rng.uniform(-math.pi, math.pi)),), None, None
-            rho = self.rng.uniform(self.box.grasp_low, self.box.grasp_high)
-            return "GRASP", tuple(float(v) for v in rho), None, None
+            kinds = available_actions(self.cfg.actions, grasping, lifted)
+            if (grasping or lifted) and len(kinds) == 1:  # RELEASE or PLACE alone: no draw
+                kind = kinds[0]
+            else:
+                kind = kinds[int(self.rng.integers(len(kinds)))]
+            if kind in ("ORBIT", "PLACE"):
+                return kind, (float(self.rng.uniform(-math.pi, math.pi)),), None, None
+            if kind == "GRASP":
+                rho = self.rng.uniform(self.box.grasp_low, self.box.grasp_high)
+                return "GRASP", tuple(float(v) for v in rho), None, None
+            return kind, (), None, None
         f, rings = self.tracker.belief.filters[0], self.tracker.model.rings
         if isinstance(self.planner, BearingPlanner) and not grasping and f.size == rings.cells:
             d = self.planner.decide_bearing(f, remaining, self.tried)

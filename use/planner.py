@@ -23,11 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from learn import available_actions
 from learn.forward import ModelEdge
 from use.belief import BeliefConfig, Library, first_best, transition
 from use.goals import Goal, parse_aspect
 
 Candidate = tuple[str, tuple[float, ...]]
+EVERY_ACTION = ("ORBIT", "GRASP", "LIFT", "PLACE")  # RELEASE comes with GRASP
 
 
 @dataclass(frozen=True)
@@ -76,12 +78,8 @@ def edge_means(edges: Sequence[ModelEdge], actions: Collection[str]) -> list[Can
 
 
 def offered(action: str, grasping: bool, lifted: bool) -> bool:
-    """Whether the world offers `action` in this state of the hands (docs/world.md)."""
-    if lifted:
-        return action == "PLACE"
-    if grasping:
-        return action in ("RELEASE", "LIFT")
-    return action in ("ORBIT", "GRASP")
+    """Whether the world offers `action` in this state of the hands (learn.available_actions)."""
+    return action in available_actions(EVERY_ACTION, grasping, lifted)
 
 
 def with_release(cands: Sequence[Candidate]) -> list[Candidate]:
