@@ -26,6 +26,7 @@ from analyze.truth.aspect_map import AspectMap
 from analyze.truth.grasp_model import GraspRule
 from analyze.truth.ground_truth import TruthError
 from analyze.truth.lift_validate import nearest
+from analyze.truth.offline_world import SLIP_MIN, SLIP_PER_RAD, orbit_slip
 from analyze.truth.resting import UPRIGHT
 from atglab.angles import wrap_scalar
 from atglab.seeding import Stream, make_rng
@@ -73,8 +74,8 @@ class LiftWorld:
         self,
         data: LiftData,
         seed: int,
-        slip_per_rad: float = 0.02,
-        slip_min: float = 0.01,
+        slip_per_rad: float = SLIP_PER_RAD,
+        slip_min: float = SLIP_MIN,
         noise: bool = True,
     ) -> None:
         self.data = data
@@ -105,11 +106,11 @@ class LiftWorld:
         rho = np.asarray(rho, dtype=float).reshape(-1)
         if action == "ORBIT":
             self._check(self.held is None, action)
+            theta = float(rho[0])
             slip = 0.0
             if self.noise:
-                sd = max(self.slip_min, self.slip_per_rad * abs(float(rho[0])))
-                slip = float(self._rng.normal(0.0, sd))
-            self.phi = wrap_scalar(self.phi + float(rho[0]) + slip)
+                slip = orbit_slip(self._rng, theta, self.slip_per_rad, self.slip_min)
+            self.phi = wrap_scalar(self.phi + theta + slip)
             self.aspect = self.aspect_at(self.face, self.phi)
         elif action == "GRASP":
             self._check(self.held is None, action)

@@ -28,6 +28,10 @@ from atglab.seeding import Stream, make_rng
 from collect.config import WorldConfig
 
 GRASP_TAG = "| grasp"
+# The simulator's odometry slip of an ORBIT(theta): normal, std SLIP_PER_RAD |theta|, at least
+# SLIP_MIN (rad).
+SLIP_PER_RAD = 0.02
+SLIP_MIN = 0.01
 GRASP_WORLDS = ("angle", "grid")
 DEFAULT_GRASP_MODEL = GraspModel()
 
@@ -115,6 +119,11 @@ def load(truth_dir: Path) -> WorldData:
     return WorldData(phi, aspects, tuple(grasps))
 
 
+def orbit_slip(rng: np.random.Generator, theta: float, per_rad: float, minimum: float) -> float:
+    """One draw of an ORBIT(theta)'s slip: normal, std per_rad |theta| and at least `minimum`."""
+    return float(rng.normal(0.0, max(minimum, per_rad * abs(theta))))
+
+
 class OfflineWorld:
     """A stateful env: `reset()` gives the first aspect, `env(aspect, action, rho)` the next."""
 
@@ -122,8 +131,8 @@ class OfflineWorld:
         self,
         data: WorldData,
         seed: int,
-        slip_per_rad: float = 0.02,
-        slip_min: float = 0.01,
+        slip_per_rad: float = SLIP_PER_RAD,
+        slip_min: float = SLIP_MIN,
         noise: bool = True,
         grasp: str = "angle",
         grasp_model: GraspModel = DEFAULT_GRASP_MODEL,
@@ -161,9 +170,7 @@ class OfflineWorld:
 
     def orbit_outcome(self, phi: float, theta: float) -> tuple[float, str]:
         """Where ORBIT(theta) from phi ends (with slip if noisy) and the aspect seen there."""
-        slip = 0.0
-        if self.noise:
-            slip = float(self._rng.normal(0.0, max(self.slip_min, self.slip_per_rad * abs(theta))))
+        slip = orbit_slip(self._rng, theta, self.slip_per_rad, self.slip_min) if self.noise else 0.0
         end = _wrap(phi + theta + slip)
         return end, self.aspect_at(end)
 
