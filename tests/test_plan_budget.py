@@ -11,6 +11,7 @@ import pytest
 from analyze.__main__ import main as analyze_main
 from analyze.paper.plan_budget import crossing
 from learn.__main__ import main as learn_main
+from learn.library import load_library
 from use.__main__ import main as use_main
 
 
@@ -65,3 +66,28 @@ def test_unpaired_folders_are_one_line_and_exit_2(plan_folders, tmp_path, capsys
     assert analyze_main(["plan-budget", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "not a planning folder" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_goal_the_smaller_library_lacks_counts_as_failed_there(plan_folders, tmp_path) -> None:
+    """`use plan` refuses a goal no aspect of the model satisfies; in the grid that library fails
+    every episode of the goal, each spending the episode budget."""
+    small, large = (plan_folders[(n, 2)].parent / f"models-{n}" for n in (2, 6))
+    aspects = {
+        n: {a for a, _ in load_library(m)["ARcube"].aspects} for n, m in ((2, small), (6, large))
+    }
+    goal = f"aspect={sorted(aspects[6] - aspects[2])[0]}"
+    args = ["--goal", goal, "--episodes", "2", "--budget", "3", "--quiet"]
+    args += ["--db", str(tmp_path / "atg.duckdb")]
+    assert use_main(["plan", "--models", str(small), *args, "--out", str(tmp_path / "s")]) == 2
+    assert use_main(["plan", "--models", str(large), *args, "--out", str(tmp_path / "l")]) == 0
+    dirs = [str(plan_folders[(2, 2)]), str(plan_folders[(6, 2)]), str(tmp_path / "l")]
+    assert analyze_main(["plan-budget", *dirs, "--out", str(tmp_path / "o")]) == 0
+    goals = list(csv.DictReader((tmp_path / "o" / "plan_budget_goals.csv").open()))
+    lacking = [r for r in goals if r["goal"] == goal and r["learning_budget"] == "2"]
+    assert [(r["episodes"], r["successes"], r["mean_actions"]) for r in lacking] == [
+        ("2", "0", "3.0000")
+    ]
+    targets = json.loads((tmp_path / "o" / "plan_budget.json").read_text())
+    assert targets["unplannable"] == [
+        {"policy": "imsl", "learning_budget": 2, "root_seed": 0, "goal": goal}
+    ]

@@ -6,7 +6,10 @@ plan`, one library x goal x episode seed each) and groups their episodes by the 
 of its pooled runs gave, `learn library --budget`) and the episodes' root seed (`use plan
 --seed`). Every library of one root seed meets the same episodes, so an episode (root seed, goal,
 episode) is one unit with an outcome under every library: the intervals of differences and
-ratios come from resampling those units (a paired bootstrap).
+ratios come from resampling those units (a paired bootstrap). A goal that no aspect of a
+library's model satisfies has no folder (`use plan` refuses it: the model does not know the goal
+exists); its episodes count as failures of that library, each spending the episode budget, and
+any other missing episode is an error.
 
 Writes, under DIR:
 - plan_budget.csv: per policy x budget x root seed (and `all`, pooled): episodes, success rate
@@ -15,7 +18,8 @@ Writes, under DIR:
 - plan_budget_goals.csv: the same per goal (no intervals);
 - plan_budget.json: the targets of docs/planning.md: the largest imsl budget's success and its
   mean actions over the oracle's on the same episodes, and the learning budget each policy
-  needs to reach 95 % success (linear between the measured budgets) with their ratio;
+  needs to reach 95 % success (linear between the measured budgets) with their ratio, and the
+  goals counted as failed because a library's model lacks them (`unplannable`);
 - plan_budget.png: success and mean actions against the budget, imsl and random, the oracle as
   a line.
 """
@@ -34,9 +38,11 @@ from pathlib import Path
 import numpy as np
 
 from atglab.errors import AtgError
+from atglab.objects import get_object
 from atglab.parts import TableError, read_table, write_bytes_atomic
 from atglab.seeding import Stream, make_rng
 from learn.library import load_library
+from use.goals import parse_goal
 from use.plan import EPISODES, mean_interval, wilson
 
 TARGET = 0.95  # the success the learning budgets are compared at
@@ -60,11 +66,37 @@ class Grid:
     success: np.ndarray  # (units, cells)
     actions: np.ndarray  # (units, cells)
     budget: int  # actions per episode
+    unplannable: list[tuple[Cell, int, str]]  # (cell, root seed, goal): its model lacks the goal
+
+
+def expresses(models: Path, obj: str, goal: str) -> bool:
+    """Some aspect of `obj`'s model in the library `models` satisfies `goal` (use plan plans it)."""
+    model = load_library(models, [obj])[obj]
+    parsed = parse_goal(goal, get_object(obj))
+    return any(parsed.holds(aspect) for aspect, _ in model.aspects)
+
+
+def fail_unplannable(
+    outcome: dict[Cell, dict[Unit, tuple[bool, int]]],
+    libraries: dict[tuple[int, Cell], tuple[Path, str]],
+    budget: int,
+) -> list[tuple[Cell, int, str]]:
+    """Every episode of a goal a library's model lacks, as a failure spending the budget."""
+    units = set().union(*(o.keys() for o in outcome.values()))
+    lacking = []
+    for cell, got in outcome.items():
+        for root, goal in sorted({(u[0], u[1]) for u in units if u not in got}):
+            library = libraries.get((root, cell))
+            if library is not None and not expresses(*library, goal):
+                lacking.append((cell, root, goal))
+                got.update({u: (False, budget) for u in units if u[:2] == (root, goal)})
+    return sorted(lacking)
 
 
 def read_grid(folders: list[Path]) -> Grid:
     """The episodes of every folder, keyed by unit and cell (module docstring)."""
     outcome: dict[Cell, dict[Unit, tuple[bool, int]]] = defaultdict(dict)
+    libraries: dict[tuple[int, Cell], tuple[Path, str]] = {}  # (root seed, cell) -> its library
     budgets = set()
     for folder in folders:
         try:
@@ -78,6 +110,7 @@ def read_grid(folders: list[Path]) -> Grid:
             raise PlanBudgetError(f"{summary['models']}: runs of different policies or budgets")
         cell = (model.runs[0].policy, per_run.pop())
         budgets.add(int(summary["budget"]))
+        libraries[(int(summary["seed"]), cell)] = (Path(summary["models"]), summary["object"])
         for r in rows:
             unit = (int(summary["seed"]), str(summary["goal"]), int(r["episode"]))
             if unit in outcome[cell]:
@@ -85,6 +118,8 @@ def read_grid(folders: list[Path]) -> Grid:
             outcome[cell][unit] = (bool(r["success"]), int(r["actions"]))
     if len(budgets) != 1:
         raise PlanBudgetError(f"the folders' episode budgets differ: {sorted(budgets)}")
+    budget = budgets.pop()
+    unplannable = fail_unplannable(outcome, libraries, budget)
     cells = sorted(outcome, key=lambda c: (c[0] == "truth", c))
     units = sorted(set().union(*(outcome[c].keys() for c in cells)))
     missing = [(c, u) for c in cells for u in units if u not in outcome[c]]
@@ -96,7 +131,7 @@ def read_grid(folders: list[Path]) -> Grid:
         )
     success = np.array([[outcome[c][u][0] for c in cells] for u in units])
     actions = np.array([[outcome[c][u][1] for c in cells] for u in units])
-    return Grid(units, cells, success, actions, budgets.pop())
+    return Grid(units, cells, success, actions, budget, unplannable)
 
 
 def _row(policy: str, budget: int, root: str, goal: str, ok: np.ndarray, acts: np.ndarray) -> dict:
@@ -187,6 +222,10 @@ def targets(grid: Grid, seed: int = 0) -> dict:
             "success_ci95": list(wilson(k, n)),
         }
     out["imsl_over_random_to_target"] = _ratio(point, draws, max(c[1] for c in grid.cells))
+    out["unplannable"] = [
+        {"policy": c[0], "learning_budget": c[1], "root_seed": root, "goal": goal}
+        for c, root, goal in grid.unplannable
+    ]
     return out
 
 
@@ -256,6 +295,10 @@ def figure(rows: list[dict], budget: int, path: Path) -> Path:
         for r in rows:
             if r["policy"] == "truth" and r["root_seed"] == "all":
                 ax.axhline(r[key], color="black", ls="--", lw=1, label="ground truth (oracle)")
+        budgets = sorted({r["learning_budget"] for r in rows if r["policy"] != "truth"})
+        ax.set_xscale("log")  # the budgets roughly double from one to the next
+        ax.set_xticks(budgets, [str(b) for b in budgets])
+        ax.minorticks_off()
         ax.set_xlabel("learning actions per run (3 runs pooled)")
         ax.grid(alpha=0.3)
     axes[0].axhline(TARGET, color="grey", lw=0.6)
