@@ -411,9 +411,58 @@ def test_the_lift_tables_are_the_lift_steps() -> None:
 
 def test_planning_md_quotes_the_turn_table() -> None:
     """docs/planning.md's table of plans that turn the cube over is the `turn` step's."""
-    header = "| root seed | goal"
+    header = "| root seed | goal "  # the surprise table's header starts "| root seed | goals"
     published = table((ROOT / "docs" / "planning.md").read_text(), header)
     assert published == table((RESULTS / "plan_turn.md").read_text(), header)
+
+
+def test_planning_md_quotes_the_surprise_tables() -> None:
+    """docs/planning.md's surprise table is the `surprise` step's, and its target table quotes
+    that table's pooled rows (both root seeds, every goal)."""
+    header = "| root seed | goals | disturbance"
+    step = table((RESULTS / "plan_surprise.md").read_text(), header)
+    text = (ROOT / "docs" / "planning.md").read_text()
+    assert table(text, header) == step
+    pooled = {r[2]: r for r in step if r[:2] == ["both", "all"]}
+    names = {
+        "swap for the look-alike, before the first action": "swap:ARcube-mirror@0",
+        "swap for the look-alike, after the first action": "swap:ARcube-mirror@1",
+        "nudge, before the first action": "nudge@0",
+        "nudge, after the first action": "nudge@1",
+    }
+    target = table(text, "| disturbance | with the correction | without it | met |")
+    assert [(names[r[0]], r[1], r[2]) for r in target] == [
+        (d, pooled[d][5], pooled[d][4]) for d in (names[r[0]] for r in target)
+    ]
+
+
+def budget_rows() -> list[list[str]]:
+    """docs/planning.md's learning-budget table as docs/results/plan_budget.csv gives it."""
+    names = {"imsl": "imsl-learned", "random": "random-learned", "truth": "ground truth (oracle)"}
+    cells: dict[tuple[str, str], dict[str, dict[str, str]]] = {}
+    for r in read_csv("plan_budget.csv"):
+        cells.setdefault((r["policy"], r["learning_budget"]), {})[r["root_seed"]] = r
+
+    def pair(lo_hi: str) -> str:
+        return ", ".join(f"{float(v):.2f}" for v in lo_hi.split())
+
+    rows = []
+    for (policy, budget), by_root in cells.items():
+        cols = [names[policy], "-" if policy == "truth" else budget]
+        for root in ("0", "1"):
+            r = by_root[root]
+            cols.append(f"{r['successes']}/{r['episodes']}, {float(r['mean_actions']):.2f}")
+        r = by_root["all"]
+        cols.append(f"{r['successes']}/{r['episodes']} [{pair(r['success_ci'])}]")
+        cols.append(f"{float(r['mean_actions']):.2f} [{pair(r['mean_actions_ci'])}]")
+        rows.append(cols)
+    return rows
+
+
+def test_planning_md_quotes_the_budget_table() -> None:
+    """docs/planning.md's planning-against-the-learning-budget table is the `plan` step's."""
+    header = "| library | actions a run | root 0: success, mean actions"
+    assert table((ROOT / "docs" / "planning.md").read_text(), header) == budget_rows()
 
 
 @pytest.mark.parametrize(

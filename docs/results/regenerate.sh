@@ -4,7 +4,7 @@
 # library and identification folders that exist already (under data/) are reused.
 #
 #   docs/results/regenerate.sh [STEP...]     (from the repository root; default: every step)
-#   steps: truth orbit grasp lift figures objects library identify plan turn
+#   steps: truth orbit grasp lift figures objects library identify plan surprise turn
 #   PYTHON (default: python) and WORKERS (runs at once, default: 1) are read from the environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -180,51 +180,110 @@ identify() {
 
 # Planning against the learning budget (docs/planning.md): per root seed r, three imsl and three
 # random ORBIT+GRASP runs of 500 actions on Table I's trial seeds (prefix pR), pooled at each
-# learning budget; the ground truth as the oracle's library; every goal x 20 episodes of seed r.
-PLAN_BUDGETS="100 200 300 500"
+# learning budget; the ground truth as the oracle's library; every goal x 20 episodes of seed r,
+# WORKERS planning folders at once.
+PLAN_BUDGETS="25 50 100 200 300 500"
 PLAN_GOALS=("aspect=ARtag:2 ARtag:4" "aspect=ARtag:1 ARtag:2 ARtag:4"
     "aspect=ARtag:3 ARtag:0 ARtag:4" "tag=3" "single-face" "single-face & tag=0" "held"
     "held-single-face" "held & tag=2" "held & tag=0")
-plan_goals() { # LIBRARY ROOT NAME: every goal's 20 episodes unless its folder has its summary
+plan_goals() { # LIBRARY ROOT NAME: a line of `use plan` arguments for every goal not yet planned
     local g out
     for g in "${PLAN_GOALS[@]}"; do
         out="data/plan-budget/$3/$(echo "$g" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//')"
-        if [ ! -f "$out/summary.json" ]; then
-            run "$PY" -m use plan --models "$1" --goal "$g" --episodes 20 --budget 10 --seed "$2" \
-                --out "$out" --quiet
-        fi
+        [ -f "$out/summary.json" ] || echo "--models $1 --goal \"$g\" --seed $2 --out $out"
     done
+}
+plan_runs() { # ROOT: the plan step's imsl and random runs of that root seed, WORKERS at once
+    local k=0 s p out
+    for s in $(trial_seeds "$1" 3); do
+        for p in imsl random; do
+            out="data/runs/p$1-$p-orbit-grasp-t$k"
+            complete_run "$out" 500 || echo "--seed $s --policy $p --out $out"
+        done
+        k=$((k + 1))
+    done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 500 --no-recording --force \
+        --quiet
 }
 plan() {
     truth
     run "$PY" -m analyze truth-model --out data/models-truth --quiet
-    local r k s p n runs seeds
+    local r p n runs
     for r in 0 1; do
-        k=0
-        seeds=$(trial_seeds "$r" 3)
-        for s in $seeds; do
-            for p in imsl random; do
-                if ! complete_run "data/runs/p$r-$p-orbit-grasp-t$k" 500; then
-                    run "$PY" -m collect --steps 500 --seed "$s" --policy "$p" --no-recording \
-                        --out "data/runs/p$r-$p-orbit-grasp-t$k" --force --quiet
-                fi
-            done
-            k=$((k + 1))
-        done
-        plan_goals data/models-truth "$r" "p$r-truth"
+        plan_runs "$r"
         for p in imsl random; do
             for n in $PLAN_BUDGETS; do
                 runs=(data/runs/p$r-$p-orbit-grasp-t[0-2])
                 [ -f "data/models-plan/p$r-$p-$n/ARcube/model.json" ] ||
                     run "$PY" -m learn library "${runs[@]}" --budget "$n" \
                         --out "data/models-plan/p$r-$p-$n"
-                plan_goals "data/models-plan/p$r-$p-$n" "$r" "p$r-$p-$n"
             done
         done
+        {
+            plan_goals data/models-truth "$r" "p$r-truth"
+            for p in imsl random; do
+                for n in $PLAN_BUDGETS; do
+                    plan_goals "data/models-plan/p$r-$p-$n" "$r" "p$r-$p-$n"
+                done
+            done
+        } | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m use plan --episodes 20 --budget 10 --quiet ||
+            say "use plan refused a goal (below): analyze plan-budget counts a goal no aspect of" \
+                "the library satisfies as failed in every episode, and stops on any other gap"
     done
     run "$PY" -m analyze plan-budget data/plan-budget/*/* --out data/results/plan-budget
     cp data/results/plan-budget/plan_budget{.csv,_goals.csv,.json} "$RES/"
     cp data/results/plan-budget/plan_budget.png docs/img/results/plan_budget.png
+}
+
+# Surprise and correction (docs/planning.md): per root seed r, a library of the plan step's three
+# 500-action imsl runs and three of the ARcube-mirror (the look-alike) on the same trial seeds;
+# every goal of the plan step x 20 episodes of seed r on the ARcube, nudged or swapped for the
+# mirror (the goals the mirror has) after action 0 or 1, without and with the correction;
+# WORKERS folders at once.
+SURPRISE_DISTURBANCES="nudge@0 nudge@1 swap:ARcube-mirror@0 swap:ARcube-mirror@1"
+has_goal() { # LIBRARY OBJECT GOAL: some aspect of the object's model satisfies the goal
+    "$PY" -c 'import sys; from pathlib import Path; from analyze.paper.plan_budget import expresses
+sys.exit(0 if expresses(Path(sys.argv[1]), sys.argv[2], sys.argv[3]) else 1)' "$@"
+}
+surprise() {
+    local r k s d t g out name goals mirrored
+    for r in 0 1; do
+        plan_runs "$r"
+        k=0
+        for s in $(trial_seeds "$r" 3); do
+            out="data/runs/s$r-mirror-t$k"
+            complete_run "$out" 500 || echo "--seed $s --out $out"
+            k=$((k + 1))
+        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 500 --object ARcube-mirror \
+            --no-recording --force --quiet
+        [ -f "data/models-surprise/s$r/ARcube-mirror/model.json" ] ||
+            run "$PY" -m learn library data/runs/p$r-imsl-orbit-grasp-t[0-2] \
+                data/runs/s$r-mirror-t[0-2] --out "data/models-surprise/s$r"
+        # A swap measures only the goals the look-alike has (its corners read otherwise).
+        mirrored=()
+        for g in "${PLAN_GOALS[@]}"; do
+            if has_goal "data/models-surprise/s$r" ARcube-mirror "$g"; then mirrored+=("$g"); fi
+        done
+        for d in $SURPRISE_DISTURBANCES; do
+            for t in off cusum; do
+                name="r$r-${d%%[:@]*}-at${d##*@}-$t"
+                goals=("${PLAN_GOALS[@]}")
+                [ "${d%%[:@]*}" = swap ] && goals=("${mirrored[@]}")
+                for g in "${goals[@]}"; do
+                    out="data/plan-surprise/$name-$(echo "$g" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//')"
+                    [ -f "$out/summary.json" ] ||
+                        echo "--disturb $d --surprise $t --goal \"$g\" --out $out"
+                done
+            done
+        done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m use plan --models "data/models-surprise/s$r" \
+            --object ARcube --episodes 20 --budget 10 --seed "$r" --no-recording --quiet
+    done
+    "$PY" -c 'from pathlib import Path; from use.plan import refresh_plan_views as r
+r(Path("data/atg.duckdb"), Path("data/plan-surprise"))'
+    say "python -m analyze sql \"\$(cat $RES/plan_surprise.sql)\" > $RES/plan_surprise.md"
+    "$PY" -m analyze sql --max-rows 40 "$(cat "$RES/plan_surprise.sql")" >"$RES/plan_surprise.md"
+    say "python -m analyze sql \"\$(cat $RES/plan_surprise_nats.sql)\" > $RES/plan_surprise_nats.md"
+    "$PY" -m analyze sql --max-rows 40 "$(cat "$RES/plan_surprise_nats.sql")" \
+        >"$RES/plan_surprise_nats.md"
 }
 
 # Planning to turn the cube over (docs/planning.md, *Turning the cube over*): per root seed r,
@@ -267,13 +326,13 @@ r(Path("data/atg.duckdb"), Path("data/plan-turn"))'
 
 steps=("$@")
 if [ ${#steps[@]} -eq 0 ]; then
-    steps=(truth orbit grasp lift figures objects library identify plan turn)
+    steps=(truth orbit grasp lift figures objects library identify plan surprise turn)
 fi
 for step in "${steps[@]}"; do
     case $step in
-    truth | orbit | grasp | lift | figures | objects | library | identify | plan | turn) "$step" ;;
+    truth | orbit | grasp | lift | figures | objects | library | identify | plan | surprise | turn) "$step" ;;
     *)
-        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify plan turn)" >&2
+        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify plan surprise turn)" >&2
         exit 2
         ;;
     esac
