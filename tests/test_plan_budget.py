@@ -91,3 +91,18 @@ def test_a_goal_the_smaller_library_lacks_counts_as_failed_there(plan_folders, t
     assert targets["unplannable"] == [
         {"policy": "imsl", "learning_budget": 2, "root_seed": 0, "goal": goal}
     ]
+
+
+def test_random_actions_are_one_more_cell_whatever_the_library(plan_folders, tmp_path) -> None:
+    large = plan_folders[(6, 2)].parent / "models-6"
+    args = ["plan", "--models", str(large), "--goal", "tag=3", "--episodes", "2", "--budget"]
+    args += ["3", "--planner", "random", "--db", str(tmp_path / "atg.duckdb"), "--quiet"]
+    assert use_main([*args, "--out", str(tmp_path / "r")]) == 0
+    dirs = [str(plan_folders[(2, 2)]), str(plan_folders[(6, 2)]), str(tmp_path / "r")]
+    assert analyze_main(["plan-budget", *dirs, "--out", str(tmp_path / "o")]) == 0
+    rows = list(csv.DictReader((tmp_path / "o" / "plan_budget.csv").open()))
+    assert [(r["policy"], r["learning_budget"]) for r in rows if r["root_seed"] == "all"] == [
+        ("imsl", "2"),
+        ("imsl", "6"),
+        ("actions", "0"),
+    ]

@@ -438,7 +438,12 @@ def test_planning_md_quotes_the_surprise_tables() -> None:
 
 def budget_rows() -> list[list[str]]:
     """docs/planning.md's learning-budget table as docs/results/plan_budget.csv gives it."""
-    names = {"imsl": "imsl-learned", "random": "random-learned", "truth": "ground truth (oracle)"}
+    names = {
+        "imsl": "imsl-learned",
+        "random": "random-learned",
+        "truth": "ground truth (oracle)",
+        "actions": "random actions",
+    }
     cells: dict[tuple[str, str], dict[str, dict[str, str]]] = {}
     for r in read_csv("plan_budget.csv"):
         cells.setdefault((r["policy"], r["learning_budget"]), {})[r["root_seed"]] = r
@@ -448,7 +453,7 @@ def budget_rows() -> list[list[str]]:
 
     rows = []
     for (policy, budget), by_root in cells.items():
-        cols = [names[policy], "-" if policy == "truth" else budget]
+        cols = [names[policy], "-" if policy in ("truth", "actions") else budget]
         for root in ("0", "1"):
             r = by_root[root]
             cols.append(f"{r['successes']}/{r['episodes']}, {float(r['mean_actions']):.2f}")

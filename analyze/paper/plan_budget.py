@@ -4,12 +4,13 @@
 plan`, one library x goal x episode seed each) and groups their episodes by the library's policy
 (imsl, random, or truth: `python -m analyze truth-model`), its learning budget (the actions each
 of its pooled runs gave, `learn library --budget`) and the episodes' root seed (`use plan
---seed`). Every library of one root seed meets the same episodes, so an episode (root seed, goal,
-episode) is one unit with an outcome under every library: the intervals of differences and
-ratios come from resampling those units (a paired bootstrap). A goal that no aspect of a
-library's model satisfies has no folder (`use plan` refuses it: the model does not know the goal
-exists); its episodes count as failures of that library, each spending the episode budget, and
-any other missing episode is an error.
+--seed`); folders of random actions (`use plan --planner random`) are one more cell, `actions`,
+whatever their library. Every library of one root seed meets the same episodes, so an episode
+(root seed, goal, episode) is one unit with an outcome under every library: the intervals of
+differences and ratios come from resampling those units (a paired bootstrap). A goal that no
+aspect of a library's model satisfies has no folder (`use plan` refuses it: the model does not
+know the goal exists); its episodes count as failures of that library, each spending the
+episode budget, and any other missing episode is an error.
 
 Writes, under DIR:
 - plan_budget.csv: per policy x budget x root seed (and `all`, pooled): episodes, success rate
@@ -48,6 +49,7 @@ from use.plan import EPISODES, mean_interval, wilson
 TARGET = 0.95  # the success the learning budgets are compared at
 BOOTSTRAP = 2000
 COLOURS = {"imsl": "tab:blue", "random": "tab:orange", "truth": "black"}
+ORDER = {"imsl": 0, "random": 1, "truth": 2, "actions": 3}  # the table's: learned, oracle, none
 
 Cell = tuple[str, int]  # (policy, budget)
 Unit = tuple[int, str, int]  # (root seed, goal, episode)
@@ -108,7 +110,12 @@ def read_grid(folders: list[Path]) -> Grid:
         per_run = {p.budget for p in model.runs}
         if len(per_run) != 1 or len({p.policy for p in model.runs}) != 1:
             raise PlanBudgetError(f"{summary['models']}: runs of different policies or budgets")
-        cell = (model.runs[0].policy, per_run.pop())
+        # Random actions (`use plan --planner random`) are one baseline whatever the library.
+        cell = (
+            ("actions", 0)
+            if summary.get("planner") == "random"
+            else (model.runs[0].policy, per_run.pop())
+        )
         budgets.add(int(summary["budget"]))
         libraries[(int(summary["seed"]), cell)] = (Path(summary["models"]), summary["object"])
         for r in rows:
@@ -120,7 +127,7 @@ def read_grid(folders: list[Path]) -> Grid:
         raise PlanBudgetError(f"the folders' episode budgets differ: {sorted(budgets)}")
     budget = budgets.pop()
     unplannable = fail_unplannable(outcome, libraries, budget)
-    cells = sorted(outcome, key=lambda c: (c[0] == "truth", c))
+    cells = sorted(outcome, key=lambda c: (ORDER.get(c[0], len(ORDER)), c))
     units = sorted(set().union(*(outcome[c].keys() for c in cells)))
     missing = [(c, u) for c in cells for u in units if u not in outcome[c]]
     if missing:
@@ -295,7 +302,7 @@ def figure(rows: list[dict], budget: int, path: Path) -> Path:
         for r in rows:
             if r["policy"] == "truth" and r["root_seed"] == "all":
                 ax.axhline(r[key], color="black", ls="--", lw=1, label="ground truth (oracle)")
-        budgets = sorted({r["learning_budget"] for r in rows if r["policy"] != "truth"})
+        budgets = sorted({r["learning_budget"] for r in rows if r["policy"] in ("imsl", "random")})
         ax.set_xscale("log")  # the budgets roughly double from one to the next
         ax.set_xticks(budgets, [str(b) for b in budgets])
         ax.minorticks_off()

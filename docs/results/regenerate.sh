@@ -181,16 +181,16 @@ identify() {
 # Planning against the learning budget (docs/planning.md): per root seed r, three imsl and three
 # random ORBIT+GRASP runs of 500 actions on Table I's trial seeds (prefix pR), pooled at each
 # learning budget; the ground truth as the oracle's library; every goal x 20 episodes of seed r,
-# WORKERS planning folders at once.
+# and random actions on the same episodes; WORKERS planning folders at once.
 PLAN_BUDGETS="25 50 100 200 300 500"
 PLAN_GOALS=("aspect=ARtag:2 ARtag:4" "aspect=ARtag:1 ARtag:2 ARtag:4"
     "aspect=ARtag:3 ARtag:0 ARtag:4" "tag=3" "single-face" "single-face & tag=0" "held"
     "held-single-face" "held & tag=2" "held & tag=0")
-plan_goals() { # LIBRARY ROOT NAME: a line of `use plan` arguments for every goal not yet planned
+plan_goals() { # LIBRARY ROOT NAME [ARGS]: `use plan` arguments for every goal not yet planned
     local g out
     for g in "${PLAN_GOALS[@]}"; do
         out="data/plan-budget/$3/$(echo "$g" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//')"
-        [ -f "$out/summary.json" ] || echo "--models $1 --goal \"$g\" --seed $2 --out $out"
+        [ -f "$out/summary.json" ] || echo "--models $1 --goal \"$g\" --seed $2 --out $out ${4:-}"
     done
 }
 plan_runs() { # ROOT: the plan step's imsl and random runs of that root seed, WORKERS at once
@@ -220,6 +220,8 @@ plan() {
         done
         {
             plan_goals data/models-truth "$r" "p$r-truth"
+            # Random actions until the goal: the baseline without a model, on the same episodes.
+            plan_goals "data/models-plan/p$r-imsl-500" "$r" "p$r-actions" "--planner random"
             for p in imsl random; do
                 for n in $PLAN_BUDGETS; do
                     plan_goals "data/models-plan/p$r-$p-$n" "$r" "p$r-$p-$n"
