@@ -436,6 +436,25 @@ def test_planning_md_quotes_the_surprise_tables() -> None:
     ]
 
 
+def test_planning_md_quotes_the_per_goal_table() -> None:
+    """docs/planning.md's per-goal table is plan_budget_goals.csv's 500-action imsl-learned,
+    oracle and random-actions rows."""
+    cells = {
+        (r["policy"], r["learning_budget"], r["root_seed"], r["goal"]): r
+        for r in read_csv("plan_budget_goals.csv")
+    }
+    published = table((ROOT / "docs" / "planning.md").read_text(), "| goal | root 0: imsl-learned")
+    assert published, "no per-goal rows"
+    for row in published:
+        goal = row[0].strip("`")
+        expected = [row[0]]
+        for root in ("0", "1"):
+            for key in (("imsl", "500"), ("truth", "0"), ("actions", "0")):
+                r = cells[(*key, root, goal)]
+                expected.append(f"{r['successes']}/{r['episodes']}, {float(r['mean_actions']):.2f}")
+        assert row == expected
+
+
 def budget_rows() -> list[list[str]]:
     """docs/planning.md's learning-budget table as docs/results/plan_budget.csv gives it."""
     names = {
