@@ -162,11 +162,7 @@ def build_planner(
     rings = RingLibrary(lib, (None if turns else model.ring,))
     aspects = [a for a, _ in model.aspects]
     planner: Planner
-    if (
-        not turns
-        and bearing_grasps(cfg, model.ring, model.grasps)
-        and not view_reachable(goal, aspects)
-    ):
+    if not turns and bearing_grasps(model.ring, model.grasps) and not view_reachable(goal, aspects):
         assert model.ring is not None
         grasp = BearingGrasp(lib, model.ring, model.grasps, rings.cells)
         # The filter reads a GRASP's outcome given the bearing too.
@@ -193,10 +189,10 @@ def lift_candidates(cfg: PlanConfig) -> list[tuple[str, tuple[float, ...]]]:
     return out
 
 
-def bearing_grasps(cfg: PlanConfig, ring: Ring | None, grasps: tuple) -> bool:
-    """Whether GRASP goals plan over the bearing: asked for, and the model has a ring and
-    GRASPs with bearings on it (a library built before they were kept has none)."""
-    return cfg.grasp_model == "bearing" and ring is not None and bool(grasps)
+def bearing_grasps(ring: Ring | None, grasps: tuple) -> bool:
+    """Whether GRASP goals plan over the bearing: the model has a ring and GRASPs with bearings
+    on it (a library built before they were kept has none; then they plan over aspects)."""
+    return ring is not None and bool(grasps)
 
 
 def other_models(models: Path, obj: str, goal_text: str, cfg: PlanConfig) -> list[Model]:

@@ -38,7 +38,6 @@ from use.surprise import DISTURB_HELP, TRIGGERS, Model, Tracker, disturb, parse_
 
 PLANNERS = ("value", "random")  # random: the baseline
 SAME_TURN = math.radians(2.0)  # two PLACE turns closer than this repeat each other
-GRASP_MODELS = ("aspect", "bearing")
 
 
 @dataclass(frozen=True)
@@ -66,12 +65,6 @@ class PlanConfig:
         choices=TRIGGERS,
         metavar="{" + "|".join(TRIGGERS) + "}",
     )
-    grasp_model: str = option(
-        "bearing",
-        "for a goal only a grasp reaches: GRASP's outcome per aspect, or given the bearing "
-        "too, planned over where to stand (use.bearing_plan)",
-        choices=GRASP_MODELS,
-    )
     # ORBIT thetas evenly over the turn and the GRASP grid over the box (use.episode.candidates),
     # besides every learned edge's mean.
     orbit_candidates: int = 72
@@ -87,10 +80,6 @@ class PlanConfig:
         if self.surprise not in TRIGGERS:
             raise ValueError(
                 f"surprise must be one of {', '.join(TRIGGERS)}, got {self.surprise!r}"
-            )
-        if self.grasp_model not in GRASP_MODELS:
-            raise ValueError(
-                f"grasp_model must be one of {', '.join(GRASP_MODELS)}, got {self.grasp_model!r}"
             )
         parse_disturbance(self.disturb)
 
