@@ -191,7 +191,7 @@ def lift_candidates(cfg: PlanConfig) -> list[tuple[str, tuple[float, ...]]]:
 
 def bearing_grasps(ring: Ring | None, grasps: tuple) -> bool:
     """Whether GRASP goals plan over the bearing: the model has a ring and GRASPs with bearings
-    on it (a library built before they were kept has none; then they plan over aspects)."""
+    on it (else they plan over aspects)."""
     return ring is not None and bool(grasps)
 
 

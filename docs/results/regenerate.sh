@@ -190,14 +190,19 @@ plan_goals() { # LIBRARY ROOT NAME [ARGS]: `use plan` arguments for every goal n
     local g out
     for g in "${PLAN_GOALS[@]}"; do
         out="data/plan-budget/$3/$(echo "$g" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//')"
-        [ -f "$out/summary.json" ] || echo "--models $1 --goal \"$g\" --seed $2 --out $out ${4:-}"
+        # No trailing blank: xargs -L takes a line ending in one as continued on the next.
+        [ -f "$out/summary.json" ] || echo "--models $1 --goal \"$g\" --seed $2 --out $out${4:+ $4}"
     done
 }
-plan_runs() { # ROOT: the plan step's imsl and random runs of that root seed, WORKERS at once
-    local k=0 s p out
-    for s in $(trial_seeds "$1" 3); do
-        for p in imsl random; do
-            out="data/runs/p$1-$p-orbit-grasp-t$k"
+plan_runs() { # ROOT [POLICY...]: the plan step's runs of that root seed (default: imsl and
+    # random), WORKERS at once
+    local root=$1 k=0 s p out policies
+    shift
+    policies=("$@")
+    [ ${#policies[@]} -gt 0 ] || policies=(imsl random)
+    for s in $(trial_seeds "$root" 3); do
+        for p in "${policies[@]}"; do
+            out="data/runs/p$root-$p-orbit-grasp-t$k"
             complete_run "$out" 500 || echo "--seed $s --policy $p --out $out"
         done
         k=$((k + 1))
@@ -249,7 +254,7 @@ sys.exit(0 if expresses(Path(sys.argv[1]), sys.argv[2], sys.argv[3]) else 1)' "$
 surprise() {
     local r k s d t g out name goals mirrored
     for r in 0 1; do
-        plan_runs "$r"
+        plan_runs "$r" imsl
         k=0
         for s in $(trial_seeds "$r" 3); do
             out="data/runs/s$r-mirror-t$k"
