@@ -174,6 +174,10 @@ class LiftConfig:
             if not (isinstance(value, (int, float)) and low <= value <= high):
                 raise ValueError(f"lift.{name} must be in [{low:g}, {high:g}], got {value!r}")
 
+    def turn(self, psi: float) -> float:
+        """The turn a PLACE(psi) makes: psi clipped to the forearms' reach."""
+        return min(max(psi, self.turn_min), self.turn_max)
+
 
 @dataclass(frozen=True)
 class WorldConfig:

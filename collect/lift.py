@@ -244,7 +244,7 @@ class LiftPlace:
         hands = (sim.hand_position("left") + sim.hand_position("right")) / 2
         look = hands if look is None else look
         carry = Carry(sim, self.base, self.arms, look)
-        turn = min(max(psi, cfg.turn_min), cfg.turn_max)
+        turn = cfg.turn(psi)
         start = carry.shape
         beta = start.beta + turn
         x_min = BASE_RADIUS + math.sqrt(2) * sim.config.cube.size / 2 + 0.03

@@ -218,15 +218,11 @@ class _Run:
 
 def same_turns(cands: Sequence[Candidate], psi: float, lift: LiftConfig) -> set[int]:
     """The indices of the PLACE candidates the world turns as it turns psi: it clips psi to the
-    forearms' reach (collect.config.LiftConfig), so every psi beyond an end is that end."""
-
-    def turn(v: float) -> float:
-        return min(max(v, lift.turn_min), lift.turn_max)
-
+    forearms' reach (LiftConfig.turn), so every psi beyond an end is that end."""
     return {
         i
         for i, (a, r) in enumerate(cands)
-        if a == "PLACE" and abs(turn(r[0]) - turn(psi)) < SAME_TURN
+        if a == "PLACE" and abs(lift.turn(r[0]) - lift.turn(psi)) < SAME_TURN
     }
 
 

@@ -81,7 +81,7 @@ def place_prediction(row: dict, psi: float, lift: LiftConfig) -> str | None:
     """A lifted chain's PLACE outcome at the grid point nearest psi as the world clips it."""
     if not row.get("places"):
         return None
-    turn = min(max(psi, lift.turn_min), lift.turn_max)
+    turn = lift.turn(psi)
     return min(row["places"], key=lambda p: abs(p["psi"] - turn))["aspect"]
 
 

@@ -154,7 +154,7 @@ class LiftWorld:
         lifted_aspect, rows = self.aspect, self.data.chains[self.face]
         keep = lambda r: r["aspect_lifted"] == lifted_aspect and r["lifted"]  # noqa: E731
         row = nearest(rows, keep, self.phi, self.rho) or self.held
-        turn = min(max(psi, self._lift.turn_min), self._lift.turn_max)  # as the world clips it
+        turn = self._lift.turn(psi)  # as the world clips it
         outcome = min(row["places"], key=lambda p: abs(p["psi"] - turn))
         self.held, self.lifted = None, False
         self.face, self.aspect = outcome["face"], outcome["aspect"]
