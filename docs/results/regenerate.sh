@@ -186,10 +186,13 @@ PLAN_BUDGETS="25 50 100 200 300 500"
 PLAN_GOALS=("aspect=ARtag:2 ARtag:4" "aspect=ARtag:1 ARtag:2 ARtag:4"
     "aspect=ARtag:3 ARtag:0 ARtag:4" "tag=3" "single-face" "single-face & tag=0" "held"
     "held-single-face" "held & tag=2" "held & tag=0")
+goal_folder() { # GOAL: its folder name, e.g. held-tag-2 for "held & tag=2"
+    echo "$1" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//'
+}
 plan_goals() { # LIBRARY ROOT NAME [ARGS]: `use plan` arguments for every goal not yet planned
     local g out
     for g in "${PLAN_GOALS[@]}"; do
-        out="data/plan-budget/$3/$(echo "$g" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//')"
+        out="data/plan-budget/$3/$(goal_folder "$g")"
         # No trailing blank: xargs -L takes a line ending in one as continued on the next.
         [ -f "$out/summary.json" ] || echo "--models $1 --goal \"$g\" --seed $2 --out $out${4:+ $4}"
     done
@@ -276,7 +279,7 @@ surprise() {
                 goals=("${PLAN_GOALS[@]}")
                 [ "${d%%[:@]*}" = swap ] && goals=("${mirrored[@]}")
                 for g in "${goals[@]}"; do
-                    out="data/plan-surprise/$name-$(echo "$g" | tr -cs 'A-Za-z0-9' '-' | sed 's/-$//')"
+                    out="data/plan-surprise/$name-$(goal_folder "$g")"
                     [ -f "$out/summary.json" ] ||
                         echo "--disturb $d --surprise $t --goal \"$g\" --out $out"
                 done
