@@ -19,6 +19,7 @@ from use.goals import parse_goal
 from use.grasp_bearing import BearingGrasp, BearingRings
 from use.planner import with_release
 from use.ring_belief import RingLibrary
+from use.surprise import GRASP_H, Model, Tracker
 
 DEG = math.pi / 180
 VIEWS = ("ARtag:0 ARtag:4", "ARtag:1 ARtag:4", "ARtag:2 ARtag:4", "ARtag:3 ARtag:4")
@@ -127,3 +128,19 @@ def test_grasp_samples_round_trip_through_the_library(tmp_path) -> None:
     model = ObjectModel((p,), ((VIEWS[0], 1),), (), RING, "hand-made", tuple(_samples()))
     write_model(tmp_path, model)
     assert load_model(tmp_path / "ARcube").grasps == model.grasps
+
+
+def test_one_surprising_grasp_fires_the_cusum_where_the_filter_reads_grasps_by_bearing() -> None:
+    planner, rings = _planner()
+    cfg = BeliefConfig()
+    by_bearing = Tracker([Model("ARcube", planner, rings)], VIEWS[0], cfg, "cusum")
+    assert by_bearing.fires(GRASP_H + 0.1, "GRASP") and by_bearing.stat == 0.0
+    # An ORBIT's outcome as surprising adds to the CUSUM only (overshoots cost as much).
+    assert not by_bearing.fires(GRASP_H + 0.1, "ORBIT") and by_bearing.stat > 0.0
+    assert not by_bearing.fires(GRASP_H - 0.1, "GRASP")
+    # A filter over aspects has no bearing to doubt: the CUSUM alone decides.
+    plain = RingLibrary(rings.lib, (RING,))
+    by_aspect = Tracker([Model("ARcube", planner, plain)], VIEWS[0], cfg, "cusum")
+    assert not by_aspect.fires(GRASP_H + 0.1, "GRASP")
+    off = Tracker([Model("ARcube", planner, rings)], VIEWS[0], cfg, "off")
+    assert not off.fires(GRASP_H + 0.1, "GRASP")

@@ -15,7 +15,8 @@ until its next action's outcome.
 
 The correction (`--surprise`): each outcome's surprise s = -log p(z | history, a, rho) under the
 bearing filter of the model that chose the action. When the trigger fires (`cusum`: Page's CUSUM
-S = max(0, S + s - CUSUM_DRIFT) above CUSUM_H; `threshold`: one s above THRESHOLD_H), the robot
+S = max(0, S + s - CUSUM_DRIFT) above CUSUM_H, or one GRASP outcome above GRASP_H under a filter
+that reads GRASPs by the bearing; `threshold`: one s above THRESHOLD_H), the robot
 re-localises: every candidate object's bearing filter restarts from the perceived aspect alone
 (uniform over that aspect's arc, use.ring_belief.initial), and the library's other objects whose
 model can reach the goal join the belief with the evidence of the current model. From then on
@@ -38,6 +39,7 @@ from collect import WorldDriver
 from use import ring_belief
 from use.belief import BeliefConfig
 from use.episode import swap_object
+from use.grasp_bearing import BearingRings
 from use.planner import Planner
 from use.ring_belief import RingBelief, RingLibrary
 
@@ -57,6 +59,10 @@ TRIGGERS = ("cusum", "threshold", "off")
 CUSUM_DRIFT = 1.5  # nats subtracted per outcome: failed GRASPs (0.7-1.6 nats) do not add up
 CUSUM_H = 4.0  # nats: one outcome above 5.5, or two above 3.5 in a row
 THRESHOLD_H = 5.0  # nats: one outcome the filter gave less than 0.7 %
+# Where the filter reads GRASPs by the bearing (use.grasp_bearing) an undisturbed GRASP outcome
+# costs at most 0.96 nats, the first after a nudge up to 4.83 (docs/results/plan_surprise_nats.md):
+# the failed grasp ends in the neighbouring view. Chosen on episode seeds 2 and 3 (docs/studies.md).
+GRASP_H = 3.5  # nats: one such GRASP outcome fires the CUSUM trigger at once
 
 _SPEC = re.compile(r"^(none|nudge|swap:(?P<obj>[^@\s]+))(@(?P<k>\d+))?$")
 
@@ -154,7 +160,7 @@ class Tracker:
             self.log_evidence[o] += float(lev[0])
             if o == self.current:
                 surprise = -float(lev[0])
-        fired = self.fires(surprise)
+        fired = self.fires(surprise, action)
         if fired:
             self.reset(z)
         best = max(self.log_evidence.values())
@@ -162,12 +168,15 @@ class Tracker:
             self.current = min(o for o, v in self.log_evidence.items() if v == best)
         return surprise, fired
 
-    def fires(self, surprise: float) -> bool:
+    def fires(self, surprise: float, action: str) -> bool:
+        """Whether the trigger fires on an outcome of `surprise` nats after `action`."""
         if self.trigger == "threshold":
             return surprise > THRESHOLD_H
         if self.trigger == "cusum":
             self.stat = max(0.0, self.stat + surprise - CUSUM_DRIFT)
-            if self.stat > CUSUM_H:
+            rings = self.model.rings
+            by_bearing = isinstance(rings, BearingRings) and rings.grasp is not None
+            if self.stat > CUSUM_H or (action == "GRASP" and by_bearing and surprise > GRASP_H):
                 self.stat = 0.0
                 return True
         return False
