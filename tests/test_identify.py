@@ -10,13 +10,13 @@ import pyarrow as pa
 import pytest
 
 from atglab.parts import read_table, write_part
-from learn import LearnerConfig
+from learn import LearnerConfig, available_actions
 from learn.__main__ import main as learn_main
 from learn.forward import ModelEdge
 from learn.library import MODEL_EDGES, LibraryError, build_library, load_library
 from learn.ring import Ring
 from use.belief import Library
-from use.episode import IdentifyConfig, candidates, run_episode
+from use.episode import IdentifyConfig, _State, candidates, offered, run_episode
 from use.identify import episode_plan
 from use.ring_belief import RingLibrary
 
@@ -331,9 +331,90 @@ def test_identify_config_refuses_bad_settings() -> None:
         IdentifyConfig(policy="test")  # the monitor's choice, not an identification policy
     with pytest.raises(ValueError, match="--swap needs --monitor"):
         IdentifyConfig(swap=True)
-    with pytest.raises(ValueError, match="takes orbit or orbit,grasp"):
-        IdentifyConfig(actions=("ORBIT", "GRASP", "LIFT", "PLACE"))
+    with pytest.raises(ValueError, match="place_candidates"):
+        IdentifyConfig(place_candidates=0)
     assert len(candidates(IdentifyConfig(orbit_candidates=32), (0, 0, 0), (1, 1, 1))) == 32 + 9
+    four = IdentifyConfig(actions=FOUR, orbit_candidates=32, place_candidates=8)
+    cands = candidates(four, (0, 0, 0), (1, 1, 1))
+    assert len(cands) == 32 + 9 + 1 + 8 and cands[32 + 9] == ("LIFT", ())
+    assert cands[-8:] == [("PLACE", (-math.pi + k * math.pi / 4,)) for k in range(8)]
+
+
+FOUR = ("ORBIT", "GRASP", "LIFT", "PLACE")
+
+
+def _lift_model(sides: list[int], lifts: bool) -> tuple[tuple[str, ...], tuple[ModelEdge, ...]]:
+    """_cycle_model's views, each held by a GRASP at the box's middle; held, LIFT raises the
+    cube (`lifts`) or leaves it held (a box too heavy), and PLACE(psi) sets it down as it was."""
+    views, edges = _cycle_model(sides)
+    more = []
+    for v in views:
+        held, up = f"{v} | grasp", f"{v} | grasp lifted"
+        more += [
+            ModelEdge(
+                v,
+                "GRASP",
+                held,
+                5,
+                (0.0, 0.0, 0.06),
+                (0.05, 0.0, 0.0, 0.0, 0.02, 0.0, 0.0, 0.0, 0.06),
+            ),
+            ModelEdge(held, "RELEASE", v, 5, (), ()),
+            ModelEdge(held, "LIFT", up if lifts else held, 5, (), ()),
+        ]
+        if lifts:
+            more.append(ModelEdge(up, "PLACE", v, 5, (0.0,), (1.0,)))
+    return views + tuple(f"{v} | grasp" for v in views) + (
+        tuple(f"{v} | grasp lifted" for v in views) if lifts else ()
+    ), edges + tuple(more)
+
+
+def test_the_lookahead_values_a_grasp_for_the_lift_it_opens() -> None:
+    """Two objects alike in ORBIT and GRASP, told apart only by whether LIFT raises them: with
+    LIFT in the action set the GRASP that opens it scores its information, without it nothing
+    but ORBIT and GRASP's own (nil) gain count."""
+    lib = Library.build({"ARcube": _lift_model([0, 1, 2, 3], True),
+                         "ARbox": _lift_model([0, 1, 2, 3], False)})  # fmt: skip
+    rings = RingLibrary(lib, (None, None))
+    view = "ARtag:0 ARtag:4"
+    for actions, first in ((FOUR, "GRASP"), (("ORBIT", "GRASP"), "ORBIT")):
+        cfg = IdentifyConfig(actions=actions, orbit_candidates=8)
+        cands = candidates(cfg, (-0.1, -0.05, -0.08), (0.1, 0.05, 0.2))
+        state = _State(rings, view, cfg.belief, cfg.localise, actions, cands)
+        hands_empty = offered(cands, available_actions(actions, False))
+        best, gains = state.choose(hands_empty)
+        assert hands_empty[best][0] == first, (actions, gains)
+        grasps = [g for (a, _), g in zip(hands_empty, gains, strict=True) if a == "GRASP"]
+        if "LIFT" in actions:
+            # Half a LIFT's information (a fair coin's ln 2) over two actions, times the chance
+            # that the GRASP holds (its one edge, less the floor's share).
+            assert all(0.9 * math.log(2) / 2 < g <= math.log(2) / 2 for g in grasps), grasps
+        else:
+            assert max(gains) < 1e-9  # the objects are alike in ORBIT and GRASP
+
+
+@pytest.mark.slow
+def test_a_real_episode_with_lift_and_place_acts_only_as_the_world_offers_and_sets_down() -> None:
+    """With the lift set every filter is over aspects; LIFT and RELEASE are the choices while
+    holding, PLACE alone while lifted, a lifted cube is set down before the verdict, and the
+    same seed gives the same episode (the random policy: it lifts on this seed)."""
+    lib = Library.build({"ARcube": _lift_model([0, 1, 2, 3], True),
+                         "ARbox": _lift_model([0, 1, 2, 3], False)})  # fmt: skip
+    rings = RingLibrary(lib, (None, None))
+    cfg = IdentifyConfig(policy="random", actions=FOUR, budget=8, orbit_candidates=8)
+    result = run_episode(rings, cfg, 0, seed=13, hidden="ARcube", swap_to=None)
+    steps = [r for r in result.trace if r["action"] is not None]
+    for r in steps:
+        before = r["aspect_before"]
+        if before.endswith("| grasp lifted"):
+            assert r["action"] == "PLACE", r
+        elif before.endswith("| grasp"):
+            assert r["action"] in ("LIFT", "RELEASE"), r
+        else:
+            assert r["action"] in ("ORBIT", "GRASP"), r
+    assert [r["action"] for r in steps].count("PLACE") >= 1
+    assert "grasp" not in steps[-1]["aspect_after"]  # hands empty at the verdict
+    assert run_episode(rings, cfg, 0, seed=13, hidden="ARcube", swap_to=None).trace == result.trace
 
 
 def test_identify_help_lists_only_the_products_options_each_with_its_default(capsys) -> None:

@@ -19,20 +19,14 @@ from collect import WorldDriver
 from collect.config import WorldConfig
 from collect.settings import action_set, action_set_text
 from collect.world import World
+from learn import available_actions
+from learn._actions import LIFTED_TAG
 from use import ring_belief, swap_filter
-from use.belief import BeliefConfig, cusum_update
+from use.belief import BeliefConfig, cusum_update, first_best
 
 POLICIES = ("infogain", "random")  # random: the baseline
-
-
-def check_use_actions(actions: Sequence[str]) -> None:
-    """ORBIT, or ORBIT and GRASP: the bearing filter has no state for a lifted object, nor a ring
-    for the orientation a PLACE leaves (docs/objects.md, *Identification*)."""
-    if "LIFT" in actions or "PLACE" in actions:
-        raise ValueError(
-            "actions: identification takes orbit or orbit,grasp (the bearing "
-            "filter has no state for a lifted or re-placed object; docs/objects.md)"
-        )
+GATES = {"GRASP": "LIFT", "LIFT": "PLACE"}  # an action whose outcome can open the next
+LOOKAHEAD_MIN_P = 1e-3  # outcomes less likely than this are left out of the lookahead
 
 
 @dataclass(frozen=True)
@@ -46,15 +40,17 @@ class IdentifyConfig:
     threshold: float = option(0.95, "object probability that decides")
     actions: tuple[str, ...] = option(
         ("ORBIT", "GRASP"),
-        "action set: ORBIT only, or ORBIT and GRASP",
+        "action set: ORBIT only, ORBIT and GRASP, or with LIFT and PLACE (filters over aspects)",
         type=action_set,
         text=action_set_text,
-        metavar="{orbit|orbit,grasp}",
+        metavar="{orbit|orbit,grasp|orbit,grasp,lift,place}",
     )
     # thetas evenly over [-pi, pi): 72 (5 deg), so the bearing filter can aim an ORBIT at a
     # boundary a few degrees wide (on root seed 0, 0.94 against 0.78 with 16; docs/objects.md)
     orbit_candidates: int = 72
     grasp_grid: tuple[int, int, int] = (3, 1, 3)  # rho grid over the GRASP box
+    # With PLACE, psi at as many points evenly over [-pi, pi), the learner's domain for it.
+    place_candidates: int = 24
     monitor: int = option(0, "actions watched for a swap after deciding")
     swap: bool = option(False, "swap the object at the decision (needs --monitor >= 1)")
     # The CUSUM log-likelihood ratio against the decided object (use.belief.cusum_update)
@@ -68,7 +64,6 @@ class IdentifyConfig:
     localise: float = 0.3
 
     def __post_init__(self) -> None:
-        check_use_actions(self.actions)
         if not self.localise >= 0.0:
             raise ValueError("localise must be >= 0")
         if self.policy not in POLICIES:
@@ -81,16 +76,17 @@ class IdentifyConfig:
             raise ValueError("--swap needs --monitor >= 1 (the actions that watch for it)")
         if not self.cusum_h > 0.0:
             raise ValueError(f"cusum_h must be > 0, got {self.cusum_h!r}")
-        if self.orbit_candidates < 1:
-            raise ValueError(f"orbit_candidates must be >= 1, got {self.orbit_candidates!r}")
+        if self.orbit_candidates < 1 or self.place_candidates < 1:
+            raise ValueError("orbit_candidates and place_candidates must be >= 1")
 
 
 def candidates(
     cfg: IdentifyConfig, grasp_low: Sequence[float], grasp_high: Sequence[float]
 ) -> list[tuple[str, tuple[float, ...]]]:
-    """The fixed candidate set of (action, rho) the policies choose among (not while grasping):
+    """The fixed candidate set of (action, rho) the policies choose among (RELEASE aside):
     ORBIT thetas evenly over the turn, GRASP rhos on a grid over the box (on root seed 0 the
-    library's learned GRASP edge means as candidates changed nothing: docs/objects.md)."""
+    library's learned GRASP edge means as candidates changed nothing: docs/objects.md), LIFT,
+    and PLACE psi evenly over [-pi, pi)."""
     out: list[tuple[str, tuple[float, ...]]] = []
     if "ORBIT" in cfg.actions:
         n = cfg.orbit_candidates
@@ -106,7 +102,21 @@ def candidates(
             for y in axes[1]
             for z in axes[2]
         ]
+    if "LIFT" in cfg.actions:
+        out.append(("LIFT", ()))
+    if "PLACE" in cfg.actions:
+        n = cfg.place_candidates
+        out += [("PLACE", (-math.pi + 2 * math.pi * k / n,)) for k in range(n)]
     return out
+
+
+def offered(
+    cands: Sequence[tuple[str, tuple[float, ...]]], kinds: Sequence[str]
+) -> list[tuple[str, tuple[float, ...]]]:
+    """The candidates of the action types the world offers now (learn.available_actions),
+    RELEASE among them when offered."""
+    out = [c for c in cands if c[0] in kinds]
+    return out + [("RELEASE", ())] if "RELEASE" in kinds else out
 
 
 class _Robot(WorldDriver):
@@ -139,8 +149,17 @@ def swap_object(robot: WorldDriver, obj: str) -> None:
 class _State:
     """use.ring_belief's per-object bearing (or aspect) filters and object weights."""
 
-    def __init__(self, rl: ring_belief.RingLibrary, z: str, cfg: BeliefConfig, localise: float):
+    def __init__(
+        self,
+        rl: ring_belief.RingLibrary,
+        z: str,
+        cfg: BeliefConfig,
+        localise: float,
+        actions: tuple[str, ...] = ("ORBIT", "GRASP"),
+        cands: Sequence[tuple[str, tuple[float, ...]]] = (),
+    ):
         self.rl, self.cfg, self.localise = rl, cfg, localise
+        self.actions, self.cands = actions, list(cands)  # for the gated lookahead
         self.b, _ = ring_belief.initial(rl, z, cfg)
         # GRASP rhos tried since the last ORBIT: from the same place a grasp's outcome repeats
         # (the bearing, not a fresh draw in the aspect, decides it), so a repeat is no new
@@ -182,13 +201,43 @@ class _State:
             best, gains = ring_belief.choose(
                 self.rl, self.b, [cands[i] for i in fresh], self.cfg, None, self.localise
             )
+            opens = {a: b for a, b in GATES.items() if b in self.actions}
+            if any(cands[i][0] in opens for i in fresh):
+                gains = [
+                    self.lookahead(cands[i][0], cands[i][1], g) if cands[i][0] in opens else g
+                    for i, g in zip(fresh, gains, strict=True)
+                ]
+                best = first_best(gains)
         every = [0.0] * len(cands)
         for i, g in zip(fresh, gains, strict=True):
             every[i] = g
         return fresh[best], every
 
+    def lookahead(self, action: str, rho: tuple[float, ...], gain: float) -> float:
+        """An action that can open another (GRASP a LIFT, LIFT a PLACE) scores the information
+        per action of itself and the best candidate it opens, gain + E_z[max gain after z] over
+        two actions (an outcome that opens nothing adds none), or its own gain if larger: the
+        one-step gain of a GRASP is nothing where only the LIFT after it tells the objects apart."""
+        lib, w = self.rl.lib, self.b.weights / self.b.weights.sum()
+        pz = sum(
+            w[o] * ring_belief.predict(self.rl, f, o, action, rho, self.cfg)[1]
+            for o, f in enumerate(self.b.filters)
+        )
+        after = 0.0
+        for zi in np.flatnonzero(pz > LOOKAHEAD_MIN_P):
+            z = lib.vocab[zi]
+            kinds = available_actions(self.actions, "| grasp" in z, z.endswith(LIFTED_TAG))
+            if GATES[action] not in kinds:
+                continue
+            b_z, _ = ring_belief.step(self.rl, self.b, action, rho, z, self.cfg)
+            _, g = ring_belief.choose(
+                self.rl, b_z, offered(self.cands, kinds), self.cfg, None, self.localise
+            )
+            after += float(pz[zi]) * max(g)
+        return max(gain, (gain + after) / 2.0)
+
     def update(self, action, rho, z, obj: int) -> tuple[float, np.ndarray]:
-        if action == "ORBIT":
+        if action in ("ORBIT", "PLACE"):  # the robot stands elsewhere, or the object lies so
             self.tried.clear()
             self.repeat = False
         elif action == "GRASP":
@@ -279,7 +328,9 @@ class _Episode:
         self.cands = candidates(cfg, box.grasp_low, box.grasp_high)
         self.rng = make_rng(seed, Stream.IDENTIFY)
         self.robot = _Robot(hidden, seed)
-        self.state = _State(rings, self.robot.aspect, cfg.belief, cfg.localise)
+        self.state = _State(
+            rings, self.robot.aspect, cfg.belief, cfg.localise, cfg.actions, self.cands
+        )
         self.trace: list[dict] = []
         self.frames: list[tuple[int, np.ndarray, str, list[float]]] = []
         self.t = 0  # actions so far
@@ -291,10 +342,12 @@ class _Episode:
             action, rho, gain = self.pick(cfg.policy)
             before, surp, _ = self.act(action, rho, int(np.argmax(state.marginal())))
             self.record(self.t, "identify", action, rho, before, gain, surp, hidden)
-        # A held object is released before the verdict is acted on (and before any swap).
-        while self.robot.world.grasping:
-            before, _, _ = self.act("RELEASE", (), int(np.argmax(state.marginal())))
-            self.record(self.t, "identify", "RELEASE", (), before, None, None, hidden)
+        # A held object is released (a lifted one set down as it was picked up, PLACE(0))
+        # before the verdict is acted on and before any swap.
+        while self.robot.world.grasping or self.robot.world.lifted:
+            action, rho = ("PLACE", (0.0,)) if self.robot.world.lifted else ("RELEASE", ())
+            before, _, _ = self.act(action, rho, int(np.argmax(state.marginal())))
+            self.record(self.t, "identify", action, rho, before, None, None, hidden)
 
     def monitor(self, decision: int, current: str) -> int | None:
         """`cfg.monitor` actions testing the decision; the action count at the first flag."""
@@ -351,9 +404,11 @@ class _Episode:
     def pick(
         self, policy: str, decided: int | None = None, since: np.ndarray | None = None
     ) -> tuple[str, tuple[float, ...], float | None]:
-        cands = self.cands
-        if self.robot.world.grasping:
+        world = self.robot.world
+        kinds = available_actions(self.cfg.actions, world.grasping, world.lifted)
+        if kinds == ("RELEASE",):
             return "RELEASE", (), None
+        cands = offered(self.cands, kinds)
         if policy == "random":
             types = sorted({a for a, _ in cands})
             kind = types[int(self.rng.integers(len(types)))]

@@ -182,7 +182,12 @@ def _run(args) -> int:
     if args.swap and len(models) < 2:
         raise AtgError("--swap needs at least two objects")
     lib = Library.build({o: (tuple(a for a, _ in m.aspects), m.edges) for o, m in models.items()})
-    rings = ring_belief.RingLibrary(lib, tuple(models[o].ring for o in lib.objects))
+    # With PLACE every object keeps the filter over its aspects: a ring is the upright object's
+    # views only, and a PLACE that turns another face up leaves it behind.
+    upright = "PLACE" not in cfg.actions
+    rings = ring_belief.RingLibrary(
+        lib, tuple(models[o].ring if upright else None for o in lib.objects)
+    )
     if not args.quiet:
         for o in lib.objects:
             print(f"{o}: {models[o].ring_note}")

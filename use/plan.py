@@ -151,11 +151,13 @@ def build_planner(
     goal = parse_goal(goal_text, get_object(obj))
     lib = Library.build({obj: (tuple(a for a, _ in model.aspects), model.edges)})
     box = WorldConfig()
-    hands_empty = tuple(a for a in cfg.actions if a in ("ORBIT", "GRASP"))
     grid = IdentifyConfig(
-        actions=hands_empty, orbit_candidates=cfg.orbit_candidates, grasp_grid=cfg.grasp_grid
+        actions=cfg.actions,
+        orbit_candidates=cfg.orbit_candidates,
+        grasp_grid=cfg.grasp_grid,
+        place_candidates=cfg.place_candidates,
     )
-    cands = candidates(grid, box.grasp_low, box.grasp_high) + lift_candidates(cfg)
+    cands = candidates(grid, box.grasp_low, box.grasp_high)
     cands += [c for c in edge_means(model.edges, cfg.actions) if c not in cands]
     # With LIFT and PLACE the filter is over aspects: the ring is the upright cube's only.
     turns = "PLACE" in cfg.actions
@@ -176,17 +178,6 @@ def build_planner(
             "(unreachable under the model)"
         )
     return planner, rings
-
-
-def lift_candidates(cfg: PlanConfig) -> list[tuple[str, tuple[float, ...]]]:
-    """LIFT, and PLACE at `place_candidates` psi evenly over [-pi, pi), when in the action set."""
-    out: list[tuple[str, tuple[float, ...]]] = []
-    if "LIFT" in cfg.actions:
-        out.append(("LIFT", ()))
-    if "PLACE" in cfg.actions:
-        n = cfg.place_candidates
-        out += [("PLACE", (-math.pi + 2 * math.pi * k / n,)) for k in range(n)]
-    return out
 
 
 def bearing_grasps(ring: Ring | None, grasps: tuple) -> bool:
