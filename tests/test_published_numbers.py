@@ -516,3 +516,19 @@ def test_a_changed_number_fails(results, headline, orbit, metrics, printed, chan
     arguments[text] = original.replace(printed, changed)
     with pytest.raises(AssertionError):
         check(**{name: arguments[name] for name in names})
+
+
+def test_objects_md_quotes_the_lift_identification_table() -> None:
+    """docs/objects.md's LIFT and PLACE table is the `lift_identify` step's, and its sentence
+    quotes that table's counts."""
+    header = "| policy, actions"
+    step = table((RESULTS / "identify_lift.md").read_text(), header)
+    text = (ROOT / "docs" / "objects.md").read_text()
+    assert table(text, header) == step
+    rows = {r[0]: r for r in step}
+    lift, og = rows["infogain, orbit,grasp,lift,place"], rows["infogain, orbit,grasp"]
+    k_lift, n = re.search(r"\((\d+)/(\d+);", lift[1]).groups()  # type: ignore[union-attr]
+    k_og = re.search(r"\((\d+)/\d+;", og[1]).group(1)  # type: ignore[union-attr]
+    words = " ".join(text.split())
+    assert f"the lift set names {k_lift} of {n} against {k_og} of {n}" in words
+    assert f"is named in {lift[6].replace('/', ' of ')} once" in words

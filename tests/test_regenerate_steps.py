@@ -23,9 +23,9 @@ def test_the_script_names_one_list_of_steps() -> None:
     assert "lift" in steps and steps.index("lift") < steps.index("figures")  # figures draws them
     (default,) = re.findall(r"^    steps=\((.+)\)$", text, re.M)
     assert default.split() == steps
-    (accepted,) = re.findall(r"^    ([a-z |]+)\) \"\$step\" ;;$", text, re.M)
+    (accepted,) = re.findall(r"^    ([a-z_ |]+)\) \"\$step\" ;;$", text, re.M)
     assert [s.strip() for s in accepted.split("|")] == steps
-    (listed,) = re.findall(r"unknown step '\$step' \(([a-z ]+)\)", text)
+    (listed,) = re.findall(r"unknown step '\$step' \(([a-z_ ]+)\)", text)
     assert listed.split() == steps
     for step in steps:
         assert re.search(rf"^{step}\(\) \{{$", text, re.M), f"no function {step}()"
@@ -33,10 +33,10 @@ def test_the_script_names_one_list_of_steps() -> None:
 
 def test_results_md_documents_every_step() -> None:
     text, steps = RESULTS_MD.read_text(), _steps()
-    (usage,) = re.findall(r"regenerate\.sh \[STEP\.\.\.\]\s+# ([a-z ]+) \(default: all\)", text)
+    (usage,) = re.findall(r"regenerate\.sh \[STEP\.\.\.\]\s+# ([a-z_ ]+) \(default: all\)", text)
     assert usage.split() == steps
     table = text.split("| step | command | committed copy | time here |\n", 1)[1]
-    rows = re.findall(r"^\| `([a-z]+)` \| ", table.split("\n\n", 1)[0], re.M)
+    rows = re.findall(r"^\| `([a-z_]+)` \| ", table.split("\n\n", 1)[0], re.M)
     assert rows == steps
 
 

@@ -4,7 +4,7 @@
 # library and identification folders that exist already (under data/) are reused.
 #
 #   docs/results/regenerate.sh [STEP...]     (from the repository root; default: every step)
-#   steps: truth orbit grasp lift figures objects library identify plan surprise turn
+#   steps: truth orbit grasp lift figures objects library identify lift_identify plan surprise turn
 #   PYTHON (default: python) and WORKERS (runs at once, default: 1) are read from the environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -150,32 +150,64 @@ library() {
 
 # Identification episodes, identify seeds 0-9 (folders data/identify/sS-main, -swap, -box,
 # -random), the pooled table of docs/objects.md and the seed-1 figures.
-identify_one() { # FOLDER ARGS...: one identify command unless its folder has its summary
-    local out=$1
-    shift
+identify_one() { # LIBRARY FOLDER ARGS...: one identify command unless its folder has its summary
+    local models=$1 out=$2
+    shift 2
     if [ -f "$out/summary.json" ]; then
         say "$out exists"
         return
     fi
-    run "$PY" -m use identify --models data/models "$@" --no-recording --quiet --out "$out"
+    run "$PY" -m use identify --models "$models" "$@" --no-recording --quiet --out "$out"
 }
 identify() {
     for s in 0 1 2 3 4 5 6 7 8 9; do
         d="data/identify/s$s"
-        identify_one "$d-main" --episodes 50 --policy infogain --monitor 4 --seed "$s"
-        identify_one "$d-swap" --episodes 30 --policy infogain --monitor 4 --swap --seed "$s"
+        identify_one data/models "$d-main" --episodes 50 --policy infogain --monitor 4 --seed "$s"
+        identify_one data/models "$d-swap" --episodes 30 --policy infogain --monitor 4 --swap --seed "$s"
         if [ "$s" -le 4 ]; then
-            identify_one "$d-box" --objects ARcube ARbox --actions orbit --episodes 20 \
+            identify_one data/models "$d-box" --objects ARcube ARbox --actions orbit --episodes 20 \
                 --policy infogain --seed "$s"
         fi
         if [ "$s" = 1 ] || [ "$s" = 3 ]; then
-            identify_one "$d-random" --episodes 50 --policy random --seed "$s"
+            identify_one data/models "$d-random" --episodes 50 --policy random --seed "$s"
         fi
     done
     run "$PY" -m use identify-report --root data/identify --folders s1-main s1-random s1-swap \
         s1-box --out docs/img/identify
     say "python -m analyze sql \"\$(cat $RES/identify_seeds.sql)\" > $RES/identify_seeds.md"
     "$PY" -m analyze sql --max-rows 20 "$(cat "$RES/identify_seeds.sql")" >"$RES/identify_seeds.md"
+}
+
+# Identification with LIFT and PLACE (docs/objects.md, *LIFT and PLACE*): three 1000-action imsl
+# lift runs per catalogue object on root seed 0's trial seeds, WORKERS at once, pooled by `learn
+# library`; identify seeds 0-4 x 50 episodes with the lift set, with ORBIT+GRASP on the same
+# library, and the random policy with the lift set.
+lift_identify() {
+    local o k s out
+    for o in $OBJECTS; do
+        k=0
+        for s in $(trial_seeds 0 3); do
+            out="data/runs/lift-$o-t$k"
+            complete_run "$out" 1000 || echo "--object $o --seed $s --out $out"
+            k=$((k + 1))
+        done
+    done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m collect --steps 1000 \
+        --actions orbit,grasp,lift,place --no-recording --force --quiet
+    [ -f data/models-lift/ARslab/model.json ] ||
+        run "$PY" -m learn library data/runs/lift-*-t[0-2] --out data/models-lift
+    for s in 0 1 2 3 4; do
+        for out in lift liftog liftrandom; do
+            [ -f "data/identify/s$s-$out/summary.json" ] && continue
+            case $out in
+            lift) echo "--actions orbit,grasp,lift,place --seed $s --out data/identify/s$s-$out" ;;
+            liftog) echo "--actions orbit,grasp --seed $s --out data/identify/s$s-$out" ;;
+            liftrandom) echo "--policy random --actions orbit,grasp,lift,place --seed $s --out data/identify/s$s-$out" ;;
+            esac
+        done
+    done | xargs -r -t -L 1 -P "$WORKERS" "$PY" -m use identify --models data/models-lift \
+        --episodes 50 --no-recording --quiet
+    say "python -m analyze sql \"\$(cat $RES/identify_lift.sql)\" > $RES/identify_lift.md"
+    "$PY" -m analyze sql --max-rows 20 "$(cat "$RES/identify_lift.sql")" >"$RES/identify_lift.md"
 }
 
 # Planning against the learning budget (docs/planning.md): per root seed r, three imsl and three
@@ -336,13 +368,13 @@ r(Path("data/atg.duckdb"), Path("data/plan-turn"))'
 
 steps=("$@")
 if [ ${#steps[@]} -eq 0 ]; then
-    steps=(truth orbit grasp lift figures objects library identify plan surprise turn)
+    steps=(truth orbit grasp lift figures objects library identify lift_identify plan surprise turn)
 fi
 for step in "${steps[@]}"; do
     case $step in
-    truth | orbit | grasp | lift | figures | objects | library | identify | plan | surprise | turn) "$step" ;;
+    truth | orbit | grasp | lift | figures | objects | library | identify | lift_identify | plan | surprise | turn) "$step" ;;
     *)
-        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify plan surprise turn)" >&2
+        echo "regenerate: error: unknown step '$step' (truth orbit grasp lift figures objects library identify lift_identify plan surprise turn)" >&2
         exit 2
         ;;
     esac
