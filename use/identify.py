@@ -190,7 +190,8 @@ def _run(args) -> int:
     )
     if not args.quiet:
         for o in lib.objects:
-            print(f"{o}: {models[o].ring_note}")
+            note = models[o].ring_note if upright else "the filter over its aspects (with PLACE)"
+            print(f"{o}: {note}")
     out = args.out or DEFAULT_ROOT / cfg.policy
     plan = episode_plan(lib.objects, args.episodes, args.seed, cfg.swap)
     results = []
