@@ -144,3 +144,19 @@ def test_one_surprising_grasp_fires_the_cusum_where_the_filter_reads_grasps_by_b
     assert not by_aspect.fires(GRASP_H + 0.1, "GRASP")
     off = Tracker([Model("ARcube", planner, rings)], VIEWS[0], cfg, "off")
     assert not off.fires(GRASP_H + 0.1, "GRASP")
+
+
+def test_grasps_that_failed_from_a_place_count_against_it_in_the_whole_plan() -> None:
+    """Failed GRASPs at 45 deg scale the hold odds there by c / (c + failures): the plan's
+    success from there falls with each one, and with many it orbits away rather than grasping
+    again (ORBIT back is worth no more: later steps see the same place)."""
+    planner, _ = _planner()
+    fresh = planner.decide_bearing(_at(45), 4)
+    assert planner.decide_bearing(_at(45), 4, failed=np.zeros(360)).success == fresh.success
+    place = planner.failed_place(_at(45))
+    assert 0.8 < place.max() <= 1.0 and place.argmax() in (44, 45)  # one failure, there
+    once = planner.decide_bearing(_at(45), 4, failed=place)
+    many = planner.decide_bearing(_at(45), 4, failed=20 * place)
+    assert fresh.action == "GRASP" and once.success < fresh.success
+    assert many.success < once.success
+    assert many.action == "ORBIT" or many.success < 0.5 * fresh.success

@@ -35,6 +35,8 @@ from use.planner import Candidate, Decision, Planner, PlannerConfig, _choose
 from use.ring_belief import RingLibrary
 
 MIN_TURN = math.radians(5.0)  # rad: the shortest ORBIT the bearing plan considers
+# c: a failed GRASP from a place counts as c fresh grasps' worth of evidence against holding there
+FAILED_PLACE_PRIOR = 1.0
 
 
 class BearingPlanner(Planner):
@@ -65,21 +67,43 @@ class BearingPlanner(Planner):
         self._goal = self.goal_mask.astype(float)
         self._pheld = self._pg @ (held & ~self.goal_mask).astype(float)  # (GRASPs, cells)
         self._pstay = self._pg @ (~held & ~self.goal_mask).astype(float)
-        cells = rings.cells
+        self.cells = rings.cells
+        # A place is as wide as the grasp model shares outcomes over: its bearing kernel, with
+        # its peak 1, so a failure where the robot surely stood counts one there.
+        d = np.minimum(np.arange(self.cells), self.cells - np.arange(self.cells))
+        place = np.exp(-0.5 * (d * (2 * math.pi / self.cells) / grasp.kernel.bearing_std) ** 2)
+        self._place = np.fft.fft(place)
+        self.q = self._bearing_backup(self._pg @ self._goal, self._pheld, self._pstay, horizon)
+
+    def _bearing_backup(
+        self, pgoal: np.ndarray, pheld: np.ndarray, pstay: np.ndarray, horizon: int
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Q_k for k = 0..horizon (P and V parts) from each GRASP's chance per cell to reach the
+        goal, to hold elsewhere and to leave the view as it was (module docstring)."""
+        cells = self.cells
         zero = [np.zeros(cells), np.zeros(cells)]
         w, w2, f = zero, zero, zero  # W_{k-1}, W_{k-2}, F_{k-1}: P and V parts
-        self.q: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0), np.zeros(0))]
+        q: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0), np.zeros(0))]
+        cols = np.arange(cells)
+        no = len(self.orbits)
         for _ in range(horizon):
-            qp, qv = self._q(w, w2, f)
+            qp, qv = self._q(w, w2, f, pgoal, pheld, pstay)
             c = _choose(qp, qv, np.ones_like(qp, dtype=bool), self.cfg.tolerance)
-            cols = np.arange(cells)
             w2, w = w, [qp[c, cols], qv[c, cols]]
-            no = len(self.orbits)
             co = _choose(qp[:no], qv[:no], np.ones((no, cells), bool), self.cfg.tolerance)
             f = [qp[co, cols], qv[co, cols]]
-            self.q.append((qp, qv))
+            q.append((qp, qv))
+        return q
 
-    def _q(self, w: list[np.ndarray], w2: list[np.ndarray], f: list[np.ndarray]) -> tuple:
+    def _q(
+        self,
+        w: list[np.ndarray],
+        w2: list[np.ndarray],
+        f: list[np.ndarray],
+        pgoal: np.ndarray,
+        pheld: np.ndarray,
+        pstay: np.ndarray,
+    ) -> tuple:
         """(Q_k P part, V part) per (ORBIT candidates then GRASP candidates, cell), from
         W_{k-1}, W_{k-2} and F_{k-1}."""
         out = []
@@ -88,23 +112,26 @@ class BearingPlanner(Planner):
             qo = np.real(np.fft.ifft(np.fft.fft(w[part])[None, :] * self._kconj, axis=1))
             # The RELEASE after a wrong hold costs an action: its V is discounted once more.
             released = w2[part] if part == 0 else gamma * w2[part]
-            qg = (
-                self._pg @ self._goal
-                + self._pheld * released[None, :]
-                + self._pstay * f[part][None, :]
-            )
+            qg = pgoal + pheld * released[None, :] + pstay * f[part][None, :]
             q = np.vstack([qo, qg])
             out.append(q if part == 0 else gamma * q)
         return out[0], out[1]
 
     def decide_bearing(
-        self, belief: np.ndarray, remaining: int, exclude: Collection[int] = ()
+        self,
+        belief: np.ndarray,
+        remaining: int,
+        exclude: Collection[int] = (),
+        failed: np.ndarray | None = None,
     ) -> Decision:
         """The best ORBIT or GRASP from the bearing filter `belief` (over the ring's cells) with
-        `remaining` actions left, none in `exclude` (unless that leaves nothing)."""
+        `remaining` actions left, none in `exclude` (unless that leaves nothing). `failed[j]`:
+        how many GRASPs failed from there (failed_place, summed), which scale a GRASP's hold
+        odds at j by c / (c + failed[j]) in the whole plan."""
         if remaining < 1:
             raise ValueError("no action left to plan")
-        qp, qv = self.q[min(remaining, len(self.q) - 1)]
+        k = min(remaining, len(self.q) - 1)
+        qp, qv = self.q[k] if failed is None else self._failed_backup(failed, k)[k]
         rows = [*self.orbits, *self.grasps]
         bp, bv = qp @ belief, qv @ belief
         ok = np.array([r not in exclude for r in rows])
@@ -113,6 +140,20 @@ class BearingPlanner(Planner):
         c = rows[i]
         action, rho = self.cands[c]
         return Decision(c, action, rho, float(bp[i]), float(bv[i]))
+
+    def failed_place(self, belief: np.ndarray) -> np.ndarray:
+        """A failed GRASP's count per cell, from the bearing filter after it: where the robot
+        stood (`belief`) spread over a place's width."""
+        return np.clip(np.real(np.fft.ifft(np.fft.fft(belief) * self._place)), 0.0, None)
+
+    def _failed_backup(self, failed: np.ndarray, k: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Q up to k with every GRASP's hold odds at cell j scaled by d(j) = c / (c + failed[j])
+        and the rest of its mass a failure: a grasp that failed from a place likely fails there
+        again, in this plan's later steps as in its first."""
+        d = (FAILED_PLACE_PRIOR / (FAILED_PLACE_PRIOR + failed))[None, :]
+        pgoal = self._pg @ self._goal
+        lost = (1.0 - d) * (pgoal + self._pheld)
+        return self._bearing_backup(d * pgoal, d * self._pheld, self._pstay + lost, k)
 
 
 def view_reachable(goal: Goal, aspects: Sequence[str]) -> bool:

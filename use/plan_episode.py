@@ -124,6 +124,8 @@ class _Run:
         # the last ORBIT, and PLACE turns that set the object down as it was picked up.
         self.tried: set[int] = set()
         self.held_from: str | None = None  # the resting aspect the latest hold was taken from
+        # Where GRASPs failed (the bearing filter after each, summed; use.bearing_plan).
+        self.failed: np.ndarray | None = None
         self.trace: list[dict] = []
         self.frames: list[Frame] = []
         self.plan: list[PlanStep] = []  # the latest decision's plan, kept for the frames
@@ -149,7 +151,7 @@ class _Run:
             return kind, (), None, None
         f, rings = self.tracker.belief.filters[0], self.tracker.model.rings
         if isinstance(self.planner, BearingPlanner) and not grasping and f.size == rings.cells:
-            d = self.planner.decide_bearing(f, remaining, self.tried)
+            d = self.planner.decide_bearing(f, remaining, self.tried, self.failed)
             return d.action, d.rho, d.index, d.success
         # The first step's outcome odds from the bearing filter, the rest over aspects.
         nxt = np.stack(
@@ -183,6 +185,12 @@ class _Run:
         self.robot.act(action, rho)
         after = self.robot.aspect
         belief_surprise, surprised = self.tracker.step(action, rho, after)
+        if surprised or action == "PLACE" or self.planner is not planner:
+            # Re-localised, another object's model, or the object lies otherwise: afresh.
+            self.failed = None
+        elif action == "GRASP" and after == before and isinstance(planner, BearingPlanner):
+            here = planner.failed_place(self.tracker.belief.filters[0])
+            self.failed = here if self.failed is None else self.failed + here
         if action == "GRASP" and after != before:
             self.held_from = before
         if action == "ORBIT" or self.planner is not planner:  # indices are the planner's
