@@ -18,6 +18,10 @@ The choice from the bearing filter b(j) is the candidate maximising sum_j b(j) Q
 bearing taken as known after this action), with the aspect planner's tie-break: among
 candidates within `tolerance` of the best, the larger discounted value, the same backup with
 every action's value times `discount` (docs/planning.md, *GRASP given the bearing*).
+
+Where GRASPs failed in the episode (failed(j), a count per cell), the backup runs with every
+GRASP's hold odds at j scaled by c / (c + failed(j)) and the rest a failure: p(s' | j, rho)
+takes each grasp as a fresh draw, where from one place a grasp that failed tends to fail again.
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ from use.planner import Candidate, Decision, Planner, PlannerConfig, _choose
 from use.ring_belief import RingLibrary
 
 MIN_TURN = math.radians(5.0)  # rad: the shortest ORBIT the bearing plan considers
-# c: a failed GRASP from a place counts as c fresh grasps' worth of evidence against holding there
+# c: one failure at a place halves the hold odds there (chosen, not fitted; measured on episode
+# seeds 2 and 3 in docs/planning.md, *GRASP given the bearing*)
 FAILED_PLACE_PRIOR = 1.0
 
 
