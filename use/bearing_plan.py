@@ -70,6 +70,7 @@ class BearingPlanner(Planner):
         self._kconj = np.conj(kf)  # correlation: the value at where each cell lands
         self._pg = np.array([grasp.outcomes(self.cands[i][1]) for i in self.grasps])
         self._goal = self.goal_mask.astype(float)
+        self._pgoal = self._pg @ self._goal  # (GRASPs, cells): the chance to hold the goal
         self._pheld = self._pg @ (held & ~self.goal_mask).astype(float)  # (GRASPs, cells)
         self._pstay = self._pg @ (~held & ~self.goal_mask).astype(float)
         self.cells = rings.cells
@@ -78,7 +79,7 @@ class BearingPlanner(Planner):
         d = np.minimum(np.arange(self.cells), self.cells - np.arange(self.cells))
         place = np.exp(-0.5 * (d * (2 * math.pi / self.cells) / grasp.kernel.bearing_std) ** 2)
         self._place = np.fft.fft(place)
-        self.q = self._bearing_backup(self._pg @ self._goal, self._pheld, self._pstay, horizon)
+        self.q = self._bearing_backup(self._pgoal, self._pheld, self._pstay, horizon)
 
     def _bearing_backup(
         self, pgoal: np.ndarray, pheld: np.ndarray, pstay: np.ndarray, horizon: int
@@ -156,9 +157,8 @@ class BearingPlanner(Planner):
         and the rest of its mass a failure: a grasp that failed from a place likely fails there
         again, in this plan's later steps as in its first."""
         d = (FAILED_PLACE_PRIOR / (FAILED_PLACE_PRIOR + failed))[None, :]
-        pgoal = self._pg @ self._goal
-        lost = (1.0 - d) * (pgoal + self._pheld)
-        return self._bearing_backup(d * pgoal, d * self._pheld, self._pstay + lost, k)
+        lost = (1.0 - d) * (self._pgoal + self._pheld)
+        return self._bearing_backup(d * self._pgoal, d * self._pheld, self._pstay + lost, k)
 
 
 def view_reachable(goal: Goal, aspects: Sequence[str]) -> bool:

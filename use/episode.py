@@ -20,9 +20,9 @@ from collect.config import WorldConfig
 from collect.settings import action_set, action_set_text
 from collect.world import World
 from learn import available_actions
-from learn._actions import LIFTED_TAG
 from use import ring_belief, swap_filter
 from use.belief import BeliefConfig, cusum_update, first_best
+from use.goals import parse_aspect
 
 POLICIES = ("infogain", "random")  # random: the baseline
 GATES = {"GRASP": "LIFT", "LIFT": "PLACE"}  # an action whose outcome can open the next
@@ -226,7 +226,9 @@ class _State:
         after = 0.0
         for zi in np.flatnonzero(pz > LOOKAHEAD_MIN_P):
             z = lib.vocab[zi]
-            kinds = available_actions(self.actions, "| grasp" in z, z.endswith(LIFTED_TAG))
+            parts = parse_aspect(z)  # None: the library's UNKNOWN, hands empty
+            held, lifted = (parts.held, parts.lifted) if parts else (False, False)
+            kinds = available_actions(self.actions, held, lifted)
             if GATES[action] not in kinds:
                 continue
             b_z, _ = ring_belief.step(self.rl, self.b, action, rho, z, self.cfg)
