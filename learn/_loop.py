@@ -32,9 +32,13 @@ class LoopStep:
 
 def closed_loop(learner: Learner, env: Env, aspect: str, steps: int) -> Iterator[LoopStep]:
     """Run up to `steps` select/act/update turns from `aspect`, yielding each after its update
-    (stop iterating to stop early, e.g. once `learner.converged()`)."""
+    (stop iterating to stop early, e.g. once `learner.converged()`). A world that knows its
+    hands (`env.hands() -> (grasping, lifted)`) tells the selection, as the collector's world
+    does, even where the aspect does not show it."""
+    hands = getattr(env, "hands", None)
     for step in range(steps):
-        sel = learner.select(aspect)
+        grasping, lifted = hands() if hands is not None else (False, False)
+        sel = learner.select(aspect, grasping, lifted)
         after = env(aspect, sel.action, sel.rho)
         update = learner.update(aspect, sel.action, sel.rho, after, step)
         yield LoopStep(step, aspect, sel, after, update)

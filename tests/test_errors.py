@@ -73,6 +73,12 @@ BAD_INPUT = [
     (use_cli, "use identify", ["identify", "--episodes", "0"], "--episodes must be >= 1"),
     (use_cli, "use identify", ["identify", "--threshold", "2"], "threshold must be in"),
     (analyze_cli, "analyze ground-truth", ["ground-truth", "--grasp-grid", "1,2"], "three counts"),
+    (
+        analyze_cli,
+        "analyze ground-truth",
+        ["ground-truth", "--lift-map-grid", "21,-1"],
+        "--lift-map-grid needs two counts",
+    ),
     (analyze_cli, "analyze offline-agreement", ["offline-agreement", "--orbits", "-1"], ">= 0"),
     (analyze_cli, "analyze compare", ["compare", "RUN", "--rewards", "nope"], "known: diffvar"),
     (learn_cli, "learn library", ["library", "no/such/run"], "no/such/run"),

@@ -77,6 +77,23 @@ def test_chain_masses_are_probabilities_per_action() -> None:
     assert place[("A | grasp lifted", "B")]["mu"] == [-1.0]
 
 
+def test_grasps_come_from_the_chains_and_what_follows_a_hold_from_the_outcome_rows() -> None:
+    psis = [PsiPoint(-1, 0.25), PsiPoint(1, 0.75)]
+    chains = [_row("A", 0.5, held=True, places=["B", "A"]), _row("A", 0.5, held=False, places=[])]
+    # The finer rows of the same view: the same hold share, a quarter of its lifts slip.
+    outcomes = [dict(_row("A", 0.5 / 4, held=True, places=["B", "A"])) for _ in range(3)]
+    outcomes.append(dict(_row("A", 0.5 / 4, held=True, places=[]), aspect_lifted="A"))
+    outcomes += [_row("A", 0.5 / 4, held=False, places=[]) for _ in range(4)]
+    samples, mass, grasped, lifted = chain_samples(chains, psis, outcomes)
+    assert mass[("A", "GRASP", "A | grasp")] == pytest.approx(0.5)
+    assert len(samples[("A", "GRASP", "A | grasp")]) == 1  # the chains' grasps only
+    assert mass[("A | grasp", "LIFT", "A | grasp lifted")] == pytest.approx(0.75)
+    assert mass[("A | grasp", "LIFT", "A")] == pytest.approx(0.25)  # no chain slipped
+    assert mass[("A | grasp lifted", "PLACE", "B")] == pytest.approx(0.25)
+    assert grasped == {"A | grasp"} and lifted == {"A | grasp lifted"}
+    assert chain_samples(chains, psis, chains)[1] == chain_samples(chains, psis)[1]
+
+
 def test_a_views_hold_mass_comes_from_the_model_and_its_held_chains_share_it() -> None:
     rows = [
         _row("A", 0.3, held=True, places=[]),
@@ -115,7 +132,7 @@ def test_lift_score_counts_heavy_transitions_and_orbit_error_per_face() -> None:
 
 @pytest.mark.slow
 def test_reduced_build_on_two_faces(tmp_path: Path) -> None:
-    design = LiftDesign((3, 1, 1), 1, 3, 4, ("+z", "+x"))
+    design = LiftDesign((3, 1, 1), 1, 3, 4, ("+z", "+x"), map_grid=(2, 2))
     summary = build_lift(tmp_path, 0, 9.0, 6, design, progress=False)
     truth = read_truth(tmp_path)
     assert truth.actions == ("ORBIT", "GRASP", "LIFT", "PLACE")
@@ -132,6 +149,10 @@ def test_reduced_build_on_two_faces(tmp_path: Path) -> None:
         json.loads(line) for line in (tmp_path / "lift_chains.jsonl").read_text().splitlines()
     ]
     assert any(p["face"] != r["face"] for r in chains for p in r["places"])  # PLACE turns it
+    lift_map = [json.loads(line) for line in (tmp_path / "lift_map.jsonl").read_text().splitlines()]
+    assert summary["lift_map_grid"] == [2, 2] and summary["lift_map_chains"] == len(lift_map)
+    assert sorted({r["delta_deg"] for r in lift_map}) == [-6.0, 0.0, 6.0]
+    assert len(lift_map) == 12 and {len(r["aspect_from"].split()) for r in lift_map} == {2}
     validation = summary["chain_validation"]
     assert validation["executed"]["GRASP"] == 8
     assert 0.0 <= validation["agreement"] <= 1.0

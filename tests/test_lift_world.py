@@ -14,6 +14,9 @@ from analyze.truth.lift_world import LiftWorld, load_lift
 from analyze.truth.tables import GT_MASS
 from atglab.parts import write_part
 from lab.__main__ import main as lab_main
+from learn import Learner, LearnerConfig, closed_loop
+
+ACTIONS = ("ORBIT", "GRASP", "LIFT", "PLACE")
 
 HOLD = np.array([0.0, 0.0, 0.0])  # face-on, low: the view-angle model holds
 HIGH = np.array([0.0, 0.0, 0.2])  # above the hold window: fails
@@ -120,3 +123,48 @@ def test_lab_lift_offline_runs_both_policies_and_is_deterministic(tmp_path: Path
     assert outs[0] == outs[1]
     assert "| imsl |" in outs[0] and "| random |" in outs[0] and "random 600" in outs[0]
     assert lab_main(["lift-offline", "--truth", str(tmp_path / "none"), "--quiet"]) == 2
+
+
+def test_a_single_face_view_lifts_and_places_as_the_lift_map_turned_to_it(tmp_path: Path) -> None:
+    """The map's rows are of view 0-4; from view 1-4 a quarter turn on they answer with every
+    tag (and the face on top) turned: the swing far off the centre, a turn at the low end."""
+    front, side = "ARtag:0 ARtag:4", "ARtag:1 ARtag:4"
+    maps = ["face,phi_deg,aspect", f"+z,0,{front}", f"+z,90,{side}", "+z,180,ARtag:2 ARtag:4"]
+    maps += ["+z,-90,ARtag:3 ARtag:4", "-y,0,ARtag:4 ARtag:3"]
+    chains = [_chain(front, 0.0, HOLD, True, True), _chain(side, 90.0, HOLD, True, True)]
+    swing = np.array([0.09, 0.0, 0.0])
+    lift_map = [
+        dict(_chain(front, 0.0, HOLD, True, True, [(-0.96, front, "+z")]), delta_deg=0.0),
+        dict(
+            _chain(front, 0.0, swing, True, True, [(-0.96, "ARtag:4 ARtag:2", "-x")]),
+            aspect_lifted="ARtag:4 | grasp lifted",
+            delta_deg=0.0,
+        ),
+    ]
+    (tmp_path / "aspect_maps.csv").write_text("\n".join(maps) + "\n")
+    for name, rows in (("lift_chains.jsonl", chains), ("lift_map.jsonl", lift_map)):
+        (tmp_path / name).write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    world = LiftWorld(load_lift(tmp_path), seed=0, noise=False)
+    world.reset()
+    world(world.aspect, "ORBIT", np.array([math.pi / 2 - world.phi]))
+    assert world.aspect == side
+    assert world(side, "GRASP", swing) == f"{side} | grasp"
+    assert world(f"{side} | grasp", "LIFT", np.empty(0)) == "ARtag:4 | grasp lifted"
+    assert world("ARtag:4 | grasp lifted", "PLACE", np.array([-1.5])) == "ARtag:4 ARtag:3"
+    assert world.face == "-y"
+    world.reset()
+    world(world.aspect, "ORBIT", np.array([math.pi / 2 - world.phi]))
+    world(side, "GRASP", HOLD)
+    assert world(f"{side} | grasp", "LIFT", np.empty(0)) == f"{side} | grasp lifted"
+
+
+def test_the_loop_places_a_lifted_cube_whose_aspect_does_not_show_the_load(tmp_path: Path) -> None:
+    """A lift that held but was perceived without its load answers a visual aspect; the loop
+    reads the world's hands, so the learner PLACEs rather than ORBITs a held cube."""
+    world = _world(tmp_path, 0.0)
+    world.data.chains["+z"][0]["aspect_lifted"] = "A"  # lifted, no `| grasp lifted`
+    world("A", "GRASP", HOLD)
+    assert world("A | grasp", "LIFT", np.empty(0)) == "A" and world.hands() == (True, True)
+    learner = Learner(LearnerConfig(policy="random"), "meanvar", ACTIONS, seed=0)
+    turn = next(iter(closed_loop(learner, world, "A", 1)))
+    assert turn.selection.action == "PLACE" and world.hands() == (False, False)

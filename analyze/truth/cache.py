@@ -25,7 +25,8 @@ def cache_dir(obj: str, actions: Sequence[str], root: Path = DEFAULT_DIR) -> Pat
 
 def _built_for(folder: Path, obj: str, actions: Sequence[str]) -> bool:
     """Whether `folder` holds a finished default-seed, default-step truth of `obj` and `actions`
-    (its summary.json, written last, says so; the ARcube's summary names no object)."""
+    (its summary.json, written last, says so; the ARcube's summary names no object), with the
+    default lift map for the ARcube's LIFT."""
     try:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
@@ -38,6 +39,11 @@ def _built_for(folder: Path, obj: str, actions: Sequence[str]) -> bool:
         and summary.get("seed") == d.seed
         and summary.get("step_deg") == d.step_deg
         and not summary.get("grasp_refine_deg")
+        and (
+            "LIFT" not in actions
+            or obj != DEFAULT_OBJECT
+            or summary.get("lift_map_grid") == [int(v) for v in d.lift_map_grid.split(",")]
+        )
     )
 
 

@@ -209,11 +209,17 @@ class BuildDefaults:
     validate_chains: int = option(
         60, "with LIFT: fresh GRASP-LIFT-PLACE chains per resting face executed to check the truth"
     )
+    lift_map_grid: str = option(
+        "21,15",
+        "with LIFT: the lift map's x,z grid points (y = 0) from one single-face view, from which "
+        "LIFT and PLACE are predicted on every single-face view of a cube; 0,0 = none",
+    )
 
 
 def lift_design(d: BuildDefaults, grid: tuple[int, int, int]) -> LiftDesign:
     """The lift truth's design from the flags."""
-    return LiftDesign(grid, d.lift_starts, d.psi_points, d.validate_chains)
+    x, z = (int(v) for v in d.lift_map_grid.split(","))
+    return LiftDesign(grid, d.lift_starts, d.psi_points, d.validate_chains, map_grid=(x, z))
 
 
 def add_command(subparsers) -> None:
@@ -252,6 +258,9 @@ def _run(args) -> int:
             raise ValueError(f"--refine-rho needs three steps > 0 in m, got {d.grasp_refine_rho!r}")
         if not (d.grasp_refine_deg == 0 or 0.1 <= d.grasp_refine_deg <= 30):
             raise ValueError(f"--refine-deg must be 0 or in [0.1, 30], got {d.grasp_refine_deg}")
+        lift_map = d.lift_map_grid.split(",")
+        if len(lift_map) != 2 or not all(v.strip().isdigit() for v in lift_map):
+            raise ValueError(f"--lift-map-grid needs two counts x,z, got {d.lift_map_grid!r}")
         if d.lift_starts < 1 or d.psi_points < 2 or d.validate_chains < 0:
             raise ValueError(
                 "--lift-starts must be >= 1, --psi-points >= 2, --validate-chains >= 0"

@@ -6,7 +6,10 @@ uniform view with theta ~ U[-pi, pi); GRASP from a uniform view with rho uniform
 box; RELEASE and LIFT from those grasps that held; PLACE from those lifts that held, psi ~
 U[-pi, pi]. Each face's masses of one action sum to 1. How often a view's grasps hold comes from
 the view-angle model (analyze.truth.grasp_model.hold_probability): the chains' grid is too coarse
-for a hold window a few degrees wide; the view's held chains share its hold mass equally.
+for a hold window a few degrees wide; the view's held chains share its hold mass equally. What
+follows a hold from a single-face view (RELEASE, LIFT, PLACE) comes from the lift map's rows
+turned to that view (analyze.truth.lift_map), finer than the chains' rho grid, where the truth
+has them.
 """
 
 from __future__ import annotations
@@ -81,10 +84,11 @@ def reweighted(rows: list[dict], hold: dict[str, float]) -> list[dict]:
 
 
 def chain_samples(
-    rows: list[dict], psis: list[PsiPoint]
+    rows: list[dict], psis: list[PsiPoint], outcomes: list[dict] | None = None
 ) -> tuple[dict[Key, list[np.ndarray]], dict[Key, float], set[str], set[str]]:
-    """One face's GRASP, RELEASE, LIFT and PLACE transitions from its chains: each one's
-    parameter samples and mass, and the grasp and lifted aspects the chains reached (a grasp or
+    """One face's GRASP transitions from its chains `rows`, and RELEASE, LIFT and PLACE from
+    the held ones of `outcomes` (default `rows`; the lift map's where a view has them): each
+    one's parameter samples and mass, and the grasp and lifted aspects reached (a grasp or
     lifted aspect may look the same on two faces: merge_edges pools their samples)."""
     samples: dict[Key, list[np.ndarray]] = defaultdict(list)
     weights: dict[Key, float] = defaultdict(float)
@@ -99,11 +103,13 @@ def chain_samples(
         totals[key[1]] += weight
 
     for r in rows:
+        add((r["aspect_from"], "GRASP", r["aspect_to"]), np.array(r["rho"]), r["weight"])
+        if r["aspect_released"]:
+            grasp_aspects.add(r["aspect_to"])
+    for r in rows if outcomes is None else outcomes:
         w = r["weight"]
-        add((r["aspect_from"], "GRASP", r["aspect_to"]), np.array(r["rho"]), w)
         if not r["aspect_released"]:
             continue
-        grasp_aspects.add(r["aspect_to"])
         add((r["aspect_to"], "RELEASE", r["aspect_released"]), np.empty(0), w)
         add((r["aspect_to"], "LIFT", r["aspect_lifted"]), np.empty(0), w)
         if r["lifted"]:

@@ -19,6 +19,7 @@ from analyze.truth.grasp_grid import rho_grid
 from analyze.truth.grasp_model import GraspRule, hold_probability
 from analyze.truth.lift_edges import Key, chain_samples, merge_edges, orbit_edges, reweighted
 from analyze.truth.lift_grid import chain_rows
+from analyze.truth.lift_map import map_rows, predictive_rows, symmetric
 from analyze.truth.lift_validate import validate_chains
 from analyze.truth.resting import RESTING_FACES, UPRIGHT, psi_grid
 from analyze.truth.tables import GT_EDGES, GT_MASS, GT_NODES, TruthError
@@ -37,6 +38,7 @@ class LiftDesign:
     psi_points: int  # PLACE psi grid points over the arms' reach
     chains_validate: int  # fresh validation chains per face
     faces: tuple[str, ...] = RESTING_FACES
+    map_grid: tuple[int, int] = (0, 0)  # the lift map's x, z points (analyze.truth.lift_map)
 
 
 @dataclass
@@ -48,6 +50,7 @@ class _Faces:
     samples: list[dict]
     mass: list[dict]
     chains: dict[str, list[dict]]
+    map_rows: list[dict]
     grasp_aspects: set[str]
     lifted_aspects: set[str]
     orbit_agreement: dict[str, float]
@@ -64,7 +67,7 @@ def build_lift(
 ) -> dict:
     """Build, validate and write the lift truth into `out`; its summary."""
     psis = psi_grid(design.psi_points)
-    faces = _Faces({}, [], [], [], {}, set(), set(), {})
+    faces = _Faces({}, [], [], [], {}, [], set(), set(), {})
     for face in design.faces:
         amap = aspect_map(seed, step_deg, progress, obj, face)
         faces.maps[face] = amap
@@ -77,8 +80,14 @@ def build_lift(
             amap, seed, face, rho_grid(design.grid), design.starts, psis, progress, obj
         )
         faces.chains[face] = chains
-        hold = hold_probability(amap, GraspRule.of(chains))
-        samples, chain_mass, grasped, lifted = chain_samples(reweighted(chains, hold), psis)
+        rule = GraspRule.of(chains)
+        if face == UPRIGHT and min(design.map_grid) > 0 and symmetric(obj):
+            faces.map_rows = map_rows(seed, rule.face_on, design.map_grid, psis, progress, obj)
+        hold = hold_probability(amap, rule)
+        outcomes = predictive_rows(chains, faces.map_rows, rule.face_on, obj)
+        samples, chain_mass, grasped, lifted = chain_samples(
+            reweighted(chains, hold), psis, reweighted(outcomes, hold)
+        )
         faces.samples.append(samples)
         faces.mass += [_mass_row(face, k, m) for k, m in chain_mass.items()]
         faces.grasp_aspects |= grasped
@@ -93,6 +102,9 @@ def build_lift(
         "chain_starts": design.starts,
         "psi_grid": [[p.psi, round(p.mass, 6)] for p in psis],
     }
+    if faces.map_rows:
+        info["lift_map_grid"] = list(design.map_grid)
+        info["lift_map_chains"] = len(faces.map_rows)
     if obj != DEFAULT_OBJECT:
         info["object"] = obj
     if validate:
@@ -100,7 +112,7 @@ def build_lift(
         info["orbit_validation_agreement"] = faces.orbit_agreement
     if design.chains_validate:
         info["chain_validation"] = validate_chains(
-            faces.chains, truth, seed, design.chains_validate, progress, obj
+            faces.chains, truth, seed, design.chains_validate, progress, obj, faces.map_rows
         )
     _write(out, faces, edges, info)
     return json.loads((out / "summary.json").read_text())
@@ -167,6 +179,9 @@ def _write(out: Path, faces: _Faces, edges: list[dict], info: dict) -> None:
         write_bytes_atomic(out / "aspect_map.csv", ("\n".join(lines) + "\n").encode())
     chains = [json.dumps(r, sort_keys=True) for rows in faces.chains.values() for r in rows]
     write_bytes_atomic(out / "lift_chains.jsonl", ("\n".join(chains) + "\n").encode())
+    if faces.map_rows:
+        lines = [json.dumps(r, sort_keys=True) for r in faces.map_rows]
+        write_bytes_atomic(out / "lift_map.jsonl", ("\n".join(lines) + "\n").encode())
     heavy = {
         (r["aspect_from"], r["action"], r["aspect_to"]) for r in faces.mass if r["mass"] >= MASS_MIN
     }

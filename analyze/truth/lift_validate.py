@@ -8,8 +8,9 @@ views whose chain grasps hold at least RARE_HOLD of the time face one side squar
 the grasp aspect the view's chains show most; RELEASE and LIFT, the outcome of the held chain
 grasp with the same grasp aspect nearest in start angle, then in rho (box-normalised); PLACE,
 that of the lifted chain grasp with the same lifted aspect nearest so, at the psi grid point
-nearest psi clipped to the arms' reach. Also counted: whether the executed transition is one of
-the truth's at all.
+nearest psi clipped to the arms' reach. From a single-face view the chains are the lift map's
+(analyze.truth.lift_map) where the truth has one. Also counted: whether the executed transition
+is one of the truth's at all.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from tqdm import tqdm
 
 from analyze.truth.grasp_model import GraspRule
 from analyze.truth.lift_edges import Key
+from analyze.truth.lift_map import predictive_rows
 from analyze.truth.observer import Observer
 from analyze.truth.resting import RESTING_FACES
 from atglab.angles import wrap_scalar
@@ -92,8 +94,10 @@ def validate_chains(
     per_face: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
+    lift_map: list[dict] | None = None,
 ) -> dict:
-    """`per_face` fresh chains on each face of `chains` (face -> its chain rows)."""
+    """`per_face` fresh chains on each face of `chains` (face -> its chain rows); LIFT and PLACE
+    from a single-face view predicted from `lift_map`'s rows turned to it, if given."""
     tally = Tally()
     bar = tqdm(total=per_face * len(chains), desc="validate chains", disable=not progress)
     for face, rows in chains.items():
@@ -102,9 +106,10 @@ def validate_chains(
         observer.execute("ORBIT", (0.0,))
         fresh = observer.snapshot()
         rule = GraspRule.of(rows)
+        predict = predictive_rows(rows, lift_map or [], rule.face_on, obj)
         for _ in range(per_face):
             observer.resume(fresh)
-            _one_chain(observer, rows, rule, rng, tally, truth)
+            _one_chain(observer, predict, rule, rng, tally, truth)
             bar.update(1)
         observer.close()
     bar.close()

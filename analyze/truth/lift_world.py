@@ -5,7 +5,8 @@ grasp that holds (if any). ORBIT moves phi with the simulator's odometry slip an
 the face's aspect map; GRASP holds by the view-angle model (analyze.truth.grasp_model, as the
 upright offline world); RELEASE and LIFT answer as the held chain grasp with the same grasp
 aspect nearest in start angle, then rho, did; PLACE as the lifted chain grasp nearest so did at
-the psi grid point nearest psi clipped to the arms' reach. These are the lift truth's own
+the psi grid point nearest psi clipped to the arms' reach; from a single-face view the chains are
+the lift map's turned to it (analyze.truth.lift_map). These are the lift truth's own
 predictions of fresh simulator actions (analyze.truth.lift_validate), so their measured
 agreement is this world's (docs/results.md, *Ground truth with LIFT and PLACE*). After a PLACE
 the robot stands where it stood (the retreat goes back to the pre-grasp base pose): phi becomes
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,20 +26,24 @@ import numpy as np
 from analyze.truth.aspect_map import AspectMap
 from analyze.truth.grasp_model import GraspRule
 from analyze.truth.ground_truth import TruthError
+from analyze.truth.lift_map import predictive_rows
 from analyze.truth.lift_validate import nearest
 from analyze.truth.offline_world import SLIP_MIN, SLIP_PER_RAD, orbit_slip
 from analyze.truth.resting import UPRIGHT
 from atglab.angles import wrap_scalar
+from atglab.objects import DEFAULT_OBJECT
 from atglab.seeding import Stream, make_rng
 from collect.config import LiftConfig
 
 
 @dataclass(frozen=True)
 class LiftData:
-    """A lift truth's aspect map and chains per resting face."""
+    """A lift truth's aspect map and chains per resting face, and its lift map's rows."""
 
     maps: dict[str, AspectMap]
     chains: dict[str, list[dict]]
+    lift_map: list[dict] = field(default_factory=list)
+    obj: str = DEFAULT_OBJECT
 
 
 def load_lift(truth_dir: Path) -> LiftData:
@@ -64,7 +69,26 @@ def load_lift(truth_dir: Path) -> LiftData:
         if line:
             row = json.loads(line)
             chains.setdefault(row["face"], []).append(row)
-    return LiftData(maps, chains)
+    map_path = truth_dir / "lift_map.jsonl"
+    lift_map = (
+        [json.loads(line) for line in map_path.read_text().splitlines() if line]
+        if map_path.exists()
+        else []
+    )
+    try:
+        obj = json.loads((truth_dir / "summary.json").read_text()).get("object", DEFAULT_OBJECT)
+    except (OSError, ValueError, AttributeError):
+        obj = DEFAULT_OBJECT
+    return LiftData(maps, chains, lift_map, obj)
+
+
+def outcome_rows(data: LiftData) -> dict[str, list[dict]]:
+    """Per face, the rows its RELEASE, LIFT and PLACE outcomes come from: a single-face view's
+    from the lift map turned to it, any other view's from its chains."""
+    return {
+        face: predictive_rows(rows, data.lift_map, GraspRule.of(rows).face_on, data.obj)
+        for face, rows in data.chains.items()
+    }
 
 
 class LiftWorld:
@@ -80,6 +104,7 @@ class LiftWorld:
     ) -> None:
         self.data = data
         self._rules = {face: GraspRule.of(rows) for face, rows in data.chains.items()}
+        self._rows = outcome_rows(data)
         self._lift = LiftConfig()
         self._rng = make_rng(seed, Stream.OFFLINE)
         self.slip_per_rad, self.slip_min, self.noise = slip_per_rad, slip_min, noise
@@ -88,6 +113,11 @@ class LiftWorld:
         self.rho = np.zeros(3)  # the held grasp's rho
         self.aspect = ""
         self.lifted = False
+
+    def hands(self) -> tuple[bool, bool]:
+        """(grasping, lifted): what the world offers next, whatever the aspect shows (the
+        simulator once perceived a lifted cube without its load: the map's `ARtag:4`)."""
+        return self.held is not None, self.lifted
 
     def aspect_at(self, face: str, phi: float) -> str:
         """Face `face`'s map aspect at viewing angle phi (nearest map angle)."""
@@ -140,7 +170,7 @@ class LiftWorld:
     def _grasp(self, rho: np.ndarray) -> None:
         """Held by the view-angle model, with the held chain grasp nearest (phi, rho) that has
         the grasp aspect the view's chains show; a view whose chains never held fails."""
-        view, rows = self.aspect, self.data.chains[self.face]
+        view, rows = self.aspect, self._rows[self.face]
         predicted = self._rules[self.face].predict(view, self.phi, rho)
         if predicted == view:
             return
@@ -151,7 +181,7 @@ class LiftWorld:
 
     def _place(self, psi: float) -> None:
         assert self.held is not None
-        lifted_aspect, rows = self.aspect, self.data.chains[self.face]
+        lifted_aspect, rows = self.aspect, self._rows[self.face]
         keep = lambda r: r["aspect_lifted"] == lifted_aspect and r["lifted"]  # noqa: E731
         row = nearest(rows, keep, self.phi, self.rho) or self.held
         turn = self._lift.turn(psi)  # as the world clips it
