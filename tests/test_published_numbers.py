@@ -409,6 +409,13 @@ def test_the_lift_tables_are_the_lift_steps() -> None:
     ]
 
 
+def test_learner_md_quotes_the_offline_lift_table() -> None:
+    """docs/learner.md's offline lift world table is the `lift` step's lift_offline.md."""
+    header = "| policy | found @500 |"
+    published = table((ROOT / "docs" / "learner.md").read_text(), header)
+    assert published == table((RESULTS / "lift_offline.md").read_text(), header)
+
+
 def test_planning_md_quotes_the_turn_table() -> None:
     """docs/planning.md's table of plans that turn the cube over is the `turn` step's."""
     header = "| root seed | goal "  # the surprise table's header starts "| root seed | goals"

@@ -80,7 +80,7 @@ lift_runs() { # ROOT TRIALS NAME: imsl and random 1000-action lift runs on Table
 # then both policies on the offline lift world.
 LIFT_TRUTH=data/ground_truth/ARcube-orbit-grasp-lift-place
 lift() {
-    if [ -f "$LIFT_TRUTH/summary.json" ]; then
+    if grep -qs '"lift_map_grid"' "$LIFT_TRUTH/summary.json"; then
         say "$LIFT_TRUTH exists"
     else
         run "$PY" -m analyze ground-truth --actions orbit,grasp,lift,place --out "$LIFT_TRUTH" \
