@@ -138,18 +138,19 @@ def predictive_rows(
     if source is None or not symmetric(obj):
         return chains
     out = []
-    views: dict[str, tuple[float, float]] = {}  # view -> (its first start, its chains' weight)
+    # (front, top) of each single-face view -> (its first chain's start, its chains' weight)
+    views: dict[tuple[int, int], tuple[float, float]] = {}
     for r in chains:
         view = single_face(r["aspect_from"])
         if view is None:
             out.append(r)
         else:
-            start, weight = views.get(r["aspect_from"], (math.radians(r["phi_deg"]), 0.0))
-            views[r["aspect_from"]] = (start, weight + r["weight"])
-    for aspect, (start, weight) in views.items():
+            start, weight = views.get(view, (math.radians(r["phi_deg"]), 0.0))
+            views[view] = (start, weight + r["weight"])
+    for view, (start, weight) in views.items():
         quarter = round((start - face_on) / (math.pi / 2))
         centre = math.degrees(face_on + quarter * math.pi / 2)
-        turn = Relabel.between(obj, source, single_face(aspect))  # type: ignore[arg-type]
+        turn = Relabel.between(obj, source, view)
         out += [
             dict(turn.row(r, round(centre + r["delta_deg"], 6)), weight=weight / len(rows))
             for r in rows
