@@ -104,3 +104,28 @@ def test_a_truth_is_reused_only_when_built_for_the_object_and_actions(
     assert find_truth("ARcube", ("ORBIT",), root) == place
     assert find_truth("ARcube", ("ORBIT", "GRASP"), root) is None
     assert find_truth("ARcube-mirror", ("ORBIT",), root) is None
+
+
+@pytest.mark.parametrize(
+    ("obj", "grid", "reused"),
+    [
+        ("ARcube", None, False),  # a cube's lift truth without the lift map is built again
+        ("ARcube", [21, 15], True),
+        ("ARcube-mirror", None, False),
+        ("ARcube-mirror", [3, 3], False),  # not the default map
+        ("ARbox", None, True),  # no map fits a box: its chains are its truth
+    ],
+)
+def test_a_lift_truth_is_reused_only_with_the_default_lift_map_where_one_fits(
+    tmp_path: Path, obj: str, grid: list[int] | None, reused: bool
+) -> None:
+    actions = ("ORBIT", "GRASP", "LIFT", "PLACE")
+    place = cache_dir(obj, actions, tmp_path)
+    place.mkdir(parents=True)
+    summary = {"actions": list(actions), "seed": 0, "step_deg": 2.0}
+    if obj != "ARcube":
+        summary["object"] = obj
+    if grid is not None:
+        summary["lift_map_grid"] = grid
+    (place / "summary.json").write_text(json.dumps(summary))
+    assert (find_truth(obj, actions, tmp_path) == place) is reused

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from analyze.truth.ground_truth import DEFAULT_DIR, BuildDefaults, build, truth_dir
+from analyze.truth.lift_map import symmetric
 from atglab.objects import DEFAULT_OBJECT
 
 
@@ -26,7 +27,7 @@ def cache_dir(obj: str, actions: Sequence[str], root: Path = DEFAULT_DIR) -> Pat
 def _built_for(folder: Path, obj: str, actions: Sequence[str]) -> bool:
     """Whether `folder` holds a finished default-seed, default-step truth of `obj` and `actions`
     (its summary.json, written last, says so; the ARcube's summary names no object), with the
-    default lift map for the ARcube's LIFT."""
+    default lift map where LIFT's truth of `obj` has one (a cube: analyze.truth.lift_map)."""
     try:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
@@ -41,7 +42,7 @@ def _built_for(folder: Path, obj: str, actions: Sequence[str]) -> bool:
         and not summary.get("grasp_refine_deg")
         and (
             "LIFT" not in actions
-            or obj != DEFAULT_OBJECT
+            or not symmetric(obj)
             or summary.get("lift_map_grid") == [int(v) for v in d.lift_map_grid.split(",")]
         )
     )
