@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,21 @@ class LiftData:
     chains: dict[str, list[dict]]
     lift_map: list[dict] = field(default_factory=list)
     obj: str = DEFAULT_OBJECT
+
+    @cached_property
+    def rules(self) -> dict[str, GraspRule]:
+        """Per face, GRASP by the view-angle model from its chains."""
+        return {face: GraspRule.of(rows) for face, rows in self.chains.items()}
+
+    @cached_property
+    def outcomes(self) -> dict[str, list[dict]]:
+        """Per face, the rows its RELEASE, LIFT and PLACE outcomes come from: a single-face
+        view's from the lift map turned to it, any other view's from its chains (turned once
+        per truth: every world of a study shares them)."""
+        return {
+            face: predictive_rows(rows, self.lift_map, self.rules[face].face_on, self.obj)
+            for face, rows in self.chains.items()
+        }
 
 
 def load_lift(truth_dir: Path) -> LiftData:
@@ -82,15 +98,6 @@ def load_lift(truth_dir: Path) -> LiftData:
     return LiftData(maps, chains, lift_map, obj)
 
 
-def outcome_rows(data: LiftData) -> dict[str, list[dict]]:
-    """Per face, the rows its RELEASE, LIFT and PLACE outcomes come from: a single-face view's
-    from the lift map turned to it, any other view's from its chains."""
-    return {
-        face: predictive_rows(rows, data.lift_map, GraspRule.of(rows).face_on, data.obj)
-        for face, rows in data.chains.items()
-    }
-
-
 class LiftWorld:
     """A stateful env: `reset()` gives the first aspect, `env(aspect, action, rho)` the next."""
 
@@ -103,8 +110,8 @@ class LiftWorld:
         noise: bool = True,
     ) -> None:
         self.data = data
-        self._rules = {face: GraspRule.of(rows) for face, rows in data.chains.items()}
-        self._rows = outcome_rows(data)
+        self._rules = data.rules
+        self._rows = data.outcomes
         self._lift = LiftConfig()
         self._rng = make_rng(seed, Stream.OFFLINE)
         self.slip_per_rad, self.slip_min, self.noise = slip_per_rad, slip_min, noise

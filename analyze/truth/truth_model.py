@@ -9,7 +9,7 @@ code that plans on a learned model:
   LIFT and PLACE, its maps and chains on every resting face: analyze.truth.lift_truth), with the
   count, mean and covariance of the rhos that did it (analyze.truth.aspect_map, grasp_grid);
   PLACE's over the psi a learner commands (`place_edges`, from the rows the lift world answers
-  from: analyze.truth.lift_world.outcome_rows);
+  from: analyze.truth.lift_world.LiftData.outcomes);
 - aspects: every aspect of the truth, its visits the map cells it covers plus the executed
   grasps and releases that ended in it;
 - ring: the aspect map's arcs themselves (their order, starts and widths as measured, the map's
@@ -28,7 +28,7 @@ from pathlib import Path
 
 from analyze.truth.cache import cached_truth
 from analyze.truth.ground_truth import read_truth
-from analyze.truth.lift_world import load_lift, outcome_rows
+from analyze.truth.lift_world import load_lift
 from atglab.errors import AtgError
 from atglab.objects import DEFAULT_OBJECT, get_object
 from atglab.version import code_version
@@ -68,7 +68,7 @@ def truth_model(truth_dir: Path) -> ObjectModel:
     obj = str(summary.get("object", DEFAULT_OBJECT))  # the ARcube's summary names no object
     rows = truth.edges.to_pylist()
     if (Path(truth_dir) / "lift_chains.jsonl").exists():
-        outcomes = outcome_rows(load_lift(Path(truth_dir)))
+        outcomes = load_lift(Path(truth_dir)).outcomes
         place = place_edges([r for face_rows in outcomes.values() for r in face_rows])
         rows = [r for r in rows if r["action"] != "PLACE"] + place
     edges = tuple(
