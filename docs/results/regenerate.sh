@@ -80,7 +80,9 @@ lift_runs() { # ROOT TRIALS NAME: imsl and random 1000-action lift runs on Table
 # then both policies on the offline lift world.
 LIFT_TRUTH=data/ground_truth/ARcube-orbit-grasp-lift-place
 lift() {
-    if grep -qs '"lift_map_grid"' "$LIFT_TRUTH/summary.json"; then
+    # An existing lift truth is kept only if built on the defaults (analyze.truth.cache's rule).
+    if "$PY" -c 'import sys; from analyze.truth.cache import find_truth; sys.exit(find_truth(
+            "ARcube", ("ORBIT", "GRASP", "LIFT", "PLACE")) is None)'; then
         say "$LIFT_TRUTH exists"
     else
         run "$PY" -m analyze ground-truth --actions orbit,grasp,lift,place --out "$LIFT_TRUTH" \
@@ -334,9 +336,10 @@ r(Path("data/atg.duckdb"), Path("data/plan-surprise"))'
 # both libraries and on the lift truth (the oracle), and random actions on the same episodes.
 TURN_GOALS="0 1 2 3 5"
 turn() {
-    local r p g
-    # The oracle's library: the lift truth (built on first use, as the lift step does).
-    [ -f data/models-truth-lift/ARcube/model.json ] ||
+    local r p g out oracle=data/models-truth-lift/ARcube/model.json
+    # The oracle's library: the lift truth's model (the truth built on first use, as the lift
+    # step does), built again when the truth is newer, and its plans made again when older.
+    [ "$oracle" -nt "$LIFT_TRUTH/summary.json" ] ||
         run "$PY" -m analyze truth-model --actions orbit,grasp,lift,place \
             --out data/models-truth-lift --quiet
     for r in 0 1; do
@@ -347,7 +350,10 @@ turn() {
         done
         for g in $TURN_GOALS; do
             for p in imsl random truth actions; do
-                [ -f "data/plan-turn/r$r-$p-top$g/summary.json" ] && continue
+                out=data/plan-turn/r$r-$p-top$g/summary.json
+                if [ -f "$out" ] && { [ "$p" != truth ] || [ "$out" -nt "$oracle" ]; }; then
+                    continue
+                fi
                 if [ "$p" = actions ]; then
                     echo "--models data/models-turn/t$r-imsl --planner random --goal top=$g --out data/plan-turn/r$r-$p-top$g"
                 elif [ "$p" = truth ]; then
