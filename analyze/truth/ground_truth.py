@@ -207,7 +207,7 @@ class BuildDefaults:
     )
     psi_points: int = option(6, "with LIFT: PLACE psi grid points over the arms' reach")
     validate_chains: int = option(
-        120, "with LIFT: fresh GRASP-LIFT-PLACE chains per resting face executed to check the truth"
+        240, "with LIFT: fresh GRASP-LIFT-PLACE chains per resting face executed to check the truth"
     )
     lift_map_grid: str = option(
         "21,15",
