@@ -51,6 +51,7 @@ class _Faces:
     mass: list[dict]
     chains: dict[str, list[dict]]
     map_rows: list[dict]
+    outcomes: dict[str, list[dict]]  # per face, the rows RELEASE, LIFT and PLACE come from
     grasp_aspects: set[str]
     lifted_aspects: set[str]
     orbit_agreement: dict[str, float]
@@ -67,7 +68,7 @@ def build_lift(
 ) -> dict:
     """Build, validate and write the lift truth into `out`; its summary."""
     psis = psi_grid(design.psi_points)
-    faces = _Faces({}, [], [], [], {}, [], set(), set(), {})
+    faces = _Faces({}, [], [], [], {}, [], {}, set(), set(), {})
     for face in design.faces:
         amap = aspect_map(seed, step_deg, progress, obj, face)
         faces.maps[face] = amap
@@ -85,6 +86,7 @@ def build_lift(
             faces.map_rows = map_rows(seed, rule.face_on, design.map_grid, psis, progress, obj)
         hold = hold_probability(amap, rule)
         outcomes = predictive_rows(chains, faces.map_rows, rule.face_on, obj)
+        faces.outcomes[face] = outcomes
         samples, chain_mass, grasped, lifted = chain_samples(
             reweighted(chains, hold), psis, reweighted(outcomes, hold)
         )
@@ -112,7 +114,7 @@ def build_lift(
         info["orbit_validation_agreement"] = faces.orbit_agreement
     if design.chains_validate:
         info["chain_validation"] = validate_chains(
-            faces.chains, truth, seed, design.chains_validate, progress, obj, faces.map_rows
+            faces.chains, truth, seed, design.chains_validate, progress, obj, faces.outcomes
         )
     _write(out, faces, edges, info)
     return json.loads((out / "summary.json").read_text())

@@ -24,7 +24,6 @@ from tqdm import tqdm
 
 from analyze.truth.grasp_model import GraspRule
 from analyze.truth.lift_edges import Key
-from analyze.truth.lift_map import predictive_rows
 from analyze.truth.observer import Observer
 from analyze.truth.resting import RESTING_FACES
 from atglab.angles import wrap_scalar
@@ -94,10 +93,11 @@ def validate_chains(
     per_face: int,
     progress: bool,
     obj: str = DEFAULT_OBJECT,
-    lift_map: list[dict] | None = None,
+    outcomes: dict[str, list[dict]] | None = None,
 ) -> dict:
-    """`per_face` fresh chains on each face of `chains` (face -> its chain rows); LIFT and PLACE
-    from a single-face view predicted from `lift_map`'s rows turned to it, if given."""
+    """`per_face` fresh chains on each face of `chains` (face -> its chain rows); RELEASE, LIFT
+    and PLACE predicted from `outcomes`' rows of the face (the truth's, with the lift map turned
+    to each single-face view: analyze.truth.lift_map.predictive_rows), else from its chains."""
     tally = Tally()
     bar = tqdm(total=per_face * len(chains), desc="validate chains", disable=not progress)
     for face, rows in chains.items():
@@ -106,7 +106,7 @@ def validate_chains(
         observer.execute("ORBIT", (0.0,))
         fresh = observer.snapshot()
         rule = GraspRule.of(rows)
-        predict = predictive_rows(rows, lift_map or [], rule.face_on, obj)
+        predict = outcomes[face] if outcomes else rows
         for _ in range(per_face):
             observer.resume(fresh)
             _one_chain(observer, predict, rule, rng, tally, truth)
