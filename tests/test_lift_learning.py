@@ -30,8 +30,8 @@ from use.plan import EPISODES, TRACE
 FOUR = ("ORBIT", "GRASP", "LIFT", "PLACE")
 HELD = "ARtag:0 ARtag:4 | grasp"
 LIFTED = f"ARtag:0 ARtag:4 {LIFTED_TAG}"
-# Seed 0's imsl run grasps at step 14 (held), lifts at 15 and places at 16, turning a new face up.
-STEPS = 18
+# Seed 0's imsl run grasps at step 18 (held), lifts at 19 and places at 20, turning a new face up.
+STEPS = 22
 DATA_MD = Path(__file__).resolve().parents[1] / "docs" / "data.md"
 
 
@@ -271,7 +271,7 @@ def test_report_a_lift_run_against_the_lift_truth(run: Path, tmp_path: Path, han
 def test_plan_takes_lift_and_place_and_goals_on_top_with_the_runs_library(
     run: Path, tmp_path: Path
 ) -> None:
-    """`use plan --actions orbit,grasp,lift,place` on the run's library: tag 0 on top is an
+    """`use plan --actions orbit,grasp,lift,place` on the run's library: tag 3 on top is an
     aspect of the model (the run's PLACE turned it up), the planner plans from the simulator's
     views, and the same command gives the same decisions."""
     models = tmp_path / "models"
@@ -279,7 +279,7 @@ def test_plan_takes_lift_and_place_and_goals_on_top_with_the_runs_library(
     traces = []
     for k in range(2):
         out = tmp_path / f"plan{k}"
-        args = ["plan", "--models", str(models), "--goal", "top=0", "--episodes", "2"]
+        args = ["plan", "--models", str(models), "--goal", "top=3", "--episodes", "2"]
         args += ["--actions", "orbit,grasp,lift,place", "--budget", "4", "--out", str(out)]
         args += ["--quiet", "--no-recording", "--db", str(tmp_path / "atg.duckdb")]
         assert use_main(args) == 0
