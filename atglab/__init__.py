@@ -5,6 +5,7 @@ imports a stage package or the simulator.
 """
 
 import importlib
+import os
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -12,6 +13,9 @@ from typing import Any
 from atglab.kernels import pin_blas_kernels
 
 pin_blas_kernels()  # before anything below imports numpy (atglab/kernels.py)
+# Headless rendering by default, so nobody has to know about MUJOCO_GL. MuJoCo reads it when
+# first imported, and every stage package imports this one first.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 from atglab.seeding import Stream, make_rng, spawn_seeds  # noqa: E402
 

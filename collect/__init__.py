@@ -11,13 +11,9 @@ import atglab  # first: it pins the BLAS kernels before numpy loads
 
 # isort: split
 
-import os
 from typing import TYPE_CHECKING
 
 import gymnasium
-
-# Headless rendering by default, so nobody has to know about MUJOCO_GL.
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 _EXPORTS = {
     "Percepts": "collect.driver",
