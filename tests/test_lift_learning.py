@@ -120,6 +120,24 @@ def test_a_rare_fresh_outcome_at_the_view_does_not_keep_the_hold_from_lifting() 
     assert learner.select(HELD).action == "LIFT"
 
 
+@pytest.mark.parametrize(("actions", "forced"), [(FOUR[:2], True), (FOUR, False)])
+def test_grasp_is_forced_without_place_only(actions, forced) -> None:
+    """A view orbited both ways whose 12 GRASPs all held: without PLACE the rule keeps GRASP at
+    the top score until a failure is seen there; with PLACE its values decide from the first."""
+    learner = Learner(LearnerConfig(), actions=actions, seed=4)
+    learner.update("ARtag:0", "ORBIT", np.array([1.5]), "ARtag:1", 0)
+    learner.update("ARtag:1", "ORBIT", np.array([-1.5]), "ARtag:0", 1)
+    rng = np.random.default_rng(0)
+    for step in range(2, 26, 2):
+        grip = rng.uniform((-0.1, -0.05, -0.08), (0.1, 0.05, 0.2))
+        learner.update("ARtag:0", "GRASP", grip, "ARtag:0 | grasp", step)
+        learner.update("ARtag:0 | grasp", "RELEASE", np.zeros(0), "ARtag:0", step + 1)
+    learner.select("ARtag:0")  # with PLACE this computes the travel values the score reads
+    policy = learner._policy
+    _, score = policy._best_point("ARtag:0", "GRASP")
+    assert (score == policy._top()) is forced
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("lift") / "run"
