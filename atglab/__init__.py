@@ -14,7 +14,7 @@ from atglab.kernels import pin_blas_kernels
 
 pin_blas_kernels()  # before anything below imports numpy (atglab/kernels.py)
 # Headless rendering by default, so nobody has to know about MUJOCO_GL. MuJoCo reads it when
-# first imported, and every stage package imports this one first.
+# first imported, and every stage package imports this one first (tests/test_kernels.py).
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from atglab.seeding import Stream, make_rng, spawn_seeds  # noqa: E402
