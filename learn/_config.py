@@ -20,7 +20,7 @@ COVERAGE_SEQUENCES = ("lhs", "sobol")
 LATE_AFTER = 64
 # The "plan" rule's constants, each chosen by a study in docs/learner.md:
 LOOKAHEAD = 1.0  # weight of the value waiting at the predicted next aspect
-GRASP_TRIES = 24  # GRASPs at an aspect before its values alone decide (without PLACE)
+GRASP_TRIES = 24  # GRASPs at an aspect before its values alone decide
 DISCOVERY_BATCH = 32  # Sobol block an ORBIT batch is drawn on to while edges are missing
 # Parameters a stored config (a run's manifest) may name although the learner fixes them: each
 # is read only at the value the learner uses (None: any, it configured no rule offered).

@@ -154,9 +154,7 @@ class ImslPolicy:
         weights /= weights.sum(axis=0)  # (edges + 1, candidates): p(s' | s, a, rho) and unknown
         if action == "GRASP":
             tries = sum(e.n for e in edges)
-            # With PLACE the travel values pull the robot to a hold by themselves, and forced
-            # tries spend GRASPs on views where holds are rare (docs/learner.md).
-            trying = not self._deep and tries < GRASP_TRIES and self._streak < GRASP_STREAK
+            trying = tries < GRASP_TRIES and self._streak < GRASP_STREAK
             if trying and not any(is_grasping(e.target) for e in edges):
                 # No valid grasp here yet: keep trying, a few from each pose the robot comes to.
                 return self._likeliest_grasp(aspect, candidates, space, prior), top

@@ -30,8 +30,8 @@ from use.plan import EPISODES, TRACE
 FOUR = ("ORBIT", "GRASP", "LIFT", "PLACE")
 HELD = "ARtag:0 ARtag:4 | grasp"
 LIFTED = f"ARtag:0 ARtag:4 {LIFTED_TAG}"
-# Seed 0's imsl run grasps at step 18 (held), lifts at 19 and places at 20, turning a new face up.
-STEPS = 22
+# Seed 0's imsl run grasps at step 14 (held), lifts at 15 and places at 16, turning a new face up.
+STEPS = 18
 DATA_MD = Path(__file__).resolve().parents[1] / "docs" / "data.md"
 
 
@@ -118,24 +118,6 @@ def test_a_rare_fresh_outcome_at_the_view_does_not_keep_the_hold_from_lifting() 
     for step, (s, action, rho, s2) in enumerate(experiences):
         learner.update(s, action, np.asarray(rho, float), s2, step)
     assert learner.select(HELD).action == "LIFT"
-
-
-@pytest.mark.parametrize(("actions", "forced"), [(FOUR[:2], True), (FOUR, False)])
-def test_grasp_is_forced_without_place_only(actions, forced) -> None:
-    """A view orbited both ways whose 12 GRASPs all held: without PLACE the rule keeps GRASP at
-    the top score until a failure is seen there; with PLACE its values decide from the first."""
-    learner = Learner(LearnerConfig(), actions=actions, seed=4)
-    learner.update("ARtag:0", "ORBIT", np.array([1.5]), "ARtag:1", 0)
-    learner.update("ARtag:1", "ORBIT", np.array([-1.5]), "ARtag:0", 1)
-    rng = np.random.default_rng(0)
-    for step in range(2, 26, 2):
-        grip = rng.uniform((-0.1, -0.05, -0.08), (0.1, 0.05, 0.2))
-        learner.update("ARtag:0", "GRASP", grip, "ARtag:0 | grasp", step)
-        learner.update("ARtag:0 | grasp", "RELEASE", np.zeros(0), "ARtag:0", step + 1)
-    learner.select("ARtag:0")  # with PLACE this computes the travel values the score reads
-    policy = learner._policy
-    _, score = policy._best_point("ARtag:0", "GRASP")
-    assert (score == policy._top()) is forced
 
 
 @pytest.fixture(scope="module")
@@ -289,7 +271,7 @@ def test_report_a_lift_run_against_the_lift_truth(run: Path, tmp_path: Path, han
 def test_plan_takes_lift_and_place_and_goals_on_top_with_the_runs_library(
     run: Path, tmp_path: Path
 ) -> None:
-    """`use plan --actions orbit,grasp,lift,place` on the run's library: tag 3 on top is an
+    """`use plan --actions orbit,grasp,lift,place` on the run's library: tag 0 on top is an
     aspect of the model (the run's PLACE turned it up), the planner plans from the simulator's
     views, and the same command gives the same decisions."""
     models = tmp_path / "models"
@@ -297,7 +279,7 @@ def test_plan_takes_lift_and_place_and_goals_on_top_with_the_runs_library(
     traces = []
     for k in range(2):
         out = tmp_path / f"plan{k}"
-        args = ["plan", "--models", str(models), "--goal", "top=3", "--episodes", "2"]
+        args = ["plan", "--models", str(models), "--goal", "top=0", "--episodes", "2"]
         args += ["--actions", "orbit,grasp,lift,place", "--budget", "4", "--out", str(out)]
         args += ["--quiet", "--no-recording", "--db", str(tmp_path / "atg.duckdb")]
         assert use_main(args) == 0
