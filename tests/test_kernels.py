@@ -13,7 +13,7 @@ import pytest
 
 from atglab import kernels
 
-PROBE = """
+KERNEL_PROBE = """
 import ctypes, glob, os, sys
 import {package}
 import numpy
@@ -47,13 +47,13 @@ def _probe(probe: str, package: str, unset: str, **env: str) -> list[str]:
 @avx2
 @pytest.mark.parametrize("package", ["atglab", "collect", "transform", "learn", "use", "analyze"])
 def test_every_package_pins_the_kernels_before_numpy_loads(package: str) -> None:
-    pinned = _probe(PROBE, package, "OPENBLAS_CORETYPE")
+    pinned = _probe(KERNEL_PROBE, package, "OPENBLAS_CORETYPE")
     assert pinned == [kernels.PINNED_CORE, kernels.PINNED_CORE]
 
 
 @avx2
 def test_a_choice_of_kernels_is_kept() -> None:
-    chosen = _probe(PROBE, "collect", "OPENBLAS_CORETYPE", OPENBLAS_CORETYPE="Sandybridge")
+    chosen = _probe(KERNEL_PROBE, "collect", "OPENBLAS_CORETYPE", OPENBLAS_CORETYPE="Sandybridge")
     assert chosen == ["Sandybridge", "Sandybridge"]
 
 
