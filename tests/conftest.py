@@ -1,4 +1,5 @@
-"""Shared test set-up: headless rendering before anything imports mujoco; shared fixtures.
+"""Shared test set-up and fixtures (atglab, imported first, sets headless rendering and the BLAS
+kernels before anything imports mujoco or numpy).
 
 Every helper a test module needs from elsewhere lives here (as a fixture) or in a package (the
 simulator-truth helpers in lab/aspect_survey.py): no test module imports another
@@ -16,8 +17,6 @@ from typing import Any
 import pytest
 
 import atglab  # noqa: F401  (first of the project: it pins the BLAS kernels before numpy loads)
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 TESTS = Path(__file__).resolve().parent
 

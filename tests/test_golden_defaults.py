@@ -441,7 +441,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seeds != list(SEEDS) and args.out == GOLDEN:
         parser.error(f"--seeds other than {list(SEEDS)} need --out (not the golden file)")
-    os.environ.setdefault("MUJOCO_GL", "egl")
     with tempfile.TemporaryDirectory() as tmp:
         work = args.work or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
